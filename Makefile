@@ -1,0 +1,45 @@
+# travmap: `make run` runs the default simulated mission, `make test` the test suite.
+# Both create .venv on first use and install everything; the second time they are quick.
+
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.travmap-installed
+CONFIG ?= configs/default.yaml
+# open3d cannot be imported without these Debian packages.
+OS_PACKAGES := libusb-1.0-0 libgl1 libegl1 libx11-6 libudev1 libidn2-0
+
+.PHONY: install run test test-fast lint bench os-packages docs clean
+
+install: os-packages $(STAMP)
+
+os-packages:
+	@sh tools/ensure_os_packages.sh $(OS_PACKAGES)
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "travmap needs Python >= 3.11, found " + sys.version.split()[0])'
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+run: install
+	$(BIN)/travmap run $(CONFIG)
+
+test: install
+	$(BIN)/python -m pytest -q
+
+test-fast: install
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: install
+	$(BIN)/ruff check .
+
+bench: install
+	@for b in tools/bench*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+docs: install
+	$(BIN)/travmap config reference > docs/config-reference.md
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -1,0 +1,125 @@
+"""Config schema: defaults, YAML loading, error messages with file and dotted key path."""
+
+import math
+
+import pytest
+import yaml
+
+from travmap.config import (
+    Config,
+    RobotGeometry,
+    config_from_dict,
+    config_to_yaml,
+    load_config,
+)
+from travmap.errors import ConfigError
+
+
+def test_defaults_match_the_spec():
+    cfg = Config()
+    assert cfg.robot.outer_seal_inner_radius_m == 0.36
+    assert cfg.robot.outer_seal_outer_radius_m == 0.40
+    assert cfg.robot.wheel_circle_radius_m == 0.22
+    assert cfg.camera.width_px == 480 and cfg.camera.height_px == 360
+    assert cfg.camera.mount_position_m[2] == 0.50 and cfg.camera.pitch_deg == 35.0
+    assert cfg.map.resolution_m == 0.005
+    assert cfg.server.host == "127.0.0.1"
+    assert cfg.adhesion.setpoint_underpressure_pa == 6000.0
+
+
+def test_derived_chamber_geometry_matches_spec_table():
+    geo = RobotGeometry()
+    # specs/adhesion_model.md 5.2: A_c 0.0707, A_o 0.0489, total 0.364, centroid 0.264 m.
+    assert geo.central_chamber_area_m2 == pytest.approx(0.0707, abs=5e-5)
+    assert geo.outer_chamber_area_m2 == pytest.approx(0.0489, abs=5e-5)
+    total = geo.central_chamber_area_m2 + 6 * geo.outer_chamber_area_m2
+    assert total == pytest.approx(0.364, abs=5e-4)
+    assert geo.outer_chamber_centroid_radius_m == pytest.approx(0.264, abs=5e-4)
+    wheels = geo.wheel_positions_m
+    assert wheels.shape == (3, 2)
+    assert wheels[0] == pytest.approx([0.0, 0.22], abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["default.yaml", "bridge_pier_inclined.yaml", "dam_overhang.yaml"])
+def test_shipped_configs_load(repo_root, name):
+    cfg = load_config(repo_root / "configs" / name)
+    assert isinstance(cfg, Config)
+
+
+def test_yaml_round_trip_is_lossless():
+    cfg = load_config(None)
+    again = config_from_dict(yaml.safe_load(config_to_yaml(cfg)))
+    assert again == cfg
+
+
+def test_misspelt_key_names_file_and_dotted_path(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("map:\n  resolutoin_m: 0.01\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert str(path) in msg
+    assert "map.resolutoin_m" in msg
+    assert "unknown key" in msg
+
+
+def test_wrong_type_names_path_and_value(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("camera:\n  width_px: wide\nsim:\n  wall:\n    seed: -1\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert "camera.width_px" in msg and "'wide'" in msg
+    assert "sim.wall.seed" in msg  # every error is reported, not just the first
+
+
+def test_cross_field_rule_is_reported(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("adhesion:\n  fz_min_n: 2000\n")
+    with pytest.raises(ConfigError, match="adhesion: .*fz_max_n must be larger"):
+        load_config(path)
+
+
+def test_chambers_that_do_not_fit_the_seal_are_rejected():
+    with pytest.raises(ConfigError, match="robot.*inner_seal_radius_m"):
+        config_from_dict({"robot": {"inner_seal_radius_m": 0.35}})
+    with pytest.raises(ConfigError, match="separator_width_m"):
+        config_from_dict({"robot": {"separator_width_m": 0.5}})
+
+
+def test_invalid_yaml_names_line(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("map:\n  size_m: [1,\n")
+    with pytest.raises(ConfigError, match=r"broken.yaml:\d+:\d+: invalid YAML"):
+        load_config(path)
+
+
+def test_missing_file_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="nothere.yaml: config file not found"):
+        load_config(tmp_path / "nothere.yaml")
+
+
+def test_top_level_must_be_mapping(tmp_path):
+    path = tmp_path / "list.yaml"
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="top level must be a mapping"):
+        load_config(path)
+
+
+def test_georeference_explicit_transform_and_conflicts():
+    T = [[1, 0, 0, 5], [0, 0, -1, 6], [0, 1, 0, 7], [0, 0, 0, 1]]
+    cfg = config_from_dict({"georeference": {"T_geo_map": T}})
+    assert cfg.georeference.transform[0, 3] == 5
+    with pytest.raises(ConfigError, match="either T_geo_map or the wall description"):
+        config_from_dict({"georeference": {"T_geo_map": T, "wall_inclination_deg": 80}})
+    bad = [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+    with pytest.raises(ConfigError, match="not a proper rotation"):
+        config_from_dict({"georeference": {"T_geo_map": bad}})
+    with pytest.raises(ConfigError, match="georeference.crs: .*unknown CRS"):
+        config_from_dict({"georeference": {"crs": "EPSG:0"}})
+
+
+def test_camera_intrinsics_from_fov():
+    K = Config().camera.intrinsics
+    assert K[1, 1] == pytest.approx(180.0 / math.tan(math.radians(30.0)))
+    assert K[0, 2] == pytest.approx(239.5) and K[1, 2] == pytest.approx(179.5)

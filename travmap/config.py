@@ -1,0 +1,664 @@
+"""Configuration: one pydantic model per concern, composed into one :class:`Config`.
+
+Every field carries its unit in its name (``resolution_m``) or its description.
+Unknown keys are rejected everywhere (``extra="forbid"``): a misspelt key is an
+error, never silently ignored. :func:`load_config` reads YAML and reports every
+problem with the file, the dotted key path and what was expected.
+
+Frames and conventions are those of DESIGN.md section 3: the map frame M is
+wall-aligned (x along the wall, y up the wall, z the wall normal toward the
+robot), SI units inside the code, degrees only in fields named ``*_deg``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from travmap.errors import ConfigError
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Fraction = Annotated[float, Field(ge=0, le=1)]
+
+
+class _Section(BaseModel):
+    """Base of every config section: strict keys, immutable, defaults validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+# --------------------------------------------------------------------------- robot
+
+
+class RobotGeometry(_Section):
+    """Geometry and mass of the CROMSCI-like robot, in the body frame B.
+
+    The single source of geometry: the feature extractor's ring mask and the
+    physics model's seal, chambers and wheels are all built from this section.
+    Body frame B: x forward, y left, z away from the wall; origin at the robot
+    centre on the wall plane.
+    """
+
+    outer_seal_inner_radius_m: PositiveFloat = Field(
+        0.36, description="Inner radius of the outer seal annulus (m); the ring mask's inner radius."
+    )
+    outer_seal_outer_radius_m: PositiveFloat = Field(
+        0.40, description="Outer radius of the outer seal annulus (m); the ring mask's outer radius."
+    )
+    inner_seal_radius_m: PositiveFloat = Field(
+        0.15, description="Radius of the central chamber's ring seal, r_c (m)."
+    )
+    inner_seal_width_m: PositiveFloat = Field(
+        0.02, description="Width of the central ring seal, w_i (m)."
+    )
+    separator_width_m: PositiveFloat = Field(
+        0.02, description="Width of each radial separator between outer chambers (m)."
+    )
+    n_outer_chambers: int = Field(
+        6, ge=2, le=24, description="Number of outer sector chambers (the central one comes on top)."
+    )
+    first_chamber_angle_deg: float = Field(
+        90.0, description="Centre angle of outer chamber 1, from body +x toward +y (deg)."
+    )
+    chamber_height_m: PositiveFloat = Field(
+        0.03, description="Chamber height; chamber volume = area x height (m)."
+    )
+    wheel_circle_radius_m: PositiveFloat = Field(
+        0.22, description="Radius r_w of the circle the wheel contacts lie on (m)."
+    )
+    wheel_angles_deg: tuple[float, float, float] = Field(
+        (90.0, 210.0, 330.0), description="Angles of the three wheels from body +x toward +y (deg)."
+    )
+    wheel_patch_length_m: PositiveFloat = Field(
+        0.03, description="Wheel contact patch length, along the wheel's rolling direction (m)."
+    )
+    wheel_patch_width_m: PositiveFloat = Field(0.01, description="Wheel contact patch width (m).")
+    mass_kg: PositiveFloat = Field(45.0, description="Total robot mass (kg).")
+    cog_height_m: NonNegativeFloat = Field(
+        0.15, description="Height of the centre of gravity above the wall plane, h_cg (m)."
+    )
+    cog_offset_m: tuple[float, float] = Field(
+        (0.0, 0.0), description="Lateral offset (x, y) of the centre of gravity in B (m)."
+    )
+
+    @model_validator(mode="after")
+    def _check_layout(self) -> RobotGeometry:
+        if self.outer_seal_inner_radius_m >= self.outer_seal_outer_radius_m:
+            raise ValueError(
+                "outer_seal_inner_radius_m must be smaller than outer_seal_outer_radius_m "
+                f"(got {self.outer_seal_inner_radius_m} >= {self.outer_seal_outer_radius_m})"
+            )
+        if self.inner_seal_radius_m + self.inner_seal_width_m >= self.outer_seal_inner_radius_m:
+            raise ValueError(
+                "inner_seal_radius_m + inner_seal_width_m must stay inside the outer seal "
+                f"(got {self.inner_seal_radius_m + self.inner_seal_width_m:.4f} m >= "
+                f"outer_seal_inner_radius_m {self.outer_seal_inner_radius_m} m)"
+            )
+        if self.outer_chamber_area_m2 <= 0:
+            raise ValueError(
+                "separator_width_m is too large: the separators leave no outer chamber area "
+                f"(separator_width_m={self.separator_width_m}, n_outer_chambers="
+                f"{self.n_outer_chambers})"
+            )
+        if self.wheel_circle_radius_m >= self.outer_seal_inner_radius_m:
+            raise ValueError(
+                "wheel_circle_radius_m must lie inside the outer seal "
+                f"(got {self.wheel_circle_radius_m} >= {self.outer_seal_inner_radius_m})"
+            )
+        return self
+
+    @property
+    def central_chamber_area_m2(self) -> float:
+        """Area of the central chamber, pi r_c^2 (m^2)."""
+        return math.pi * self.inner_seal_radius_m**2
+
+    @property
+    def outer_chamber_inner_radius_m(self) -> float:
+        """Inner radius of the outer chambers: the central seal's outer edge (m)."""
+        return self.inner_seal_radius_m + self.inner_seal_width_m
+
+    @property
+    def outer_chamber_area_m2(self) -> float:
+        """Area of one outer sector chamber: annulus minus separators, divided by n (m^2)."""
+        r1, r2 = self.outer_chamber_inner_radius_m, self.outer_seal_inner_radius_m
+        annulus = math.pi * (r2**2 - r1**2)
+        separators = self.n_outer_chambers * self.separator_width_m * (r2 - r1)
+        return (annulus - separators) / self.n_outer_chambers
+
+    @property
+    def outer_chamber_centroid_radius_m(self) -> float:
+        """Centroid radius of one outer annular sector (m)."""
+        r1, r2 = self.outer_chamber_inner_radius_m, self.outer_seal_inner_radius_m
+        half = math.pi / self.n_outer_chambers
+        return (2.0 / 3.0) * (r2**3 - r1**3) / (r2**2 - r1**2) * math.sin(half) / half
+
+    @property
+    def chamber_angles_rad(self) -> np.ndarray:
+        """Centre angles of the outer chambers in B, shape (n_outer_chambers,) (rad)."""
+        step = 2.0 * math.pi / self.n_outer_chambers
+        return math.radians(self.first_chamber_angle_deg) + step * np.arange(self.n_outer_chambers)
+
+    @property
+    def wheel_positions_m(self) -> np.ndarray:
+        """Wheel contact centres in B, shape (3, 2) as (x, y) (m)."""
+        a = np.radians(np.asarray(self.wheel_angles_deg))
+        return self.wheel_circle_radius_m * np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    @property
+    def outer_seal_width_m(self) -> float:
+        """Width of the outer seal annulus, w_s (m)."""
+        return self.outer_seal_outer_radius_m - self.outer_seal_inner_radius_m
+
+
+# --------------------------------------------------------------------------- adhesion
+
+
+class AdhesionParams(_Section):
+    """Physics of the seal, chambers, pump and the adhesion score (specs/adhesion_model.md 5.2)."""
+
+    lip_protrusion_m: NonNegativeFloat = Field(
+        0.005, description="Nominal seal lip protrusion beyond the wheel plane, delta0 (m)."
+    )
+    seal_travel_m: PositiveFloat = Field(
+        0.015, description="Seal travel before it bottoms out, delta_max (m)."
+    )
+    winkler_stiffness_pa_per_m: PositiveFloat = Field(
+        1.0e6, description="Winkler foundation stiffness of the seal, k_w (Pa/m)."
+    )
+    contact_pressure_cap_pa: PositiveFloat = Field(
+        1.0e4, description="Cap of the elastic contact pressure, q_max (Pa) (~inflation pressure)."
+    )
+    bridging_radius_m: PositiveFloat = Field(
+        0.015, description="Seal tube radius r_t for the conformed envelope (m)."
+    )
+    pressure_share: Fraction = Field(
+        0.5, description="Fraction kappa of the seal-bin pressure difference carried by the seal."
+    )
+    seal_friction: NonNegativeFloat = Field(0.3, description="Sliding friction coefficient mu_s of the seal.")
+    seal_friction_static: NonNegativeFloat = Field(
+        0.4, description="Static friction coefficient mu_s,s of the seal."
+    )
+    wheel_friction: NonNegativeFloat = Field(0.6, description="Wheel friction mu_w on dry concrete.")
+    wheel_friction_wet: NonNegativeFloat = Field(0.45, description="Wheel friction mu_w on wet concrete.")
+    subgrid_gap_factor: NonNegativeFloat = Field(
+        1.0, description="c_r: sub-grid roughness gap = c_r * Sq_sub * exp(-q / q_0)."
+    )
+    subgrid_pressure_scale_pa: PositiveFloat = Field(
+        1.0e4, description="q_0 of the sub-grid roughness gap (Pa)."
+    )
+    air_density_kg_m3: PositiveFloat = Field(1.2, description="Air density rho (kg/m^3).")
+    air_viscosity_pa_s: PositiveFloat = Field(1.8e-5, description="Dynamic viscosity of air mu (Pa s).")
+    discharge_coefficient: PositiveFloat = Field(0.6, description="Orifice discharge coefficient C_d.")
+    gas_constant_j_per_kg_k: PositiveFloat = Field(287.0, description="Specific gas constant of air R.")
+    temperature_k: PositiveFloat = Field(293.0, description="Air temperature T (K).")
+    n_pumps: int = Field(3, ge=1, description="Number of vacuum motors N_p in parallel.")
+    pump_max_flow_m3_s: PositiveFloat = Field(
+        0.045, description="Open-orifice flow of one motor, Q_max,1 (m^3/s)."
+    )
+    pump_max_underpressure_pa: PositiveFloat = Field(
+        23000.0, description="Sealed underpressure of the motors, Delta p_max (Pa)."
+    )
+    pump_curve_exponent: PositiveFloat = Field(
+        1.0, description="Exponent n of the pump curve Q = N_p Q_max (1 - (u/u_max)^n)."
+    )
+    reservoir_volume_m3: PositiveFloat = Field(0.020, description="Vacuum reservoir volume V_r (m^3).")
+    valve_max_area_m2: PositiveFloat = Field(
+        4.0e-4, description="Fully open valve area per chamber, A_v,max (m^2)."
+    )
+    valve_time_constant_s: PositiveFloat = Field(0.05, description="Valve time constant tau_v (s).")
+    setpoint_underpressure_pa: PositiveFloat = Field(
+        6000.0, description="Chamber underpressure setpoint u_set (Pa)."
+    )
+    max_underpressure_pa: PositiveFloat = Field(
+        15000.0, description="Highest allowed chamber setpoint u_max (Pa)."
+    )
+    inner_seal_gap_m: NonNegativeFloat = Field(
+        50e-6, description="Effective gap under the inner seals between chambers (m)."
+    )
+    d_max_m: PositiveFloat = Field(
+        0.11, description="S_A: distance of the point of downforce that scores 1 (m) (= r_w/2)."
+    )
+    fz_min_n: PositiveFloat = Field(1100.0, description="S_A: downforce that scores 1, F_z,min (N).")
+    fz_max_n: PositiveFloat = Field(1600.0, description="S_A: downforce that scores 0, F_z,max (N).")
+    score_safe_max: Fraction = Field(0.25, description="Class 'safe' when S_A <= this value.")
+    score_dropoff_above: Fraction = Field(0.99, description="Class 'drop-off' when S_A > this value.")
+
+    @model_validator(mode="after")
+    def _check_thresholds(self) -> AdhesionParams:
+        if self.fz_max_n <= self.fz_min_n:
+            raise ValueError(
+                f"fz_max_n must be larger than fz_min_n (got {self.fz_max_n} <= {self.fz_min_n})"
+            )
+        if self.score_safe_max >= self.score_dropoff_above:
+            raise ValueError(
+                "score_safe_max must be smaller than score_dropoff_above "
+                f"(got {self.score_safe_max} >= {self.score_dropoff_above})"
+            )
+        if self.setpoint_underpressure_pa > self.max_underpressure_pa:
+            raise ValueError(
+                "setpoint_underpressure_pa must not exceed max_underpressure_pa "
+                f"(got {self.setpoint_underpressure_pa} > {self.max_underpressure_pa})"
+            )
+        return self
+
+
+# --------------------------------------------------------------------------- sensing
+
+
+class CameraConfig(_Section):
+    """Stereo camera: pinhole intrinsics (OpenCV frame C), mount on the body, noise model.
+
+    Camera frame C: x right, y down, z along the optical axis. The mount is given
+    in the body frame B; the optical axis looks along B +x, pitched down toward
+    the wall by ``pitch_deg``.
+    """
+
+    width_px: int = Field(480, ge=16, description="Image width (px).")
+    height_px: int = Field(360, ge=16, description="Image height (px).")
+    vertical_fov_deg: float = Field(
+        60.0, gt=1, lt=170, description="Vertical field of view; sets fy = (H/2)/tan(fov/2) (deg)."
+    )
+    fx_px: float | None = Field(None, gt=0, description="Focal length x (px); default fy_px.")
+    fy_px: float | None = Field(None, gt=0, description="Focal length y (px); default from vertical_fov_deg.")
+    cx_px: float | None = Field(None, description="Principal point x (px); default (W - 1)/2.")
+    cy_px: float | None = Field(None, description="Principal point y (px); default (H - 1)/2.")
+    baseline_m: PositiveFloat = Field(0.12, description="Stereo baseline b (m).")
+    mount_position_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.50), description="Left camera centre in the body frame B (m)."
+    )
+    pitch_deg: float = Field(
+        35.0, ge=0, le=90, description="Optical axis pitched down from the B x-y plane (deg)."
+    )
+    disparity_noise_px: PositiveFloat = Field(
+        0.2, description="Disparity noise sigma_d of the stereo matcher (px)."
+    )
+    pixel_noise_px: PositiveFloat = Field(
+        0.3, description="Lateral pixel quantisation noise sigma_px (px)."
+    )
+    min_depth_m: PositiveFloat = Field(0.2, description="Depths below this are invalid (m).")
+    max_depth_m: PositiveFloat = Field(3.0, description="Depths beyond this are invalid (m).")
+    frame_rate_hz: PositiveFloat = Field(5.0, description="Camera frame rate (Hz).")
+    sgbm_num_disparities: int = Field(96, ge=16, description="SGBM disparity range (px), multiple of 16.")
+    sgbm_block_size: int = Field(5, ge=1, description="SGBM block size (px), odd.")
+
+    @field_validator("sgbm_num_disparities")
+    @classmethod
+    def _multiple_of_16(cls, v: int) -> int:
+        if v % 16:
+            raise ValueError(f"must be a multiple of 16 (got {v})")
+        return v
+
+    @field_validator("sgbm_block_size")
+    @classmethod
+    def _odd(cls, v: int) -> int:
+        if v % 2 == 0:
+            raise ValueError(f"must be odd (got {v})")
+        return v
+
+    @model_validator(mode="after")
+    def _depth_range(self) -> CameraConfig:
+        if self.min_depth_m >= self.max_depth_m:
+            raise ValueError(
+                f"min_depth_m must be below max_depth_m (got {self.min_depth_m} >= {self.max_depth_m})"
+            )
+        return self
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """The 3x3 pinhole matrix K (px)."""
+        fy = self.fy_px or (self.height_px / 2.0) / math.tan(math.radians(self.vertical_fov_deg) / 2)
+        fx = self.fx_px or fy
+        cx = self.cx_px if self.cx_px is not None else (self.width_px - 1) / 2.0
+        cy = self.cy_px if self.cy_px is not None else (self.height_px - 1) / 2.0
+        return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+# --------------------------------------------------------------------------- mapping
+
+
+class MapConfig(_Section):
+    """The elevation map in the wall frame M and its fusion parameters (specs/mapping.md).
+
+    Grids are indexed [row, col] = [iy, ix]; cell (iy, ix) has its centre at
+    origin + ((ix + 0.5) res, (iy + 0.5) res) in M.
+    """
+
+    resolution_m: PositiveFloat = Field(0.005, description="Cell size (m).")
+    size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (4.0, 4.0), description="Map extent (x along the wall, y up the wall) (m)."
+    )
+    origin_m: tuple[float, float] = Field(
+        (-2.0, -0.5), description="Map-frame (x, y) of the lower-left corner of cell (0, 0) (m)."
+    )
+    gate_sigma: PositiveFloat = Field(
+        3.0, description="Mahalanobis gate on |h_f - h| / sqrt(var + var_f) (dimensionless)."
+    )
+    gate_reset_frames: int = Field(
+        3, ge=1, description="Consecutive gated frames after which a cell is re-initialised."
+    )
+    gate_inflation: NonNegativeFloat = Field(
+        0.1, description="Variance inflation of a gated cell: factor x squared residual."
+    )
+    process_noise_m2_per_s: NonNegativeFloat = Field(
+        0.0, description="Height process noise q added as q * dt to observed cells (m^2/s)."
+    )
+    interpolation_max_gap_m: NonNegativeFloat = Field(
+        0.05, description="Largest occluded gap filled by linear interpolation (m); 0 disables."
+    )
+    interpolation_variance_gain: NonNegativeFloat = Field(
+        1.0, description="g in var = var_neighbours + (g Sdq_local d)^2 for interpolated cells."
+    )
+    keyframe_distance_m: PositiveFloat = Field(0.05, description="Keyframe spacing by distance (m).")
+    keyframe_angle_deg: PositiveFloat = Field(5.0, description="Keyframe spacing by rotation (deg).")
+    refuse_translation_m: PositiveFloat = Field(
+        0.002, description="Re-fuse a keyframe's cells when the smoother moves it further (m)."
+    )
+    refuse_rotation_deg: PositiveFloat = Field(
+        0.1, description="Re-fuse a keyframe's cells when the smoother rotates it further (deg)."
+    )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (n_rows = ny, n_cols = nx)."""
+        return (
+            int(round(self.size_m[1] / self.resolution_m)),
+            int(round(self.size_m[0] / self.resolution_m)),
+        )
+
+
+class GeoreferenceConfig(_Section):
+    """Pose of the wall frame M in a named CRS: the transform T_geo_map.
+
+    Give either ``T_geo_map`` (a 4x4 rigid transform, rows of the matrix) or the
+    wall description ``origin_m`` + ``wall_normal_azimuth_deg`` +
+    ``wall_inclination_deg``, from which T_geo_map is built: M z is the wall
+    normal, M y the up-slope direction in the wall plane, M x = y cross z. The
+    CRS axes are taken as (east, north, up), as for a projected CRS with heights.
+    """
+
+    crs: str = Field("EPSG:32632", description="CRS of the global frame (anything pyproj reads).")
+    origin_m: tuple[float, float, float] = Field(
+        (410000.0, 5478000.0, 240.0),
+        description="Map origin in the CRS: easting, northing, height (m).",
+    )
+    wall_normal_azimuth_deg: float = Field(
+        180.0, description="Horizontal direction the wall faces (its normal), clockwise from north (deg)."
+    )
+    wall_inclination_deg: float = Field(
+        90.0,
+        ge=0,
+        le=180,
+        description="Angle between the wall normal and the upward vertical: floor 0, wall 90, ceiling 180 (deg).",
+    )
+    T_geo_map: tuple[
+        tuple[float, float, float, float],
+        tuple[float, float, float, float],
+        tuple[float, float, float, float],
+        tuple[float, float, float, float],
+    ] | None = Field(None, description="Explicit 4x4 T_geo_map; overrides the wall description.")
+
+    @field_validator("crs")
+    @classmethod
+    def _known_crs(cls, v: str) -> str:
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            CRS.from_user_input(v)
+        except CRSError as exc:
+            raise ValueError(f"unknown CRS {v!r} ({exc})") from None
+        return v
+
+    @model_validator(mode="after")
+    def _check_transform(self) -> GeoreferenceConfig:
+        if self.T_geo_map is not None:
+            wall_fields = {"origin_m", "wall_normal_azimuth_deg", "wall_inclination_deg"}
+            both = wall_fields & self.model_fields_set
+            if both:
+                raise ValueError(
+                    "give either T_geo_map or the wall description, not both "
+                    f"(also set: {', '.join(sorted(both))})"
+                )
+            from travmap.frames import check_rigid
+
+            check_rigid(np.asarray(self.T_geo_map, dtype=float), "T_geo_map")
+        return self
+
+    @property
+    def transform(self) -> np.ndarray:
+        """T_geo_map as a 4x4 array."""
+        if self.T_geo_map is not None:
+            return np.asarray(self.T_geo_map, dtype=float)
+        from travmap.frames import wall_transform
+
+        return wall_transform(
+            self.origin_m,
+            math.radians(self.wall_normal_azimuth_deg),
+            math.radians(self.wall_inclination_deg),
+        )
+
+
+# --------------------------------------------------------------------------- features
+
+
+class FeatureConfig(_Section):
+    """Surface-texture features per candidate cell (specs/iso25178.md).
+
+    The ring mask's radii are the outer seal's, from :class:`RobotGeometry`.
+    """
+
+    mask_kind: Literal["ring", "disc", "rectangle", "pie", "spokes"] = Field(
+        "ring", description="Region around each cell the 13 parameters are computed on."
+    )
+    rectangle_size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (0.8, 0.8), description="Rectangle mask (x width, y height) (m)."
+    )
+    pie_sectors: tuple[int, ...] = Field(
+        (0,), description="Pie mask: which of the outer chamber sectors (0-based) to include."
+    )
+    spoke_width_m: PositiveFloat = Field(0.02, description="Spoke mask: width of each spoke (m).")
+    stride_cells: int = Field(4, ge=1, description="Candidate cells every this many map cells.")
+    min_coverage: Fraction = Field(
+        0.8, description="Parameters are NaN when fewer than this fraction of mask cells are valid."
+    )
+    level: Literal["plane", "none"] = Field(
+        "plane", description="Form removal before the parameters: least-squares plane, or none."
+    )
+    propagate_variance: bool = Field(
+        False, description="Also give a standard deviation per feature from the map variance."
+    )
+    chunk_centers: int = Field(
+        256, ge=1, description="Centres processed per vectorized chunk (bounds memory)."
+    )
+
+
+class ModelConfig(_Section):
+    """The learned adhesion model and its calibrated prediction."""
+
+    path: Path = Field(
+        Path("data/models/default.skops"), description="Model file (skops), relative to the config."
+    )
+    confidence_level: float = Field(
+        0.9, gt=0, lt=1, description="Coverage of the conformal interval [lo, hi]."
+    )
+    predict_chunk_rows: int = Field(4000, ge=1, description="Rows per prediction chunk.")
+
+
+class TrackerConfig(_Section):
+    """The live adhesion-state filter and its advisories."""
+
+    process_noise_per_s: NonNegativeFloat = Field(
+        0.05, description="Random-walk process noise of S_A (1/s, variance rate)."
+    )
+    measurement_noise: PositiveFloat = Field(
+        0.05, description="Standard deviation of the on-board S_A measurement."
+    )
+    slow_down_p_risky: Fraction = Field(
+        0.5, description="Advise slow-down when P(risky or worse) ahead exceeds this."
+    )
+    stop_p_dropoff: Fraction = Field(
+        0.05, description="Advise stop-and-evade when P(drop-off) ahead exceeds this."
+    )
+    lookahead_m: PositiveFloat = Field(0.6, description="Distance ahead that advisories look at (m).")
+
+
+class WallConfig(_Section):
+    """The simulated wall: a procedural concrete surface or a saved one."""
+
+    family: Literal["normed", "realistic"] = Field("realistic", description="Generator family.")
+    roughness_class: Literal["C0", "C1", "C2", "C3"] = Field("C1", description="Roughness class.")
+    seed: int = Field(0, ge=0, description="Generator seed.")
+    size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (4.0, 4.0), description="Wall extent (x, y) (m)."
+    )
+    origin_m: tuple[float, float] = Field(
+        (-2.0, -0.5), description="Map-frame (x, y) of the wall's lower-left corner (m)."
+    )
+    resolution_m: PositiveFloat = Field(0.001, description="Wall height-grid step (m).")
+    file: Path | None = Field(
+        None, description="A saved wall (.npz) to use instead of generating one."
+    )
+
+
+class SimConfig(_Section):
+    """Simulation: wall, mission and rates."""
+
+    wall: WallConfig = WallConfig()
+    physics_rate_hz: PositiveFloat = Field(240.0, description="pybullet step rate (Hz).")
+    adhesion_rate_hz: PositiveFloat = Field(
+        60.0, description="Rate the adhesion model is evaluated under the robot (Hz)."
+    )
+    speed_m_s: PositiveFloat = Field(0.05, description="Nominal driving speed (m/s).")
+    waypoints_m: tuple[tuple[float, float], ...] = Field(
+        ((0.0, 0.4), (0.0, 2.4)), description="Mission waypoints (x, y) in the map frame (m)."
+    )
+    duration_limit_s: PositiveFloat = Field(600.0, description="Mission time limit (s).")
+
+
+class SessionConfig(_Section):
+    """A mapping session: where its data come from and where its outputs go."""
+
+    source: Literal["sim", "log"] = Field("sim", description="Live simulator or a recorded log.")
+    log_path: Path | None = Field(None, description="MCAP log to replay when source is 'log'.")
+    output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
+    run_name: str = Field("default", min_length=1, description="Name of the run folder.")
+    corridor_width_m: PositiveFloat = Field(
+        0.4, description="Width of the corridor along the planned path that gets predictions (m)."
+    )
+
+
+class ServerConfig(_Section):
+    """The HTTP API for planners."""
+
+    host: str = Field("127.0.0.1", description="Address to bind.")
+    port: int = Field(8765, ge=1, le=65535, description="TCP port.")
+    token_env: str = Field(
+        "TRAVMAP_TOKEN", description="Environment variable holding an optional bearer token."
+    )
+    max_request_bytes: int = Field(4_000_000, ge=1024, description="Largest accepted request body (bytes).")
+    max_points_per_request: int = Field(200_000, ge=1, description="Largest point batch per request.")
+
+
+class Config(_Section):
+    """The whole travmap configuration, one section per concern."""
+
+    robot: RobotGeometry = RobotGeometry()
+    adhesion: AdhesionParams = AdhesionParams()
+    camera: CameraConfig = CameraConfig()
+    map: MapConfig = MapConfig()
+    georeference: GeoreferenceConfig = GeoreferenceConfig()
+    features: FeatureConfig = FeatureConfig()
+    model: ModelConfig = ModelConfig()
+    tracker: TrackerConfig = TrackerConfig()
+    sim: SimConfig = SimConfig()
+    session: SessionConfig = SessionConfig()
+    server: ServerConfig = ServerConfig()
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def _format_errors(source: str, exc: ValidationError) -> str:
+    lines = []
+    for err in exc.errors(include_url=False):
+        path = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key (not in the schema; see `travmap config schema`)"
+        elif "input" in err and err["type"] not in ("missing",):
+            shown = repr(err["input"])
+            if len(shown) > 60:
+                shown = shown[:57] + "..."
+            msg = f"{msg} (got {shown})"
+        lines.append(f"{source}: {path}: {msg}")
+    return "\n".join(lines)
+
+
+def config_from_dict(data: dict[str, Any], source: str = "<config>") -> Config:
+    """Validate a plain mapping into a :class:`Config`; errors name ``source`` and the key path."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping of sections, got {type(data).__name__}")
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_errors(source, exc)) from None
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Read a YAML config file; ``None`` gives the built-in defaults.
+
+    Relative paths inside the file (model, wall file, log, output directory)
+    are relative to the working directory, as on any command line.
+    """
+    if path is None:
+        return Config()
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: config file not found") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read config file ({exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"{path}{where}: invalid YAML: {problem}") from None
+    if data is None:
+        data = {}
+    return config_from_dict(data, str(path))
+
+
+class _ConfigDumper(yaml.SafeDumper):
+    """Block style for sections, flow style for lists (vectors read as ``[x, y]``)."""
+
+
+_ConfigDumper.add_representer(
+    list, lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+)
+
+
+def config_to_yaml(config: Config) -> str:
+    """The effective config, every default filled in, as YAML."""
+    data = config.model_dump(mode="json")
+    return yaml.dump(data, Dumper=_ConfigDumper, sort_keys=False, width=100)
+
+
+def config_json_schema() -> dict[str, Any]:
+    """The JSON schema of :class:`Config`."""
+    return Config.model_json_schema()
