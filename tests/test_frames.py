@@ -77,7 +77,9 @@ def test_map_to_wgs84_round_trip():
     pts = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 0.0], [-3.0, 0.5, 0.01]])
     llh = geo.map_to_wgs84(pts)
     # The default origin (UTM 32N 410000 E, 5478000 N) is near Kaiserslautern.
-    assert llh[0, 0] == pytest.approx(7.76, abs=0.02) and llh[0, 1] == pytest.approx(49.44, abs=0.02)
+    assert llh[0, 0] == pytest.approx(7.76, abs=0.02) and llh[0, 1] == pytest.approx(
+        49.44, abs=0.02
+    )
     assert llh[1, 2] == pytest.approx(242.0)  # 2 m up the vertical wall
     back = Transformer.from_crs("EPSG:4979", "EPSG:32632", always_xy=True).transform(
         llh[:, 0], llh[:, 1], llh[:, 2]

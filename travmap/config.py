@@ -53,10 +53,12 @@ class RobotGeometry(_Section):
     """
 
     outer_seal_inner_radius_m: PositiveFloat = Field(
-        0.36, description="Inner radius of the outer seal annulus (m); the ring mask's inner radius."
+        0.36,
+        description="Inner radius of the outer seal annulus (m); the ring mask's inner radius.",
     )
     outer_seal_outer_radius_m: PositiveFloat = Field(
-        0.40, description="Outer radius of the outer seal annulus (m); the ring mask's outer radius."
+        0.40,
+        description="Outer radius of the outer seal annulus (m); the ring mask's outer radius.",
     )
     inner_seal_radius_m: PositiveFloat = Field(
         0.15, description="Radius of the central chamber's ring seal, r_c (m)."
@@ -68,7 +70,10 @@ class RobotGeometry(_Section):
         0.02, description="Width of each radial separator between outer chambers (m)."
     )
     n_outer_chambers: int = Field(
-        6, ge=2, le=24, description="Number of outer sector chambers (the central one comes on top)."
+        6,
+        ge=2,
+        le=24,
+        description="Number of outer sector chambers (the central one comes on top).",
     )
     first_chamber_angle_deg: float = Field(
         90.0, description="Centre angle of outer chamber 1, from body +x toward +y (deg)."
@@ -187,12 +192,18 @@ class AdhesionParams(_Section):
     pressure_share: Fraction = Field(
         0.5, description="Fraction kappa of the seal-bin pressure difference carried by the seal."
     )
-    seal_friction: NonNegativeFloat = Field(0.3, description="Sliding friction coefficient mu_s of the seal.")
+    seal_friction: NonNegativeFloat = Field(
+        0.3, description="Sliding friction coefficient mu_s of the seal."
+    )
     seal_friction_static: NonNegativeFloat = Field(
         0.4, description="Static friction coefficient mu_s,s of the seal."
     )
-    wheel_friction: NonNegativeFloat = Field(0.6, description="Wheel friction mu_w on dry concrete.")
-    wheel_friction_wet: NonNegativeFloat = Field(0.45, description="Wheel friction mu_w on wet concrete.")
+    wheel_friction: NonNegativeFloat = Field(
+        0.6, description="Wheel friction mu_w on dry concrete."
+    )
+    wheel_friction_wet: NonNegativeFloat = Field(
+        0.45, description="Wheel friction mu_w on wet concrete."
+    )
     subgrid_gap_factor: NonNegativeFloat = Field(
         1.0, description="c_r: sub-grid roughness gap = c_r * Sq_sub * exp(-q / q_0)."
     )
@@ -200,9 +211,15 @@ class AdhesionParams(_Section):
         1.0e4, description="q_0 of the sub-grid roughness gap (Pa)."
     )
     air_density_kg_m3: PositiveFloat = Field(1.2, description="Air density rho (kg/m^3).")
-    air_viscosity_pa_s: PositiveFloat = Field(1.8e-5, description="Dynamic viscosity of air mu (Pa s).")
-    discharge_coefficient: PositiveFloat = Field(0.6, description="Orifice discharge coefficient C_d.")
-    gas_constant_j_per_kg_k: PositiveFloat = Field(287.0, description="Specific gas constant of air R.")
+    air_viscosity_pa_s: PositiveFloat = Field(
+        1.8e-5, description="Dynamic viscosity of air mu (Pa s)."
+    )
+    discharge_coefficient: PositiveFloat = Field(
+        0.6, description="Orifice discharge coefficient C_d."
+    )
+    gas_constant_j_per_kg_k: PositiveFloat = Field(
+        287.0, description="Specific gas constant of air R."
+    )
     temperature_k: PositiveFloat = Field(293.0, description="Air temperature T (K).")
     n_pumps: int = Field(3, ge=1, description="Number of vacuum motors N_p in parallel.")
     pump_max_flow_m3_s: PositiveFloat = Field(
@@ -214,7 +231,9 @@ class AdhesionParams(_Section):
     pump_curve_exponent: PositiveFloat = Field(
         1.0, description="Exponent n of the pump curve Q = N_p Q_max (1 - (u/u_max)^n)."
     )
-    reservoir_volume_m3: PositiveFloat = Field(0.020, description="Vacuum reservoir volume V_r (m^3).")
+    reservoir_volume_m3: PositiveFloat = Field(
+        0.020, description="Vacuum reservoir volume V_r (m^3)."
+    )
     valve_max_area_m2: PositiveFloat = Field(
         4.0e-4, description="Fully open valve area per chamber, A_v,max (m^2)."
     )
@@ -231,10 +250,16 @@ class AdhesionParams(_Section):
     d_max_m: PositiveFloat = Field(
         0.11, description="S_A: distance of the point of downforce that scores 1 (m) (= r_w/2)."
     )
-    fz_min_n: PositiveFloat = Field(1100.0, description="S_A: downforce that scores 1, F_z,min (N).")
-    fz_max_n: PositiveFloat = Field(1600.0, description="S_A: downforce that scores 0, F_z,max (N).")
+    fz_min_n: PositiveFloat = Field(
+        1100.0, description="S_A: downforce that scores 1, F_z,min (N)."
+    )
+    fz_max_n: PositiveFloat = Field(
+        1600.0, description="S_A: downforce that scores 0, F_z,max (N)."
+    )
     score_safe_max: Fraction = Field(0.25, description="Class 'safe' when S_A <= this value.")
-    score_dropoff_above: Fraction = Field(0.99, description="Class 'drop-off' when S_A > this value.")
+    score_dropoff_above: Fraction = Field(
+        0.99, description="Class 'drop-off' when S_A > this value."
+    )
 
     @model_validator(mode="after")
     def _check_thresholds(self) -> AdhesionParams:
@@ -272,7 +297,9 @@ class CameraConfig(_Section):
         60.0, gt=1, lt=170, description="Vertical field of view; sets fy = (H/2)/tan(fov/2) (deg)."
     )
     fx_px: float | None = Field(None, gt=0, description="Focal length x (px); default fy_px.")
-    fy_px: float | None = Field(None, gt=0, description="Focal length y (px); default from vertical_fov_deg.")
+    fy_px: float | None = Field(
+        None, gt=0, description="Focal length y (px); default from vertical_fov_deg."
+    )
     cx_px: float | None = Field(None, description="Principal point x (px); default (W - 1)/2.")
     cy_px: float | None = Field(None, description="Principal point y (px); default (H - 1)/2.")
     baseline_m: PositiveFloat = Field(0.12, description="Stereo baseline b (m).")
@@ -291,7 +318,9 @@ class CameraConfig(_Section):
     min_depth_m: PositiveFloat = Field(0.2, description="Depths below this are invalid (m).")
     max_depth_m: PositiveFloat = Field(3.0, description="Depths beyond this are invalid (m).")
     frame_rate_hz: PositiveFloat = Field(5.0, description="Camera frame rate (Hz).")
-    sgbm_num_disparities: int = Field(96, ge=16, description="SGBM disparity range (px), multiple of 16.")
+    sgbm_num_disparities: int = Field(
+        96, ge=16, description="SGBM disparity range (px), multiple of 16."
+    )
     sgbm_block_size: int = Field(5, ge=1, description="SGBM block size (px), odd.")
 
     @field_validator("sgbm_num_disparities")
@@ -319,7 +348,9 @@ class CameraConfig(_Section):
     @property
     def intrinsics(self) -> np.ndarray:
         """The 3x3 pinhole matrix K (px)."""
-        fy = self.fy_px or (self.height_px / 2.0) / math.tan(math.radians(self.vertical_fov_deg) / 2)
+        fy = self.fy_px or (self.height_px / 2.0) / math.tan(
+            math.radians(self.vertical_fov_deg) / 2
+        )
         fx = self.fx_px or fy
         cx = self.cx_px if self.cx_px is not None else (self.width_px - 1) / 2.0
         cy = self.cy_px if self.cy_px is not None else (self.height_px - 1) / 2.0
@@ -361,8 +392,12 @@ class MapConfig(_Section):
     interpolation_variance_gain: NonNegativeFloat = Field(
         1.0, description="g in var = var_neighbours + (g Sdq_local d)^2 for interpolated cells."
     )
-    keyframe_distance_m: PositiveFloat = Field(0.05, description="Keyframe spacing by distance (m).")
-    keyframe_angle_deg: PositiveFloat = Field(5.0, description="Keyframe spacing by rotation (deg).")
+    keyframe_distance_m: PositiveFloat = Field(
+        0.05, description="Keyframe spacing by distance (m)."
+    )
+    keyframe_angle_deg: PositiveFloat = Field(
+        5.0, description="Keyframe spacing by rotation (deg)."
+    )
     refuse_translation_m: PositiveFloat = Field(
         0.002, description="Re-fuse a keyframe's cells when the smoother moves it further (m)."
     )
@@ -395,7 +430,8 @@ class GeoreferenceConfig(_Section):
         description="Map origin in the CRS: easting, northing, height (m).",
     )
     wall_normal_azimuth_deg: float = Field(
-        180.0, description="Horizontal direction the wall faces (its normal), clockwise from north (deg)."
+        180.0,
+        description="Horizontal direction the wall faces (its normal), clockwise from north (deg).",
     )
     wall_inclination_deg: float = Field(
         90.0,
@@ -403,12 +439,15 @@ class GeoreferenceConfig(_Section):
         le=180,
         description="Angle between the wall normal and the upward vertical: floor 0, wall 90, ceiling 180 (deg).",
     )
-    T_geo_map: tuple[
-        tuple[float, float, float, float],
-        tuple[float, float, float, float],
-        tuple[float, float, float, float],
-        tuple[float, float, float, float],
-    ] | None = Field(None, description="Explicit 4x4 T_geo_map; overrides the wall description.")
+    T_geo_map: (
+        tuple[
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+        ]
+        | None
+    ) = Field(None, description="Explicit 4x4 T_geo_map; overrides the wall description.")
 
     @field_validator("crs")
     @classmethod
@@ -512,7 +551,9 @@ class TrackerConfig(_Section):
     stop_p_dropoff: Fraction = Field(
         0.05, description="Advise stop-and-evade when P(drop-off) ahead exceeds this."
     )
-    lookahead_m: PositiveFloat = Field(0.6, description="Distance ahead that advisories look at (m).")
+    lookahead_m: PositiveFloat = Field(
+        0.6, description="Distance ahead that advisories look at (m)."
+    )
 
 
 class WallConfig(_Section):
@@ -568,8 +609,12 @@ class ServerConfig(_Section):
     token_env: str = Field(
         "TRAVMAP_TOKEN", description="Environment variable holding an optional bearer token."
     )
-    max_request_bytes: int = Field(4_000_000, ge=1024, description="Largest accepted request body (bytes).")
-    max_points_per_request: int = Field(200_000, ge=1, description="Largest point batch per request.")
+    max_request_bytes: int = Field(
+        4_000_000, ge=1024, description="Largest accepted request body (bytes)."
+    )
+    max_points_per_request: int = Field(
+        200_000, ge=1, description="Largest point batch per request."
+    )
 
 
 class Config(_Section):
@@ -610,7 +655,9 @@ def _format_errors(source: str, exc: ValidationError) -> str:
 def config_from_dict(data: dict[str, Any], source: str = "<config>") -> Config:
     """Validate a plain mapping into a :class:`Config`; errors name ``source`` and the key path."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{source}: the top level must be a mapping of sections, got {type(data).__name__}")
+        raise ConfigError(
+            f"{source}: the top level must be a mapping of sections, got {type(data).__name__}"
+        )
     try:
         return Config.model_validate(data)
     except ValidationError as exc:
@@ -649,7 +696,8 @@ class _ConfigDumper(yaml.SafeDumper):
 
 
 _ConfigDumper.add_representer(
-    list, lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+    list,
+    lambda dumper, data: dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True),
 )
 
 

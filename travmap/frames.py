@@ -31,7 +31,9 @@ def check_rigid(T: np.ndarray, name: str = "T", tol: float = 1e-6) -> np.ndarray
         raise ValueError(f"{name}: the last row must be [0, 0, 0, 1], got {T[3].tolist()}")
     R = T[:3, :3]
     if not np.allclose(R.T @ R, np.eye(3), atol=tol) or np.linalg.det(R) < 0:
-        raise ValueError(f"{name}: the rotation block is not a proper rotation (R^T R != I or det < 0)")
+        raise ValueError(
+            f"{name}: the rotation block is not a proper rotation (R^T R != I or det < 0)"
+        )
     return T
 
 

@@ -69,9 +69,7 @@ def test_class_thresholds_exact():
     assert classify(np.array([np.nan]))[0] == AdhesionClass.UNKNOWN
 
 
-@given(
-    st.floats(0, 5000), st.floats(-1, 1), st.floats(-1, 1)
-)
+@given(st.floats(0, 5000), st.floats(-1, 1), st.floats(-1, 1))
 def test_score_is_in_unit_interval_and_monotone_in_force(fz, x, y):
     s = adhesion_score(fz, x, y)
     assert 0.0 <= s <= 1.0
