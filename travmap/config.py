@@ -76,7 +76,9 @@ class RobotGeometry(_Section):
         description="Number of outer sector chambers (the central one comes on top).",
     )
     first_chamber_angle_deg: float = Field(
-        90.0, description="Centre angle of outer chamber 1, from body +x toward +y (deg)."
+        30.0,
+        description="Centre angle of outer chamber 1, from body +x toward +y (deg); the others follow "
+        "every 360/n deg (default: 30, 90, ..., 330; chamber 6 at 330 deg as in the spec's scenarios).",
     )
     chamber_height_m: PositiveFloat = Field(
         0.03, description="Chamber height; chamber volume = area x height (m)."
@@ -246,6 +248,17 @@ class AdhesionParams(_Section):
     )
     inner_seal_gap_m: NonNegativeFloat = Field(
         50e-6, description="Effective gap under the inner seals between chambers (m)."
+    )
+    seal_line_spacing_m: PositiveFloat = Field(
+        0.002,
+        description="Spacing of the radial lines that sample the outer seal, at its outer edge (m).",
+    )
+    seal_radial_spacing_m: PositiveFloat = Field(
+        0.001,
+        description="Sample spacing along each radial line across the seal, and in wheel patches (m).",
+    )
+    network_iterations: int = Field(
+        3, ge=1, le=20, description="Iterations of gap <-> pressure (steps B-D of the model)."
     )
     d_max_m: PositiveFloat = Field(
         0.11, description="S_A: distance of the point of downforce that scores 1 (m) (= r_w/2)."

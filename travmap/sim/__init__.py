@@ -1,0 +1,1 @@
+"""Simulation: procedural walls, the pybullet world, missions, datasets."""
