@@ -1060,7 +1060,6 @@ def _pose_kernel(
     r_in = radii[0]
     r_out = radii[n_r - 1]
     seal_w = r_out - r_in
-    n_outer = n_ch - 1
     n_levels = 24  # = N_PRESSURE_LEVELS
     levels = np.empty(n_levels)
     for m in range(n_levels):
@@ -1376,28 +1375,20 @@ def reynolds_leakage(
         g_tan = harmonic(k, np.roll(k, -1, axis=0)) * dr / (r[None, :] * dtheta)
         g_in = k[:, 0] * r_in_m * dtheta / (0.5 * dr)
         g_out = k[:, -1] * r_out_m * dtheta / (0.5 * dr)
-        rows, cols, vals = [], [], []
-
-        def couple(i, j, g):
-            rows.extend([i, j, i, j])
-            cols.extend([i, j, j, i])
-            vals.extend([g, g, -g, -g])
-
-        couple(idx[:, :-1].ravel(), idx[:, 1:].ravel(), g_rad.ravel())
-        couple(idx.ravel(), np.roll(idx, -1, axis=0).ravel(), g_tan.ravel())
+        # Each face between cells i and j adds g to both diagonals and -g off the diagonal.
+        face_i = np.concatenate([idx[:, :-1].ravel(), idx.ravel()])
+        face_j = np.concatenate([idx[:, 1:].ravel(), np.roll(idx, -1, axis=0).ravel()])
+        face_g = np.concatenate([g_rad.ravel(), g_tan.ravel()])
         diag = np.zeros(n_theta * n_r)
+        np.add.at(diag, face_i, face_g)
+        np.add.at(diag, face_j, face_g)
         diag[idx[:, 0]] += g_in
         diag[idx[:, -1]] += g_out
-        rows.append(np.arange(diag.size))
-        cols.append(np.arange(diag.size))
-        vals.append(diag)
+        cells = np.arange(diag.size)
         matrix = coo_matrix(
             (
-                np.concatenate([np.atleast_1d(v) for v in vals]),
-                (
-                    np.concatenate([np.atleast_1d(v) for v in rows]),
-                    np.concatenate([np.atleast_1d(v) for v in cols]),
-                ),
+                np.concatenate([diag, -face_g, -face_g]),
+                (np.concatenate([cells, face_i, face_j]), np.concatenate([cells, face_j, face_i])),
             ),
             shape=(diag.size, diag.size),
         ).tocsr()
