@@ -55,3 +55,10 @@ def test_config_reference_matches_the_committed_docs(repo_root, capsys):
     generated = capsys.readouterr().out
     committed = (repo_root / "docs" / "config-reference.md").read_text()
     assert generated == committed, "docs/config-reference.md is stale: run `make docs`"
+
+
+def test_public_api_is_reexported():
+    import travmap
+
+    for name in travmap.__all__:
+        assert getattr(travmap, name) is not None

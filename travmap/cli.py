@@ -54,6 +54,64 @@ def _root(
     """Traversability mapping for negative-pressure wall-climbing robots."""
 
 
+@app.command("run")
+def run(
+    config: Annotated[Path, typer.Argument(help="YAML config of the mission.")],
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
+    ] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Run the configured mission and write its outputs under [bold]session.output_dir/run_name[/bold].
+
+    [yellow]Today this is the ground-truth survey[/yellow]: the live mapping pipeline (stereo,
+    elevation map, learned prediction, tracker) is not built yet. The survey generates or loads
+    the wall, evaluates the seal/chamber/pump model at every pose along the waypoints (true S_A,
+    drop-offs and their causes) and the 13 ring features on the true surface.
+    """
+    from travmap.survey import run_survey, write_survey
+
+    cfg = load_config(config)
+    out_dir = Path(cfg.session.output_dir) / cfg.session.run_name
+    if not quiet and not as_json:
+        console.print(
+            "[yellow]note:[/yellow] the live mapping session is not built yet; running the "
+            "ground-truth survey of the mission instead."
+        )
+    with console.status(
+        "generating the wall and evaluating the adhesion physics ...", spinner="dots"
+    ) as status:
+        if quiet or as_json:
+            status.stop()
+        result = run_survey(cfg)
+        written = write_survey(result, cfg, out_dir)
+    report = json.loads((out_dir / "survey.json").read_text())
+    if as_json:
+        typer.echo(json.dumps(report, indent=2))
+        return
+    if quiet:
+        typer.echo(str(out_dir))
+        return
+    from rich.table import Table
+
+    table = Table(title=f"ground-truth survey: {cfg.session.run_name}", show_header=False)
+    table.add_row(
+        "wall",
+        f"{report['wall']['family']} {report['wall']['roughness_class']}, seed {report['wall']['seed']}",
+    )
+    table.add_row("path", f"{report['path_length_m']:.2f} m, {report['poses']} poses")
+    table.add_row(
+        "true S_A", "min {min:.2f} / median {median:.2f} / max {max:.2f}".format(**report["s_a"])
+    )
+    table.add_row("classes", ", ".join(f"{k} {v}" for k, v in report["classes"].items()))
+    causes = ", ".join(f"{k} {v}" for k, v in report["drop_off_causes"].items()) or "none"
+    table.add_row("drop-offs", f"{report['drop_offs']} ({causes})")
+    table.add_row("time", ", ".join(f"{k} {v:.1f} s" for k, v in report["timings_s"].items()))
+    console.print(table)
+    for path in written:
+        console.print(f"wrote {path}")
+
+
 @config_app.command("show")
 def config_show(config: ConfigArg = None) -> None:
     """Print the effective config (every default filled in) as YAML."""

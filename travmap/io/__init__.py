@@ -1,0 +1,1 @@
+"""Input and output: files written atomically, logs, rasters, model and map files."""
