@@ -587,19 +587,83 @@ class WallConfig(_Section):
     )
 
 
+class SensorNoiseConfig(_Section):
+    """Noise models of the simulated robot's sensors (what the perception stages must cope with)."""
+
+    depth_noise: bool = Field(True, description="Add the stereo noise model to rendered depth.")
+    odometry_noise_fraction: NonNegativeFloat = Field(
+        0.01, description="Wheel odometry: standard deviation per metre travelled, as a fraction."
+    )
+    odometry_slip_fraction: NonNegativeFloat = Field(
+        0.02, description="Wheel odometry: systematic under-reading from wheel slip, as a fraction."
+    )
+    odometry_heading_noise_deg_per_m: NonNegativeFloat = Field(
+        0.5, description="Wheel odometry: heading random walk (deg per sqrt(m))."
+    )
+    injected_slips: tuple[tuple[float, float, float], ...] = Field(
+        (), description="Odometry jumps to inject: (time_s, dx_m, dy_m) added to the odometry once."
+    )
+    inclinometer_noise_deg: NonNegativeFloat = Field(0.05, description="Inclinometer noise (deg).")
+    fix_rate_hz: NonNegativeFloat = Field(
+        1.0, description="Georeference fixes (a prism tracked by a total station) per second; 0 = none."
+    )
+    fix_noise_m: NonNegativeFloat = Field(0.002, description="Noise of a fix per axis (m).")
+    prism_offset_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.6), description="The prism on the robot, in the body frame B (m)."
+    )
+    pressure_noise_pa: NonNegativeFloat = Field(20.0, description="Chamber pressure sensor noise (Pa).")
+    wheel_load_noise_n: NonNegativeFloat = Field(5.0, description="Wheel load cell noise (N).")
+
+
+class MissionConfig(_Section):
+    """The scripted mission: a path (waypoints, or a lawnmower over a region) and its speed."""
+
+    kind: Literal["waypoints", "lawnmower"] = Field("waypoints", description="How the path is given.")
+    waypoints_m: tuple[tuple[float, float], ...] = Field(
+        ((0.0, 0.4), (0.0, 2.4)), description="Waypoints (x, y) in the map frame (m), for kind 'waypoints'."
+    )
+    region_m: tuple[float, float, float, float] = Field(
+        (-0.5, 0.5, 0.5, 2.0), description="Lawnmower region (x_min, y_min, x_max, y_max) of the robot centre (m)."
+    )
+    lane_spacing_m: PositiveFloat = Field(0.4, description="Lawnmower lane spacing (m).")
+    speed_m_s: PositiveFloat = Field(0.05, description="Nominal driving speed (m/s).")
+    slow_speed_m_s: PositiveFloat = Field(0.02, description="Speed under a slow-down advisory (m/s).")
+    goal_tolerance_m: PositiveFloat = Field(0.02, description="A waypoint counts as reached within this (m).")
+    duration_limit_s: PositiveFloat = Field(1200.0, description="Mission time limit (simulated s).")
+
+
 class SimConfig(_Section):
-    """Simulation: wall, mission and rates."""
+    """Simulation: wall, mission, rates, renderer, sensors."""
 
     wall: WallConfig = WallConfig()
-    physics_rate_hz: PositiveFloat = Field(240.0, description="pybullet step rate (Hz).")
+    mission: MissionConfig = MissionConfig()
+    sensors: SensorNoiseConfig = SensorNoiseConfig()
+    physics_rate_hz: PositiveFloat = Field(
+        120.0, description="pybullet step rate (Hz); 120 Hz tracks as well as 240 Hz at 1.4x the speed."
+    )
     adhesion_rate_hz: PositiveFloat = Field(
-        60.0, description="Rate the adhesion model is evaluated under the robot (Hz)."
+        20.0, description="Rate the adhesion model is evaluated under the robot (Hz)."
     )
-    speed_m_s: PositiveFloat = Field(0.05, description="Nominal driving speed (m/s).")
-    waypoints_m: tuple[tuple[float, float], ...] = Field(
-        ((0.0, 0.4), (0.0, 2.4)), description="Mission waypoints (x, y) in the map frame (m)."
+    physics_resolution_m: PositiveFloat = Field(
+        0.01, description="Cell size of the pybullet collision heightfield (m); the adhesion model uses the full wall."
     )
-    duration_limit_s: PositiveFloat = Field(600.0, description="Mission time limit (s).")
+    renderer: Literal["open3d", "pybullet"] = Field(
+        "open3d", description="Depth and image renderer: open3d raycasting or pybullet's TinyRenderer."
+    )
+    render_resolution_m: PositiveFloat = Field(
+        0.002, description="Cell size of the wall mesh the camera renders (m)."
+    )
+    record_depth: bool = Field(True, description="Record the (noisy) depth image of each frame.")
+    record_stereo: bool = Field(False, description="Also record the left/right grey images for stereo matching.")
+    texture_seed: int = Field(0, ge=0, description="Seed of the wall's visual texture.")
+    wheel_radius_m: PositiveFloat = Field(0.05, description="Radius of the (spherical) simulated wheels (m).")
+    wheel_torque_nm: PositiveFloat = Field(25.0, description="Drive torque limit per wheel (N m).")
+    chassis_clearance_m: PositiveFloat = Field(
+        0.045, description="Gap between the wall plane and the chassis underside (the seal spans it) (m)."
+    )
+    dropoff_persistence_s: PositiveFloat = Field(
+        0.25, description="A drop-off condition of the adhesion model lasting this long is a drop-off (s)."
+    )
 
 
 class SessionConfig(_Section):

@@ -30,6 +30,7 @@ Underpressures u = p_atm - p (Pa) are positive. SI units throughout.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -79,6 +80,11 @@ class SealLayout:
 
     @classmethod
     def build(cls, geometry: RobotGeometry, params: AdhesionParams) -> SealLayout:
+        """The layout for a geometry and parameters (cached: both are immutable)."""
+        return _build_layout(geometry, params)
+
+    @classmethod
+    def _build(cls, geometry: RobotGeometry, params: AdhesionParams) -> SealLayout:
         r_in, r_out = geometry.outer_seal_inner_radius_m, geometry.outer_seal_outer_radius_m
         n = geometry.n_outer_chambers
         n_lines = max(int(math.ceil(2 * math.pi * r_out / params.seal_line_spacing_m)), 4 * n)
@@ -145,6 +151,11 @@ class SealLayout:
     @property
     def seal_area_m2(self) -> float:
         return math.pi * (self.r_out_m**2 - self.r_in_m**2)
+
+
+@functools.lru_cache(maxsize=32)
+def _build_layout(geometry: RobotGeometry, params: AdhesionParams) -> SealLayout:
+    return SealLayout._build(geometry, params)
 
 
 # ----------------------------------------------------------------------------- envelope
@@ -280,6 +291,8 @@ class AdhesionResult:
     flags: dict[str, np.ndarray]
     drop_off: np.ndarray
     cause: np.ndarray
+    moment_chamber: np.ndarray | None = None  # (N, 2) sum F_i r_i in B (N m)
+    moment_seal: np.ndarray | None = None  # (N, 2) first moment of the seal's elastic load in B (N m)
 
     @property
     def total_leak(self) -> np.ndarray:
@@ -656,6 +669,8 @@ def _mechanics(
         flags=flag_dict,
         drop_off=cause != 0,
         cause=cause,
+        moment_chamber=m_ch,
+        moment_seal=np.asarray(seal_moment, dtype=float),
     )
 
 

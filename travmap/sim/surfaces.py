@@ -201,6 +201,19 @@ class Wall:
             raise TravmapError(f"{path}: cannot read wall file ({exc})") from None
 
 
+def downsample_mean(heights: np.ndarray, factor: int) -> np.ndarray:
+    """Block means of factor x factor cells, [row = y, col = x] (the surface on a coarser grid).
+
+    Cell (iy, ix) of the result covers cells [factor iy, factor (iy + 1)) x [factor ix, ...)
+    of the input, so the origin stays the same; a partial last block is dropped.
+    """
+    if factor < 1:
+        raise ValueError(f"factor must be >= 1, got {factor}")
+    ny, nx = (heights.shape[0] // factor) * factor, (heights.shape[1] // factor) * factor
+    blocks = heights[:ny, :nx].reshape(ny // factor, factor, nx // factor, factor)
+    return blocks.mean(axis=(1, 3))
+
+
 # ----------------------------------------------------------------------------- random fields
 
 

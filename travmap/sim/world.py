@@ -1,0 +1,390 @@
+"""The pybullet world: a wall of any inclination and a CROMSCI-like robot held by its adhesion model.
+
+Frames: the pybullet world frame IS the map frame M (x along the wall, y up
+the wall, z the wall normal toward the robot). The wall is a collision
+heightfield in the world x-y plane; the wall's inclination enters only
+through the gravity vector, which is g times the map-frame gravity direction
+of the georeference (so floors, walls and overhangs need no rotated terrain).
+
+The robot: a chassis disc of the outer seal's radius (mass and inertia from
+:class:`RobotGeometry`: the disc's inertia at the configured mass, its centre
+of gravity at ``cog_height_m``), and three wheel units at ``wheel_circle_radius_m``,
+each a steering joint (about body z) carrying a driven spherical wheel: an
+omnidirectional swerve drive. Every adhesion step the seal/chamber/pump model
+(:mod:`travmap.adhesion.physics`) is evaluated on the TRUE wall at the current
+planar pose; its net suction (chamber force minus the seal's elastic reaction)
+is applied to the chassis at the point that reproduces the model's moment, and
+the seal's friction opposes the chassis' motion. Wheel loads and wheel
+friction then come from pybullet's contacts.
+
+Physics resolution: the collision heightfield has ``physics_resolution_m`` cells
+(default 10 mm). The wheels only need the wall's macro shape (steps, spalls,
+waviness); everything finer acts through the adhesion model, which reads the
+full-resolution wall. 10 mm keeps the heightfield of a 2 m x 3 m wall at
+200 x 300 samples: fast contacts and a small mesh for the renderer.
+
+A drop-off is a physical event. It is recorded when the dynamics show it
+(the robot slides downhill against its command, its wheels leave the wall, or
+it tips), or when the quasi-static model's drop-off condition (slip, detach, or
+wheel lift-off with climbing impossible) holds for ``dropoff_persistence_s``:
+the rigid-body dynamics cannot show a seal peeling off by themselves.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from travmap.adhesion.physics import GRAVITY_M_S2, AdhesionResult, PreparedWall, evaluate, prepare_wall
+from travmap.frames import Georeference
+from travmap.sim.surfaces import Wall, downsample_mean
+
+SLIDE_THRESHOLD_M = 0.03
+TIP_THRESHOLD_RAD = math.radians(20.0)
+LIFT_THRESHOLD_M = 0.05
+
+
+@dataclass
+class DropOffEvent:
+    """A drop-off: when, where, what the dynamics showed, and the model's causes."""
+
+    time_s: float
+    pose: tuple[float, float, float]
+    symptom: str  # "slid", "detached", "tipped" or "adhesion lost" (the model's condition persisted)
+    causes: list[str] = field(default_factory=list)
+    s_a: float = float("nan")
+
+    def as_dict(self) -> dict:
+        return {"time_s": self.time_s, "pose": list(self.pose), "symptom": self.symptom, "causes": self.causes,
+                "s_a": self.s_a}
+
+
+class World:
+    """A pybullet (DIRECT) simulation of the robot on a wall. Call :meth:`close` when done."""
+
+    def __init__(self, wall: Wall, config, prepared: PreparedWall | None = None):
+        import pybullet
+
+        self.p = pybullet
+        self.config = config
+        self.sim = config.sim
+        self.geometry = config.robot
+        self.wall = wall
+        self.prepared = prepared if prepared is not None else prepare_wall(wall, config.adhesion)
+        geo = Georeference.from_config(config.georeference)
+        self.inclination_rad = geo.inclination_rad
+        self.downhill = tuple(geo.downhill_direction_map)
+        self.gravity_map = GRAVITY_M_S2 * geo.gravity_direction_map
+        self.client = pybullet.connect(pybullet.DIRECT)
+        p, cid = pybullet, self.client
+        p.resetSimulation(physicsClientId=cid)
+        p.setGravity(*self.gravity_map, physicsClientId=cid)
+        self.dt = 1.0 / self.sim.physics_rate_hz
+        p.setTimeStep(self.dt, physicsClientId=cid)
+        p.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=cid)
+        self.terrain = self._make_terrain()
+        self.robot, self.steer_joints, self.wheel_joints = self._make_robot()
+        # The chassis never touches the wall in the model (the seal spans the clearance and acts
+        # through the adhesion model); testing its 0.8 m disc against thousands of heightfield
+        # triangles would triple the cost of every step. Only the wheels collide.
+        p.setCollisionFilterPair(self.robot, self.terrain, -1, -1, 0, physicsClientId=cid)
+        self.time_s = 0.0
+        self._step = 0
+        self._adhesion_every = max(int(round(self.sim.physics_rate_hz / self.sim.adhesion_rate_hz)), 1)
+        self.adhesion: AdhesionResult | None = None
+        self._suction = (0.0, np.zeros(2), 0.0)
+        self._model_drop_since: float | None = None
+        self._command = (0.0, 0.0, 0.0)
+        self._velocity_integral = np.zeros(3)
+        self._unexpected_downhill_m = 0.0
+        self.drop_off: DropOffEvent | None = None
+        self.n_adhesion_evaluations = 0
+
+    # ------------------------------------------------------------------ construction
+
+    def _make_terrain(self) -> int:
+        p, cid = self.p, self.client
+        factor = max(int(round(self.sim.physics_resolution_m / self.wall.resolution_m)), 1)
+        heights = downsample_mean(self.wall.heights_m, factor)
+        res = self.wall.resolution_m * factor
+        ny, nx = heights.shape
+        # numHeightfieldRows counts samples along x (the fast index of hm[y, x]).
+        shape = p.createCollisionShape(
+            p.GEOM_HEIGHTFIELD, meshScale=[res, res, 1.0], heightfieldData=heights.ravel().tolist(),
+            numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid,
+        )
+        # Bullet centres the grid and re-centres heights around (min + max) / 2.
+        base = [self.wall.origin_m[0] + 0.5 * nx * res, self.wall.origin_m[1] + 0.5 * ny * res,
+                0.5 * (float(heights.min()) + float(heights.max()))]
+        terrain = p.createMultiBody(0, shape, basePosition=base, physicsClientId=cid)
+        p.changeDynamics(terrain, -1, lateralFriction=1.0, physicsClientId=cid)
+        self.terrain_resolution_m = res
+        self.terrain_heights = heights
+        return terrain
+
+    def _make_robot(self) -> tuple[int, list[int], list[int]]:
+        p, cid, g, s = self.p, self.client, self.geometry, self.sim
+        r_wheel = s.wheel_radius_m
+        chassis_h = 0.06
+        self._base_height = s.chassis_clearance_m + 0.5 * chassis_h  # chassis centre above the wall plane
+        chassis = p.createCollisionShape(p.GEOM_CYLINDER, radius=g.outer_seal_outer_radius_m, height=chassis_h,
+                                         physicsClientId=cid)
+        visual = p.createVisualShape(p.GEOM_CYLINDER, radius=g.outer_seal_outer_radius_m, length=chassis_h,
+                                     rgbaColor=[0.2, 0.4, 0.8, 1.0], physicsClientId=cid)
+        wheel = p.createCollisionShape(p.GEOM_SPHERE, radius=r_wheel, physicsClientId=cid)
+        wheel_mass, steer_mass = 1.5, 0.5
+        base_mass = g.mass_kg - 3 * (wheel_mass + steer_mass)
+        z_wheel = r_wheel - self._base_height  # wheel centre in the base frame
+        masses, col, vis, pos, orn, inert_pos, inert_orn, parents, types, axes = ([] for _ in range(10))
+        for k in range(3):
+            x, y = g.wheel_positions_m[k]
+            # steering link: a revolute joint about body z at the wheel
+            masses.append(steer_mass)
+            col.append(-1)
+            vis.append(-1)
+            pos.append([float(x), float(y), z_wheel])
+            orn.append([0, 0, 0, 1])
+            inert_pos.append([0, 0, 0])
+            inert_orn.append([0, 0, 0, 1])
+            parents.append(0)
+            types.append(p.JOINT_REVOLUTE)
+            axes.append([0, 0, 1])
+            # wheel: a revolute joint about the steering link's y (the axle)
+            masses.append(wheel_mass)
+            col.append(wheel)
+            vis.append(-1)
+            pos.append([0, 0, 0])
+            orn.append([0, 0, 0, 1])
+            inert_pos.append([0, 0, 0])
+            inert_orn.append([0, 0, 0, 1])
+            parents.append(len(masses) - 1)
+            types.append(p.JOINT_REVOLUTE)
+            axes.append([0, 1, 0])
+        cog = [g.cog_offset_m[0], g.cog_offset_m[1], g.cog_height_m - self._base_height]
+        # pybullet reports and sets the base's CENTRE OF MASS, not its link frame: keep the offset.
+        self._inertial_offset = np.asarray(cog, dtype=float)
+        robot = p.createMultiBody(
+            baseMass=base_mass, baseCollisionShapeIndex=chassis, baseVisualShapeIndex=visual,
+            basePosition=[0, 0, self._base_height], baseInertialFramePosition=cog,
+            linkMasses=masses, linkCollisionShapeIndices=col, linkVisualShapeIndices=vis,
+            linkPositions=pos, linkOrientations=orn, linkInertialFramePositions=inert_pos,
+            linkInertialFrameOrientations=inert_orn, linkParentIndices=parents, linkJointTypes=types,
+            linkJointAxis=axes, physicsClientId=cid,
+        )
+        steer = [0, 2, 4]
+        wheels = [1, 3, 5]
+        for j in wheels:
+            p.changeDynamics(robot, j, lateralFriction=self.config.adhesion.wheel_friction, spinningFriction=0.001,
+                             rollingFriction=0.0, physicsClientId=cid)
+        p.changeDynamics(robot, -1, lateralFriction=self.config.adhesion.seal_friction, linearDamping=0.0,
+                         angularDamping=0.0, physicsClientId=cid)
+        for j in steer:  # no collision shape, so give the steering links a real inertia
+            p.changeDynamics(robot, j, localInertiaDiagonal=[1e-3, 1e-3, 1e-3], physicsClientId=cid)
+        for j in steer + wheels:
+            p.setJointMotorControl2(robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=cid)
+        return robot, steer, wheels
+
+    # ------------------------------------------------------------------ state
+
+    def surface_height(self, x_m: float, y_m: float) -> float:
+        """Height of the collision terrain at (x, y) (m), nearest cell."""
+        res = self.terrain_resolution_m
+        col = int(np.clip((x_m - self.wall.origin_m[0]) / res, 0, self.terrain_heights.shape[1] - 1))
+        row = int(np.clip((y_m - self.wall.origin_m[1]) / res, 0, self.terrain_heights.shape[0] - 1))
+        return float(self.terrain_heights[row, col])
+
+    def reset(self, x_m: float, y_m: float, yaw_rad: float) -> None:
+        """Place the robot at a planar pose, wheels on the wall, at rest."""
+        z = self.surface_height(x_m, y_m) + self._base_height + 0.002
+        orn = self.p.getQuaternionFromEuler([0, 0, yaw_rad])
+        R = np.asarray(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        com = np.array([x_m, y_m, z]) + R @ self._inertial_offset
+        self.p.resetBasePositionAndOrientation(self.robot, com.tolist(), orn, physicsClientId=self.client)
+        self.p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        for j in self.steer_joints + self.wheel_joints:
+            self.p.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=self.client)
+        self._unexpected_downhill_m = 0.0
+        self._model_drop_since = None
+        self.drop_off = None
+        self.command(0.0, 0.0, 0.0)  # wheels braked
+        self._update_adhesion()
+
+    def base_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(chassis frame origin (3,), rotation R_map_body (3, 3), linear velocity of the centre of
+        mass (3,), angular velocity (3,)), all in M."""
+        com, orn = self.p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
+        lin, ang = self.p.getBaseVelocity(self.robot, physicsClientId=self.client)
+        R = np.asarray(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.asarray(com) - R @ self._inertial_offset, R, np.asarray(lin), np.asarray(ang)
+
+    def planar_pose(self) -> np.ndarray:
+        """(x, y, yaw) of the robot centre on the wall plane (m, m, rad)."""
+        pos, R, _, _ = self.base_state()
+        centre = pos - R[:, 2] * self._base_height  # the body origin on the wall plane
+        return np.array([centre[0], centre[1], math.atan2(R[1, 0], R[0, 0])])
+
+    def T_map_body(self) -> np.ndarray:
+        """The robot's pose as a 4x4 transform, body origin on the wall plane."""
+        pos, R, _, _ = self.base_state()
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = pos - R[:, 2] * self._base_height
+        return T
+
+    # ------------------------------------------------------------------ stepping
+
+    def command(self, vx_m_s: float, vy_m_s: float, omega_rad_s: float) -> None:
+        """Body-frame velocity command (m/s, m/s, rad/s), tracked by a PI loop on the measured motion."""
+        if (vx_m_s, vy_m_s, omega_rad_s) == (0.0, 0.0, 0.0) or self._command == (0.0, 0.0, 0.0):
+            self._velocity_integral = np.zeros(3)
+        self._command = (vx_m_s, vy_m_s, omega_rad_s)
+        self._drive(vx_m_s, vy_m_s, omega_rad_s)
+
+    def _track_velocity(self) -> None:
+        """PI correction of the wheel targets so that the body follows the command.
+
+        pybullet's velocity motors are soft constraints that undershoot under load
+        (about 25 % here); a motor controller on a real robot closes this loop.
+        """
+        if self._command == (0.0, 0.0, 0.0):
+            return
+        _, R, lin, ang = self.base_state()
+        measured = np.array([*(R[:, :2].T @ lin)[:2], float(ang @ R[:, 2])])
+        error = np.asarray(self._command) - measured
+        self._velocity_integral = np.clip(self._velocity_integral + error / self.sim.adhesion_rate_hz, -0.2, 0.2)
+        corrected = np.asarray(self._command) + 0.5 * error + 2.0 * self._velocity_integral
+        self._drive(*corrected)
+
+    def _drive(self, vx_m_s: float, vy_m_s: float, omega_rad_s: float) -> None:
+        """Inverse kinematics of the swerve drive: steering angles and wheel speeds."""
+        p, cid = self.p, self.client
+        r_wheel = self.sim.wheel_radius_m
+        for k, (sj, wj) in enumerate(zip(self.steer_joints, self.wheel_joints, strict=True)):
+            x, y = self.geometry.wheel_positions_m[k]
+            vx, vy = vx_m_s - omega_rad_s * y, vy_m_s + omega_rad_s * x
+            speed = math.hypot(vx, vy)
+            current = p.getJointState(self.robot, sj, physicsClientId=cid)[0]
+            if speed < 1e-6:
+                angle, drive = current, 0.0  # hold the steering, brake the wheel
+            else:
+                angle = math.atan2(vy, vx)
+                # Turn the short way: flip the wheel's direction rather than steer past 90 deg.
+                diff = math.atan2(math.sin(angle - current), math.cos(angle - current))
+                if abs(diff) > math.pi / 2:
+                    angle, speed = angle - math.copysign(math.pi, diff), -speed
+                else:
+                    angle = current + diff
+                drive = speed / r_wheel
+            p.setJointMotorControl2(self.robot, sj, p.POSITION_CONTROL, targetPosition=angle, force=200,
+                                    maxVelocity=4.0, physicsClientId=cid)
+            p.setJointMotorControl2(self.robot, wj, p.VELOCITY_CONTROL, targetVelocity=drive,
+                                    force=self.sim.wheel_torque_nm, physicsClientId=cid)
+
+    def _update_adhesion(self) -> None:
+        pose = self.planar_pose()
+        margin = self.geometry.outer_seal_outer_radius_m + 2 * self.wall.resolution_m
+        if not self.wall.contains(np.array([pose[0]]), np.array([pose[1]]), margin)[0]:
+            # Off the wall: no seal, no suction.
+            self.adhesion = None
+            self._suction = (0.0, np.zeros(2), 0.0)
+            return
+        result = evaluate(self.prepared, pose[None, :], self.geometry, self.config.adhesion,
+                          self.inclination_rad, self.downhill)
+        self.n_adhesion_evaluations += 1
+        self.adhesion = result
+        net = float(result.f_chamber[0] - result.n_seal_elastic[0])
+        moment = result.moment_chamber[0] - result.moment_seal[0]
+        point = moment / net if abs(net) > 1.0 else np.zeros(2)
+        self._suction = (net, np.clip(point, -0.4, 0.4), float(result.n_seal[0]))
+
+    def _apply_forces(self) -> None:
+        p, cid = self.p, self.client
+        net, point, n_seal = self._suction
+        pos, R, lin, _ = self.base_state()
+        if net != 0.0:
+            at = pos + R @ np.array([point[0], point[1], -self._base_height])
+            p.applyExternalForce(self.robot, -1, (-net * R[:, 2]).tolist(), at.tolist(), p.WORLD_FRAME,
+                                 physicsClientId=cid)
+        # Seal friction opposes the in-plane motion (regularised below 1 cm/s).
+        v = lin - R[:, 2] * np.dot(lin, R[:, 2])
+        speed = float(np.linalg.norm(v))
+        if n_seal > 0 and speed > 1e-9:
+            f = -self.config.adhesion.seal_friction * n_seal * v / max(speed, 0.01)
+            com = pos + R @ self._inertial_offset
+            p.applyExternalForce(self.robot, -1, f.tolist(), com.tolist(), p.WORLD_FRAME, physicsClientId=cid)
+
+    def step(self) -> None:
+        """Advance one physics step (1 / physics_rate_hz s)."""
+        if self._step % self._adhesion_every == 0:
+            self._update_adhesion()
+            self._check_drop_off()
+            self._track_velocity()
+        self._apply_forces()
+        self.p.stepSimulation(physicsClientId=self.client)
+        self._step += 1
+        self.time_s = self._step * self.dt
+
+    def advance(self, duration_s: float) -> None:
+        for _ in range(max(int(round(duration_s / self.dt)), 1)):
+            self.step()
+
+    # ------------------------------------------------------------------ drop-off
+
+    def _check_drop_off(self) -> None:
+        if self.drop_off is not None:
+            return
+        pose = self.planar_pose()
+        pos, R, lin, _ = self.base_state()
+        result = self.adhesion
+        causes = result.cause_names(0) if result is not None else ["off the wall"]
+        s_a = float(result.s_a[0]) if result is not None else 1.0
+        symptom = None
+        # Tipping: the body's z axis turns away from the wall normal.
+        if math.acos(float(np.clip(R[2, 2], -1.0, 1.0))) > TIP_THRESHOLD_RAD:
+            symptom = "tipped"
+        # Detachment: the wheels leave the wall.
+        lift = pos[2] - self._base_height - self.surface_height(pose[0], pose[1])
+        if lift > LIFT_THRESHOLD_M:
+            symptom = "detached"
+        # Sliding: downhill motion the command does not ask for, accumulated while it lasts.
+        down = np.asarray(self.downhill)
+        if np.linalg.norm(down) > 0:
+            commanded = max(float(np.dot(self._world_velocity_command(R), down)), 0.0)
+            actual = float(np.dot(lin[:2], down))
+            self._unexpected_downhill_m = max(
+                self._unexpected_downhill_m + (actual - commanded - 0.005) / self.sim.adhesion_rate_hz, 0.0
+            )
+            if self._unexpected_downhill_m > SLIDE_THRESHOLD_M:
+                symptom = "slid"
+        if result is not None and result.drop_off[0]:
+            if self._model_drop_since is None:
+                self._model_drop_since = self.time_s
+            elif self.time_s - self._model_drop_since >= self.sim.dropoff_persistence_s and symptom is None:
+                symptom = "adhesion lost"
+        else:
+            self._model_drop_since = None
+        if result is None and symptom is None:
+            symptom = "off the wall"
+        if symptom is not None:
+            self.drop_off = DropOffEvent(self.time_s, tuple(float(v) for v in pose), symptom, causes, s_a)
+
+    def _world_velocity_command(self, R: np.ndarray) -> np.ndarray:
+        vx, vy, _ = self._command
+        return R[:2, :2] @ np.array([vx, vy])
+
+    # ------------------------------------------------------------------ lifetime
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                self.p.disconnect(physicsClientId=self.client)
+            finally:
+                self.client = None
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
