@@ -62,3 +62,21 @@ def test_public_api_is_reexported():
 
     for name in travmap.__all__:
         assert getattr(travmap, name) is not None
+
+
+def test_simulate_command_writes_a_log(tmp_path, capsys):
+    cfg = tmp_path / "sim.yaml"
+    cfg.write_text(
+        "sim:\n  wall: {family: normed, size_m: [1.2, 1.4], origin_m: [-0.6, -0.2], resolution_m: 0.002}\n"
+        "  render_resolution_m: 0.006\n  mission: {waypoints_m: [[0.0, 0.3], [0.0, 0.5]], speed_m_s: 0.1}\n"
+    )
+    out = tmp_path / "m.mcap"
+    assert main(["simulate", str(cfg), "--out", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["finished"] and summary["drop_off"] is None and summary["frames"] >= 2
+    assert out.stat().st_size == summary["log_bytes"]
+
+
+def test_simulate_into_a_missing_folder_fails_clearly(tmp_path):
+    out = run_cli("simulate", "/dev/null", "--out", str(tmp_path / "no" / "m.mcap"))
+    assert out.returncode == 2 and "does not exist" in out.stderr and "Traceback" not in out.stderr

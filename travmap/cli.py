@@ -112,6 +112,89 @@ def run(
         console.print(f"wrote {path}")
 
 
+@app.command("simulate")
+def simulate(
+    config: Annotated[Path, typer.Argument(help="YAML config of the mission.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The MCAP log to write.")],
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Simulate the configured mission in pybullet and record it to an MCAP log (opens in Foxglove).
+
+    The log holds the depth (and, with sim.record_stereo, left/right) images, camera
+    calibration, the TF tree, odometry, inclinometer, georeference fixes, on-board adhesion
+    measurements, the true pose and the true adhesion state, and any drop-off event.
+    """
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from travmap.sim.mission import mission_path, path_length, run_mission
+
+    cfg = load_config(config)
+    if out.parent and not out.parent.exists():
+        raise TravmapError(f"{out}: the folder {out.parent} does not exist")
+    planned = path_length(mission_path(cfg.sim.mission))
+    expected_s = planned / cfg.sim.mission.speed_m_s
+    progress = Progress(
+        TextColumn("[bold]simulating[/bold]"),
+        BarColumn(),
+        TextColumn("{task.fields[sim]:.1f} sim s"),
+        TextColumn("{task.fields[frames]} frames"),
+        TextColumn("RTF {task.fields[rtf]:.1f}"),
+        TimeElapsedColumn(),
+        console=console,
+        disable=quiet or as_json,
+    )
+    import time as _time
+
+    start = _time.perf_counter()
+    with progress:
+        task = progress.add_task("sim", total=expected_s, sim=0.0, frames=0, rtf=0.0)
+
+        def on_tick(t: float, frames: int) -> None:
+            elapsed = _time.perf_counter() - start
+            progress.update(
+                task,
+                completed=min(t, expected_s),
+                sim=t,
+                frames=frames,
+                rtf=t / elapsed if elapsed > 0 else 0.0,
+            )
+
+        summary = run_mission(cfg, out, on_tick=on_tick)
+    data = summary.as_dict()
+    if as_json:
+        typer.echo(json.dumps(data, indent=2))
+        return
+    if quiet:
+        typer.echo(str(out))
+        return
+    from rich.table import Table
+
+    table = Table(title=f"simulated mission -> {out}", show_header=False)
+    table.add_row(
+        "simulated",
+        f"{data['sim_time_s']:.1f} s in {data['wall_time_s']:.1f} s (RTF {data['real_time_factor']:.1f})",
+    )
+    table.add_row(
+        "path",
+        f"{data['covered_m']:.2f} of {data['planned_m']:.2f} m ({100 * data['coverage']:.0f} %)",
+    )
+    table.add_row("frames", f"{data['frames']} ({data['rendered_fps']:.0f} rendered per second)")
+    drop = data["drop_off"]
+    table.add_row(
+        "drop-off",
+        "none"
+        if drop is None
+        else f"{drop['symptom']} at t = {drop['time_s']:.1f} s, ({drop['pose'][0]:.2f}, {drop['pose'][1]:.2f}) m; "
+        f"causes: {', '.join(drop['causes']) or 'dynamics'}",
+    )
+    table.add_row(
+        "log",
+        f"{data['log_bytes'] / 1e6:.1f} MB ({data['log_mb_per_sim_minute']:.1f} MB per simulated minute)",
+    )
+    console.print(table)
+
+
 @config_app.command("show")
 def config_show(config: ConfigArg = None) -> None:
     """Print the effective config (every default filled in) as YAML."""

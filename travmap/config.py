@@ -330,7 +330,14 @@ class CameraConfig(_Section):
     )
     min_depth_m: PositiveFloat = Field(0.2, description="Depths below this are invalid (m).")
     max_depth_m: PositiveFloat = Field(3.0, description="Depths beyond this are invalid (m).")
-    frame_rate_hz: PositiveFloat = Field(5.0, description="Camera frame rate (Hz).")
+    frame_rate_hz: PositiveFloat = Field(
+        2.0,
+        description="Camera frame rate (Hz); at 0.05 m/s, 2 Hz is a frame every 2.5 cm of travel.",
+    )
+    depth_quantum_m: NonNegativeFloat = Field(
+        1e-4,
+        description="Depth output resolution (m); 0 = unquantised. Far below the stereo noise.",
+    )
     sgbm_num_disparities: int = Field(
         96, ge=16, description="SGBM disparity range (px), multiple of 16."
     )
@@ -605,30 +612,41 @@ class SensorNoiseConfig(_Section):
     )
     inclinometer_noise_deg: NonNegativeFloat = Field(0.05, description="Inclinometer noise (deg).")
     fix_rate_hz: NonNegativeFloat = Field(
-        1.0, description="Georeference fixes (a prism tracked by a total station) per second; 0 = none."
+        1.0,
+        description="Georeference fixes (a prism tracked by a total station) per second; 0 = none.",
     )
     fix_noise_m: NonNegativeFloat = Field(0.002, description="Noise of a fix per axis (m).")
     prism_offset_m: tuple[float, float, float] = Field(
         (0.0, 0.0, 0.6), description="The prism on the robot, in the body frame B (m)."
     )
-    pressure_noise_pa: NonNegativeFloat = Field(20.0, description="Chamber pressure sensor noise (Pa).")
+    pressure_noise_pa: NonNegativeFloat = Field(
+        20.0, description="Chamber pressure sensor noise (Pa)."
+    )
     wheel_load_noise_n: NonNegativeFloat = Field(5.0, description="Wheel load cell noise (N).")
 
 
 class MissionConfig(_Section):
     """The scripted mission: a path (waypoints, or a lawnmower over a region) and its speed."""
 
-    kind: Literal["waypoints", "lawnmower"] = Field("waypoints", description="How the path is given.")
+    kind: Literal["waypoints", "lawnmower"] = Field(
+        "waypoints", description="How the path is given."
+    )
     waypoints_m: tuple[tuple[float, float], ...] = Field(
-        ((0.0, 0.4), (0.0, 2.4)), description="Waypoints (x, y) in the map frame (m), for kind 'waypoints'."
+        ((0.0, 0.4), (0.0, 2.4)),
+        description="Waypoints (x, y) in the map frame (m), for kind 'waypoints'.",
     )
     region_m: tuple[float, float, float, float] = Field(
-        (-0.5, 0.5, 0.5, 2.0), description="Lawnmower region (x_min, y_min, x_max, y_max) of the robot centre (m)."
+        (-0.5, 0.5, 0.5, 2.0),
+        description="Lawnmower region (x_min, y_min, x_max, y_max) of the robot centre (m).",
     )
     lane_spacing_m: PositiveFloat = Field(0.4, description="Lawnmower lane spacing (m).")
     speed_m_s: PositiveFloat = Field(0.05, description="Nominal driving speed (m/s).")
-    slow_speed_m_s: PositiveFloat = Field(0.02, description="Speed under a slow-down advisory (m/s).")
-    goal_tolerance_m: PositiveFloat = Field(0.02, description="A waypoint counts as reached within this (m).")
+    slow_speed_m_s: PositiveFloat = Field(
+        0.02, description="Speed under a slow-down advisory (m/s)."
+    )
+    goal_tolerance_m: PositiveFloat = Field(
+        0.02, description="A waypoint counts as reached within this (m)."
+    )
     duration_limit_s: PositiveFloat = Field(1200.0, description="Mission time limit (simulated s).")
 
 
@@ -639,30 +657,41 @@ class SimConfig(_Section):
     mission: MissionConfig = MissionConfig()
     sensors: SensorNoiseConfig = SensorNoiseConfig()
     physics_rate_hz: PositiveFloat = Field(
-        120.0, description="pybullet step rate (Hz); 120 Hz tracks as well as 240 Hz at 1.4x the speed."
+        120.0,
+        description="pybullet step rate (Hz); 120 Hz tracks as well as 240 Hz at 1.4x the speed.",
     )
     adhesion_rate_hz: PositiveFloat = Field(
         20.0, description="Rate the adhesion model is evaluated under the robot (Hz)."
     )
     physics_resolution_m: PositiveFloat = Field(
-        0.01, description="Cell size of the pybullet collision heightfield (m); the adhesion model uses the full wall."
+        0.01,
+        description="Cell size of the pybullet collision heightfield (m); the adhesion model uses the full wall.",
     )
     renderer: Literal["open3d", "pybullet"] = Field(
-        "open3d", description="Depth and image renderer: open3d raycasting or pybullet's TinyRenderer."
+        "open3d",
+        description="Depth and image renderer: open3d raycasting or pybullet's TinyRenderer.",
     )
     render_resolution_m: PositiveFloat = Field(
-        0.002, description="Cell size of the wall mesh the camera renders (m)."
+        0.003,
+        description="Cell size of the wall mesh the camera renders (m); 3 mm renders 10 % faster than 2 mm "
+        "and differs from it by 0.07 mm median, 0.8 mm p99 in depth (the stereo noise is >= 1 mm).",
     )
     record_depth: bool = Field(True, description="Record the (noisy) depth image of each frame.")
-    record_stereo: bool = Field(False, description="Also record the left/right grey images for stereo matching.")
+    record_stereo: bool = Field(
+        False, description="Also record the left/right grey images for stereo matching."
+    )
     texture_seed: int = Field(0, ge=0, description="Seed of the wall's visual texture.")
-    wheel_radius_m: PositiveFloat = Field(0.05, description="Radius of the (spherical) simulated wheels (m).")
+    wheel_radius_m: PositiveFloat = Field(
+        0.05, description="Radius of the (spherical) simulated wheels (m)."
+    )
     wheel_torque_nm: PositiveFloat = Field(25.0, description="Drive torque limit per wheel (N m).")
     chassis_clearance_m: PositiveFloat = Field(
-        0.045, description="Gap between the wall plane and the chassis underside (the seal spans it) (m)."
+        0.045,
+        description="Gap between the wall plane and the chassis underside (the seal spans it) (m).",
     )
     dropoff_persistence_s: PositiveFloat = Field(
-        0.25, description="A drop-off condition of the adhesion model lasting this long is a drop-off (s)."
+        0.25,
+        description="A drop-off condition of the adhesion model lasting this long is a drop-off (s).",
     )
 
 

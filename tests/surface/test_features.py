@@ -38,10 +38,12 @@ def rough_map(shape, seed=0):
 
 
 def assert_same(values, expected):
+    """Equal to 1e-9 relative; values at cancellation level (|v| ~ 1e-16, e.g. the skewness of a
+    symmetric sample) are compared with an absolute floor of 1e-14 instead."""
     both_nan = np.isnan(values) & np.isnan(expected)
     assert not np.any(np.isnan(values) ^ np.isnan(expected))
     rel = np.abs(values - expected) / np.maximum(np.abs(expected), 1e-300)
-    assert np.all(both_nan | (rel <= 1e-9) | (np.abs(values - expected) < 1e-18))
+    assert np.all(both_nan | (rel <= 1e-9) | (np.abs(values - expected) < 1e-14))
 
 
 def test_matches_reference_with_holes_borders_and_low_coverage():

@@ -292,7 +292,9 @@ class AdhesionResult:
     drop_off: np.ndarray
     cause: np.ndarray
     moment_chamber: np.ndarray | None = None  # (N, 2) sum F_i r_i in B (N m)
-    moment_seal: np.ndarray | None = None  # (N, 2) first moment of the seal's elastic load in B (N m)
+    moment_seal: np.ndarray | None = (
+        None  # (N, 2) first moment of the seal's elastic load in B (N m)
+    )
 
     @property
     def total_leak(self) -> np.ndarray:

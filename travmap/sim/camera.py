@@ -37,7 +37,9 @@ class CameraModel:
         self.height = config.height_px
         self.K = config.intrinsics
         self.baseline_m = config.baseline_m
-        self.T_body_cam = camera_mount_transform(config.mount_position_m, math.radians(config.pitch_deg))
+        self.T_body_cam = camera_mount_transform(
+            config.mount_position_m, math.radians(config.pitch_deg)
+        )
         # The right camera sits baseline_m along the left camera's +x.
         self.T_left_right = make_transform(np.eye(3), (config.baseline_m, 0.0, 0.0))
 
@@ -48,8 +50,12 @@ class CameraModel:
     def pixel_rays(self, K: np.ndarray | None = None) -> np.ndarray:
         """Unnormalised ray directions K^-1 (c, r, 1) per pixel, shape (H, W, 3), in C (z = 1)."""
         K = self.K if K is None else K
-        cols, rows = np.meshgrid(np.arange(self.width, dtype=float), np.arange(self.height, dtype=float))
-        return np.stack([(cols - K[0, 2]) / K[0, 0], (rows - K[1, 2]) / K[1, 1], np.ones_like(cols)], axis=-1)
+        cols, rows = np.meshgrid(
+            np.arange(self.width, dtype=float), np.arange(self.height, dtype=float)
+        )
+        return np.stack(
+            [(cols - K[0, 2]) / K[0, 0], (rows - K[1, 2]) / K[1, 1], np.ones_like(cols)], axis=-1
+        )
 
 
 def wall_texture(shape: tuple[int, int], resolution_m: float, seed: int) -> np.ndarray:
@@ -63,19 +69,24 @@ def wall_texture(shape: tuple[int, int], resolution_m: float, seed: int) -> np.n
     return np.clip(albedo, 0.15, 0.95).astype(np.float32)
 
 
-def _bilinear(grid: np.ndarray, x0: float, y0: float, res: float, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _bilinear(
+    grid: np.ndarray, x0: float, y0: float, res: float, x: np.ndarray, y: np.ndarray
+) -> np.ndarray:
     fx = np.clip((x - x0) / res - 0.5, 0, grid.shape[1] - 1.000001)
     fy = np.clip((y - y0) / res - 0.5, 0, grid.shape[0] - 1.000001)
     ix, iy = fx.astype(np.int64), fy.astype(np.int64)
     tx, ty = fx - ix, fy - iy
-    return ((1 - ty) * ((1 - tx) * grid[iy, ix] + tx * grid[iy, ix + 1])
-            + ty * ((1 - tx) * grid[iy + 1, ix] + tx * grid[iy + 1, ix + 1]))
+    return (1 - ty) * ((1 - tx) * grid[iy, ix] + tx * grid[iy, ix + 1]) + ty * (
+        (1 - tx) * grid[iy + 1, ix] + tx * grid[iy + 1, ix + 1]
+    )
 
 
 class Open3DRenderer:
     """Depth and grey images of a wall by ray casting its triangle mesh (open3d RaycastingScene)."""
 
-    def __init__(self, wall, camera: CameraModel, resolution_m: float = 0.002, texture_seed: int = 0):
+    def __init__(
+        self, wall, camera: CameraModel, resolution_m: float = 0.002, texture_seed: int = 0
+    ):
         import open3d as o3d
 
         from travmap.sim.surfaces import downsample_mean
@@ -92,7 +103,12 @@ class Open3DRenderer:
         xx, yy = np.meshgrid(x, y)
         vertices = np.stack([xx, yy, heights], axis=-1).reshape(-1, 3).astype(np.float32)
         idx = np.arange(ny * nx, dtype=np.uint32).reshape(ny, nx)
-        a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+        a, b, c, d = (
+            idx[:-1, :-1].ravel(),
+            idx[:-1, 1:].ravel(),
+            idx[1:, :-1].ravel(),
+            idx[1:, 1:].ravel(),
+        )
         triangles = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(triangles))
@@ -100,17 +116,34 @@ class Open3DRenderer:
         self._tex_origin = (wall.origin_m[0], wall.origin_m[1], res)
         self._rays_cam = camera.pixel_rays().astype(np.float64)
         self.n_triangles = int(triangles.shape[0])
+        self._max_depth_m = camera.config.max_depth_m * 1.01
 
     def _cast(self, T_map_cam: np.ndarray):
+        """Cast the pixel rays that point toward the wall (d_z < 0); the others cannot hit.
+
+        (Culling further, to the wall's slab and extent, was measured to cost more than
+        it saves: embree's misses are cheap, its hits cost about 0.3 us each.)
+        """
         R, t = T_map_cam[:3, :3], T_map_cam[:3, 3]
         directions = self._rays_cam @ R.T
-        rays = np.concatenate([np.broadcast_to(t, directions.shape), directions], axis=-1).astype(np.float32)
-        ans = self.scene.cast_rays(self._o3d.core.Tensor(rays))
-        t_hit = ans["t_hit"].numpy()
-        return t_hit, directions, ans["primitive_normals"].numpy()
+        flat = directions.reshape(-1, 3)
+        candidate = flat[:, 2] < 0
+        t_hit = np.full(flat.shape[0], np.inf, dtype=np.float32)
+        normals = np.zeros((flat.shape[0], 3), dtype=np.float32)
+        if candidate.any():
+            rays = np.empty((int(candidate.sum()), 6), dtype=np.float32)
+            rays[:, :3] = t
+            rays[:, 3:] = flat[candidate]
+            ans = self.scene.cast_rays(self._o3d.core.Tensor(rays))
+            t_hit[candidate] = ans["t_hit"].numpy()
+            normals[candidate] = ans["primitive_normals"].numpy()
+        t_hit[t_hit > self._max_depth_m] = np.inf
+        shape = directions.shape[:2]
+        return t_hit.reshape(shape), directions, normals.reshape(*shape, 3)
 
     def depth(self, T_map_cam: np.ndarray) -> np.ndarray:
-        """Depth (H, W) float32 (m) seen from camera pose T_map_cam; NaN where nothing is hit."""
+        """Depth (H, W) float32 (m) seen from camera pose T_map_cam; NaN where nothing is hit
+        (or beyond the sensor's maximum depth)."""
         t_hit, _, _ = self._cast(T_map_cam)
         return np.where(np.isfinite(t_hit), t_hit, np.nan).astype(np.float32)
 
@@ -134,7 +167,9 @@ class Open3DRenderer:
 class PyBulletRenderer:
     """Depth and grey images by pybullet's TinyRenderer, in an existing pybullet client."""
 
-    def __init__(self, client_id: int, camera: CameraModel, near_m: float = 0.05, far_m: float = 5.0):
+    def __init__(
+        self, client_id: int, camera: CameraModel, near_m: float = 0.05, far_m: float = 5.0
+    ):
         import pybullet
 
         self._p = pybullet
@@ -142,7 +177,9 @@ class PyBulletRenderer:
         self.camera = camera
         self.near, self.far = near_m, far_m
         f = (camera.height / 2.0) / math.tan(math.radians(camera.config.vertical_fov_deg) / 2)
-        self.intrinsics = np.array([[f, 0.0, camera.width / 2.0], [0.0, f, camera.height / 2.0 - 1.0], [0, 0, 1]])
+        self.intrinsics = np.array(
+            [[f, 0.0, camera.width / 2.0], [0.0, f, camera.height / 2.0 - 1.0], [0, 0, 1]]
+        )
         self.projection = pybullet.computeProjectionMatrixFOV(
             camera.config.vertical_fov_deg, camera.width / camera.height, near_m, far_m
         )
@@ -153,12 +190,16 @@ class PyBulletRenderer:
         up = -T_map_cam[:3, 1]  # C y points down
         view = self._p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist())
         _, _, rgb, depth_buffer, _ = self._p.getCameraImage(
-            self.camera.width, self.camera.height, view, self.projection,
-            renderer=self._p.ER_TINY_RENDERER, physicsClientId=self.client,
+            self.camera.width,
+            self.camera.height,
+            view,
+            self.projection,
+            renderer=self._p.ER_TINY_RENDERER,
+            physicsClientId=self.client,
         )
-        return np.asarray(rgb, dtype=np.uint8).reshape(self.camera.height, self.camera.width, 4), np.asarray(
-            depth_buffer, dtype=np.float64
-        ).reshape(self.camera.height, self.camera.width)
+        return np.asarray(rgb, dtype=np.uint8).reshape(
+            self.camera.height, self.camera.width, 4
+        ), np.asarray(depth_buffer, dtype=np.float64).reshape(self.camera.height, self.camera.width)
 
     def linearize(self, depth_buffer: np.ndarray) -> np.ndarray:
         """OpenGL depth buffer d in [0, 1] to metric depth z = far near / (far - (far - near) d)."""

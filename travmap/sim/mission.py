@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -27,7 +27,9 @@ def mission_path(mission) -> np.ndarray:
         return pts
     x0, y0, x1, y1 = mission.region_m
     if x1 <= x0 or y1 <= y0:
-        raise TravmapError(f"sim.mission.region_m: need x_min < x_max and y_min < y_max, got {mission.region_m}")
+        raise TravmapError(
+            f"sim.mission.region_m: need x_min < x_max and y_min < y_max, got {mission.region_m}"
+        )
     lanes = np.arange(x0, x1 + 1e-9, mission.lane_spacing_m)
     points = []
     for k, x in enumerate(lanes):  # vertical lanes, alternating up and down the wall
@@ -40,7 +42,7 @@ def path_length(waypoints: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T)))
 
 
-class AdvisoryKind(str, Enum):
+class AdvisoryKind(StrEnum):
     """What the adhesion tracker asks the robot to do."""
 
     NONE = "none"
@@ -102,6 +104,25 @@ class PathController:
     def planned_length_m(self) -> float:
         return path_length(self.waypoints)
 
+    def progress_m(self, pose: np.ndarray) -> float:
+        """Distance along the planned path reached so far (m): finished segments plus the current one."""
+        st = self.state
+        w = self.waypoints
+        done = (
+            float(np.sum(np.hypot(*np.diff(w[: st.target_index], axis=0).T)))
+            if st.target_index > 1
+            else 0.0
+        )
+        if st.finished:
+            return self.planned_length_m - st.skipped_m
+        a, b = w[st.target_index - 1], w[st.target_index]
+        seg = b - a
+        length = float(np.hypot(*seg))
+        along = (
+            float(np.clip(np.dot(pose[:2] - a, seg) / length, 0.0, length)) if length > 0 else 0.0
+        )
+        return done + along - st.skipped_m
+
     def command(self, t_s: float, pose: np.ndarray, dt_s: float) -> tuple[float, float, float]:
         """Body-frame velocity command (v_x m/s, v_y m/s, omega rad/s) at the current pose (x, y, yaw)."""
         st = self.state
@@ -137,3 +158,292 @@ class PathController:
         err = math.atan2(math.sin(heading - yaw), math.cos(heading - yaw))
         omega = float(np.clip(self.heading_gain * err, -0.5, 0.5))
         return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega
+
+
+# ----------------------------------------------------------------------------- running a mission
+
+
+@dataclass
+class MissionSummary:
+    """What a simulated mission did (times in s, distances in m)."""
+
+    sim_time_s: float
+    wall_time_s: float
+    frames: int
+    planned_m: float
+    covered_m: float
+    finished: bool
+    drop_off: dict | None
+    log_path: str | None = None
+    log_bytes: int = 0
+    render_time_s: float = 0.0
+    advisories: dict[str, int] | None = None
+    message_counts: dict[str, int] | None = None
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    @property
+    def rendered_fps(self) -> float:
+        return self.frames / self.render_time_s if self.render_time_s > 0 else float("nan")
+
+    @property
+    def coverage(self) -> float:
+        return self.covered_m / self.planned_m if self.planned_m > 0 else 0.0
+
+    def as_dict(self) -> dict:
+        return {
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": self.real_time_factor,
+            "frames": self.frames,
+            "rendered_fps": self.rendered_fps,
+            "planned_m": self.planned_m,
+            "covered_m": self.covered_m,
+            "coverage": self.coverage,
+            "finished": self.finished,
+            "drop_off": self.drop_off,
+            "log_path": self.log_path,
+            "log_bytes": self.log_bytes,
+            "log_mb_per_sim_minute": (self.log_bytes / 1e6) / (self.sim_time_s / 60)
+            if self.sim_time_s
+            else 0.0,
+            "advisories": self.advisories,
+            "message_counts": self.message_counts,
+        }
+
+
+def log_metadata(config, wall) -> dict[str, str]:
+    """The metadata a mission log carries: config, wall provenance, georeference."""
+    import json as _json
+
+    from travmap.config import config_to_yaml
+
+    return {
+        "config_yaml": config_to_yaml(config),
+        "wall_family": wall.family,
+        "wall_roughness_class": wall.roughness_class,
+        "wall_seed": str(wall.seed),
+        "wall_generator": _json.dumps(wall.metadata, default=str),
+        "crs": config.georeference.crs,
+        "T_geo_map": _json.dumps(config.georeference.transform.tolist()),
+    }
+
+
+def run_mission(
+    config,
+    log_path=None,
+    advise: Callable[[float, np.ndarray], Advisory] | None = None,
+    on_frame: Callable | None = None,
+    on_tick: Callable[[float, int], None] | None = None,
+    wall=None,
+):
+    """Simulate the configured mission; optionally record it to an MCAP log.
+
+    advise(t_s, pose) -> Advisory is asked every control tick (the tracker's hook);
+    on_frame(frame) gets every camera :class:`travmap.sensing.frame.Frame`;
+    on_tick(sim_time_s, frames) reports progress. Returns a :class:`MissionSummary`.
+    """
+    import time as _time
+    from pathlib import Path
+
+    from travmap.frames import Georeference
+    from travmap.io.mcap_log import LogWriter
+    from travmap.sensing.frame import Frame
+    from travmap.sim import sensors
+    from travmap.sim.camera import CameraModel, Open3DRenderer, PyBulletRenderer
+    from travmap.sim.surfaces import wall_from_config
+    from travmap.sim.world import World
+
+    started = _time.perf_counter()
+    sim = config.sim
+    wall = wall if wall is not None else wall_from_config(sim.wall)
+    path = mission_path(sim.mission)
+    margin = config.robot.outer_seal_outer_radius_m + 2 * wall.resolution_m
+    inside = wall.contains(path[:, 0], path[:, 1], margin)
+    if not inside.all():
+        x, y = path[np.argmax(~inside)]
+        raise TravmapError(
+            f"sim.mission: waypoint ({x:.3f}, {y:.3f}) m puts the seal off the wall (it needs {margin:.3f} m "
+            f"inside the wall of size {wall.size_m} m at {wall.origin_m})"
+        )
+    georef = Georeference.from_config(config.georeference)
+    rng = np.random.default_rng([sim.wall.seed, sim.texture_seed, 2024])
+    camera = CameraModel(config.camera)
+    world = World(wall, config)
+    writer = None
+    try:
+        renderer = (
+            Open3DRenderer(wall, camera, sim.render_resolution_m, sim.texture_seed)
+            if sim.renderer == "open3d"
+            else PyBulletRenderer(world.client, camera)
+        )
+        yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
+        world.reset(path[0, 0], path[0, 1], yaw0)
+        controller = PathController(
+            path,
+            sim.mission.speed_m_s,
+            sim.mission.slow_speed_m_s,
+            sim.mission.goal_tolerance_m,
+            advise,
+        )
+        odometry = sensors.WheelOdometry(sim.sensors, world.planar_pose(), rng)
+        if log_path is not None:
+            writer = LogWriter(Path(log_path), log_metadata(config, wall))
+            writer.write_transform("/tf_static", 0, camera.T_body_cam, "base_link", "camera")
+        tick_hz = sim.adhesion_rate_hz
+        steps_per_tick = max(int(round(sim.physics_rate_hz / tick_hz)), 1)
+        camera_every = max(int(round(tick_hz / config.camera.frame_rate_hz)), 1)
+        fix_every = (
+            max(int(round(tick_hz / sim.sensors.fix_rate_hz)), 1)
+            if sim.sensors.fix_rate_hz > 0
+            else 0
+        )
+        frames, render_time, tick = 0, 0.0, 0
+        advisories: dict[str, int] = {}
+        last_advisory = AdvisoryKind.NONE
+        while True:
+            pose = world.planar_pose()
+            vx, vy, omega = controller.command(world.time_s, pose, 1.0 / tick_hz)
+            advisory = controller.last_advisory
+            if advisory.kind != AdvisoryKind.NONE:
+                advisories[advisory.kind.value] = advisories.get(advisory.kind.value, 0) + 1
+            world.command(vx, vy, omega)
+            for _ in range(steps_per_tick):
+                world.step()
+            tick += 1
+            t = world.time_s
+            t_ns = int(round(t * 1e9))
+            T_mb = world.T_map_body()
+            pose = world.planar_pose()
+            reading = odometry.update(t, pose)
+            if writer is not None:
+                writer.write_transform("/tf", t_ns, T_mb, "map", "base_link")
+                writer.write_pose("/truth/pose", t_ns, T_mb)
+                writer.write_json("/odometry", t_ns, reading.__dict__, "travmap.Odometry")
+                g = sensors.inclinometer(
+                    T_mb[:3, :3], world.gravity_map, sim.sensors.inclinometer_noise_deg, rng
+                )
+                writer.write_json(
+                    "/inclinometer", t_ns, {"gravity_body": g.tolist()}, "travmap.Inclinometer"
+                )
+                if advisory.kind != last_advisory:
+                    writer.write_json(
+                        "/mission/advisory",
+                        t_ns,
+                        {"kind": advisory.kind.value, "reason": advisory.reason},
+                        "travmap.Advisory",
+                    )
+                if world.adhesion is not None:
+                    res = world.adhesion
+                    measured = sensors.measure_adhesion(
+                        res, config.robot, config.adhesion, sim.sensors, rng
+                    )
+                    writer.write_json(
+                        "/adhesion/measured",
+                        t_ns,
+                        measured.as_dict(),
+                        "travmap.AdhesionMeasurement",
+                    )
+                    writer.write_json(
+                        "/truth/adhesion",
+                        t_ns,
+                        {
+                            "s_a": float(res.s_a[0]),
+                            "fz_n": float(res.fz[0]),
+                            "x_f_m": float(res.x_f[0]),
+                            "y_f_m": float(res.y_f[0]),
+                            "drop_off": bool(res.drop_off[0]),
+                            "causes": res.cause_names(0),
+                            "u_chamber_pa": res.u_chamber[0].tolist(),
+                            "flags": {k: bool(v[0]) for k, v in res.flags.items()},
+                        },
+                        "travmap.AdhesionTruth",
+                    )
+                if fix_every and tick % fix_every == 0:
+                    fix = sensors.prism_fix(T_mb, georef, sim.sensors, rng)
+                    writer.write_json(
+                        "/georeference/fix",
+                        t_ns,
+                        {
+                            "position_geo_m": fix.tolist(),
+                            "sigma_m": sim.sensors.fix_noise_m,
+                            "crs": config.georeference.crs,
+                        },
+                        "travmap.GeoFix",
+                    )
+            last_advisory = advisory.kind
+            if tick % camera_every == 0:
+                r0 = _time.perf_counter()
+                T_mc = T_mb @ camera.T_body_cam
+                want_grey = sim.record_stereo
+                if want_grey:
+                    depth, left = renderer.depth_and_grey(T_mc)
+                    right = renderer.grey(T_mc @ camera.T_left_right)
+                else:
+                    depth, left, right = renderer.depth(T_mc), None, None
+                render_time += _time.perf_counter() - r0
+                if sim.sensors.depth_noise:
+                    noisy = sensors.noisy_depth(depth, camera, rng, config.camera)
+                else:
+                    noisy = sensors.sensor_depth(depth, config.camera)
+                frames += 1
+                if writer is not None:
+                    writer.write_calibration(
+                        "/camera/calibration",
+                        t_ns,
+                        renderer.intrinsics,
+                        camera.width,
+                        camera.height,
+                        camera.baseline_m,
+                    )
+                    if sim.record_depth:
+                        writer.write_image("/camera/depth", t_ns, noisy)
+                    if want_grey:
+                        writer.write_image("/camera/left", t_ns, left, "camera")
+                        writer.write_image("/camera/right", t_ns, right, "camera_right")
+                if on_frame is not None:
+                    on_frame(
+                        Frame(
+                            t,
+                            noisy if sim.record_depth else None,
+                            left,
+                            right,
+                            renderer.intrinsics,
+                            camera.baseline_m,
+                            camera.T_body_cam,
+                            T_mb,
+                        )
+                    )
+            if on_tick is not None:
+                on_tick(t, frames)
+            if world.drop_off is not None:
+                if writer is not None:
+                    writer.write_json(
+                        "/events/drop_off", t_ns, world.drop_off.as_dict(), "travmap.DropOff"
+                    )
+                break
+            if controller.state.finished or t >= sim.mission.duration_limit_s:
+                break
+        covered = controller.progress_m(world.planar_pose())
+        summary = MissionSummary(
+            sim_time_s=world.time_s,
+            wall_time_s=_time.perf_counter() - started,
+            frames=frames,
+            planned_m=controller.planned_length_m,
+            covered_m=covered,
+            finished=controller.state.finished,
+            drop_off=world.drop_off.as_dict() if world.drop_off else None,
+            render_time_s=render_time,
+            advisories=advisories,
+        )
+    finally:
+        world.close()
+        if writer is not None:
+            writer.close()
+    if writer is not None:
+        summary.log_path = str(writer.path)
+        summary.log_bytes = writer.path.stat().st_size
+        summary.message_counts = dict(writer.counts)
+    return summary

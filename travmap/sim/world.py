@@ -37,7 +37,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from travmap.adhesion.physics import GRAVITY_M_S2, AdhesionResult, PreparedWall, evaluate, prepare_wall
+from travmap.adhesion.physics import (
+    GRAVITY_M_S2,
+    AdhesionResult,
+    PreparedWall,
+    evaluate,
+    prepare_wall,
+)
 from travmap.frames import Georeference
 from travmap.sim.surfaces import Wall, downsample_mean
 
@@ -52,13 +58,20 @@ class DropOffEvent:
 
     time_s: float
     pose: tuple[float, float, float]
-    symptom: str  # "slid", "detached", "tipped" or "adhesion lost" (the model's condition persisted)
+    symptom: (
+        str  # "slid", "detached", "tipped" or "adhesion lost" (the model's condition persisted)
+    )
     causes: list[str] = field(default_factory=list)
     s_a: float = float("nan")
 
     def as_dict(self) -> dict:
-        return {"time_s": self.time_s, "pose": list(self.pose), "symptom": self.symptom, "causes": self.causes,
-                "s_a": self.s_a}
+        return {
+            "time_s": self.time_s,
+            "pose": list(self.pose),
+            "symptom": self.symptom,
+            "causes": self.causes,
+            "s_a": self.s_a,
+        }
 
 
 class World:
@@ -86,18 +99,37 @@ class World:
         p.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=cid)
         self.terrain = self._make_terrain()
         self.robot, self.steer_joints, self.wheel_joints = self._make_robot()
+        ring = 0.5 * (
+            self.geometry.outer_seal_inner_radius_m + self.geometry.outer_seal_outer_radius_m
+        )
+        angles = np.linspace(0.0, 2 * math.pi, 36, endpoint=False)
+        self._seal_points_body = np.stack(
+            [ring * np.cos(angles), ring * np.sin(angles), np.zeros(36)], axis=1
+        )
+        self._seal_area_per_point = (
+            math.pi
+            * (
+                self.geometry.outer_seal_outer_radius_m**2
+                - self.geometry.outer_seal_inner_radius_m**2
+            )
+            / 36
+        )
+        self._seal_damping = 200.0  # N s/m per spring: critically damps the chassis on the seal
         # The chassis never touches the wall in the model (the seal spans the clearance and acts
         # through the adhesion model); testing its 0.8 m disc against thousands of heightfield
         # triangles would triple the cost of every step. Only the wheels collide.
         p.setCollisionFilterPair(self.robot, self.terrain, -1, -1, 0, physicsClientId=cid)
         self.time_s = 0.0
         self._step = 0
-        self._adhesion_every = max(int(round(self.sim.physics_rate_hz / self.sim.adhesion_rate_hz)), 1)
+        self._adhesion_every = max(
+            int(round(self.sim.physics_rate_hz / self.sim.adhesion_rate_hz)), 1
+        )
         self.adhesion: AdhesionResult | None = None
         self._suction = (0.0, np.zeros(2), 0.0)
         self._model_drop_since: float | None = None
         self._command = (0.0, 0.0, 0.0)
         self._velocity_integral = np.zeros(3)
+        self._brake_angles: list[float | None] = [None, None, None]
         self._unexpected_downhill_m = 0.0
         self.drop_off: DropOffEvent | None = None
         self.n_adhesion_evaluations = 0
@@ -112,12 +144,19 @@ class World:
         ny, nx = heights.shape
         # numHeightfieldRows counts samples along x (the fast index of hm[y, x]).
         shape = p.createCollisionShape(
-            p.GEOM_HEIGHTFIELD, meshScale=[res, res, 1.0], heightfieldData=heights.ravel().tolist(),
-            numHeightfieldRows=nx, numHeightfieldColumns=ny, physicsClientId=cid,
+            p.GEOM_HEIGHTFIELD,
+            meshScale=[res, res, 1.0],
+            heightfieldData=heights.ravel().tolist(),
+            numHeightfieldRows=nx,
+            numHeightfieldColumns=ny,
+            physicsClientId=cid,
         )
         # Bullet centres the grid and re-centres heights around (min + max) / 2.
-        base = [self.wall.origin_m[0] + 0.5 * nx * res, self.wall.origin_m[1] + 0.5 * ny * res,
-                0.5 * (float(heights.min()) + float(heights.max()))]
+        base = [
+            self.wall.origin_m[0] + 0.5 * nx * res,
+            self.wall.origin_m[1] + 0.5 * ny * res,
+            0.5 * (float(heights.min()) + float(heights.max())),
+        ]
         terrain = p.createMultiBody(0, shape, basePosition=base, physicsClientId=cid)
         p.changeDynamics(terrain, -1, lateralFriction=1.0, physicsClientId=cid)
         self.terrain_resolution_m = res
@@ -128,16 +167,29 @@ class World:
         p, cid, g, s = self.p, self.client, self.geometry, self.sim
         r_wheel = s.wheel_radius_m
         chassis_h = 0.06
-        self._base_height = s.chassis_clearance_m + 0.5 * chassis_h  # chassis centre above the wall plane
-        chassis = p.createCollisionShape(p.GEOM_CYLINDER, radius=g.outer_seal_outer_radius_m, height=chassis_h,
-                                         physicsClientId=cid)
-        visual = p.createVisualShape(p.GEOM_CYLINDER, radius=g.outer_seal_outer_radius_m, length=chassis_h,
-                                     rgbaColor=[0.2, 0.4, 0.8, 1.0], physicsClientId=cid)
+        self._base_height = (
+            s.chassis_clearance_m + 0.5 * chassis_h
+        )  # chassis centre above the wall plane
+        chassis = p.createCollisionShape(
+            p.GEOM_CYLINDER,
+            radius=g.outer_seal_outer_radius_m,
+            height=chassis_h,
+            physicsClientId=cid,
+        )
+        visual = p.createVisualShape(
+            p.GEOM_CYLINDER,
+            radius=g.outer_seal_outer_radius_m,
+            length=chassis_h,
+            rgbaColor=[0.2, 0.4, 0.8, 1.0],
+            physicsClientId=cid,
+        )
         wheel = p.createCollisionShape(p.GEOM_SPHERE, radius=r_wheel, physicsClientId=cid)
         wheel_mass, steer_mass = 1.5, 0.5
         base_mass = g.mass_kg - 3 * (wheel_mass + steer_mass)
         z_wheel = r_wheel - self._base_height  # wheel centre in the base frame
-        masses, col, vis, pos, orn, inert_pos, inert_orn, parents, types, axes = ([] for _ in range(10))
+        masses, col, vis, pos, orn, inert_pos, inert_orn, parents, types, axes = (
+            [] for _ in range(10)
+        )
         for k in range(3):
             x, y = g.wheel_positions_m[k]
             # steering link: a revolute joint about body z at the wheel
@@ -166,20 +218,42 @@ class World:
         # pybullet reports and sets the base's CENTRE OF MASS, not its link frame: keep the offset.
         self._inertial_offset = np.asarray(cog, dtype=float)
         robot = p.createMultiBody(
-            baseMass=base_mass, baseCollisionShapeIndex=chassis, baseVisualShapeIndex=visual,
-            basePosition=[0, 0, self._base_height], baseInertialFramePosition=cog,
-            linkMasses=masses, linkCollisionShapeIndices=col, linkVisualShapeIndices=vis,
-            linkPositions=pos, linkOrientations=orn, linkInertialFramePositions=inert_pos,
-            linkInertialFrameOrientations=inert_orn, linkParentIndices=parents, linkJointTypes=types,
-            linkJointAxis=axes, physicsClientId=cid,
+            baseMass=base_mass,
+            baseCollisionShapeIndex=chassis,
+            baseVisualShapeIndex=visual,
+            basePosition=[0, 0, self._base_height],
+            baseInertialFramePosition=cog,
+            linkMasses=masses,
+            linkCollisionShapeIndices=col,
+            linkVisualShapeIndices=vis,
+            linkPositions=pos,
+            linkOrientations=orn,
+            linkInertialFramePositions=inert_pos,
+            linkInertialFrameOrientations=inert_orn,
+            linkParentIndices=parents,
+            linkJointTypes=types,
+            linkJointAxis=axes,
+            physicsClientId=cid,
         )
         steer = [0, 2, 4]
         wheels = [1, 3, 5]
         for j in wheels:
-            p.changeDynamics(robot, j, lateralFriction=self.config.adhesion.wheel_friction, spinningFriction=0.001,
-                             rollingFriction=0.0, physicsClientId=cid)
-        p.changeDynamics(robot, -1, lateralFriction=self.config.adhesion.seal_friction, linearDamping=0.0,
-                         angularDamping=0.0, physicsClientId=cid)
+            p.changeDynamics(
+                robot,
+                j,
+                lateralFriction=self.config.adhesion.wheel_friction,
+                spinningFriction=0.001,
+                rollingFriction=0.0,
+                physicsClientId=cid,
+            )
+        p.changeDynamics(
+            robot,
+            -1,
+            lateralFriction=self.config.adhesion.seal_friction,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            physicsClientId=cid,
+        )
         for j in steer:  # no collision shape, so give the steering links a real inertia
             p.changeDynamics(robot, j, localInertiaDiagonal=[1e-3, 1e-3, 1e-3], physicsClientId=cid)
         for j in steer + wheels:
@@ -191,8 +265,12 @@ class World:
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the collision terrain at (x, y) (m), nearest cell."""
         res = self.terrain_resolution_m
-        col = int(np.clip((x_m - self.wall.origin_m[0]) / res, 0, self.terrain_heights.shape[1] - 1))
-        row = int(np.clip((y_m - self.wall.origin_m[1]) / res, 0, self.terrain_heights.shape[0] - 1))
+        col = int(
+            np.clip((x_m - self.wall.origin_m[0]) / res, 0, self.terrain_heights.shape[1] - 1)
+        )
+        row = int(
+            np.clip((y_m - self.wall.origin_m[1]) / res, 0, self.terrain_heights.shape[0] - 1)
+        )
         return float(self.terrain_heights[row, col])
 
     def reset(self, x_m: float, y_m: float, yaw_rad: float) -> None:
@@ -201,7 +279,9 @@ class World:
         orn = self.p.getQuaternionFromEuler([0, 0, yaw_rad])
         R = np.asarray(self.p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         com = np.array([x_m, y_m, z]) + R @ self._inertial_offset
-        self.p.resetBasePositionAndOrientation(self.robot, com.tolist(), orn, physicsClientId=self.client)
+        self.p.resetBasePositionAndOrientation(
+            self.robot, com.tolist(), orn, physicsClientId=self.client
+        )
         self.p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
         for j in self.steer_joints + self.wheel_joints:
             self.p.resetJointState(self.robot, j, 0.0, 0.0, physicsClientId=self.client)
@@ -253,7 +333,9 @@ class World:
         _, R, lin, ang = self.base_state()
         measured = np.array([*(R[:, :2].T @ lin)[:2], float(ang @ R[:, 2])])
         error = np.asarray(self._command) - measured
-        self._velocity_integral = np.clip(self._velocity_integral + error / self.sim.adhesion_rate_hz, -0.2, 0.2)
+        self._velocity_integral = np.clip(
+            self._velocity_integral + error / self.sim.adhesion_rate_hz, -0.2, 0.2
+        )
         corrected = np.asarray(self._command) + 0.5 * error + 2.0 * self._velocity_integral
         self._drive(*corrected)
 
@@ -267,20 +349,54 @@ class World:
             speed = math.hypot(vx, vy)
             current = p.getJointState(self.robot, sj, physicsClientId=cid)[0]
             if speed < 1e-6:
-                angle, drive = current, 0.0  # hold the steering, brake the wheel
+                # Brake: hold the steering, lock the wheel at its angle (a velocity target of zero
+                # is a soft constraint in pybullet and lets a loaded robot creep down the wall).
+                if self._brake_angles[k] is None:
+                    self._brake_angles[k] = p.getJointState(self.robot, wj, physicsClientId=cid)[0]
+                p.setJointMotorControl2(
+                    self.robot,
+                    sj,
+                    p.POSITION_CONTROL,
+                    targetPosition=current,
+                    force=200,
+                    maxVelocity=4.0,
+                    physicsClientId=cid,
+                )
+                p.setJointMotorControl2(
+                    self.robot,
+                    wj,
+                    p.POSITION_CONTROL,
+                    targetPosition=self._brake_angles[k],
+                    force=self.sim.wheel_torque_nm,
+                    physicsClientId=cid,
+                )
+                continue
+            self._brake_angles[k] = None
+            angle = math.atan2(vy, vx)
+            # Turn the short way: flip the wheel's direction rather than steer past 90 deg.
+            diff = math.atan2(math.sin(angle - current), math.cos(angle - current))
+            if abs(diff) > math.pi / 2:
+                angle, speed = angle - math.copysign(math.pi, diff), -speed
             else:
-                angle = math.atan2(vy, vx)
-                # Turn the short way: flip the wheel's direction rather than steer past 90 deg.
-                diff = math.atan2(math.sin(angle - current), math.cos(angle - current))
-                if abs(diff) > math.pi / 2:
-                    angle, speed = angle - math.copysign(math.pi, diff), -speed
-                else:
-                    angle = current + diff
-                drive = speed / r_wheel
-            p.setJointMotorControl2(self.robot, sj, p.POSITION_CONTROL, targetPosition=angle, force=200,
-                                    maxVelocity=4.0, physicsClientId=cid)
-            p.setJointMotorControl2(self.robot, wj, p.VELOCITY_CONTROL, targetVelocity=drive,
-                                    force=self.sim.wheel_torque_nm, physicsClientId=cid)
+                angle = current + diff
+            drive = speed / r_wheel
+            p.setJointMotorControl2(
+                self.robot,
+                sj,
+                p.POSITION_CONTROL,
+                targetPosition=angle,
+                force=200,
+                maxVelocity=4.0,
+                physicsClientId=cid,
+            )
+            p.setJointMotorControl2(
+                self.robot,
+                wj,
+                p.VELOCITY_CONTROL,
+                targetVelocity=drive,
+                force=self.sim.wheel_torque_nm,
+                physicsClientId=cid,
+            )
 
     def _update_adhesion(self) -> None:
         pose = self.planar_pose()
@@ -290,30 +406,72 @@ class World:
             self.adhesion = None
             self._suction = (0.0, np.zeros(2), 0.0)
             return
-        result = evaluate(self.prepared, pose[None, :], self.geometry, self.config.adhesion,
-                          self.inclination_rad, self.downhill)
+        result = evaluate(
+            self.prepared,
+            pose[None, :],
+            self.geometry,
+            self.config.adhesion,
+            self.inclination_rad,
+            self.downhill,
+        )
         self.n_adhesion_evaluations += 1
         self.adhesion = result
-        net = float(result.f_chamber[0] - result.n_seal_elastic[0])
-        moment = result.moment_chamber[0] - result.moment_seal[0]
-        point = moment / net if abs(net) > 1.0 else np.zeros(2)
-        self._suction = (net, np.clip(point, -0.4, 0.4), float(result.n_seal[0]))
+        suction = float(result.f_chamber[0])
+        point = result.moment_chamber[0] / suction if suction > 1.0 else np.zeros(2)
+        self._suction = (suction, np.clip(point, -0.4, 0.4), float(result.n_seal[0]))
+
+    def _seal_springs(
+        self, pos: np.ndarray, R: np.ndarray, lin: np.ndarray, ang: np.ndarray
+    ) -> None:
+        """The seal's elastic reaction: springs around the ring, compressed by chassis-to-wall distance."""
+        p, cid = self.p, self.client
+        params = self.config.adhesion
+        plane_origin = pos - R[:, 2] * self._base_height  # the body origin, on its wall plane
+        points_world = plane_origin + self._seal_points_body @ R.T  # the seal ring on that plane
+        ground = np.array([self.surface_height(x, y) for x, y in points_world[:, :2]])
+        compression = params.lip_protrusion_m + ground - points_world[:, 2]
+        velocity = lin + np.cross(ang, points_world - (pos + R @ self._inertial_offset))
+        pressure = np.minimum(
+            params.winkler_stiffness_pa_per_m * np.maximum(compression, 0.0),
+            params.contact_pressure_cap_pa,
+        )
+        damping = np.where(compression > 0, -self._seal_damping * velocity[:, 2], 0.0)
+        force = np.maximum(pressure * self._seal_area_per_point + damping, 0.0)
+        for k in np.flatnonzero(force > 0):
+            p.applyExternalForce(
+                self.robot,
+                -1,
+                [0.0, 0.0, float(force[k])],
+                points_world[k].tolist(),
+                p.WORLD_FRAME,
+                physicsClientId=cid,
+            )
 
     def _apply_forces(self) -> None:
         p, cid = self.p, self.client
-        net, point, n_seal = self._suction
-        pos, R, lin, _ = self.base_state()
-        if net != 0.0:
-            at = pos + R @ np.array([point[0], point[1], -self._base_height])
-            p.applyExternalForce(self.robot, -1, (-net * R[:, 2]).tolist(), at.tolist(), p.WORLD_FRAME,
-                                 physicsClientId=cid)
+        suction, point, n_seal = self._suction
+        pos, R, lin, ang = self.base_state()
+        if suction != 0.0:
+            at = pos + R @ np.array([point[0], point[1], 0.0])
+            p.applyExternalForce(
+                self.robot,
+                -1,
+                (-suction * R[:, 2]).tolist(),
+                at.tolist(),
+                p.WORLD_FRAME,
+                physicsClientId=cid,
+            )
+        if self.adhesion is not None:
+            self._seal_springs(pos, R, lin, ang)
         # Seal friction opposes the in-plane motion (regularised below 1 cm/s).
         v = lin - R[:, 2] * np.dot(lin, R[:, 2])
         speed = float(np.linalg.norm(v))
         if n_seal > 0 and speed > 1e-9:
             f = -self.config.adhesion.seal_friction * n_seal * v / max(speed, 0.01)
             com = pos + R @ self._inertial_offset
-            p.applyExternalForce(self.robot, -1, f.tolist(), com.tolist(), p.WORLD_FRAME, physicsClientId=cid)
+            p.applyExternalForce(
+                self.robot, -1, f.tolist(), com.tolist(), p.WORLD_FRAME, physicsClientId=cid
+            )
 
     def step(self) -> None:
         """Advance one physics step (1 / physics_rate_hz s)."""
@@ -338,7 +496,12 @@ class World:
         pose = self.planar_pose()
         pos, R, lin, _ = self.base_state()
         result = self.adhesion
-        causes = result.cause_names(0) if result is not None else ["off the wall"]
+        if result is None:
+            causes = ["off the wall"]
+        else:
+            causes = result.cause_names(0) or [
+                name for name, m in result.margins.items() if m[0] < 0
+            ]
         s_a = float(result.s_a[0]) if result is not None else 1.0
         symptom = None
         # Tipping: the body's z axis turns away from the wall normal.
@@ -354,21 +517,28 @@ class World:
             commanded = max(float(np.dot(self._world_velocity_command(R), down)), 0.0)
             actual = float(np.dot(lin[:2], down))
             self._unexpected_downhill_m = max(
-                self._unexpected_downhill_m + (actual - commanded - 0.005) / self.sim.adhesion_rate_hz, 0.0
+                self._unexpected_downhill_m
+                + (actual - commanded - 0.005) / self.sim.adhesion_rate_hz,
+                0.0,
             )
             if self._unexpected_downhill_m > SLIDE_THRESHOLD_M:
                 symptom = "slid"
         if result is not None and result.drop_off[0]:
             if self._model_drop_since is None:
                 self._model_drop_since = self.time_s
-            elif self.time_s - self._model_drop_since >= self.sim.dropoff_persistence_s and symptom is None:
+            elif (
+                self.time_s - self._model_drop_since >= self.sim.dropoff_persistence_s
+                and symptom is None
+            ):
                 symptom = "adhesion lost"
         else:
             self._model_drop_since = None
         if result is None and symptom is None:
             symptom = "off the wall"
         if symptom is not None:
-            self.drop_off = DropOffEvent(self.time_s, tuple(float(v) for v in pose), symptom, causes, s_a)
+            self.drop_off = DropOffEvent(
+                self.time_s, tuple(float(v) for v in pose), symptom, causes, s_a
+            )
 
     def _world_velocity_command(self, R: np.ndarray) -> np.ndarray:
         vx, vy, _ = self._command

@@ -340,7 +340,7 @@ def _features_kernel(
                     sxz += xc * zc
                     syz += yc * zc
             det = sxx * syy - sxy * sxy
-            if det > plane_degenerate * sxx * syy:
+            if det > plane_degenerate * (sxx + syy) ** 2:
                 a = (sxz * syy - syz * sxy) / det
                 b = (syz * sxx - sxz * sxy) / det
                 out_gradient[n, 0] = a

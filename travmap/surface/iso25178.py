@@ -143,12 +143,13 @@ def _plane_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Values at (x, y) of the least-squares plane through (x, y, z) (centred for conditioning).
 
     When the points do not determine a plane (collinear cells: det of the
-    centred normal matrix <= PLANE_DEGENERATE x sxx syy), only the mean is
-    removed; features.py applies the same rule.
+    centred normal matrix <= PLANE_DEGENERATE x (sxx + syy)^2, a test on the
+    matrix's scale that rounding cannot fool), only the mean is removed;
+    features.py applies the same rule.
     """
     xm, ym = x - x.mean(), y - y.mean()
     sxx, syy, sxy = float(xm @ xm), float(ym @ ym), float(xm @ ym)
-    if sxx * syy - sxy * sxy <= PLANE_DEGENERATE * sxx * syy:
+    if sxx * syy - sxy * sxy <= PLANE_DEGENERATE * (sxx + syy) ** 2:
         return np.full_like(z, z.mean())
     design = np.stack([xm, ym, np.ones_like(xm)], axis=1)
     coef, *_ = np.linalg.lstsq(design, z, rcond=None)

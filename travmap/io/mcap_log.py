@@ -1,0 +1,406 @@
+"""Mission logs in MCAP (opens in Foxglove): record and read back.
+
+Channels use Foxglove's well-known protobuf schemas where one fits
+(``foxglove.RawImage`` for depth and grey images, ``foxglove.CameraCalibration``,
+``foxglove.FrameTransform`` for the TF tree, ``foxglove.PoseInFrame`` for the
+true pose) and JSON with a JSON schema for the rest (odometry, inclinometer,
+fixes, adhesion measurements, truth, events). The file's metadata record
+``travmap`` holds the format version, the travmap version, the full config
+(YAML) and the wall's family, class and seed.
+
+Times are nanoseconds since the start of the mission (log_time = publish_time).
+Messages are written in time order into zstd chunks of at most ``chunk_size``
+bytes; an image is larger than a chunk, so it is flushed as soon as it is
+written. A log cut off in the middle (a killed run) reads up to the last
+complete chunk, with a warning.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from travmap.errors import TravmapError
+
+LOG_FORMAT_VERSION = "1"
+METADATA_NAME = "travmap"
+DEFAULT_CHUNK_BYTES = 64 * 1024
+
+JSON_SCHEMAS: dict[str, dict[str, Any]] = {
+    "travmap.Odometry": {
+        "type": "object",
+        "description": "Wheel odometry: dead-reckoned planar pose in the map frame.",
+        "properties": {
+            "x_m": {"type": "number"},
+            "y_m": {"type": "number"},
+            "yaw_rad": {"type": "number"},
+            "distance_m": {"type": "number"},
+        },
+    },
+    "travmap.Inclinometer": {
+        "type": "object",
+        "description": "Unit gravity direction in the body frame.",
+        "properties": {"gravity_body": {"type": "array", "items": {"type": "number"}}},
+    },
+    "travmap.GeoFix": {
+        "type": "object",
+        "description": "A prism fix in the global CRS (easting, northing, height).",
+        "properties": {
+            "position_geo_m": {"type": "array", "items": {"type": "number"}},
+            "sigma_m": {"type": "number"},
+            "crs": {"type": "string"},
+        },
+    },
+    "travmap.AdhesionMeasurement": {
+        "type": "object",
+        "description": "On-board adhesion sensors and the measured S_A.",
+        "properties": {
+            "u_chamber_pa": {"type": "array"},
+            "wheel_loads_n": {"type": "array"},
+            "fz_n": {"type": "number"},
+            "x_f_m": {"type": "number"},
+            "y_f_m": {"type": "number"},
+            "s_a": {"type": "number"},
+        },
+    },
+    "travmap.AdhesionTruth": {
+        "type": "object",
+        "description": "The physics model on the true wall at the true pose.",
+        "properties": {
+            "s_a": {"type": "number"},
+            "fz_n": {"type": "number"},
+            "x_f_m": {"type": "number"},
+            "y_f_m": {"type": "number"},
+            "drop_off": {"type": "boolean"},
+            "causes": {"type": "array", "items": {"type": "string"}},
+            "u_chamber_pa": {"type": "array"},
+            "flags": {"type": "object"},
+        },
+    },
+    "travmap.DropOff": {
+        "type": "object",
+        "description": "A drop-off event: symptom and causes.",
+        "properties": {
+            "time_s": {"type": "number"},
+            "pose": {"type": "array"},
+            "symptom": {"type": "string"},
+            "causes": {"type": "array", "items": {"type": "string"}},
+            "s_a": {"type": "number"},
+        },
+    },
+    "travmap.Advisory": {
+        "type": "object",
+        "description": "An advisory to the robot (slow_down, stop, evade).",
+        "properties": {"kind": {"type": "string"}, "reason": {"type": "string"}},
+    },
+    "travmap.Json": {"type": "object", "description": "Free-form JSON."},
+}
+
+
+def _timestamp(t_ns: int):
+    from google.protobuf.timestamp_pb2 import Timestamp
+
+    return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
+
+
+def _quaternion_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    return float(x), float(y), float(z), float(w)
+
+
+class LogWriter:
+    """Writes one mission to an MCAP file. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(
+        self, path: str | Path, metadata: dict[str, str], chunk_bytes: int = DEFAULT_CHUNK_BYTES
+    ):
+        from mcap.writer import CompressionType, Writer
+
+        from travmap import __version__
+
+        self.path = Path(path)
+        try:
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise TravmapError(
+                f"{self.path}: cannot write the log ({exc.strerror or exc})"
+            ) from None
+        self._writer = Writer(self._file, chunk_size=chunk_bytes, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"travmap {__version__}")
+        meta = {"format_version": LOG_FORMAT_VERSION, "travmap_version": __version__, **metadata}
+        self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in meta.items()})
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self._closed = False
+
+    def _channel(
+        self, topic: str, schema_name: str, encoding: str, schema_data: bytes, schema_encoding: str
+    ) -> int:
+        if topic not in self._channels:
+            if schema_name not in self._schemas:
+                self._schemas[schema_name] = self._writer.register_schema(
+                    schema_name, schema_encoding, schema_data
+                )
+            self._channels[topic] = self._writer.register_channel(
+                topic, encoding, self._schemas[schema_name]
+            )
+        return self._channels[topic]
+
+    def write_json(
+        self, topic: str, t_ns: int, data: dict[str, Any], schema_name: str = "travmap.Json"
+    ) -> None:
+        """A JSON message with one of the :data:`JSON_SCHEMAS`."""
+        schema = json.dumps(JSON_SCHEMAS[schema_name]).encode()
+        channel = self._channel(topic, schema_name, "json", schema, "jsonschema")
+        self._add(topic, channel, t_ns, json.dumps(data, allow_nan=True).encode())
+
+    def write_proto(self, topic: str, t_ns: int, message) -> None:
+        """A protobuf message (a Foxglove schema)."""
+        from mcap_protobuf.schema import build_file_descriptor_set
+
+        name = message.DESCRIPTOR.full_name
+        if name not in self._schemas:
+            data = build_file_descriptor_set(type(message)).SerializeToString()
+        else:
+            data = b""
+        channel = self._channel(topic, name, "protobuf", data, "protobuf")
+        self._add(topic, channel, t_ns, message.SerializeToString())
+
+    def _add(self, topic: str, channel: int, t_ns: int, data: bytes) -> None:
+        self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    # --------------------------------------------------------------- Foxglove helpers
+
+    def write_image(
+        self, topic: str, t_ns: int, image: np.ndarray, frame_id: str = "camera"
+    ) -> None:
+        """A depth image (float32 m -> 32FC1) or a grey image (uint8 -> mono8), [row, col]."""
+        from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+
+        if image.dtype == np.float32:
+            encoding, step = "32FC1", image.shape[1] * 4
+            data = np.ascontiguousarray(image, dtype="<f4").tobytes()
+        elif image.dtype == np.uint8:
+            encoding, step = "mono8", image.shape[1]
+            data = np.ascontiguousarray(image).tobytes()
+        else:
+            raise ValueError(f"image: float32 depth or uint8 grey expected, got {image.dtype}")
+        msg = RawImage(
+            timestamp=_timestamp(t_ns),
+            frame_id=frame_id,
+            width=image.shape[1],
+            height=image.shape[0],
+            encoding=encoding,
+            step=step,
+            data=data,
+        )
+        self.write_proto(topic, t_ns, msg)
+
+    def write_calibration(
+        self,
+        topic: str,
+        t_ns: int,
+        K: np.ndarray,
+        width: int,
+        height: int,
+        baseline_m: float = 0.0,
+        frame_id: str = "camera",
+    ) -> None:
+        from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+
+        P = np.zeros((3, 4))
+        P[:, :3] = K
+        P[0, 3] = -K[0, 0] * baseline_m
+        msg = CameraCalibration(
+            timestamp=_timestamp(t_ns),
+            frame_id=frame_id,
+            width=width,
+            height=height,
+            distortion_model="plumb_bob",
+            D=[],
+            K=K.ravel().tolist(),
+            R=np.eye(3).ravel().tolist(),
+            P=P.ravel().tolist(),
+        )
+        self.write_proto(topic, t_ns, msg)
+
+    def write_transform(
+        self, topic: str, t_ns: int, T: np.ndarray, parent: str, child: str
+    ) -> None:
+        from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+        from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+        from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+
+        x, y, z, w = _quaternion_xyzw(T[:3, :3])
+        msg = FrameTransform(
+            timestamp=_timestamp(t_ns),
+            parent_frame_id=parent,
+            child_frame_id=child,
+            translation=Vector3(x=T[0, 3], y=T[1, 3], z=T[2, 3]),
+            rotation=Quaternion(x=x, y=y, z=z, w=w),
+        )
+        self.write_proto(topic, t_ns, msg)
+
+    def write_pose(self, topic: str, t_ns: int, T: np.ndarray, frame_id: str = "map") -> None:
+        from foxglove_schemas_protobuf.Point3_pb2 import Point3  # noqa: F401 - registers the type
+        from foxglove_schemas_protobuf.Pose_pb2 import Pose
+        from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+        from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+        from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+
+        x, y, z, w = _quaternion_xyzw(T[:3, :3])
+        pose = Pose(
+            position=Vector3(x=T[0, 3], y=T[1, 3], z=T[2, 3]),
+            orientation=Quaternion(x=x, y=y, z=z, w=w),
+        )
+        self.write_proto(
+            topic, t_ns, PoseInFrame(timestamp=_timestamp(t_ns), frame_id=frame_id, pose=pose)
+        )
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+@dataclass
+class LogMessage:
+    """One message: topic, log time (ns since the mission start), schema name, decoded data.
+
+    data: a dict for JSON channels, a protobuf message for Foxglove channels
+    (:meth:`image` turns a RawImage into a numpy array).
+    """
+
+    topic: str
+    log_time_ns: int
+    schema_name: str
+    data: Any
+
+    @property
+    def time_s(self) -> float:
+        return self.log_time_ns * 1e-9
+
+    def image(self) -> np.ndarray:
+        """The [row, col] array of a foxglove.RawImage (float32 for 32FC1, uint8 for mono8)."""
+        msg = self.data
+        dtype = {"32FC1": "<f4", "mono8": np.uint8}.get(msg.encoding)
+        if dtype is None:
+            raise TravmapError(f"{self.topic}: unsupported image encoding {msg.encoding!r}")
+        return np.frombuffer(msg.data, dtype=dtype).reshape(msg.height, msg.width)
+
+
+class LogReader:
+    """Reads a travmap MCAP log in time order; a truncated log reads up to its last complete chunk.
+
+    ``metadata``: the travmap metadata record (format version, config YAML, wall).
+    Raises :class:`TravmapError` naming the file when it is missing, not MCAP,
+    or from an incompatible travmap log format.
+    """
+
+    def __init__(self, path: str | Path, check_version: bool = True):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise TravmapError(f"{self.path}: log file not found")
+        self.truncated = False
+        self.metadata: dict[str, str] = {}
+        with open(self.path, "rb") as fh:
+            head = fh.read(8)
+        if head != b"\x89MCAP0\r\n":
+            raise TravmapError(f"{self.path}: not an MCAP file")
+        for _ in self._records(collect_metadata_only=True):
+            pass
+        if check_version:
+            version = self.metadata.get("format_version")
+            if version is None:
+                raise TravmapError(
+                    f"{self.path}: not a travmap log (no '{METADATA_NAME}' metadata)"
+                )
+            if version != LOG_FORMAT_VERSION:
+                raise TravmapError(
+                    f"{self.path}: log format version {version} (travmap {self.metadata.get('travmap_version')}); "
+                    f"this travmap reads version {LOG_FORMAT_VERSION}"
+                )
+
+    def _records(self, collect_metadata_only: bool = False) -> Iterator:
+        from mcap.records import Metadata
+        from mcap.stream_reader import StreamReader
+
+        with open(self.path, "rb") as fh:
+            reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
+            try:
+                for record in reader.records:
+                    if isinstance(record, Metadata) and record.name == METADATA_NAME:
+                        self.metadata = dict(record.metadata)
+                        if collect_metadata_only:
+                            return
+                    yield record
+            except Exception as exc:  # noqa: BLE001 - any cut or corrupt record ends the readable part
+                self.truncated = True
+                if not collect_metadata_only:
+                    warnings.warn(
+                        f"{self.path}: the log is truncated or corrupt ({type(exc).__name__}: {exc}); "
+                        "read up to the last complete record",
+                        stacklevel=3,
+                    )
+
+    def messages(self, topics: set[str] | None = None) -> Iterator[LogMessage]:
+        """Decoded messages in time order (the writer writes in time order), optionally filtered by topic."""
+        from mcap.records import Channel, Message, Schema
+        from mcap_protobuf.decoder import DecoderFactory
+
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        decoders: dict[int, Any] = {}
+        factory = DecoderFactory()
+        for record in self._records():
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels[record.channel_id]
+                if topics is not None and channel.topic not in topics:
+                    continue
+                schema = schemas.get(channel.schema_id)
+                name = schema.name if schema else ""
+                if channel.message_encoding == "json":
+                    data = json.loads(record.data)
+                elif channel.message_encoding == "protobuf":
+                    if channel.id not in decoders:
+                        decoders[channel.id] = factory.decoder_for("protobuf", schema)
+                    data = decoders[channel.id](record.data)
+                else:
+                    data = record.data
+                yield LogMessage(channel.topic, record.log_time, name, data)
+
+    def config_yaml(self) -> str:
+        """The config the log was recorded with (YAML)."""
+        if "config_yaml" not in self.metadata:
+            raise TravmapError(f"{self.path}: the log has no recorded config")
+        return self.metadata["config_yaml"]
+
+    def __iter__(self) -> Iterator[LogMessage]:
+        return self.messages()

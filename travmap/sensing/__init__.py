@@ -1,0 +1,1 @@
+"""Sensing: camera model, depth to points, stereo matching, per-pixel noise."""
