@@ -25,37 +25,7 @@ import math
 
 import numpy as np
 
-from travmap.frames import camera_mount_transform, make_transform
-
-
-class CameraModel:
-    """Intrinsics, mount and stereo baseline of a :class:`travmap.config.CameraConfig`."""
-
-    def __init__(self, config):
-        self.config = config
-        self.width = config.width_px
-        self.height = config.height_px
-        self.K = config.intrinsics
-        self.baseline_m = config.baseline_m
-        self.T_body_cam = camera_mount_transform(
-            config.mount_position_m, math.radians(config.pitch_deg)
-        )
-        # The right camera sits baseline_m along the left camera's +x.
-        self.T_left_right = make_transform(np.eye(3), (config.baseline_m, 0.0, 0.0))
-
-    def depth_sigma(self, depth_m: np.ndarray) -> np.ndarray:
-        """Stereo depth noise sigma_z = z^2 sigma_d / (f b) (m), per pixel."""
-        return depth_m**2 * self.config.disparity_noise_px / (self.K[0, 0] * self.baseline_m)
-
-    def pixel_rays(self, K: np.ndarray | None = None) -> np.ndarray:
-        """Unnormalised ray directions K^-1 (c, r, 1) per pixel, shape (H, W, 3), in C (z = 1)."""
-        K = self.K if K is None else K
-        cols, rows = np.meshgrid(
-            np.arange(self.width, dtype=float), np.arange(self.height, dtype=float)
-        )
-        return np.stack(
-            [(cols - K[0, 2]) / K[0, 0], (rows - K[1, 2]) / K[1, 1], np.ones_like(cols)], axis=-1
-        )
+from travmap.sensing.camera import CameraModel  # noqa: F401 - re-exported for the sim
 
 
 def wall_texture(shape: tuple[int, int], resolution_m: float, seed: int) -> np.ndarray:

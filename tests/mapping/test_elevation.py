@@ -1,0 +1,223 @@
+"""ElevationMap: the fusion and gating math against hand-computed values, layers, files."""
+
+import math
+
+import numpy as np
+import pytest
+import rasterio
+
+from travmap.config import config_from_dict
+from travmap.errors import TravmapError
+from travmap.mapping.elevation import ElevationMap, MapParams, pose_height_variance
+
+I4 = np.eye(4)
+
+
+def small_map(**params):
+    return ElevationMap(0.01, (3, 5), (0.0, 0.0), MapParams(**params))  # 3 rows (y) x 5 cols (x)
+
+
+def pts(*xyz):
+    return np.array(xyz, dtype=float)
+
+
+def test_row_col_convention_on_an_asymmetric_map():
+    m = small_map(interpolation_max_gap_m=0.0)
+    m.fuse_points(
+        pts([0.035, 0.015, 0.002]), np.array([1e-6]), I4, None, 0.0
+    )  # x -> col 3, y -> row 1
+    assert m.known.sum() == 1 and m.elevation[1, 3] == pytest.approx(0.002)
+    np.testing.assert_allclose(m.cell_centers(np.array([[1, 3]])), [[0.035, 0.015]])
+    np.testing.assert_array_equal(m.cells_of(np.array([[0.035, 0.015]])), [[1, 3]])
+
+
+def test_inverse_variance_combination_within_a_frame():
+    m = small_map()
+    m.fuse_points(
+        pts([0.005, 0.005, 1.0], [0.006, 0.004, 2.0]), np.array([1e-6, 4e-6]), I4, None, 0.0
+    )
+    w1, w2 = 1e6, 0.25e6
+    assert m.elevation[0, 0] == pytest.approx((1.0 * w1 + 2.0 * w2) / (w1 + w2))  # 1.2
+    assert m.variance[0, 0] == pytest.approx(1 / (w1 + w2))  # 8e-7, not 1e-6 / 2 or 1e-6
+    assert m.count[0, 0] == 1 and m.last_update[0, 0] == 0.0
+
+
+def test_kalman_update_across_frames():
+    m = small_map()
+    m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([4e-6]), I4, None, 0.0)
+    m.fuse_points(pts([0.005, 0.005, 0.012]), np.array([1e-6]), I4, None, 1.0)
+    # h = (s_f^2 h + s^2 h_f) / (s^2 + s_f^2) = (1e-6 * 0.010 + 4e-6 * 0.012) / 5e-6
+    assert m.elevation[0, 0] == pytest.approx(0.0116)
+    assert m.variance[0, 0] == pytest.approx(4e-6 * 1e-6 / 5e-6)
+    assert m.count[0, 0] == 2 and m.last_update[0, 0] == 1.0
+
+
+def test_gate_uses_both_variances_inflates_then_resets():
+    m = small_map(gate_sigma=3.0, gate_reset_frames=3, gate_inflation=0.1)
+    m.fuse_points(pts([0.005, 0.005, 0.0]), np.array([1e-6]), I4, None, 0.0)
+    # d = 0.004 / sqrt(1e-6 + 1e-6) = 2.83 <= 3: accepted (the map's variance alone would reject it)
+    m.fuse_points(pts([0.005, 0.005, 0.004]), np.array([1e-6]), I4, None, 1.0)
+    assert m.elevation[0, 0] == pytest.approx(0.002)
+    h, s2 = m.elevation[0, 0], m.variance[0, 0]  # 0.002, 5e-7
+    # A jump of 10 mm: d = 0.008 / sqrt(1.5e-6) = 6.5 > 3: kept, variance += 0.1 * 0.008^2
+    stats = m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 2.0)
+    assert stats.cells_gated == 1 and m.elevation[0, 0] == h
+    assert m.variance[0, 0] == pytest.approx(s2 + 0.1 * 0.008**2)
+    # Persistent evidence wins by the third frame: the inflated variance lets it through...
+    m.fuse_points(
+        pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 3.0
+    )  # d = 3.04: gated again
+    stats = m.fuse_points(
+        pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 4.0
+    )  # d = 2.2: accepted
+    assert stats.cells_gated == 0 and m.elevation[0, 0] == pytest.approx(0.010, abs=2e-4)
+
+
+def test_gate_resets_a_cell_after_k_disagreeing_frames():
+    m = small_map(
+        gate_sigma=3.0, gate_reset_frames=3, gate_inflation=0.0
+    )  # no inflation: only the reset
+    m.fuse_points(pts([0.005, 0.005, 0.0]), np.array([1e-6]), I4, None, 0.0)
+    for t in (1.0, 2.0):
+        assert (
+            m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-9]), I4, None, t).cells_gated
+            == 1
+        )
+        assert m.elevation[0, 0] == 0.0
+    stats = m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-9]), I4, None, 3.0)
+    assert stats.cells_reset == 1
+    assert m.elevation[0, 0] == 0.010 and m.variance[0, 0] == pytest.approx(1e-9)
+
+
+def test_pose_variance_is_the_lie_group_jacobian():
+    S = np.diag([1e-6, 4e-6, 9e-6, 1e-8, 4e-8, 9e-8])  # omega x, y, z; rho x, y, z
+    p = np.array([[0.3, 0.2, 0.0]])
+    # Identity pose: dz = omega_x * y - omega_y * x + rho_z
+    expected = 1e-6 * 0.2**2 + 4e-6 * 0.3**2 + 9e-8
+    assert pose_height_variance(p, I4, S)[0] == pytest.approx(expected)
+    # A vertical-wall robot heading up (yaw 90 deg): finite, and the same for the rotated point.
+    T = np.eye(4)
+    T[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    q = (T[:3, :3] @ p[0])[None, :]
+    assert pose_height_variance(q, T, S)[0] == pytest.approx(expected)
+
+
+def test_pose_variance_enters_once_per_cell_not_per_point():
+    m = small_map()
+    S = np.diag([0, 0, 0, 0, 0, 1e-6])
+    m.fuse_points(np.tile([0.005, 0.005, 0.0], (100, 1)), np.full(100, 1e-4), I4, S, 0.0)
+    assert m.variance[0, 0] == pytest.approx(1e-4 / 100 + 1e-6)
+
+
+@pytest.mark.parametrize(
+    "bad", [np.full((5, 3), np.nan), np.full((2, 3), np.inf), np.zeros((0, 3))]
+)
+def test_nan_inf_and_empty_frames_are_ignored_with_a_counted_warning(bad):
+    m = small_map()
+    m.fuse_points(pts([0.005, 0.005, 0.001]), np.array([1e-6]), I4, None, 0.0)
+    before = (m.elevation.copy(), m.variance.copy(), m.count.copy())
+    with pytest.warns(UserWarning, match="frame ignored"):
+        stats = m.fuse_points(bad, np.ones(len(bad)), I4, None, 1.0)
+    assert stats.ignored == "empty" and m.warnings["empty_frame"] == 1
+    for a, b in zip(before, (m.elevation, m.variance, m.count), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_wrong_shapes_raise():
+    m = small_map()
+    with pytest.raises(ValueError, match="points_map must have shape"):
+        m.fuse_points(np.zeros((4, 2)), np.ones(4), I4, None, 0.0)
+    with pytest.raises(ValueError, match="sensor_variance_m2 must have shape"):
+        m.fuse_points(np.zeros((4, 3)), np.ones(3), I4, None, 0.0)
+
+
+def test_interpolation_fills_gaps_flags_them_and_never_overwrites():
+    m = ElevationMap(0.01, (1, 8), (0.0, 0.0), MapParams(interpolation_max_gap_m=0.05))
+    xs = np.array([0.005, 0.055])  # cells 0 and 5: a 4-cell gap
+    m.fuse_points(
+        np.column_stack([xs, [0.005, 0.005], [0.0, 0.010]]), np.array([1e-6, 1e-6]), I4, None, 0.0
+    )
+    np.testing.assert_allclose(m.elevation[0, :6], [0.0, 0.002, 0.004, 0.006, 0.008, 0.010])
+    np.testing.assert_array_equal(m.interpolated[0, :6], [False, True, True, True, True, False])
+    # variance: neighbours' + (g slope d)^2, slope = 0.2, d = 1 or 2 cells
+    assert m.variance[0, 1] == pytest.approx(1e-6 + (0.2 * 0.01) ** 2)
+    assert m.variance[0, 2] == pytest.approx(1e-6 + (0.2 * 0.02) ** 2)
+    assert np.isnan(m.elevation[0, 7])  # outside the seen span: unknown
+    m.fuse_points(pts([0.025, 0.005, 0.1]), np.array([1e-6]), I4, None, 1.0)  # a real measurement
+    assert m.elevation[0, 2] == pytest.approx(0.1) and not m.interpolated[0, 2]
+
+
+def test_gaps_wider_than_the_limit_stay_unknown():
+    m = ElevationMap(0.01, (1, 12), (0.0, 0.0), MapParams(interpolation_max_gap_m=0.03))
+    m.fuse_points(
+        pts([0.005, 0.005, 0.0], [0.105, 0.005, 0.0]), np.array([1e-6, 1e-6]), I4, None, 0.0
+    )
+    assert m.known.sum() == 2
+
+
+def test_native_file_round_trip_is_lossless(tmp_path):
+    cfg = config_from_dict({"map": {"size_m": [0.5, 0.3], "origin_m": [-0.25, 0.0]}})
+    m = ElevationMap.from_config(cfg)
+    rng = np.random.default_rng(0)
+    m.fuse_points(
+        np.column_stack(
+            [rng.uniform(-0.25, 0.25, 500), rng.uniform(0, 0.3, 500), rng.normal(0, 1e-3, 500)]
+        ),
+        np.full(500, 1e-6),
+        I4,
+        np.eye(6) * 1e-9,
+        3.5,
+    )
+    back = ElevationMap.load(m.save(tmp_path / "map.npz"))
+    for name in ("elevation", "variance", "count", "last_update", "interpolated"):
+        np.testing.assert_array_equal(back.layer(name), m.layer(name))
+    assert back.crs == m.crs and np.array_equal(back.T_geo_map, m.T_geo_map)
+    with pytest.raises(TravmapError, match="map file not found"):
+        ElevationMap.load(tmp_path / "none.npz")
+
+
+def _geotiff_map(inclination_deg):
+    cfg = config_from_dict(
+        {
+            "map": {"size_m": [0.05, 0.03], "origin_m": [0.0, 0.0], "resolution_m": 0.01},
+            "georeference": {"wall_inclination_deg": inclination_deg},
+        }
+    )
+    m = ElevationMap.from_config(cfg)
+    m.fuse_points(
+        pts([0.005, 0.025, 0.003], [0.045, 0.005, -0.002]), np.array([1e-6, 1e-6]), I4, None, 0.0
+    )
+    return m
+
+
+def test_geotiff_export_reads_back_with_rasterio(tmp_path):
+    m = _geotiff_map(90.0)
+    path = m.export_geotiff(tmp_path / "map.tif")
+    with rasterio.open(path) as src:
+        assert src.count == 5 and src.descriptions[0] == "elevation"
+        elevation = src.read(1)
+        assert np.isnan(src.nodata)
+        assert elevation[0, 0] == pytest.approx(0.003)  # row 0 = top of the wall (y 0.025)
+        assert elevation[2, 4] == pytest.approx(-0.002)
+        assert np.isnan(elevation[1, 1])  # unknown stays unknown
+        gcps, gcp_crs = src.gcps
+        assert len(gcps) == 25 and gcp_crs.to_epsg() == 32632
+        # The top-left cell centre, 0.025 m up the vertical south wall: 240.025 m high.
+        assert gcps[0].z == pytest.approx(240.025) and gcps[0].x == pytest.approx(410000.005)
+
+
+def test_geotiff_of_a_floor_has_an_affine_geotransform(tmp_path):
+    m = _geotiff_map(0.0)
+    with rasterio.open(m.export_geotiff(tmp_path / "floor.tif")) as src:
+        x, y = src.xy(0, 0)  # centre of the top-left pixel
+        expected = m.T_geo_map @ np.array([0.005, 0.025, 0.0, 1.0])
+        assert (x, y) == pytest.approx((expected[0], expected[1]), abs=1e-6)
+
+
+def test_to_global_uses_the_georeference():
+    m = _geotiff_map(90.0)
+    g = m.to_global(np.array([[2, 0]]))
+    assert g[0] == pytest.approx(
+        [410000.005, 5478000.0 - 0.003, 240.025]
+    )  # z toward the robot: south
+    assert math.isfinite(g[0, 2])

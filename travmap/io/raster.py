@@ -1,0 +1,99 @@
+"""GeoTIFF export of map layers with rasterio (GDAL reads them).
+
+Rasters are written north-up in their own row order: GeoTIFF row 0 is the map's
+TOP row (largest y), so the image reads the way the wall looks. The map frame
+is georeferenced by T_geo_map: a horizontal map frame (a floor, a ceiling)
+gets an exact affine geotransform; any other gets ground control points with
+heights at a grid of cell centres (GDAL's GCP model), since a wall has no
+map-view footprint. The tags carry T_geo_map, the resolution and the origin.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from travmap.errors import TravmapError
+
+
+def write_layers_geotiff(
+    path: str | Path,
+    layers: dict[str, np.ndarray],
+    resolution_m: float,
+    origin_m: tuple[float, float],
+    crs: str | None,
+    T_geo_map: np.ndarray | None,
+) -> Path:
+    """One float32 band per layer (band description = layer name), NaN nodata; atomic write."""
+    import os
+    import tempfile
+
+    import rasterio
+    from rasterio.control import GroundControlPoint
+    from rasterio.transform import Affine
+
+    path = Path(path)
+    names = list(layers)
+    shape = layers[names[0]].shape
+    ny, nx = shape
+    profile = {
+        "driver": "GTiff",
+        "height": ny,
+        "width": nx,
+        "count": len(names),
+        "dtype": "float32",
+        "nodata": float("nan"),
+        "compress": "deflate",
+    }
+    gcps = None
+    if T_geo_map is not None:
+        R = T_geo_map[:3, :3]
+        horizontal = abs(abs(R[2, 2]) - 1.0) < 1e-9
+        # Pixel (col, row) of the north-up raster -> map (x, y): x = x0 + (col + 0.5) res,
+        # y = y0 + (ny - row - 0.5) res; pixel corner convention for the affine.
+        x0, y0 = origin_m
+        if horizontal:
+            top_left = T_geo_map @ np.array([x0, y0 + ny * resolution_m, 0.0, 1.0])
+            ex = R[:2, 0] * resolution_m
+            ey = -R[:2, 1] * resolution_m
+            profile["transform"] = Affine(ex[0], ey[0], top_left[0], ex[1], ey[1], top_left[1])
+        else:
+            gcps = []
+            for row in np.linspace(0, ny - 1, 5):
+                for col in np.linspace(0, nx - 1, 5):
+                    p = T_geo_map @ np.array(
+                        [
+                            x0 + (col + 0.5) * resolution_m,
+                            y0 + (ny - row - 0.5) * resolution_m,
+                            0.0,
+                            1.0,
+                        ]
+                    )
+                    gcps.append(
+                        GroundControlPoint(row=row + 0.5, col=col + 0.5, x=p[0], y=p[1], z=p[2])
+                    )
+        if crs is not None:
+            profile["crs"] = crs
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with rasterio.open(tmp, "w", **profile) as dst:
+            for band, name in enumerate(names, start=1):
+                dst.write(np.flipud(layers[name]).astype(np.float32), band)
+                dst.set_band_description(band, name)
+            if gcps is not None:
+                dst.gcps = (gcps, profile.get("crs"))
+            dst.update_tags(
+                travmap_layers=",".join(names),
+                resolution_m=str(resolution_m),
+                origin_m=json.dumps(list(origin_m)),
+                T_geo_map=json.dumps(None if T_geo_map is None else np.asarray(T_geo_map).tolist()),
+                row_order="row 0 is the map's top row (largest y)",
+            )
+        os.replace(tmp, path)
+    except (OSError, rasterio.errors.RasterioError) as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise TravmapError(f"{path}: cannot write GeoTIFF ({exc})") from None
+    return path

@@ -1,0 +1,1 @@
+"""Mapping: the elevation map, pose smoothing, registration."""

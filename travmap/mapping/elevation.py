@@ -1,0 +1,603 @@
+"""The probabilistic elevation map of the wall: named layers, per-cell Kalman fusion, gating, interpolation.
+
+The map lives in the wall frame M (DESIGN.md section 3): x along the wall, y up
+it, heights z toward the robot. Grids are indexed [row, col] = [iy, ix]; cell
+(iy, ix) has its centre at origin + ((ix + 0.5) res, (iy + 0.5) res). An
+unobserved cell has NaN elevation and infinite variance: unknown, never zero.
+
+Layers (by name, never by index): ``elevation`` (m), ``variance`` (m^2),
+``count`` (frames fused), ``last_update`` (s), ``interpolated`` (bool).
+
+Fusion of one frame (specs/mapping.md section 2):
+
+1. per cell, the frame's points are combined by inverse sensor variance:
+   h_f = sum(h_i / s_i^2) / sum(1 / s_i^2), s_f^2 = 1 / sum(1 / s_i^2);
+2. the pose uncertainty is added once per cell (all points of a frame share
+   the pose error): s_f^2 += J S J^T, J = e_z^T [-R [p_B]x, R] for a right
+   perturbation T Exp(xi), xi = (omega, rho): a Lie-group Jacobian, finite on
+   a vertical wall and a ceiling (no Euler angles, no tan(pitch));
+3. the cell update: h <- (s_f^2 h + s^2 h_f) / (s^2 + s_f^2),
+   s^2 <- s^2 s_f^2 / (s^2 + s_f^2); an empty or interpolated cell takes h_f, s_f^2;
+4. the gate: d = |h_f - h| / sqrt(s^2 + s_f^2). When d > gate, the cell keeps
+   its value, its variance grows by gate_inflation (h_f - h)^2, and after
+   gate_reset_frames consecutive disagreeing frames it is re-initialised.
+
+Occluded cells (behind bumps, matching holes) between measured cells of the
+same frame are filled by linear interpolation along the rows and the columns
+of the frame's footprint, across gaps up to interpolation_max_gap_m, flagged
+``interpolated``, with variance s^2 = s_neighbours^2 + (g Sdq_local d)^2.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from travmap.errors import TravmapError
+
+LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
+MAP_FORMAT_VERSION = 1
+
+
+@dataclass
+class FuseStats:
+    """What one fusion did."""
+
+    points_in: int = 0
+    points_used: int = 0
+    cells_updated: int = 0
+    cells_gated: int = 0
+    cells_reset: int = 0
+    cells_interpolated: int = 0
+    ignored: str | None = None  # why the frame was ignored, if it was
+
+
+@dataclass
+class MapParams:
+    """Fusion parameters (the defaults of :class:`travmap.config.MapConfig`)."""
+
+    gate_sigma: float = 3.0
+    gate_reset_frames: int = 3
+    gate_inflation: float = 0.1
+    process_noise_m2_per_s: float = 0.0
+    interpolation_max_gap_m: float = 0.05
+    interpolation_variance_gain: float = 1.0
+
+    @classmethod
+    def from_config(cls, map_config) -> MapParams:
+        return cls(
+            gate_sigma=map_config.gate_sigma,
+            gate_reset_frames=map_config.gate_reset_frames,
+            gate_inflation=map_config.gate_inflation,
+            process_noise_m2_per_s=map_config.process_noise_m2_per_s,
+            interpolation_max_gap_m=map_config.interpolation_max_gap_m,
+            interpolation_variance_gain=map_config.interpolation_variance_gain,
+        )
+
+
+@dataclass
+class ElevationMap:
+    """A georeferenced elevation map with named layers; see the module docstring."""
+
+    resolution_m: float
+    shape: tuple[int, int]
+    origin_m: tuple[float, float]
+    params: MapParams = field(default_factory=MapParams)
+    crs: str | None = None
+    T_geo_map: np.ndarray | None = None
+    elevation: np.ndarray = field(init=False)
+    variance: np.ndarray = field(init=False)
+    count: np.ndarray = field(init=False)
+    last_update: np.ndarray = field(init=False)
+    interpolated: np.ndarray = field(init=False)
+    warnings: dict[str, int] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (self.resolution_m > 0 and math.isfinite(self.resolution_m)):
+            raise ValueError(f"resolution_m must be positive, got {self.resolution_m}")
+        ny, nx = self.shape
+        if ny < 1 or nx < 1:
+            raise ValueError(f"shape must be positive, got {self.shape}")
+        self.elevation = np.full((ny, nx), np.nan)
+        self.variance = np.full((ny, nx), np.inf)
+        self.count = np.zeros((ny, nx), dtype=np.uint16)
+        self.last_update = np.full((ny, nx), np.nan, dtype=np.float32)
+        self.interpolated = np.zeros((ny, nx), dtype=bool)
+        self._disagree = np.zeros((ny, nx), dtype=np.uint8)
+        if self.T_geo_map is not None:
+            self.T_geo_map = np.asarray(self.T_geo_map, dtype=float)
+
+    @classmethod
+    def from_config(cls, config) -> ElevationMap:
+        """The map a :class:`travmap.config.Config` describes (map section and georeference)."""
+        m = config.map
+        return cls(
+            m.resolution_m,
+            m.shape,
+            tuple(m.origin_m),
+            MapParams.from_config(m),
+            config.georeference.crs,
+            config.georeference.transform,
+        )
+
+    # ------------------------------------------------------------------ geometry
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        return (self.shape[1] * self.resolution_m, self.shape[0] * self.resolution_m)
+
+    def layer(self, name: str) -> np.ndarray:
+        """A layer by name (see :data:`LAYER_NAMES`)."""
+        if name not in LAYER_NAMES:
+            raise KeyError(f"no layer {name!r}; layers: {', '.join(LAYER_NAMES)}")
+        return getattr(self, name)
+
+    @property
+    def known(self) -> np.ndarray:
+        """Cells with a finite elevation (measured or interpolated)."""
+        return np.isfinite(self.elevation)
+
+    def cell_centers(self, cells: np.ndarray) -> np.ndarray:
+        """Map-frame (x, y) of cell centres, cells (N, 2) as [row, col] -> (N, 2)."""
+        cells = np.asarray(cells)
+        return np.stack(
+            [
+                self.origin_m[0] + (cells[:, 1] + 0.5) * self.resolution_m,
+                self.origin_m[1] + (cells[:, 0] + 0.5) * self.resolution_m,
+            ],
+            axis=1,
+        )
+
+    def cells_of(self, xy_m: np.ndarray) -> np.ndarray:
+        """[row, col] (N, 2) of the cells containing map points (N, 2); may lie outside the map."""
+        xy_m = np.asarray(xy_m, dtype=float)
+        return np.stack(
+            [
+                np.floor((xy_m[:, 1] - self.origin_m[1]) / self.resolution_m),
+                np.floor((xy_m[:, 0] - self.origin_m[0]) / self.resolution_m),
+            ],
+            axis=1,
+        ).astype(np.int64)
+
+    def to_global(self, cells: np.ndarray) -> np.ndarray:
+        """Global CRS coordinates (N, 3) of cells (N, 2) [row, col], at their elevation (0 where unknown)."""
+        if self.T_geo_map is None:
+            raise TravmapError("this map has no georeference (crs / T_geo_map)")
+        cells = np.asarray(cells, dtype=np.int64)
+        xy = self.cell_centers(cells)
+        z = np.nan_to_num(self.elevation[cells[:, 0], cells[:, 1]], nan=0.0)
+        points = np.column_stack([xy, z])
+        return points @ self.T_geo_map[:3, :3].T + self.T_geo_map[:3, 3]
+
+    # ------------------------------------------------------------------ fusion
+
+    def _warn(self, key: str, message: str) -> None:
+        self.warnings[key] = self.warnings.get(key, 0) + 1
+        warnings.warn(message, stacklevel=3)
+
+    def fuse_points(
+        self,
+        points_map: np.ndarray,
+        sensor_variance_m2: np.ndarray,
+        T_map_body: np.ndarray,
+        pose_covariance: np.ndarray | None,
+        time_s: float,
+        interpolate: bool = True,
+    ) -> FuseStats:
+        """Fuse one frame's points (N, 3) in M with their sensor height variances (N,) (m^2).
+
+        T_map_body: the pose the points were projected with; pose_covariance: its
+        6x6 covariance on the tangent space (omega, rho), right perturbation (as
+        gtsam's Pose3 marginals), or None for a perfectly known pose. A frame
+        with no finite point is ignored with a counted warning (map unchanged).
+        """
+        points = np.asarray(points_map, dtype=np.float64)
+        var = np.asarray(sensor_variance_m2, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise ValueError(f"points_map must have shape (N, 3), got {points.shape}")
+        if var.shape != (points.shape[0],):
+            raise ValueError(
+                f"sensor_variance_m2 must have shape ({points.shape[0]},), got {var.shape}"
+            )
+        stats = FuseStats(points_in=points.shape[0])
+        if not math.isfinite(time_s):
+            self._warn("bad_time", f"frame at time {time_s} ignored: time is not finite")
+            stats.ignored = "time"
+            return stats
+        if not _any_valid(points, var):
+            self._warn(
+                "empty_frame", "frame ignored: no finite point (empty, all-NaN or inf frame)"
+            )
+            stats.ignored = "empty"
+            return stats
+        if not (
+            np.all(np.isfinite(T_map_body))
+            and (pose_covariance is None or np.all(np.isfinite(pose_covariance)))
+        ):
+            self._warn("bad_pose", "frame ignored: its pose or pose covariance is not finite")
+            stats.ignored = "pose"
+            return stats
+        # 1. per cell: inverse-variance combination of the frame's points (one compiled pass)
+        res = self.resolution_m
+        r0, c0, sum_w, sum_wh, used = _accumulate(
+            points, var, self.origin_m[0], self.origin_m[1], res, self.shape[0], self.shape[1]
+        )
+        if used == 0:
+            stats.ignored = "outside"
+            return stats
+        stats.points_used = int(used)
+        wshape = sum_w.shape
+        cells = np.flatnonzero(sum_w)
+        flat_w, flat_wh = sum_w.ravel(), sum_wh.ravel()
+        h_f = flat_wh[cells] / flat_w[cells]
+        var_f = 1.0 / flat_w[cells]
+        rows_c = r0 + cells // wshape[1]
+        cols_c = c0 + cells % wshape[1]
+        # 2. the pose part, once per cell, at the cell centre and its frame height
+        if pose_covariance is not None:
+            centres = np.column_stack(
+                [
+                    self.origin_m[0] + (cols_c + 0.5) * res,
+                    self.origin_m[1] + (rows_c + 0.5) * res,
+                    h_f,
+                ]
+            )
+            var_f = var_f + pose_height_variance(centres, T_map_body, pose_covariance)
+        # 3.-4. the cell update with the gate
+        gated, reset = _kalman_update(
+            self.elevation,
+            self.variance,
+            self.count,
+            self.last_update,
+            self.interpolated,
+            self._disagree,
+            rows_c,
+            cols_c,
+            h_f,
+            var_f,
+            float(time_s),
+            self.params.gate_sigma,
+            self.params.gate_reset_frames,
+            self.params.gate_inflation,
+            self.params.process_noise_m2_per_s,
+        )
+        stats.cells_updated = int(cells.size)
+        stats.cells_gated, stats.cells_reset = int(gated), int(reset)
+        if interpolate and self.params.interpolation_max_gap_m > 0:
+            seen = np.zeros(wshape, dtype=bool)
+            seen.ravel()[cells] = True
+            max_gap = int(self.params.interpolation_max_gap_m / res)
+            stats.cells_interpolated = int(
+                _interpolate_window(
+                    self.elevation,
+                    self.variance,
+                    self.interpolated,
+                    seen,
+                    r0,
+                    c0,
+                    max_gap,
+                    res,
+                    self.params.interpolation_variance_gain,
+                )
+            )
+        return stats
+
+    # ------------------------------------------------------------------ files
+
+    def metadata(self) -> dict:
+        return {
+            "format": "travmap-elevation-map",
+            "version": MAP_FORMAT_VERSION,
+            "resolution_m": self.resolution_m,
+            "shape": list(self.shape),
+            "origin_m": list(self.origin_m),
+            "crs": self.crs,
+            "T_geo_map": None if self.T_geo_map is None else self.T_geo_map.tolist(),
+            "params": self.params.__dict__,
+            "warnings": self.warnings,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """The native format: every layer and the georeference, lossless (.npz, written atomically)."""
+        import io
+
+        from travmap.io.files import atomic_write_bytes
+
+        buffer = io.BytesIO()
+        np.savez_compressed(
+            buffer,
+            elevation=self.elevation,
+            variance=self.variance,
+            count=self.count,
+            last_update=self.last_update,
+            interpolated=self.interpolated,
+            disagree=self._disagree,
+            meta=np.frombuffer(json.dumps(self.metadata()).encode(), dtype=np.uint8),
+        )
+        return atomic_write_bytes(path, buffer.getvalue())
+
+    @classmethod
+    def load(cls, path: str | Path) -> ElevationMap:
+        path = Path(path)
+        if not path.is_file():
+            raise TravmapError(f"{path}: map file not found")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(bytes(data["meta"]).decode())
+                if meta.get("format") != "travmap-elevation-map":
+                    raise TravmapError(f"{path}: not a travmap elevation map")
+                if meta.get("version") != MAP_FORMAT_VERSION:
+                    raise TravmapError(
+                        f"{path}: map format version {meta.get('version')}, this travmap reads "
+                        f"{MAP_FORMAT_VERSION}"
+                    )
+                m = cls(
+                    float(meta["resolution_m"]),
+                    tuple(meta["shape"]),
+                    tuple(meta["origin_m"]),
+                    MapParams(**meta["params"]),
+                    meta["crs"],
+                    None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
+                )
+                for name in LAYER_NAMES:
+                    getattr(m, name)[...] = data[name]
+                m._disagree[...] = data["disagree"]
+                m.warnings = dict(meta.get("warnings", {}))
+                return m
+        except TravmapError:
+            raise
+        except (OSError, ValueError, KeyError) as exc:
+            raise TravmapError(f"{path}: cannot read map file ({exc})") from None
+
+    def export_geotiff(self, path: str | Path) -> Path:
+        """A GeoTIFF that GDAL reads: one band per layer (named), the CRS, NaN nodata for unknown cells.
+
+        A wall is not a map-view raster: for a horizontal map frame (floor or
+        ceiling) the geotransform is an affine one; otherwise the raster carries
+        ground control points with heights (E, N, H of the corner and edge cell
+        centres). T_geo_map and the resolution are in the tags either way.
+        """
+        from travmap.io.raster import write_layers_geotiff
+
+        layers = {
+            "elevation": self.elevation.astype(np.float32),
+            "std": np.sqrt(self.variance).astype(np.float32),
+            "count": self.count.astype(np.float32),
+            "last_update": self.last_update.astype(np.float32),
+            "interpolated": self.interpolated.astype(np.float32),
+        }
+        layers["std"][~np.isfinite(layers["std"])] = np.nan
+        for name in ("count", "last_update", "interpolated"):
+            layers[name][~self.known] = np.nan
+        return write_layers_geotiff(
+            path, layers, self.resolution_m, self.origin_m, self.crs, self.T_geo_map
+        )
+
+
+def pose_height_variance(
+    points_map: np.ndarray, T_map_body: np.ndarray, covariance: np.ndarray
+) -> np.ndarray:
+    """Height variance J S J^T of map points (N, 3) due to pose covariance S (6x6, (omega, rho), right).
+
+    For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
+    so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
+    """
+    return _pose_variance(
+        np.ascontiguousarray(points_map, dtype=np.float64),
+        np.ascontiguousarray(T_map_body, dtype=np.float64),
+        np.ascontiguousarray(covariance, dtype=np.float64),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _pose_variance(
+    points, T, S
+):  # pragma: no cover - compiled; tested through pose_height_variance
+    n = points.shape[0]
+    out = np.empty(n)
+    r = T[2, :3]  # R^T e_z, i.e. the third row of R
+    J = np.empty(6)
+    for k in range(n):
+        d0 = points[k, 0] - T[0, 3]
+        d1 = points[k, 1] - T[1, 3]
+        d2 = points[k, 2] - T[2, 3]
+        # p_B = R^T (p - t)
+        p0 = T[0, 0] * d0 + T[1, 0] * d1 + T[2, 0] * d2
+        p1 = T[0, 1] * d0 + T[1, 1] * d1 + T[2, 1] * d2
+        p2 = T[0, 2] * d0 + T[1, 2] * d1 + T[2, 2] * d2
+        # J_omega = -(r x p_B), J_rho = r
+        J[0] = -(r[1] * p2 - r[2] * p1)
+        J[1] = -(r[2] * p0 - r[0] * p2)
+        J[2] = -(r[0] * p1 - r[1] * p0)
+        J[3] = r[0]
+        J[4] = r[1]
+        J[5] = r[2]
+        acc = 0.0
+        for i in range(6):
+            row = 0.0
+            for j in range(6):
+                row += S[i, j] * J[j]
+            acc += J[i] * row
+        out[k] = acc
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _any_valid(points, var):  # pragma: no cover - compiled
+    for k in range(points.shape[0]):
+        if (
+            np.isfinite(points[k, 0])
+            and np.isfinite(points[k, 1])
+            and np.isfinite(points[k, 2])
+            and var[k] > 0
+            and np.isfinite(var[k])
+        ):
+            return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _accumulate(
+    points, var, x0, y0, res, ny, nx
+):  # pragma: no cover - compiled; tested through fuse_points
+    """Sums of 1/var and h/var per cell over the frame's bounding window of cells.
+
+    Returns (r0, c0, sum_w, sum_wh, used): the window's first row and column, the
+    (rows, cols) sums, and the number of finite in-map points used.
+    """
+    n = points.shape[0]
+    r_min, r_max, c_min, c_max = ny, -1, nx, -1
+    for k in range(n):
+        if not (
+            np.isfinite(points[k, 0])
+            and np.isfinite(points[k, 1])
+            and np.isfinite(points[k, 2])
+            and np.isfinite(var[k])
+            and var[k] > 0
+        ):
+            continue
+        c = int(math.floor((points[k, 0] - x0) / res))
+        r = int(math.floor((points[k, 1] - y0) / res))
+        if 0 <= r < ny and 0 <= c < nx:
+            r_min = min(r_min, r)
+            r_max = max(r_max, r)
+            c_min = min(c_min, c)
+            c_max = max(c_max, c)
+    if r_max < 0:
+        return 0, 0, np.zeros((1, 1)), np.zeros((1, 1)), 0
+    sum_w = np.zeros((r_max - r_min + 1, c_max - c_min + 1))
+    sum_wh = np.zeros((r_max - r_min + 1, c_max - c_min + 1))
+    used = 0
+    for k in range(n):
+        if not (
+            np.isfinite(points[k, 0])
+            and np.isfinite(points[k, 1])
+            and np.isfinite(points[k, 2])
+            and np.isfinite(var[k])
+            and var[k] > 0
+        ):
+            continue
+        c = int(math.floor((points[k, 0] - x0) / res))
+        r = int(math.floor((points[k, 1] - y0) / res))
+        if 0 <= r < ny and 0 <= c < nx:
+            w = 1.0 / var[k]
+            sum_w[r - r_min, c - c_min] += w
+            sum_wh[r - r_min, c - c_min] += w * points[k, 2]
+            used += 1
+    return r_min, c_min, sum_w, sum_wh, used
+
+
+@numba.njit(cache=True, nogil=True)
+def _kalman_update(
+    elev,
+    var,
+    count,
+    last,
+    interp,
+    disagree,
+    rows,
+    cols,
+    h_f,
+    var_f,
+    t,
+    gate,
+    reset_after,
+    inflation,
+    q,
+):  # pragma: no cover - compiled; tested through fuse_points
+    gated = 0
+    reset = 0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        c = cols[k]
+        h = elev[r, c]
+        if not np.isfinite(h) or interp[r, c]:
+            elev[r, c] = h_f[k]
+            var[r, c] = var_f[k]
+            interp[r, c] = False
+            disagree[r, c] = 0
+        else:
+            s2 = var[r, c]
+            if q > 0.0 and np.isfinite(last[r, c]):
+                s2 += q * max(t - last[r, c], 0.0)
+            d = abs(h_f[k] - h) / math.sqrt(s2 + var_f[k])
+            if d <= gate:
+                elev[r, c] = (var_f[k] * h + s2 * h_f[k]) / (s2 + var_f[k])
+                var[r, c] = s2 * var_f[k] / (s2 + var_f[k])
+                disagree[r, c] = 0
+            else:
+                gated += 1
+                disagree[r, c] = min(disagree[r, c] + 1, 255)
+                if disagree[r, c] >= reset_after:
+                    elev[r, c] = h_f[k]
+                    var[r, c] = var_f[k]
+                    disagree[r, c] = 0
+                    reset += 1
+                else:
+                    var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
+        count[r, c] = min(count[r, c] + 1, 65535)
+        last[r, c] = t
+    return gated, reset
+
+
+@numba.njit(cache=True, nogil=True)
+def _interpolate_window(
+    elev, var, interp, seen, r0, c0, max_gap, res, gain
+):  # pragma: no cover - compiled
+    """Fill unmeasured cells between this frame's measured cells along rows and columns.
+
+    A cell gets the mean of its row and column interpolants where both exist;
+    variance = mean neighbour variance + (gain * slope * distance)^2.
+    """
+    ny, nx = seen.shape
+    acc_h = np.zeros((ny, nx))
+    acc_v = np.zeros((ny, nx))
+    acc_n = np.zeros((ny, nx), dtype=np.int64)
+    for axis in range(2):
+        n_lines = ny if axis == 0 else nx
+        n_along = nx if axis == 0 else ny
+        for line in range(n_lines):
+            prev = -1
+            for i in range(n_along):
+                rr = line if axis == 0 else i
+                cc = i if axis == 0 else line
+                if not seen[rr, cc]:
+                    continue
+                if prev >= 0 and 1 < i - prev <= max_gap + 1:
+                    ra = line if axis == 0 else prev
+                    ca = prev if axis == 0 else line
+                    ha = elev[r0 + ra, c0 + ca]
+                    hb = elev[r0 + rr, c0 + cc]
+                    va = var[r0 + ra, c0 + ca]
+                    vb = var[r0 + rr, c0 + cc]
+                    slope = abs(hb - ha) / ((i - prev) * res)
+                    for j in range(prev + 1, i):
+                        rj = line if axis == 0 else j
+                        cj = j if axis == 0 else line
+                        t = (j - prev) / (i - prev)
+                        dist = min(j - prev, i - j) * res
+                        acc_h[rj, cj] += (1 - t) * ha + t * hb
+                        acc_v[rj, cj] += 0.5 * (va + vb) + (gain * slope * dist) ** 2
+                        acc_n[rj, cj] += 1
+                prev = i
+    filled = 0
+    for rr in range(ny):
+        for cc in range(nx):
+            n = acc_n[rr, cc]
+            if n == 0:
+                continue
+            R = r0 + rr
+            C = c0 + cc
+            if np.isfinite(elev[R, C]) and not interp[R, C]:
+                continue  # never overwrite a measured cell
+            elev[R, C] = acc_h[rr, cc] / n
+            var[R, C] = acc_v[rr, cc] / n
+            interp[R, C] = True
+            filled += 1
+    return filled
