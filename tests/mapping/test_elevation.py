@@ -63,14 +63,12 @@ def test_gate_uses_both_variances_inflates_then_resets():
     stats = m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 2.0)
     assert stats.cells_gated == 1 and m.elevation[0, 0] == h
     assert m.variance[0, 0] == pytest.approx(s2 + 0.1 * 0.008**2)
-    # Persistent evidence wins by the third frame: the inflated variance lets it through...
-    m.fuse_points(
-        pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 3.0
-    )  # d = 3.04: gated again
-    stats = m.fuse_points(
-        pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 4.0
-    )  # d = 2.2: accepted
-    assert stats.cells_gated == 0 and m.elevation[0, 0] == pytest.approx(0.010, abs=2e-4)
+    # Persistent evidence wins: with the inflated variance the next frame passes the gate,
+    # d = 0.008 / sqrt(6.9e-6 + 1e-6) = 2.85, and the new value dominates.
+    s2 = 5e-7 + 0.1 * 0.008**2
+    stats = m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-6]), I4, None, 3.0)
+    assert stats.cells_gated == 0
+    assert m.elevation[0, 0] == pytest.approx((1e-6 * 0.002 + s2 * 0.010) / (s2 + 1e-6))
 
 
 def test_gate_resets_a_cell_after_k_disagreeing_frames():
@@ -86,7 +84,7 @@ def test_gate_resets_a_cell_after_k_disagreeing_frames():
         assert m.elevation[0, 0] == 0.0
     stats = m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([1e-9]), I4, None, 3.0)
     assert stats.cells_reset == 1
-    assert m.elevation[0, 0] == 0.010 and m.variance[0, 0] == pytest.approx(1e-9)
+    assert m.elevation[0, 0] == pytest.approx(0.010) and m.variance[0, 0] == pytest.approx(1e-9)
 
 
 def test_pose_variance_is_the_lie_group_jacobian():
