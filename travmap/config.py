@@ -412,6 +412,24 @@ class MapConfig(_Section):
     interpolation_variance_gain: NonNegativeFloat = Field(
         1.0, description="g in var = var_neighbours + (g Sdq_local d)^2 for interpolated cells."
     )
+    cell_sigma_floor_m: NonNegativeFloat = Field(
+        0.0006,
+        description="Floor of a cell's height sigma (m): the irreducible error of a cell's mean height (the "
+        "points of every frame sample the same detail of the cell, so it does not average out). 0.6 mm "
+        "calibrates the map on simulated C1 walls (68 % / 95 % of true heights within 1 / 2 sigma).",
+    )
+    subcell_variance_gain: NonNegativeFloat = Field(
+        1.0,
+        description="Adds this times the spread of a frame's points within a cell, beyond their noise, to "
+        "the cell's frame variance: a cell across a step or an edge mixes heights.",
+    )
+    icp: bool = Field(
+        True,
+        description="Register each keyframe's cloud to the previous keyframe's (open3d point-to-plane ICP).",
+    )
+    icp_voxel_m: PositiveFloat = Field(
+        0.02, description="Voxel size the ICP clouds are thinned to (m)."
+    )
     keyframe_distance_m: PositiveFloat = Field(
         0.05, description="Keyframe spacing by distance (m)."
     )

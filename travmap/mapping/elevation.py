@@ -12,12 +12,17 @@ Fusion of one frame (specs/mapping.md section 2):
 
 1. per cell, the frame's points are combined by inverse sensor variance:
    h_f = sum(h_i / s_i^2) / sum(1 / s_i^2), s_f^2 = 1 / sum(1 / s_i^2);
+   plus subcell_variance_gain times the points' spread in the cell beyond what
+   their noise explains (a cell across a step or an edge mixes heights);
 2. the pose uncertainty is added once per cell (all points of a frame share
    the pose error): s_f^2 += J S J^T, J = e_z^T [-R [p_B]x, R] for a right
    perturbation T Exp(xi), xi = (omega, rho): a Lie-group Jacobian, finite on
    a vertical wall and a ceiling (no Euler angles, no tan(pitch));
 3. the cell update: h <- (s_f^2 h + s^2 h_f) / (s^2 + s_f^2),
    s^2 <- s^2 s_f^2 / (s^2 + s_f^2); an empty or interpolated cell takes h_f, s_f^2;
+   The variance never falls below cell_sigma_floor_m^2: the irreducible error of
+   a cell's mean, since a frame's points do not sample the cell uniformly and
+   the same surface detail repeats in every frame (it does not average out);
 4. the gate: d = |h_f - h| / sqrt(s^2 + s_f^2). When d > gate, the cell keeps
    its value, its variance grows by gate_inflation (h_f - h)^2, and after
    gate_reset_frames consecutive disagreeing frames it is re-initialised.
@@ -68,6 +73,8 @@ class MapParams:
     process_noise_m2_per_s: float = 0.0
     interpolation_max_gap_m: float = 0.05
     interpolation_variance_gain: float = 1.0
+    cell_sigma_floor_m: float = 0.0
+    subcell_variance_gain: float = 0.0
 
     @classmethod
     def from_config(cls, map_config) -> MapParams:
@@ -78,6 +85,8 @@ class MapParams:
             process_noise_m2_per_s=map_config.process_noise_m2_per_s,
             interpolation_max_gap_m=map_config.interpolation_max_gap_m,
             interpolation_variance_gain=map_config.interpolation_variance_gain,
+            cell_sigma_floor_m=map_config.cell_sigma_floor_m,
+            subcell_variance_gain=map_config.subcell_variance_gain,
         )
 
 
@@ -225,7 +234,7 @@ class ElevationMap:
             return stats
         # 1. per cell: inverse-variance combination of the frame's points (one compiled pass)
         res = self.resolution_m
-        r0, c0, sum_w, sum_wh, used = _accumulate(
+        r0, c0, sum_w, sum_wh, sum_wh2, n_pts, used = _accumulate(
             points, var, self.origin_m[0], self.origin_m[1], res, self.shape[0], self.shape[1]
         )
         if used == 0:
@@ -233,12 +242,9 @@ class ElevationMap:
             return stats
         stats.points_used = int(used)
         wshape = sum_w.shape
-        cells = np.flatnonzero(sum_w)
-        flat_w, flat_wh = sum_w.ravel(), sum_wh.ravel()
-        h_f = flat_wh[cells] / flat_w[cells]
-        var_f = 1.0 / flat_w[cells]
-        rows_c = r0 + cells // wshape[1]
-        cols_c = c0 + cells % wshape[1]
+        cells, rows_c, cols_c, h_f, var_f = _frame_cells(
+            sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain
+        )
         # 2. the pose part, once per cell, at the cell centre and its frame height
         if pose_covariance is not None:
             centres = np.column_stack(
@@ -266,6 +272,7 @@ class ElevationMap:
             self.params.gate_reset_frames,
             self.params.gate_inflation,
             self.params.process_noise_m2_per_s,
+            self.params.cell_sigma_floor_m**2,
         )
         stats.cells_updated = int(cells.size)
         stats.cells_gated, stats.cells_reset = int(gated), int(reset)
@@ -443,17 +450,60 @@ def _any_valid(points, var):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
+def _frame_cells(
+    sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain
+):  # pragma: no cover - compiled
+    """The frame's cells: flat window index, map row and column, h_f and its variance.
+
+    var_f = 1 / sum(1/var) plus subcell_gain times the points' spread beyond their noise.
+    """
+    ny, nx = sum_w.shape
+    m = 0
+    for i in range(ny):
+        for j in range(nx):
+            if sum_w[i, j] > 0:
+                m += 1
+    cells = np.empty(m, dtype=np.int64)
+    rows = np.empty(m, dtype=np.int64)
+    cols = np.empty(m, dtype=np.int64)
+    h_f = np.empty(m)
+    var_f = np.empty(m)
+    k = 0
+    for i in range(ny):
+        for j in range(nx):
+            w = sum_w[i, j]
+            if w <= 0:
+                continue
+            h = sum_wh[i, j] / w
+            v = 1.0 / w
+            if subcell_gain > 0:
+                spread = sum_wh2[i, j] / w - h * h
+                v += subcell_gain * max(spread - n_pts[i, j] * v, 0.0)
+            cells[k] = i * nx + j
+            rows[k] = r0 + i
+            cols[k] = c0 + j
+            h_f[k] = h
+            var_f[k] = v
+            k += 1
+    return cells, rows, cols, h_f, var_f
+
+
+@numba.njit(cache=True, nogil=True)
 def _accumulate(
     points, var, x0, y0, res, ny, nx
 ):  # pragma: no cover - compiled; tested through fuse_points
-    """Sums of 1/var and h/var per cell over the frame's bounding window of cells.
+    """Sums of 1/var, h/var, h^2/var and counts per cell over the frame's bounding window of cells.
 
-    Returns (r0, c0, sum_w, sum_wh, used): the window's first row and column, the
-    (rows, cols) sums, and the number of finite in-map points used.
+    Returns (r0, c0, sum_w, sum_wh, sum_wh2, n, used): the window's first row and
+    column, the (rows, cols) sums, and the number of finite in-map points used.
     """
     n = points.shape[0]
+    rows = np.empty(n, dtype=np.int64)
+    cols = np.empty(n, dtype=np.int64)
     r_min, r_max, c_min, c_max = ny, -1, nx, -1
+    inv = 1.0 / res
     for k in range(n):
+        rows[k] = -1
         if not (
             np.isfinite(points[k, 0])
             and np.isfinite(points[k, 1])
@@ -462,35 +512,37 @@ def _accumulate(
             and var[k] > 0
         ):
             continue
-        c = int(math.floor((points[k, 0] - x0) / res))
-        r = int(math.floor((points[k, 1] - y0) / res))
+        c = int(math.floor((points[k, 0] - x0) * inv))
+        r = int(math.floor((points[k, 1] - y0) * inv))
         if 0 <= r < ny and 0 <= c < nx:
+            rows[k] = r
+            cols[k] = c
             r_min = min(r_min, r)
             r_max = max(r_max, r)
             c_min = min(c_min, c)
             c_max = max(c_max, c)
     if r_max < 0:
-        return 0, 0, np.zeros((1, 1)), np.zeros((1, 1)), 0
-    sum_w = np.zeros((r_max - r_min + 1, c_max - c_min + 1))
-    sum_wh = np.zeros((r_max - r_min + 1, c_max - c_min + 1))
+        return 0, 0, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), 0
+    shape = (r_max - r_min + 1, c_max - c_min + 1)
+    sum_w = np.zeros(shape)
+    sum_wh = np.zeros(shape)
+    sum_wh2 = np.zeros(shape)
+    n_pts = np.zeros(shape)
     used = 0
     for k in range(n):
-        if not (
-            np.isfinite(points[k, 0])
-            and np.isfinite(points[k, 1])
-            and np.isfinite(points[k, 2])
-            and np.isfinite(var[k])
-            and var[k] > 0
-        ):
+        r = rows[k]
+        if r < 0:
             continue
-        c = int(math.floor((points[k, 0] - x0) / res))
-        r = int(math.floor((points[k, 1] - y0) / res))
-        if 0 <= r < ny and 0 <= c < nx:
-            w = 1.0 / var[k]
-            sum_w[r - r_min, c - c_min] += w
-            sum_wh[r - r_min, c - c_min] += w * points[k, 2]
-            used += 1
-    return r_min, c_min, sum_w, sum_wh, used
+        c = cols[k] - c_min
+        r -= r_min
+        w = 1.0 / var[k]
+        h = points[k, 2]
+        sum_w[r, c] += w
+        sum_wh[r, c] += w * h
+        sum_wh2[r, c] += w * h * h
+        n_pts[r, c] += 1.0
+        used += 1
+    return r_min, c_min, sum_w, sum_wh, sum_wh2, n_pts, used
 
 
 @numba.njit(cache=True, nogil=True)
@@ -510,6 +562,7 @@ def _kalman_update(
     reset_after,
     inflation,
     q,
+    floor,
 ):  # pragma: no cover - compiled; tested through fuse_points
     gated = 0
     reset = 0
@@ -541,6 +594,7 @@ def _kalman_update(
                     reset += 1
                 else:
                     var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
+        var[r, c] = max(var[r, c], floor)
         count[r, c] = min(count[r, c] + 1, 65535)
         last[r, c] = t
     return gated, reset

@@ -238,11 +238,14 @@ def run_mission(
     on_frame: Callable | None = None,
     on_tick: Callable[[float, int], None] | None = None,
     wall=None,
+    on_message: Callable[[str, float, dict], None] | None = None,
 ):
     """Simulate the configured mission; optionally record it to an MCAP log.
 
     advise(t_s, pose) -> Advisory is asked every control tick (the tracker's hook);
     on_frame(frame) gets every camera :class:`travmap.sensing.frame.Frame`;
+    on_message(topic, time_s, data) gets every JSON message the log would hold (the
+    same dicts), so a live consumer sees exactly what a replay of the log sees;
     on_tick(sim_time_s, frames) reports progress. Returns a :class:`MissionSummary`.
     """
     import time as _time
@@ -318,61 +321,59 @@ def run_mission(
             T_mb = world.T_map_body()
             pose = world.planar_pose()
             reading = odometry.update(t, pose)
+
+            def emit(topic: str, data: dict, schema: str, t: float = t, t_ns: int = t_ns) -> None:
+                """Log a JSON message and hand it to the live consumer, at this tick's time."""
+                if writer is not None:
+                    writer.write_json(topic, t_ns, data, schema)
+                if on_message is not None:
+                    on_message(topic, t, data)
+
             if writer is not None:
                 writer.write_transform("/tf", t_ns, T_mb, "map", "base_link")
                 writer.write_pose("/truth/pose", t_ns, T_mb)
-                writer.write_json("/odometry", t_ns, reading.__dict__, "travmap.Odometry")
-                g = sensors.inclinometer(
-                    T_mb[:3, :3], world.gravity_map, sim.sensors.inclinometer_noise_deg, rng
+            emit("/odometry", reading.__dict__, "travmap.Odometry")
+            g = sensors.inclinometer(
+                T_mb[:3, :3], world.gravity_map, sim.sensors.inclinometer_noise_deg, rng
+            )
+            emit("/inclinometer", {"gravity_body": g.tolist()}, "travmap.Inclinometer")
+            if advisory.kind != last_advisory:
+                emit(
+                    "/mission/advisory",
+                    {"kind": advisory.kind.value, "reason": advisory.reason},
+                    "travmap.Advisory",
                 )
-                writer.write_json(
-                    "/inclinometer", t_ns, {"gravity_body": g.tolist()}, "travmap.Inclinometer"
+            if world.adhesion is not None:
+                res = world.adhesion
+                measured = sensors.measure_adhesion(
+                    res, config.robot, config.adhesion, sim.sensors, rng
                 )
-                if advisory.kind != last_advisory:
-                    writer.write_json(
-                        "/mission/advisory",
-                        t_ns,
-                        {"kind": advisory.kind.value, "reason": advisory.reason},
-                        "travmap.Advisory",
-                    )
-                if world.adhesion is not None:
-                    res = world.adhesion
-                    measured = sensors.measure_adhesion(
-                        res, config.robot, config.adhesion, sim.sensors, rng
-                    )
-                    writer.write_json(
-                        "/adhesion/measured",
-                        t_ns,
-                        measured.as_dict(),
-                        "travmap.AdhesionMeasurement",
-                    )
-                    writer.write_json(
-                        "/truth/adhesion",
-                        t_ns,
-                        {
-                            "s_a": float(res.s_a[0]),
-                            "fz_n": float(res.fz[0]),
-                            "x_f_m": float(res.x_f[0]),
-                            "y_f_m": float(res.y_f[0]),
-                            "drop_off": bool(res.drop_off[0]),
-                            "causes": res.cause_names(0),
-                            "u_chamber_pa": res.u_chamber[0].tolist(),
-                            "flags": {k: bool(v[0]) for k, v in res.flags.items()},
-                        },
-                        "travmap.AdhesionTruth",
-                    )
-                if fix_every and tick % fix_every == 0:
-                    fix = sensors.prism_fix(T_mb, georef, sim.sensors, rng)
-                    writer.write_json(
-                        "/georeference/fix",
-                        t_ns,
-                        {
-                            "position_geo_m": fix.tolist(),
-                            "sigma_m": sim.sensors.fix_noise_m,
-                            "crs": config.georeference.crs,
-                        },
-                        "travmap.GeoFix",
-                    )
+                emit("/adhesion/measured", measured.as_dict(), "travmap.AdhesionMeasurement")
+                emit(
+                    "/truth/adhesion",
+                    {
+                        "s_a": float(res.s_a[0]),
+                        "fz_n": float(res.fz[0]),
+                        "x_f_m": float(res.x_f[0]),
+                        "y_f_m": float(res.y_f[0]),
+                        "drop_off": bool(res.drop_off[0]),
+                        "causes": res.cause_names(0),
+                        "u_chamber_pa": res.u_chamber[0].tolist(),
+                        "flags": {k: bool(v[0]) for k, v in res.flags.items()},
+                    },
+                    "travmap.AdhesionTruth",
+                )
+            if fix_every and tick % fix_every == 0:
+                fix = sensors.prism_fix(T_mb, georef, sim.sensors, rng)
+                emit(
+                    "/georeference/fix",
+                    {
+                        "position_geo_m": fix.tolist(),
+                        "sigma_m": sim.sensors.fix_noise_m,
+                        "crs": config.georeference.crs,
+                    },
+                    "travmap.GeoFix",
+                )
             last_advisory = advisory.kind
             if tick % camera_every == 0:
                 r0 = _time.perf_counter()
@@ -419,10 +420,7 @@ def run_mission(
             if on_tick is not None:
                 on_tick(t, frames)
             if world.drop_off is not None:
-                if writer is not None:
-                    writer.write_json(
-                        "/events/drop_off", t_ns, world.drop_off.as_dict(), "travmap.DropOff"
-                    )
+                emit("/events/drop_off", world.drop_off.as_dict(), "travmap.DropOff")
                 break
             if controller.state.finished or t >= sim.mission.duration_limit_s:
                 break

@@ -1,0 +1,83 @@
+"""The mapping pipeline on simulated missions: accuracy, calibration, slips, replay."""
+
+import numpy as np
+import pytest
+
+from travmap.config import config_from_dict
+from travmap.io.mcap_log import LogReader
+from travmap.mapping.mapper import Mapper, map_accuracy
+from travmap.sim.mission import run_mission
+from travmap.sim.surfaces import WallSpec, downsample_mean, generate_wall
+from travmap.sources import replay_log
+
+# The default config's wall. (On walls with joints the calibration falls short: see the closing note.)
+WALL = {
+    "family": "realistic",
+    "roughness_class": "C1",
+    "seed": 7,
+    "size_m": [2.0, 3.0],
+    "origin_m": [-1.0, -0.5],
+}
+
+
+def config(slips=()):
+    return config_from_dict(
+        {
+            "map": {"size_m": WALL["size_m"], "origin_m": WALL["origin_m"]},
+            "sim": {
+                "wall": WALL,
+                "render_resolution_m": 0.003,
+                "sensors": {"injected_slips": [list(s) for s in slips]},
+                "mission": {"waypoints_m": [[0.0, 0.4], [0.0, 1.4]], "speed_m_s": 0.05},
+            },
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def wall():
+    return generate_wall(
+        WallSpec("realistic", "C1", 7, tuple(WALL["size_m"]), tuple(WALL["origin_m"]), 0.001)
+    )
+
+
+def run(cfg, wall, log=None):
+    mapper = Mapper(cfg)
+    run_mission(cfg, log, wall=wall, on_frame=mapper.on_frame, on_message=mapper.handle)
+    return mapper, map_accuracy(mapper.map, downsample_mean(wall.heights_m, 5))
+
+
+@pytest.fixture(scope="module")
+def clean(wall, tmp_path_factory):
+    log = tmp_path_factory.mktemp("map") / "clean.mcap"
+    mapper, acc = run(config(), wall, log)
+    return mapper, acc, log
+
+
+def test_map_is_accurate_and_calibrated(clean):
+    mapper, acc, _ = clean
+    assert acc["measured_cells"] > 30_000
+    assert acc["rmse_measured_m"] < 0.002
+    assert 0.63 <= acc["within_1_sigma"] <= 0.73
+    assert 0.92 <= acc["within_2_sigma"] <= 0.98
+    assert mapper.smoother.stats.fixes_used > 5 and mapper.smoother.stats.icp_used > 5
+
+
+def test_replaying_the_log_rebuilds_the_same_map(clean):
+    live, _, log = clean
+    cfg = config()
+    replayed = Mapper(cfg)
+    frames = replay_log(LogReader(log), replayed.handle, replayed.on_frame)
+    assert frames == live.stats.frames
+    for name in ("elevation", "variance", "count", "interpolated"):
+        np.testing.assert_array_equal(replayed.map.layer(name), live.map.layer(name))
+
+
+@pytest.mark.slow
+def test_a_10cm_odometry_slip_keeps_the_rmse_within_1_5x(clean, wall):
+    _, acc_clean, _ = clean
+    mapper, acc = run(config(slips=[(10.0, 0.10, 0.0)]), wall)  # halfway through the 20 s mission
+    assert acc["rmse_measured_m"] <= 1.5 * acc_clean["rmse_measured_m"]
+    assert mapper.stats.refusions >= 1  # the smoother moved keyframes and the map was re-fused
+    pose, _ = mapper.current_pose()
+    assert abs(pose[0, 3]) < 0.01  # the fixes pulled the trajectory back from the 10 cm slip

@@ -1,0 +1,111 @@
+"""Benchmark: fusing 480x360 depth frames into the elevation map, on one core.
+
+Rows: travmap's fusion (projection + per-cell aggregation + pose variance +
+gated Kalman update + interpolation) per frame, and a straightforward per-point
+Python loop of a sequential 1-D Kalman update of the same points (what simple
+implementations do: one update per point), in frames and points per second;
+the memory of the map's layers for a 10 m x 10 m wall at 5 mm.
+
+    python tools/bench_mapping.py [--frames 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+
+import numpy as np  # noqa: E402
+
+from travmap.config import config_from_dict  # noqa: E402
+from travmap.frames import pose2_to_transform  # noqa: E402
+from travmap.mapping.elevation import ElevationMap  # noqa: E402
+from travmap.sensing.camera import project_depth  # noqa: E402
+from travmap.sim.camera import CameraModel, Open3DRenderer  # noqa: E402
+from travmap.sim.sensors import noisy_depth  # noqa: E402
+from travmap.sim.surfaces import WallSpec, generate_wall  # noqa: E402
+
+
+def per_point_loop(m: ElevationMap, points: np.ndarray, variance: np.ndarray) -> None:
+    """The naive reference: one Python-level Kalman update per point."""
+    res, (x0, y0) = m.resolution_m, m.origin_m
+    for (x, y, z), v in zip(points, variance, strict=True):
+        col, row = int((x - x0) // res), int((y - y0) // res)
+        if not (0 <= row < m.shape[0] and 0 <= col < m.shape[1]):
+            continue
+        h, s2 = m.elevation[row, col], m.variance[row, col]
+        if not math.isfinite(h):
+            m.elevation[row, col], m.variance[row, col] = z, v
+        else:
+            m.elevation[row, col] = (v * h + s2 * z) / (s2 + v)
+            m.variance[row, col] = s2 * v / (s2 + v)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--frames", type=int, default=30)
+    args = parser.parse_args()
+    cfg = config_from_dict({"map": {"size_m": [2.0, 3.0], "origin_m": [-1.0, -0.5]}})
+    camera = CameraModel(cfg.camera)
+    wall = generate_wall(WallSpec("realistic", "C1", 3, (2.0, 3.0), (-1.0, -0.5), 0.001))
+    renderer = Open3DRenderer(wall, camera, 0.003)
+    rng = np.random.default_rng(0)
+    frames = []
+    for k in range(args.frames):
+        T = pose2_to_transform(0.0, 0.4 + 0.025 * k, math.pi / 2)
+        frames.append(
+            (noisy_depth(renderer.depth(T @ camera.T_body_cam), camera, rng, cfg.camera), T)
+        )
+    cov = np.diag([1e-6] * 3 + [4e-6] * 3)
+    m = ElevationMap.from_config(cfg)
+    m.fuse_points(
+        *project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam),
+        frames[0][1],
+        cov,
+        0.0,
+    )
+    times, points = [], 0
+    for k, (depth, T) in enumerate(frames):
+        t0 = time.perf_counter()
+        p, v = project_depth(depth, camera, T @ camera.T_body_cam)
+        m.fuse_points(p, v, T, cov, float(k))
+        times.append(time.perf_counter() - t0)
+        points += len(p)
+    fast = float(np.median(times))
+    loop_map = ElevationMap.from_config(cfg)
+    p, v = project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam)
+    t0 = time.perf_counter()
+    per_point_loop(loop_map, p, v)
+    slow = time.perf_counter() - t0
+    big = ElevationMap(0.005, (2000, 2000), (0.0, 0.0))
+    layer_bytes = sum(
+        big.layer(n).nbytes
+        for n in ("elevation", "variance", "count", "last_update", "interpolated")
+    )
+    layer_bytes += big._disagree.nbytes
+    per_frame_points = points / len(frames)
+    print(
+        f"Fusing 480x360 depth frames into a 5 mm map, one core ({len(frames)} frames, "
+        f"{per_frame_points:,.0f} valid points per frame)"
+    )
+    print(f"{'method':<44}{'ms/frame':>10}{'points/s':>14}")
+    print(
+        f"{'travmap fuse (projection .. interpolation)':<44}{fast * 1e3:>10.2f}{per_frame_points / fast:>14,.0f}"
+    )
+    print(f"{'per-point Python loop (update only)':<44}{slow * 1e3:>10.1f}{len(p) / slow:>14,.0f}")
+    print(
+        f"speed-up: {slow / fast:.0f}x; p90 of travmap's fuse: {np.percentile(times, 90) * 1e3:.2f} ms (target <= 10 ms)"
+    )
+    print(
+        f"10 m x 10 m map at 5 mm (4 M cells): {layer_bytes / 1e6:.0f} MB of layers (target <= 200 MB)"
+    )
+
+
+if __name__ == "__main__":
+    main()

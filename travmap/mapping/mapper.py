@@ -1,0 +1,312 @@
+"""The mapping pipeline: sensor messages in, a smoothed trajectory and a fused elevation map out.
+
+One :class:`Mapper` consumes the same stream whether it comes from the live
+simulator or a recorded log: ``handle(topic, time_s, data)`` for odometry,
+inclinometer and georeference fixes (the dicts of the log's JSON channels) and
+``on_frame(frame)`` for camera frames. Keyframes are made every
+``keyframe_distance_m`` or ``keyframe_angle_deg`` of odometry and at every fix;
+each frame is fused at the smoothed pose with its covariance. When the
+smoother moves keyframes past ``refuse_translation_m`` / ``refuse_rotation_deg``,
+the part of the map their frames saw is cleared and re-fused from the stored
+frames at the corrected poses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from travmap.frames import Georeference, invert
+from travmap.mapping.elevation import ElevationMap, FuseStats
+from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
+from travmap.sensing.camera import CameraModel, project_depth
+from travmap.sensing.frame import Frame
+
+TOPIC_ODOMETRY = "/odometry"
+TOPIC_INCLINOMETER = "/inclinometer"
+TOPIC_FIX = "/georeference/fix"
+
+
+@dataclass
+class StoredFrame:
+    """What re-fusion needs of a frame: its depth, its keyframe, and its offset from it."""
+
+    time_s: float
+    depth_m: np.ndarray
+    K: np.ndarray
+    T_body_cam: np.ndarray
+    keyframe: int
+    T_keyframe_body: (
+        np.ndarray
+    )  # the body at the frame, in the keyframe's body frame (from odometry)
+    window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
+
+
+@dataclass
+class MapperStats:
+    frames: int = 0
+    frames_ignored: int = 0
+    refusions: int = 0
+    frames_refused: int = 0
+    fuse_time_s: float = 0.0
+    registration_time_s: float = 0.0
+    last_fuse: FuseStats | None = None
+    ignored_reasons: dict[str, int] = field(default_factory=dict)
+
+
+class Mapper:
+    """Smoother + elevation map + re-fusion, built from a :class:`travmap.config.Config`."""
+
+    def __init__(self, config, history_frames: int = 400):
+        self.config = config
+        self.map = ElevationMap.from_config(config)
+        geo = Georeference.from_config(config.georeference)
+        self.smoother = PoseSmoother(
+            SmootherParams.from_config(config), geo.T_geo_map, geo.gravity_direction_map
+        )
+        self.camera = CameraModel(config.camera)
+        self.stats = MapperStats()
+        self.history: list[StoredFrame] = []
+        self.history_frames = history_frames
+        self._odometry: np.ndarray | None = None
+        self._odometry_time = 0.0
+        self._keyframe_cloud: tuple[int, np.ndarray] | None = None
+        self._gravity: np.ndarray | None = None
+        m = config.map
+        self._kf_distance = m.keyframe_distance_m
+        self._kf_angle = math.radians(m.keyframe_angle_deg)
+        self._refuse_t = m.refuse_translation_m
+        self._refuse_r = math.radians(m.refuse_rotation_deg)
+
+    # --------------------------------------------------------------- inputs
+
+    def handle(self, topic: str, time_s: float, data: dict) -> None:
+        """A sensor message (the dict of a log's JSON channel); other topics are ignored."""
+        if topic == TOPIC_ODOMETRY:
+            self.on_odometry(time_s, data["x_m"], data["y_m"], data["yaw_rad"])
+        elif topic == TOPIC_INCLINOMETER:
+            self._gravity = np.asarray(data["gravity_body"], dtype=float)
+        elif topic == TOPIC_FIX:
+            self.on_fix(time_s, np.asarray(data["position_geo_m"], dtype=float))
+
+    def on_odometry(self, time_s: float, x_m: float, y_m: float, yaw_rad: float) -> None:
+        pose = planar_pose(x_m, y_m, yaw_rad)
+        if not np.all(np.isfinite(pose)):
+            return
+        self._odometry, self._odometry_time = pose, time_s
+        if not self.smoother.keyframes:
+            self._new_keyframe(time_s)
+            return
+        delta = invert(self.smoother.keyframes[-1].odometry) @ pose
+        moved = float(np.hypot(*delta[:2, 3]))
+        turned = abs(math.atan2(delta[1, 0], delta[0, 0]))
+        if moved >= self._kf_distance or turned >= self._kf_angle:
+            self._new_keyframe(time_s)
+
+    def on_fix(self, time_s: float, position_geo_m: np.ndarray) -> None:
+        if self._odometry is None or not np.all(np.isfinite(position_geo_m)):
+            return
+        last = self.smoother.keyframes[-1] if self.smoother.keyframes else None
+        if last is None or last.time_s < self._odometry_time:
+            self._new_keyframe(self._odometry_time)  # updated, so the fix gate has its covariance
+        self.smoother.add_fix(position_geo_m)
+        self._update()
+
+    def _new_keyframe(self, time_s: float) -> None:
+        self.smoother.add_keyframe(time_s, self._odometry, self._gravity)
+        self._update()
+
+    def _update(self) -> None:
+        self.smoother.update()
+        moved = self.smoother.moved_keyframes(self._refuse_t, self._refuse_r)
+        if moved:
+            self._refuse(set(moved))
+
+    def on_frame(self, frame: Frame) -> FuseStats | None:
+        """Fuse a camera frame at the smoothed pose; returns what the fusion did (None before any pose)."""
+        import time
+
+        if self._odometry is None or not self.smoother.keyframes or frame.depth_m is None:
+            self.stats.frames_ignored += 1
+            self.stats.ignored_reasons["no pose or depth"] = (
+                self.stats.ignored_reasons.get("no pose or depth", 0) + 1
+            )
+            return None
+        started = time.perf_counter()
+        T, cov = self.smoother.pose_at(self._odometry)
+        # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
+        # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
+        stats = self._fuse(frame.depth_m, frame.K, self.camera.T_body_cam, T, cov, frame.time_s)
+        index = len(self.smoother.keyframes) - 1
+        kf = self.smoother.keyframes[index]
+        if kf.fused_pose is None:
+            kf.fused_pose = self.smoother.estimate[index].copy()
+            if self.config.map.icp:
+                icp_started = time.perf_counter()
+                self._register_keyframe(index, frame)
+                self.stats.registration_time_s += time.perf_counter() - icp_started
+                started += time.perf_counter() - icp_started  # not fusion time
+        self.history.append(
+            StoredFrame(
+                frame.time_s,
+                frame.depth_m,
+                frame.K,
+                self.camera.T_body_cam,
+                index,
+                invert(kf.odometry) @ self._odometry,
+                self._last_window,
+            )
+        )
+        if len(self.history) > self.history_frames:
+            self.history.pop(0)
+        self.stats.frames += 1
+        if stats.ignored:
+            self.stats.frames_ignored += 1
+            self.stats.ignored_reasons[stats.ignored] = (
+                self.stats.ignored_reasons.get(stats.ignored, 0) + 1
+            )
+        self.stats.fuse_time_s += time.perf_counter() - started
+        self.stats.last_fuse = stats
+        return stats
+
+    def _register_keyframe(self, index: int, frame: Frame) -> None:
+        """ICP of this keyframe's first frame against the previous keyframe's; a factor when it converges."""
+        from travmap.mapping.registration import register
+        from travmap.sensing.camera import depth_to_points
+
+        points_cam, _ = depth_to_points(frame.depth_m, frame.K, stride=3)
+        mount = self.camera.T_body_cam
+        cloud = points_cam @ mount[:3, :3].T + mount[:3, 3]  # in the body frame
+        previous = self._keyframe_cloud
+        self._keyframe_cloud = (index, cloud)
+        if previous is None or previous[0] != index - 1 or len(cloud) < 50 or len(previous[1]) < 50:
+            return
+        est = self.smoother.estimate
+        initial = invert(est[index - 1]) @ est[index]
+        try:
+            result = register(cloud, previous[1], initial, voxel_m=self.config.map.icp_voxel_m)
+        except ValueError:
+            return
+        # open3d's multi-threaded sums differ between runs at ~1e-15; rounded, a replay reproduces a run.
+        self.smoother.add_registration(
+            index - 1,
+            index,
+            round_significant(result.T_target_source, 9),
+            round_significant(result.information, 6),
+            round(result.fitness, 6),
+        )
+
+    def _fuse(self, depth, K, T_body_cam, T, cov, time_s) -> FuseStats:
+        points, variance = project_depth(depth, self.camera, T @ T_body_cam, K=K)
+        stats = self.map.fuse_points(points, variance, T, cov, time_s)
+        self._last_window = self._window_of(points)
+        return stats
+
+    def _window_of(self, points: np.ndarray) -> tuple[int, int, int, int]:
+        if len(points) == 0:
+            return (0, 0, 0, 0)
+        res, (x0, y0) = self.map.resolution_m, self.map.origin_m
+        c = np.floor((points[:, 0] - x0) / res)
+        r = np.floor((points[:, 1] - y0) / res)
+        ok = np.isfinite(r) & np.isfinite(c)
+        if not ok.any():
+            return (0, 0, 0, 0)
+        ny, nx = self.map.shape
+        return (
+            int(np.clip(r[ok].min(), 0, ny)),
+            int(np.clip(r[ok].max() + 1, 0, ny)),
+            int(np.clip(c[ok].min(), 0, nx)),
+            int(np.clip(c[ok].max() + 1, 0, nx)),
+        )
+
+    # --------------------------------------------------------------- re-fusion
+
+    def _refuse(self, moved: set[int]) -> None:
+        """Clear the cells the moved keyframes' frames saw; re-fuse every stored frame that saw them."""
+        affected = [f for f in self.history if f.keyframe in moved]
+        if not affected:
+            for kf in moved:
+                self.smoother.keyframes[kf].fused_pose = self.smoother.estimate[kf].copy()
+            return
+        r0 = min(f.window[0] for f in affected)
+        r1 = max(f.window[1] for f in affected)
+        c0 = min(f.window[2] for f in affected)
+        c1 = max(f.window[3] for f in affected)
+        m = self.map
+        m.elevation[r0:r1, c0:c1] = np.nan
+        m.variance[r0:r1, c0:c1] = np.inf
+        m.count[r0:r1, c0:c1] = 0
+        m.last_update[r0:r1, c0:c1] = np.nan
+        m.interpolated[r0:r1, c0:c1] = False
+        m._disagree[r0:r1, c0:c1] = 0
+        region = np.zeros(m.shape, dtype=bool)
+        region[r0:r1, c0:c1] = True
+        for f in self.history:
+            fr0, fr1, fc0, fc1 = f.window
+            if fr1 <= r0 or fr0 >= r1 or fc1 <= c0 or fc0 >= c1:
+                continue
+            T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
+            cov = self.smoother.marginal(f.keyframe)
+            points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
+            cells = m.cells_of(points[:, :2])
+            keep = (
+                (cells[:, 0] >= r0) & (cells[:, 0] < r1) & (cells[:, 1] >= c0) & (cells[:, 1] < c1)
+            )
+            if keep.any():
+                m.fuse_points(points[keep], variance[keep], T, cov, f.time_s)
+            self.stats.frames_refused += 1
+        for kf in self.smoother.keyframes:
+            if kf.fused_pose is not None:
+                kf.fused_pose = self.smoother.estimate[kf.key].copy()
+        self.stats.refusions += 1
+
+    # --------------------------------------------------------------- outputs
+
+    def current_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if self._odometry is None or not self.smoother.keyframes:
+            return None
+        return self.smoother.pose_at(self._odometry)
+
+
+def round_significant(values: np.ndarray, digits: int) -> np.ndarray:
+    """Values rounded to ``digits`` significant digits (zeros stay zero)."""
+    values = np.asarray(values, dtype=float)
+    with np.errstate(divide="ignore"):
+        magnitude = np.where(values == 0, 1.0, 10.0 ** np.floor(np.log10(np.abs(values))))
+    return np.round(values / magnitude, digits - 1) * magnitude
+
+
+def map_accuracy(elevation_map: ElevationMap, truth_m: np.ndarray) -> dict:
+    """RMSE and calibration of a map against true cell heights (same grid), measured and interpolated apart.
+
+    within_1_sigma / within_2_sigma: fraction of measured cells whose true height
+    lies within +-1 / +-2 standard deviations (0.683 / 0.954 when calibrated).
+    """
+    m = elevation_map
+    known = m.known & np.isfinite(truth_m)
+    measured = known & ~m.interpolated
+    interp = known & m.interpolated
+    err = m.elevation - truth_m
+    sigma = np.sqrt(m.variance)
+    out = {
+        "known_cells": int(known.sum()),
+        "measured_cells": int(measured.sum()),
+        "interpolated_cells": int(interp.sum()),
+    }
+    if measured.any():
+        e, s = err[measured], sigma[measured]
+        out.update(
+            rmse_measured_m=float(np.sqrt(np.mean(e**2))),
+            within_1_sigma=float(np.mean(np.abs(e) <= s)),
+            within_2_sigma=float(np.mean(np.abs(e) <= 2 * s)),
+            median_sigma_m=float(np.median(s)),
+        )
+    if interp.any():
+        e, s = err[interp], sigma[interp]
+        out.update(
+            rmse_interpolated_m=float(np.sqrt(np.mean(e**2))),
+            within_2_sigma_interpolated=float(np.mean(np.abs(e) <= 2 * s)),
+        )
+    return out
