@@ -1,0 +1,65 @@
+"""Map a recorded mission log and measure the map against the true wall.
+
+Replays LOG.mcap (the config and the wall's seed come from its metadata) into
+the mapper, then prints the height RMSE of measured and interpolated cells, the
+calibration (fractions of true heights within 1 and 2 sigma), the smoother's
+statistics and timings. With --slip T,DX,DY the odometry is shifted by (DX, DY)
+from time T on, as a slip would.
+
+    python tools/map_log.py LOG.mcap [--slip 60,0.1,0] [--out map.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+
+import yaml
+
+from travmap.config import config_from_dict
+from travmap.io.mcap_log import LogReader
+from travmap.mapping.mapper import Mapper, map_accuracy
+from travmap.sim.surfaces import downsample_mean, wall_from_config
+from travmap.sources import replay_log
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("log", type=Path)
+    parser.add_argument("--slip", help="T,DX,DY: shift the odometry by (DX, DY) m from time T s on")
+    parser.add_argument("--out", type=Path, help="write the map (native format)")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    reader = LogReader(args.log)
+    config = config_from_dict(yaml.safe_load(reader.config_yaml()), f"{args.log} (metadata)")
+    mapper = Mapper(config)
+    slip = tuple(float(v) for v in args.slip.split(",")) if args.slip else None
+
+    def on_message(topic, t, data):
+        if slip is not None and topic == "/odometry" and t >= slip[0]:
+            data = {**data, "x_m": data["x_m"] + slip[1], "y_m": data["y_m"] + slip[2]}
+        mapper.handle(topic, t, data)
+
+    started = time.perf_counter()
+    frames = replay_log(reader, on_message, mapper.on_frame)
+    elapsed = time.perf_counter() - started
+    wall = wall_from_config(config.sim.wall)
+    factor = int(round(config.map.resolution_m / wall.resolution_m))
+    accuracy = map_accuracy(mapper.map, downsample_mean(wall.heights_m, factor))
+    stats = mapper.smoother.stats
+    print(json.dumps({
+        "log": str(args.log), "frames": frames, "replay_s": round(elapsed, 1),
+        "fuse_ms_per_frame": round(1e3 * mapper.stats.fuse_time_s / max(mapper.stats.frames, 1), 2),
+        "icp_ms_per_keyframe": round(1e3 * mapper.stats.registration_time_s / max(stats.icp_used, 1), 1),
+        "keyframes": stats.keyframes, "fixes_used": stats.fixes_used, "fixes_rejected": stats.fixes_rejected,
+        "icp_used": stats.icp_used, "refusions": mapper.stats.refusions, **accuracy,
+    }, indent=2))
+    if args.out:
+        mapper.map.save(args.out)
+
+
+if __name__ == "__main__":
+    main()
