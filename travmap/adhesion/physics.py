@@ -448,10 +448,7 @@ def evaluate(
         layout.radial_weight_m,
         layout.wheel_xy_m,
         layout.wheel_offsets_m,
-        layout.edge_i,
-        layout.edge_j,
-        edge_a,
-        edge_b,
+        (layout.edge_i, layout.edge_j, edge_a, edge_b),
         n_ch,
         scalars,
         prepared.defect_vertices,
@@ -530,16 +527,8 @@ def evaluate_uniform_gaps(
         _solve_network(
             table[k],
             levels,
-            layout.edge_i,
-            layout.edge_j,
-            edge_a,
-            edge_b,
-            params.setpoint_underpressure_pa,
-            params.n_pumps * params.pump_max_flow_m3_s,
-            params.pump_max_underpressure_pa,
-            params.pump_curve_exponent,
-            params.discharge_coefficient * params.valve_max_area_m2,
-            params.air_density_kg_m3,
+            (layout.edge_i, layout.edge_j, edge_a, edge_b),
+            _pump_tuple(params),
             u[k],
             leak[k],
             valve[k],
@@ -566,6 +555,18 @@ def evaluate_uniform_gaps(
         params,
         inclination_rad,
         np.asarray(downhill_body, dtype=float),
+    )
+
+
+def _pump_tuple(params: AdhesionParams) -> tuple[float, float, float, float, float, float]:
+    """(u_set, q_pump_max, u_pump_max, pump_n, valve_cda, rho) for the compiled network solver."""
+    return (
+        params.setpoint_underpressure_pa,
+        params.n_pumps * params.pump_max_flow_m3_s,
+        params.pump_max_underpressure_pa,
+        params.pump_curve_exponent,
+        params.discharge_coefficient * params.valve_max_area_m2,
+        params.air_density_kg_m3,
     )
 
 
@@ -767,8 +768,12 @@ def _table_value(row, levels, u):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _inflow(i, ui, u, table, levels, edge_i, edge_j, edge_a, edge_b):  # pragma: no cover - compiled
-    """Net inflow into chamber i at underpressure ui: leak from ambient + inner seals (m^3/s)."""
+def _inflow(i, ui, u, table, levels, edges):  # pragma: no cover - compiled
+    """Net inflow into chamber i at underpressure ui: leak from ambient + inner seals (m^3/s).
+
+    edges = (edge_i, edge_j, edge_a, edge_b): the inner-seal edges and their slit coefficients.
+    """
+    edge_i, edge_j, edge_a, edge_b = edges
     total = _table_value(table[i], levels, ui)
     for e in range(edge_i.shape[0]):
         if edge_i[e] == i:
@@ -779,29 +784,27 @@ def _inflow(i, ui, u, table, levels, edge_i, edge_j, edge_a, edge_b):  # pragma:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _chamber_pressures(
-    u_r, u, table, levels, edge_i, edge_j, edge_a, edge_b, u_set, valve_cda, rho
-):  # pragma: no cover - compiled
+def _chamber_pressures(u_r, u, table, levels, edges, pump):  # pragma: no cover - compiled
     """Gauss-Seidel over the chambers at a given reservoir underpressure u_r (u updated in place).
 
     A chamber holds u_set when its open valve can carry its inflow there; otherwise
     its valve is fully open and u_i solves valve flow = inflow (Illinois root).
+    pump = (u_set, q_pump_max, u_pump_max, pump_n, valve_cda, rho).
     """
+    u_set, _, _, _, valve_cda, rho = pump
     n_ch = table.shape[0]
     target = min(u_set, u_r)
     for i in range(n_ch):
         u[i] = target
     for _sweep in range(3):
         for i in range(n_ch):
-            need = _inflow(i, target, u, table, levels, edge_i, edge_j, edge_a, edge_b)
+            need = _inflow(i, target, u, table, levels, edges)
             if need <= valve_cda * math.sqrt(2.0 * max(u_r - target, 0.0) / rho):
                 u[i] = target
                 continue
             a = 0.0
             b = target
-            fa = valve_cda * math.sqrt(2.0 * u_r / rho) - _inflow(
-                i, 0.0, u, table, levels, edge_i, edge_j, edge_a, edge_b
-            )
+            fa = valve_cda * math.sqrt(2.0 * u_r / rho) - _inflow(i, 0.0, u, table, levels, edges)
             fb = valve_cda * math.sqrt(2.0 * max(u_r - b, 0.0) / rho) - need
             if fa <= 0.0:
                 u[i] = 0.0
@@ -814,7 +817,7 @@ def _chamber_pressures(
                 if not (a < m < b):
                     m = 0.5 * (a + b)
                 fm = valve_cda * math.sqrt(2.0 * max(u_r - m, 0.0) / rho) - _inflow(
-                    i, m, u, table, levels, edge_i, edge_j, edge_a, edge_b
+                    i, m, u, table, levels, edges
                 )
                 if fm > 0.0:
                     a, fa = m, fm
@@ -835,34 +838,22 @@ def _network_residual(
     u,
     table,
     levels,
-    edge_i,
-    edge_j,
-    edge_a,
-    edge_b,
-    u_set,
-    q_pump_max,
-    u_pump_max,
-    pump_n,
-    valve_cda,
-    rho,
+    edges,
+    pump,
 ):  # pragma: no cover - compiled
     """Pump flow minus the valves' total flow at u_r (chamber pressures solved in place)."""
-    _chamber_pressures(u_r, u, table, levels, edge_i, edge_j, edge_a, edge_b, u_set, valve_cda, rho)
+    _, q_pump_max, u_pump_max, pump_n, _, _ = pump
+    _chamber_pressures(u_r, u, table, levels, edges, pump)
     total = 0.0
     for i in range(table.shape[0]):
-        total += max(_inflow(i, u[i], u, table, levels, edge_i, edge_j, edge_a, edge_b), 0.0)
+        total += max(_inflow(i, u[i], u, table, levels, edges), 0.0)
     return q_pump_max * (1.0 - (u_r / u_pump_max) ** pump_n) - total
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _regulated_state(
     leak_set,
-    u_set,
-    q_pump_max,
-    u_pump_max,
-    pump_n,
-    valve_cda,
-    rho,
+    pump,
     u_out,
     leak_out,
     valve_out,
@@ -873,6 +864,7 @@ def _regulated_state(
     Then the inner seals carry nothing and u_r follows from the pump curve at
     the total leak. Writes the state and returns True when it holds.
     """
+    u_set, q_pump_max, u_pump_max, pump_n, valve_cda, rho = pump
     demand = leak_set.sum()
     if demand >= q_pump_max:
         return False
@@ -892,22 +884,15 @@ def _regulated_state(
 def _solve_network(
     table,
     levels,
-    edge_i,
-    edge_j,
-    edge_a,
-    edge_b,
-    u_set,
-    q_pump_max,
-    u_pump_max,
-    pump_n,
-    valve_cda,
-    rho,
+    edges,
+    pump,
     u_out,
     leak_out,
     valve_out,
     u_r_out,
 ):  # pragma: no cover
     """Steady state with ideal regulators: an Illinois root on u_r around Gauss-Seidel over chambers."""
+    u_set, _, u_pump_max, _, valve_cda, rho = pump
     n_ch = table.shape[0]
     u = np.empty(n_ch)
     leak_set = np.empty(n_ch)
@@ -915,12 +900,7 @@ def _solve_network(
         leak_set[i] = _table_value(table[i], levels, u_set)
     if _regulated_state(
         leak_set,
-        u_set,
-        q_pump_max,
-        u_pump_max,
-        pump_n,
-        valve_cda,
-        rho,
+        pump,
         u_out,
         leak_out,
         valve_out,
@@ -935,32 +915,16 @@ def _solve_network(
         u,
         table,
         levels,
-        edge_i,
-        edge_j,
-        edge_a,
-        edge_b,
-        u_set,
-        q_pump_max,
-        u_pump_max,
-        pump_n,
-        valve_cda,
-        rho,
+        edges,
+        pump,
     )
     f_hi = _network_residual(
         hi,
         u,
         table,
         levels,
-        edge_i,
-        edge_j,
-        edge_a,
-        edge_b,
-        u_set,
-        q_pump_max,
-        u_pump_max,
-        pump_n,
-        valve_cda,
-        rho,
+        edges,
+        pump,
     )
     side = 0
     for _ in range(60):
@@ -974,16 +938,8 @@ def _solve_network(
             u,
             table,
             levels,
-            edge_i,
-            edge_j,
-            edge_a,
-            edge_b,
-            u_set,
-            q_pump_max,
-            u_pump_max,
-            pump_n,
-            valve_cda,
-            rho,
+            edges,
+            pump,
         )
         if f_m > 0.0:
             lo, f_lo = m, f_m
@@ -1000,23 +956,15 @@ def _solve_network(
         u,
         table,
         levels,
-        edge_i,
-        edge_j,
-        edge_a,
-        edge_b,
-        u_set,
-        q_pump_max,
-        u_pump_max,
-        pump_n,
-        valve_cda,
-        rho,
+        edges,
+        pump,
     )
     u_r = 0.5 * (lo + hi)
     u_r_out[0] = u_r
     for i in range(n_ch):
         u_out[i] = u[i]
         leak_out[i] = _table_value(table[i], levels, u[i])
-        q_valve = max(_inflow(i, u[i], u, table, levels, edge_i, edge_j, edge_a, edge_b), 0.0)
+        q_valve = max(_inflow(i, u[i], u, table, levels, edges), 0.0)
         cap = valve_cda * math.sqrt(2.0 * max(u_r - u[i], 0.0) / rho)
         valve_out[i] = min(q_valve / cap, 1.0) if cap > 0 else 1.0
 
@@ -1036,10 +984,7 @@ def _pose_kernel(
     radial_w,
     wheel_xy,
     wheel_off,
-    edge_i,
-    edge_j,
-    edge_a,
-    edge_b,
+    edges,
     n_ch,
     sc,
     dv,
@@ -1072,6 +1017,7 @@ def _pose_kernel(
     pump_n = sc[14]
     valve_cda = sc[15]
     n_iter = int(sc[16])
+    pump = (u_set, q_pump_max, u_pump_max, pump_n, valve_cda, rho)
     n_lines = line_angle.shape[0]
     n_r = radii.shape[0]
     r_in = radii[0]
@@ -1253,12 +1199,7 @@ def _pose_kernel(
                     leak_set[duct_ch[d]] += _flow(duct_a[d], duct_b[d], u_set)
                 if _regulated_state(
                     leak_set,
-                    u_set,
-                    q_pump_max,
-                    u_pump_max,
-                    pump_n,
-                    valve_cda,
-                    rho,
+                    pump,
                     u,
                     leak_out[p],
                     valve_out[p],
@@ -1282,16 +1223,8 @@ def _pose_kernel(
             _solve_network(
                 table,
                 levels,
-                edge_i,
-                edge_j,
-                edge_a,
-                edge_b,
-                u_set,
-                q_pump_max,
-                u_pump_max,
-                pump_n,
-                valve_cda,
-                rho,
+                edges,
+                pump,
                 u,
                 leak_out[p],
                 valve_out[p],

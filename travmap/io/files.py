@@ -42,3 +42,44 @@ def _umask() -> int:
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """:func:`atomic_write_bytes` for UTF-8 text."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def save_npz(path: str | Path, kind: str, version: int, meta: dict, arrays: dict) -> Path:
+    """Arrays and JSON metadata in one compressed .npz (no pickled objects), written atomically."""
+    import io
+    import json
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    header = {"format": kind, "version": version, **meta}
+    np.savez_compressed(buffer, **arrays, meta=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8))
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_npz(path: str | Path, kind: str, version: int, what: str):
+    """(metadata, arrays) of a file written by :func:`save_npz`; errors name the file and the problem.
+
+    what: how the file is called in messages ("wall file", "map file").
+    """
+    import json
+
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise TravmapError(f"{path}: {what} not found")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(bytes(data["meta"]).decode())
+            if meta.get("format") != kind:
+                raise TravmapError(f"{path}: not a {kind} file")
+            if meta.get("version") != version:
+                raise TravmapError(
+                    f"{path}: {what} format version {meta.get('version')}, this travmap reads {version}"
+                )
+            return meta, {name: data[name] for name in data.files if name != "meta"}
+    except TravmapError:
+        raise
+    except (OSError, ValueError, KeyError) as exc:
+        raise TravmapError(f"{path}: cannot read {what} ({exc})") from None

@@ -35,7 +35,6 @@ of the frame's footprint, across gaps up to interpolation_max_gap_m, flagged
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -47,6 +46,7 @@ import numpy as np
 from travmap.errors import TravmapError
 
 LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
+MAP_FORMAT = "travmap-elevation-map"
 MAP_FORMAT_VERSION = 1
 
 
@@ -299,68 +299,31 @@ class ElevationMap:
 
     def metadata(self) -> dict:
         return {
-            "format": "travmap-elevation-map",
-            "version": MAP_FORMAT_VERSION,
-            "resolution_m": self.resolution_m,
-            "shape": list(self.shape),
-            "origin_m": list(self.origin_m),
-            "crs": self.crs,
-            "T_geo_map": None if self.T_geo_map is None else self.T_geo_map.tolist(),
-            "params": self.params.__dict__,
-            "warnings": self.warnings,
+            "resolution_m": self.resolution_m, "shape": list(self.shape), "origin_m": list(self.origin_m),
+            "crs": self.crs, "T_geo_map": None if self.T_geo_map is None else self.T_geo_map.tolist(),
+            "params": self.params.__dict__, "warnings": self.warnings,
         }
 
     def save(self, path: str | Path) -> Path:
         """The native format: every layer and the georeference, lossless (.npz, written atomically)."""
-        import io
+        from travmap.io.files import save_npz
 
-        from travmap.io.files import atomic_write_bytes
-
-        buffer = io.BytesIO()
-        np.savez_compressed(
-            buffer,
-            elevation=self.elevation,
-            variance=self.variance,
-            count=self.count,
-            last_update=self.last_update,
-            interpolated=self.interpolated,
-            disagree=self._disagree,
-            meta=np.frombuffer(json.dumps(self.metadata()).encode(), dtype=np.uint8),
-        )
-        return atomic_write_bytes(path, buffer.getvalue())
+        arrays = {name: self.layer(name) for name in LAYER_NAMES}
+        arrays["disagree"] = self._disagree
+        return save_npz(path, MAP_FORMAT, MAP_FORMAT_VERSION, self.metadata(), arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> ElevationMap:
-        path = Path(path)
-        if not path.is_file():
-            raise TravmapError(f"{path}: map file not found")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(bytes(data["meta"]).decode())
-                if meta.get("format") != "travmap-elevation-map":
-                    raise TravmapError(f"{path}: not a travmap elevation map")
-                if meta.get("version") != MAP_FORMAT_VERSION:
-                    raise TravmapError(
-                        f"{path}: map format version {meta.get('version')}, this travmap reads "
-                        f"{MAP_FORMAT_VERSION}"
-                    )
-                m = cls(
-                    float(meta["resolution_m"]),
-                    tuple(meta["shape"]),
-                    tuple(meta["origin_m"]),
-                    MapParams(**meta["params"]),
-                    meta["crs"],
-                    None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
-                )
-                for name in LAYER_NAMES:
-                    getattr(m, name)[...] = data[name]
-                m._disagree[...] = data["disagree"]
-                m.warnings = dict(meta.get("warnings", {}))
-                return m
-        except TravmapError:
-            raise
-        except (OSError, ValueError, KeyError) as exc:
-            raise TravmapError(f"{path}: cannot read map file ({exc})") from None
+        from travmap.io.files import load_npz
+
+        meta, data = load_npz(path, MAP_FORMAT, MAP_FORMAT_VERSION, "map file")
+        m = cls(float(meta["resolution_m"]), tuple(meta["shape"]), tuple(meta["origin_m"]), MapParams(**meta["params"]),
+                meta["crs"], None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]))
+        for name in LAYER_NAMES:
+            getattr(m, name)[...] = data[name]
+        m._disagree[...] = data["disagree"]
+        m.warnings = dict(meta.get("warnings", {}))
+        return m
 
     def export_geotiff(self, path: str | Path) -> Path:
         """A GeoTIFF that GDAL reads: one band per layer (named), the CRS, NaN nodata for unknown cells.

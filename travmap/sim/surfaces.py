@@ -22,15 +22,12 @@ Roughness classes C0-C3 follow specs/adhesion_model.md 4.1; defect sizes 4.2.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-
-from travmap.errors import TravmapError
 
 Family = Literal["normed", "realistic"]
 ROUGHNESS_CLASSES = ("C0", "C1", "C2", "C3")
@@ -133,72 +130,29 @@ class Wall:
         )
 
     def save(self, path: str | Path) -> Path:
-        """Write a compressed .npz (no pickled objects); metadata as JSON."""
-        path = Path(path)
-        meta = {
-            "format": "travmap-wall",
-            "version": WALL_FORMAT_VERSION,
-            "resolution_m": self.resolution_m,
-            "origin_m": list(self.origin_m),
-            "family": self.family,
-            "roughness_class": self.roughness_class,
-            "seed": self.seed,
-            "metadata": self.metadata,
-        }
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(
-                fh,
-                heights_m=self.heights_m,
-                sq_sub_m=self.sq_sub_m,
-                crack_fill_m=self.crack_fill_m,
-                defect_vertices=self.defects.vertices,
-                defect_line_id=self.defects.line_id,
-                defect_width_m=self.defects.width_m,
-                defect_depth_m=self.defects.depth_m,
-                meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
-            )
-        tmp.replace(path)
-        return path
+        """Write a compressed .npz (no pickled objects), atomically; metadata as JSON."""
+        from travmap.io.files import save_npz
+
+        meta = {"resolution_m": self.resolution_m, "origin_m": list(self.origin_m), "family": self.family,
+                "roughness_class": self.roughness_class, "seed": self.seed, "metadata": self.metadata}
+        arrays = {"heights_m": self.heights_m, "sq_sub_m": self.sq_sub_m, "crack_fill_m": self.crack_fill_m,
+                  "defect_vertices": self.defects.vertices, "defect_line_id": self.defects.line_id,
+                  "defect_width_m": self.defects.width_m, "defect_depth_m": self.defects.depth_m}
+        return save_npz(path, "travmap-wall", WALL_FORMAT_VERSION, meta, arrays)
 
     @classmethod
     def load(cls, path: str | Path) -> Wall:
         """Read a wall written by :meth:`save`; errors name the file."""
-        path = Path(path)
-        if not path.is_file():
-            raise TravmapError(f"{path}: wall file not found")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(bytes(data["meta"]).decode())
-                if meta.get("format") != "travmap-wall":
-                    raise TravmapError(f"{path}: not a travmap wall file")
-                if meta.get("version") != WALL_FORMAT_VERSION:
-                    raise TravmapError(
-                        f"{path}: wall format version {meta.get('version')}, this travmap reads "
-                        f"{WALL_FORMAT_VERSION}"
-                    )
-                defects = LinearDefects(
-                    data["defect_vertices"],
-                    data["defect_line_id"],
-                    data["defect_width_m"],
-                    data["defect_depth_m"],
-                )
-                return cls(
-                    heights_m=data["heights_m"],
-                    resolution_m=float(meta["resolution_m"]),
-                    origin_m=tuple(meta["origin_m"]),
-                    sq_sub_m=data["sq_sub_m"],
-                    crack_fill_m=data["crack_fill_m"],
-                    defects=defects,
-                    family=meta["family"],
-                    roughness_class=meta["roughness_class"],
-                    seed=int(meta["seed"]),
-                    metadata=meta.get("metadata", {}),
-                )
-        except TravmapError:
-            raise
-        except (OSError, ValueError, KeyError) as exc:
-            raise TravmapError(f"{path}: cannot read wall file ({exc})") from None
+        from travmap.io.files import load_npz
+
+        meta, data = load_npz(path, "travmap-wall", WALL_FORMAT_VERSION, "wall file")
+        defects = LinearDefects(data["defect_vertices"], data["defect_line_id"], data["defect_width_m"],
+                                data["defect_depth_m"])
+        return cls(
+            heights_m=data["heights_m"], resolution_m=float(meta["resolution_m"]), origin_m=tuple(meta["origin_m"]),
+            sq_sub_m=data["sq_sub_m"], crack_fill_m=data["crack_fill_m"], defects=defects, family=meta["family"],
+            roughness_class=meta["roughness_class"], seed=int(meta["seed"]), metadata=meta.get("metadata", {}),
+        )
 
 
 def downsample_mean(heights: np.ndarray, factor: int) -> np.ndarray:
