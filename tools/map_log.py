@@ -6,7 +6,7 @@ calibration (fractions of true heights within 1 and 2 sigma), the smoother's
 statistics and timings. With --slip T,DX,DY the odometry is shifted by (DX, DY)
 from time T on, as a slip would.
 
-    python tools/map_log.py LOG.mcap [--slip 60,0.1,0] [--out map.npz]
+    python tools/map_log.py LOG.mcap [--slip 60,0.1,0] [--set map.cell_sigma_floor_m=0.0007] [--out map.npz]
 """
 
 from __future__ import annotations
@@ -27,14 +27,31 @@ from travmap.sources import replay_log
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("log", type=Path)
     parser.add_argument("--slip", help="T,DX,DY: shift the odometry by (DX, DY) m from time T s on")
     parser.add_argument("--out", type=Path, help="write the map (native format)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key (dotted path, YAML value), e.g. map.cell_sigma_floor_m=0.0007",
+    )
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     reader = LogReader(args.log)
-    config = config_from_dict(yaml.safe_load(reader.config_yaml()), f"{args.log} (metadata)")
+    data = yaml.safe_load(reader.config_yaml())
+    for item in args.set:
+        key, _, value = item.partition("=")
+        node = data
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = yaml.safe_load(value)
+    config = config_from_dict(data, f"{args.log} (metadata + --set)")
     mapper = Mapper(config)
     slip = tuple(float(v) for v in args.slip.split(",")) if args.slip else None
 
@@ -50,13 +67,28 @@ def main() -> None:
     factor = int(round(config.map.resolution_m / wall.resolution_m))
     accuracy = map_accuracy(mapper.map, downsample_mean(wall.heights_m, factor))
     stats = mapper.smoother.stats
-    print(json.dumps({
-        "log": str(args.log), "frames": frames, "replay_s": round(elapsed, 1),
-        "fuse_ms_per_frame": round(1e3 * mapper.stats.fuse_time_s / max(mapper.stats.frames, 1), 2),
-        "icp_ms_per_keyframe": round(1e3 * mapper.stats.registration_time_s / max(stats.icp_used, 1), 1),
-        "keyframes": stats.keyframes, "fixes_used": stats.fixes_used, "fixes_rejected": stats.fixes_rejected,
-        "icp_used": stats.icp_used, "refusions": mapper.stats.refusions, **accuracy,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "log": str(args.log),
+                "frames": frames,
+                "replay_s": round(elapsed, 1),
+                "fuse_ms_per_frame": round(
+                    1e3 * mapper.stats.fuse_time_s / max(mapper.stats.frames, 1), 2
+                ),
+                "icp_ms_per_keyframe": round(
+                    1e3 * mapper.stats.registration_time_s / max(stats.icp_used, 1), 1
+                ),
+                "keyframes": stats.keyframes,
+                "fixes_used": stats.fixes_used,
+                "fixes_rejected": stats.fixes_rejected,
+                "icp_used": stats.icp_used,
+                "refusions": mapper.stats.refusions,
+                **accuracy,
+            },
+            indent=2,
+        )
+    )
     if args.out:
         mapper.map.save(args.out)
 

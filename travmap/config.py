@@ -423,6 +423,11 @@ class MapConfig(_Section):
         description="Adds this times the spread of a frame's points within a cell, beyond their noise, to "
         "the cell's frame variance: a cell across a step or an edge mixes heights.",
     )
+    pose_floor_gain: NonNegativeFloat = Field(
+        0.1,
+        description="A cell's variance stays above this share of its latest frame's pose variance: the pose "
+        "errors of consecutive frames are correlated and do not average down (0 = treat them as independent).",
+    )
     icp: bool = Field(
         True,
         description="Register each keyframe's cloud to the previous keyframe's (open3d point-to-plane ICP).",

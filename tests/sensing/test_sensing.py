@@ -36,7 +36,9 @@ def test_projected_height_variance_is_the_rotated_camera_covariance():
     s_l = 1.0 * 0.3 / cam.K[0, 0]
     expected = (R[2, 0] ** 2 + R[2, 1] ** 2) * s_l**2 + R[2, 2] ** 2 * s_z**2
     assert variance[0] == pytest.approx(expected, rel=1e-6)
-    assert points[0] == pytest.approx(T_mc[:3, :3] @ depth_to_points(depth, cam.K)[0][0] + T_mc[:3, 3])
+    assert points[0] == pytest.approx(
+        T_mc[:3, :3] @ depth_to_points(depth, cam.K)[0][0] + T_mc[:3, 3]
+    )
 
 
 def test_sgbm_on_a_rendered_pair_shows_the_configured_disparity_noise():

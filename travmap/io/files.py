@@ -53,7 +53,9 @@ def save_npz(path: str | Path, kind: str, version: int, meta: dict, arrays: dict
 
     buffer = io.BytesIO()
     header = {"format": kind, "version": version, **meta}
-    np.savez_compressed(buffer, **arrays, meta=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8))
+    np.savez_compressed(
+        buffer, **arrays, meta=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    )
     return atomic_write_bytes(path, buffer.getvalue())
 
 

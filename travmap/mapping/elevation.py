@@ -75,6 +75,7 @@ class MapParams:
     interpolation_variance_gain: float = 1.0
     cell_sigma_floor_m: float = 0.0
     subcell_variance_gain: float = 0.0
+    pose_floor_gain: float = 0.0
 
     @classmethod
     def from_config(cls, map_config) -> MapParams:
@@ -87,6 +88,7 @@ class MapParams:
             interpolation_variance_gain=map_config.interpolation_variance_gain,
             cell_sigma_floor_m=map_config.cell_sigma_floor_m,
             subcell_variance_gain=map_config.subcell_variance_gain,
+            pose_floor_gain=map_config.pose_floor_gain,
         )
 
 
@@ -246,6 +248,7 @@ class ElevationMap:
             sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain
         )
         # 2. the pose part, once per cell, at the cell centre and its frame height
+        floor = np.full(h_f.shape, self.params.cell_sigma_floor_m**2)
         if pose_covariance is not None:
             centres = np.column_stack(
                 [
@@ -254,7 +257,11 @@ class ElevationMap:
                     h_f,
                 ]
             )
-            var_f = var_f + pose_height_variance(centres, T_map_body, pose_covariance)
+            pose_var = pose_height_variance(centres, T_map_body, pose_covariance)
+            var_f = var_f + pose_var
+            # Consecutive frames share nearly the same pose error, so its part must not average
+            # down with the number of frames: the cell keeps at least this share of it.
+            floor = np.maximum(floor, self.params.pose_floor_gain * pose_var)
         # 3.-4. the cell update with the gate
         gated, reset = _kalman_update(
             self.elevation,
@@ -272,7 +279,7 @@ class ElevationMap:
             self.params.gate_reset_frames,
             self.params.gate_inflation,
             self.params.process_noise_m2_per_s,
-            self.params.cell_sigma_floor_m**2,
+            floor,
         )
         stats.cells_updated = int(cells.size)
         stats.cells_gated, stats.cells_reset = int(gated), int(reset)
@@ -299,9 +306,13 @@ class ElevationMap:
 
     def metadata(self) -> dict:
         return {
-            "resolution_m": self.resolution_m, "shape": list(self.shape), "origin_m": list(self.origin_m),
-            "crs": self.crs, "T_geo_map": None if self.T_geo_map is None else self.T_geo_map.tolist(),
-            "params": self.params.__dict__, "warnings": self.warnings,
+            "resolution_m": self.resolution_m,
+            "shape": list(self.shape),
+            "origin_m": list(self.origin_m),
+            "crs": self.crs,
+            "T_geo_map": None if self.T_geo_map is None else self.T_geo_map.tolist(),
+            "params": self.params.__dict__,
+            "warnings": self.warnings,
         }
 
     def save(self, path: str | Path) -> Path:
@@ -317,8 +328,14 @@ class ElevationMap:
         from travmap.io.files import load_npz
 
         meta, data = load_npz(path, MAP_FORMAT, MAP_FORMAT_VERSION, "map file")
-        m = cls(float(meta["resolution_m"]), tuple(meta["shape"]), tuple(meta["origin_m"]), MapParams(**meta["params"]),
-                meta["crs"], None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]))
+        m = cls(
+            float(meta["resolution_m"]),
+            tuple(meta["shape"]),
+            tuple(meta["origin_m"]),
+            MapParams(**meta["params"]),
+            meta["crs"],
+            None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
+        )
         for name in LAYER_NAMES:
             getattr(m, name)[...] = data[name]
         m._disagree[...] = data["disagree"]
@@ -557,7 +574,7 @@ def _kalman_update(
                     reset += 1
                 else:
                     var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
-        var[r, c] = max(var[r, c], floor)
+        var[r, c] = max(var[r, c], floor[k])
         count[r, c] = min(count[r, c] + 1, 65535)
         last[r, c] = t
     return gated, reset

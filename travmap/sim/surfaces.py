@@ -133,11 +133,23 @@ class Wall:
         """Write a compressed .npz (no pickled objects), atomically; metadata as JSON."""
         from travmap.io.files import save_npz
 
-        meta = {"resolution_m": self.resolution_m, "origin_m": list(self.origin_m), "family": self.family,
-                "roughness_class": self.roughness_class, "seed": self.seed, "metadata": self.metadata}
-        arrays = {"heights_m": self.heights_m, "sq_sub_m": self.sq_sub_m, "crack_fill_m": self.crack_fill_m,
-                  "defect_vertices": self.defects.vertices, "defect_line_id": self.defects.line_id,
-                  "defect_width_m": self.defects.width_m, "defect_depth_m": self.defects.depth_m}
+        meta = {
+            "resolution_m": self.resolution_m,
+            "origin_m": list(self.origin_m),
+            "family": self.family,
+            "roughness_class": self.roughness_class,
+            "seed": self.seed,
+            "metadata": self.metadata,
+        }
+        arrays = {
+            "heights_m": self.heights_m,
+            "sq_sub_m": self.sq_sub_m,
+            "crack_fill_m": self.crack_fill_m,
+            "defect_vertices": self.defects.vertices,
+            "defect_line_id": self.defects.line_id,
+            "defect_width_m": self.defects.width_m,
+            "defect_depth_m": self.defects.depth_m,
+        }
         return save_npz(path, "travmap-wall", WALL_FORMAT_VERSION, meta, arrays)
 
     @classmethod
@@ -146,12 +158,23 @@ class Wall:
         from travmap.io.files import load_npz
 
         meta, data = load_npz(path, "travmap-wall", WALL_FORMAT_VERSION, "wall file")
-        defects = LinearDefects(data["defect_vertices"], data["defect_line_id"], data["defect_width_m"],
-                                data["defect_depth_m"])
+        defects = LinearDefects(
+            data["defect_vertices"],
+            data["defect_line_id"],
+            data["defect_width_m"],
+            data["defect_depth_m"],
+        )
         return cls(
-            heights_m=data["heights_m"], resolution_m=float(meta["resolution_m"]), origin_m=tuple(meta["origin_m"]),
-            sq_sub_m=data["sq_sub_m"], crack_fill_m=data["crack_fill_m"], defects=defects, family=meta["family"],
-            roughness_class=meta["roughness_class"], seed=int(meta["seed"]), metadata=meta.get("metadata", {}),
+            heights_m=data["heights_m"],
+            resolution_m=float(meta["resolution_m"]),
+            origin_m=tuple(meta["origin_m"]),
+            sq_sub_m=data["sq_sub_m"],
+            crack_fill_m=data["crack_fill_m"],
+            defects=defects,
+            family=meta["family"],
+            roughness_class=meta["roughness_class"],
+            seed=int(meta["seed"]),
+            metadata=meta.get("metadata", {}),
         )
 
 
