@@ -81,3 +81,15 @@ def test_a_10cm_odometry_slip_keeps_the_rmse_within_1_5x(clean, wall):
     assert mapper.stats.refusions >= 1  # the smoother moved keyframes and the map was re-fused
     pose, _ = mapper.current_pose()
     assert abs(pose[0, 3]) < 0.01  # the fixes pulled the trajectory back from the 10 cm slip
+
+
+def test_stereo_only_frames_are_matched_with_sgbm(wall):
+    base = config().model_dump(mode="json")
+    base["sim"].update({"record_depth": False, "record_stereo": True})
+    base["sim"]["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 0.7]]
+    cfg = config_from_dict(base)
+    mapper, acc = run(cfg, wall)
+    assert mapper.stats.frames >= 5 and acc["measured_cells"] > 20_000
+    assert (
+        acc["rmse_measured_m"] < 0.005
+    )  # SGBM (sub-pixel bias ~0.07 px) is noisier than the depth model

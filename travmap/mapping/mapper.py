@@ -73,6 +73,7 @@ class Mapper:
         self._odometry: np.ndarray | None = None
         self._odometry_time = 0.0
         self._keyframe_cloud: tuple[int, np.ndarray] | None = None
+        self._matcher = None
         self._gravity: np.ndarray | None = None
         m = config.map
         self._kf_distance = m.keyframe_distance_m
@@ -128,6 +129,8 @@ class Mapper:
         """Fuse a camera frame at the smoothed pose; returns what the fusion did (None before any pose)."""
         import time
 
+        if frame.depth_m is None and frame.left is not None and frame.right is not None:
+            frame = self._stereo_depth(frame)
         if self._odometry is None or not self.smoother.keyframes or frame.depth_m is None:
             self.stats.frames_ignored += 1
             self.stats.ignored_reasons["no pose or depth"] = (
@@ -170,6 +173,19 @@ class Mapper:
         self.stats.fuse_time_s += time.perf_counter() - started
         self.stats.last_fuse = stats
         return stats
+
+    def _stereo_depth(self, frame: Frame) -> Frame:
+        """A stereo-only frame: depth from OpenCV SGBM on its rectified pair."""
+        from dataclasses import replace
+
+        from travmap.sensing.stereo import StereoMatcher
+
+        if self._matcher is None:
+            self._matcher = StereoMatcher(self.config.camera)
+        baseline = frame.baseline_m or self.camera.baseline_m
+        return replace(
+            frame, depth_m=self._matcher.depth(frame.left, frame.right, frame.K, baseline)
+        )
 
     def _register_keyframe(self, index: int, frame: Frame) -> None:
         """ICP of this keyframe's first frame against the previous keyframe's; a factor when it converges."""
