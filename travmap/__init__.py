@@ -9,7 +9,9 @@ The public API, re-exported from the stage packages:
 - surface texture: :func:`areal_parameters` (one region), :func:`feature_grid` (many
   centres), the masks in :mod:`travmap.surface.masks`;
 - ground truth: :func:`generate_wall`, :class:`WallSpec`, :class:`Wall`, and the physics
-  :func:`evaluate_adhesion` (alias of :func:`travmap.adhesion.physics.evaluate`).
+  :func:`evaluate_adhesion` (alias of :func:`travmap.adhesion.physics.evaluate`);
+- mapping: :class:`Mapper` (smoother + map), :class:`ElevationMap`;
+- planners: :class:`TraversabilityGrid` (point, footprint, path and region queries).
 
 Imports are lazy, so ``import travmap`` stays quick.
 """
@@ -34,6 +36,9 @@ _EXPORTS = {
     "Wall": "travmap.sim.surfaces",
     "evaluate_adhesion": ("travmap.adhesion.physics", "evaluate"),
     "TravmapError": "travmap.errors",
+    "ElevationMap": "travmap.mapping.elevation",
+    "Mapper": "travmap.mapping.mapper",
+    "TraversabilityGrid": "travmap.traversability",
 }
 
 __all__ = ["__version__", *_EXPORTS]
