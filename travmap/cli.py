@@ -195,6 +195,34 @@ def simulate(
     console.print(table)
 
 
+@app.command("serve")
+def serve(
+    grid: Annotated[
+        Path, typer.Argument(help="A traversability grid file (travmap's native .npz).")
+    ],
+    config: Annotated[
+        Path | None, typer.Option("--config", "-c", help="YAML config (server, robot).")
+    ] = None,
+    host: Annotated[
+        str | None, typer.Option(help="Address to bind (default: server.host).")
+    ] = None,
+    port: Annotated[int | None, typer.Option(help="TCP port (default: server.port).")] = None,
+) -> None:
+    """Serve a saved traversability grid to planners over HTTP (FastAPI; docs at /docs).
+
+    A bearer token is required when the environment variable named by server.token_env is set.
+    """
+    import uvicorn
+
+    from travmap.server import create_app
+    from travmap.traversability import GridPublisher, load_grid
+
+    cfg = load_config(config)
+    publisher = GridPublisher(load_grid(grid))
+    app_ = create_app(publisher, cfg)
+    uvicorn.run(app_, host=host or cfg.server.host, port=port or cfg.server.port, log_level="info")
+
+
 @config_app.command("show")
 def config_show(config: ConfigArg = None) -> None:
     """Print the effective config (every default filled in) as YAML."""

@@ -267,6 +267,48 @@ class TraversabilityGrid:
         return window
 
 
+GRID_FORMAT = "travmap-traversability-grid"
+GRID_FORMAT_VERSION = 1
+
+
+def save_grid(grid: TraversabilityGrid, path):
+    """The native grid file: every layer, the version and the georeference (.npz, atomic, no pickle)."""
+    from travmap.io.files import save_npz
+
+    meta = {
+        "resolution_m": grid.resolution_m,
+        "origin_m": list(grid.origin_m),
+        "grid_version": grid.version,
+        "time_s": grid.time_s,
+        "crs": grid.crs,
+        "p_dropoff_max": grid.p_dropoff_max,
+        "T_geo_map": None if grid.T_geo_map is None else grid.T_geo_map.tolist(),
+    }
+    arrays = {name: grid.layers[name] for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "known")}
+    return save_npz(path, GRID_FORMAT, GRID_FORMAT_VERSION, meta, arrays)
+
+
+def load_grid(path) -> TraversabilityGrid:
+    """Read a grid written by :func:`save_grid`; errors name the file."""
+    from travmap.io.files import load_npz
+
+    meta, data = load_npz(path, GRID_FORMAT, GRID_FORMAT_VERSION, "grid file")
+    return TraversabilityGrid.from_layers(
+        meta["resolution_m"],
+        tuple(meta["origin_m"]),
+        data["s_a"],
+        data["s_a_lo"],
+        data["s_a_hi"],
+        data["p_dropoff"],
+        data["known"],
+        version=int(meta["grid_version"]),
+        time_s=float(meta["time_s"]),
+        crs=meta["crs"],
+        T_geo_map=None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
+        p_dropoff_max=float(meta["p_dropoff_max"]),
+    )
+
+
 def ring_offsets(inner_radius_m: float, outer_radius_m: float, resolution_m: float) -> np.ndarray:
     """(K, 2) map offsets of the ring's cell centres (the outer seal), for :meth:`footprint`."""
     from travmap.surface.masks import ring

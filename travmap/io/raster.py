@@ -78,8 +78,14 @@ def write_layers_geotiff(
             profile["crs"] = crs
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    import warnings
+
     try:
-        with rasterio.open(tmp, "w", **profile) as dst:
+        with warnings.catch_warnings():
+            if gcps is not None:  # the GCPs are set right after opening; rasterio warns before
+                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+            dst = rasterio.open(tmp, "w", **profile)
+        with dst:
             for band, name in enumerate(names, start=1):
                 dst.write(np.flipud(layers[name]).astype(np.float32), band)
                 dst.set_band_description(band, name)

@@ -1,0 +1,162 @@
+"""The planners' HTTP API: answers, unknown handling, errors that name the field, auth, limits."""
+
+import io
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from travmap.config import config_from_dict
+from travmap.errors import TravmapError
+from travmap.server import create_app
+from travmap.traversability import GridPublisher, TraversabilityGrid, load_grid, save_grid
+
+
+def make_grid(version=0):
+    s_a = np.full((100, 120), 0.3)  # 0.5 m x 0.6 m at 5 mm, origin (-0.3, 0.0)
+    s_a[50, 100] = 1.0  # a drop-off cell at x = 0.2025, y = 0.2525
+    s_a[:, :10] = np.nan  # unknown strip on the left
+    return TraversabilityGrid.from_layers(
+        0.005,
+        (-0.3, 0.0),
+        s_a,
+        s_a - 0.05,
+        s_a + 0.05,
+        np.zeros_like(s_a),
+        version=version,
+        crs="EPSG:32632",
+        T_geo_map=config_from_dict({}).georeference.transform,
+    )
+
+
+@pytest.fixture()
+def client(monkeypatch):
+    monkeypatch.delenv("TRAVMAP_TOKEN", raising=False)
+    cfg = config_from_dict(
+        {
+            "robot": {
+                "outer_seal_inner_radius_m": 0.06,
+                "outer_seal_outer_radius_m": 0.08,
+                "inner_seal_radius_m": 0.02,
+                "inner_seal_width_m": 0.005,
+                "wheel_circle_radius_m": 0.04,
+            },
+            "server": {"max_request_bytes": 20_000, "max_points_per_request": 500},
+        }
+    )
+    publisher = GridPublisher(make_grid())
+    return TestClient(create_app(publisher, cfg)), publisher
+
+
+def test_meta_and_single_point(client):
+    c, _ = client
+    meta = c.get("/v1/meta").json()
+    assert (
+        meta["shape"] == [100, 120]
+        and meta["resolution_m"] == 0.005
+        and meta["crs"] == "EPSG:32632"
+    )
+    ans = c.get("/v1/point", params={"x_m": 0.2025, "y_m": 0.2525}).json()
+    assert ans["s_a"] == pytest.approx(1.0) and ans["cls"] == 2 and ans["traversable"] is False
+    unknown = c.get("/v1/point", params={"x_m": -0.29, "y_m": 0.1}).json()
+    assert unknown["known"] is False and unknown["traversable"] is False and unknown["s_a"] is None
+
+
+def test_batch_points_in_map_and_global_frames(client):
+    c, publisher = client
+    pts = [[0.0, 0.1], [0.2025, 0.2525], [5.0, 5.0]]
+    ans = c.post("/v1/points", json={"points": pts}).json()
+    assert ans["traversable"] == [True, False, False] and ans["known"] == [True, True, False]
+    T = publisher.snapshot().T_geo_map
+    geo = (np.array([[0.0, 0.1, 0.0]]) @ T[:3, :3].T + T[:3, 3]).tolist()
+    assert c.post("/v1/points", json={"points": geo, "frame": "global"}).json()["traversable"] == [
+        True
+    ]
+
+
+def test_footprint_and_path(client):
+    c, _ = client
+    near_dropoff = c.post("/v1/footprint", json={"x_m": 0.2025 - 0.07, "y_m": 0.2525}).json()
+    assert near_dropoff["traversable"] is False and near_dropoff["worst_class"] == 2
+    clear = c.post("/v1/footprint", json={"x_m": 0.0, "y_m": 0.25}).json()
+    assert clear["traversable"] is True and clear["known"] is True
+    path = c.post("/v1/path", json={"polyline": [[0.0, 0.2525], [0.25, 0.2525]]}).json()
+    assert path["traversable"] is False and path["first_unsafe_m"][0] == pytest.approx(
+        0.2, abs=0.006
+    )
+    assert (
+        c.post("/v1/path", json={"polyline": [[-0.25, 0.1], [-0.29, 0.1]]}).json()[
+            "crosses_unknown"
+        ]
+        is True
+    )
+
+
+def test_region_and_geotiff(client):
+    c, _ = client
+    r = c.get(
+        "/v1/region", params={"x_min_m": -0.3, "y_min_m": 0.0, "x_max_m": -0.25, "y_max_m": 0.02}
+    ).json()
+    assert (
+        len(r["s_a"]) == 4 and len(r["s_a"][0]) == 10 and r["s_a"][0][0] is None
+    )  # the unknown strip
+    tif = c.get("/v1/grid.tif")
+    assert tif.status_code == 200 and tif.headers["content-type"] == "image/tiff"
+    import rasterio
+
+    with rasterio.open(io.BytesIO(tif.content)) as src:
+        assert src.count == 6 and src.descriptions[0] == "s_a"
+
+
+def test_errors_name_the_bad_field(client):
+    c, _ = client
+    r = c.post("/v1/points", json={"pts": [[0, 0]]})
+    assert r.status_code == 422 and "points" in r.text
+    r = c.post("/v1/points", json={"points": [[0, 0, 0]]})
+    assert r.status_code == 422 and "points" in r.json()["detail"]
+    r = c.get("/v1/point", params={"x_m": "left"})
+    assert r.status_code == 422 and "x_m" in r.text
+    r = c.get("/v1/region", params={"x_min_m": 1, "y_min_m": 0, "x_max_m": 0, "y_max_m": 1})
+    assert r.status_code == 422 and "x_min_m" in r.json()["detail"]
+    r = c.post("/v1/points", json={"points": [[0.0, 0.0]] * 600})
+    assert r.status_code == 422 and "max_points_per_request" in r.json()["detail"]
+    r = c.post(
+        "/v1/points",
+        content=b"{" + b" " * 30_000 + b"}",
+        headers={"content-type": "application/json"},
+    )
+    assert r.status_code == 413
+
+
+def test_bearer_token(monkeypatch):
+    monkeypatch.setenv("TRAVMAP_TOKEN", "s3cret")
+    app = create_app(GridPublisher(make_grid()), config_from_dict({}))
+    c = TestClient(app)
+    assert c.get("/v1/meta").status_code == 401
+    assert c.get("/v1/meta", headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert c.get("/v1/meta", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+
+
+def test_answers_carry_the_version_of_a_live_grid(client):
+    c, publisher = client
+    assert c.get("/v1/meta").json()["version"] == 0
+    publisher.publish(make_grid())
+    assert c.post("/v1/points", json={"points": [[0.0, 0.1]]}).json()["version"] == 1
+
+
+def test_openapi_schema_is_served(client):
+    c, _ = client
+    schema = c.get("/openapi.json").json()
+    assert {"/v1/points", "/v1/path", "/v1/footprint", "/v1/region", "/v1/meta"} <= set(
+        schema["paths"]
+    )
+
+
+def test_grid_files_round_trip(tmp_path):
+    g = make_grid(version=7)
+    back = load_grid(save_grid(g, tmp_path / "grid.npz"))
+    assert back.version == 7 and back.crs == g.crs
+    for name in ("s_a", "p_dropoff", "known", "cls"):
+        np.testing.assert_array_equal(back.layer(name), g.layer(name))
+    with pytest.raises(TravmapError, match="grid file not found"):
+        load_grid(tmp_path / "none.npz")

@@ -1,0 +1,243 @@
+"""HTTP API for planners (FastAPI): the traversability grid, queried from another process.
+
+Endpoints under /v1/ (JSON; OpenAPI docs at /docs and /openapi.json):
+
+- ``GET /v1/meta``: version, time, geometry, georeference, layers;
+- ``GET /v1/point?x_m=&y_m=``: one point in the map frame;
+- ``POST /v1/points``: a batch, in the map frame (x, y) or the global CRS (E, N, H);
+- ``POST /v1/footprint``: the worst case over the seal ring at a robot position;
+- ``POST /v1/path``: a polyline, sampled at the grid resolution;
+- ``GET /v1/region?x_min_m=&y_min_m=&x_max_m=&y_max_m=``: a window of the layers;
+- ``GET /v1/grid.tif``: the grid as a GeoTIFF.
+
+Unknown cells answer ``known: false`` and ``traversable: false``; NaN values are
+JSON ``null``. An optional bearer token (``server.token_env`` names the
+environment variable) guards every endpoint. Bodies over ``max_request_bytes``
+get 413; batches over ``max_points_per_request`` get 422 naming ``points``;
+malformed requests get 422 naming the bad field. The grid is read from a
+:class:`travmap.traversability.GridPublisher`, so a live session can replace it
+while the server answers; each answer carries the version it was computed on.
+"""
+
+import math
+import os
+from typing import Literal
+
+import numpy as np
+from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.responses import JSONResponse, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from travmap.traversability import GridPublisher, ring_offsets
+
+
+def _json(values) -> list:
+    """A numpy array as a JSON list, NaN as null."""
+    a = np.asarray(values)
+    if a.dtype.kind == "f":
+        return (
+            [None if not math.isfinite(v) else float(v) for v in a.ravel().tolist()]
+            if a.ndim <= 1
+            else [_json(row) for row in a]
+        )
+    return a.tolist()
+
+
+def _num(v: float):
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+class _Request(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PointsRequest(_Request):
+    points: list[list[float]] = Field(
+        ..., description="(x, y) in the map frame, or (E, N, H) with frame 'global'."
+    )
+    frame: Literal["map", "global"] = "map"
+
+
+class FootprintRequest(_Request):
+    x_m: float
+    y_m: float
+
+
+class PathRequest(_Request):
+    polyline: list[list[float]] = Field(
+        ..., min_length=1, description="(x, y) vertices in the map frame (m)."
+    )
+
+
+def create_app(publisher: GridPublisher, config) -> FastAPI:
+    """The FastAPI app over a publisher; ``config`` is a full :class:`travmap.config.Config`."""
+    server = config.server
+    token = os.environ.get(server.token_env) or None
+    ring = ring_offsets(
+        config.robot.outer_seal_inner_radius_m,
+        config.robot.outer_seal_outer_radius_m,
+        publisher.snapshot().resolution_m,
+    )
+    app = FastAPI(
+        title="travmap traversability API",
+        version="1",
+        description="Adhesion-aware traversability of the wall for planners. Unknown is never traversable.",
+    )
+
+    @app.middleware("http")
+    async def limit_size(request: Request, call_next):
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > server.max_request_bytes:
+            return JSONResponse(
+                {
+                    "detail": f"request body of {length} bytes exceeds max_request_bytes "
+                    f"({server.max_request_bytes})"
+                },
+                status_code=413,
+            )
+        return await call_next(request)
+
+    def authorised(request: Request) -> None:
+        if token is None:
+            return
+        header = request.headers.get("authorization", "")
+        if header != f"Bearer {token}":
+            raise HTTPException(
+                status_code=401,
+                detail="missing or wrong bearer token",
+                headers={"WWW-Authenticate": "Bearer"},
+            )
+
+    def check_points(points: list[list[float]], width: int) -> np.ndarray:
+        if len(points) > server.max_points_per_request:
+            raise HTTPException(
+                status_code=422,
+                detail=f"points: {len(points)} points exceed "
+                f"max_points_per_request ({server.max_points_per_request})",
+            )
+        a = np.asarray(points, dtype=float) if points else np.zeros((0, width))
+        if a.ndim != 2 or a.shape[1] != width:
+            raise HTTPException(
+                status_code=422, detail=f"points: each point needs {width} coordinates"
+            )
+        if not np.all(np.isfinite(a)):
+            raise HTTPException(status_code=422, detail="points: coordinates must be finite")
+        return a
+
+    @app.get("/v1/meta", dependencies=[Depends(authorised)])
+    def meta() -> dict:
+        g = publisher.snapshot()
+        return {
+            "version": g.version,
+            "time_s": g.time_s,
+            "resolution_m": g.resolution_m,
+            "origin_m": list(g.origin_m),
+            "shape": list(g.shape),
+            "crs": g.crs,
+            "T_geo_map": None if g.T_geo_map is None else g.T_geo_map.tolist(),
+            "layers": list(g.layers),
+            "p_dropoff_max": g.p_dropoff_max,
+        }
+
+    def answer_dict(g, ans) -> dict:
+        return {
+            "version": g.version,
+            "s_a": _json(ans.s_a),
+            "s_a_lo": _json(ans.s_a_lo),
+            "s_a_hi": _json(ans.s_a_hi),
+            "p_dropoff": _json(ans.p_dropoff),
+            "cls": ans.cls.tolist(),
+            "known": ans.known.tolist(),
+            "traversable": ans.traversable.tolist(),
+        }
+
+    @app.get("/v1/point", dependencies=[Depends(authorised)])
+    def point(x_m: float, y_m: float) -> dict:
+        g = publisher.snapshot()
+        if not (math.isfinite(x_m) and math.isfinite(y_m)):
+            raise HTTPException(status_code=422, detail="x_m, y_m: must be finite")
+        ans = g.query_points(np.array([[x_m, y_m]]))
+        return {k: (v[0] if isinstance(v, list) else v) for k, v in answer_dict(g, ans).items()}
+
+    @app.post("/v1/points", dependencies=[Depends(authorised)])
+    def points(body: PointsRequest) -> dict:
+        g = publisher.snapshot()
+        a = check_points(body.points, 2 if body.frame == "map" else 3)
+        if body.frame == "global" and g.T_geo_map is None:
+            raise HTTPException(
+                status_code=422, detail="frame: this grid has no georeference; use 'map'"
+            )
+        return answer_dict(g, g.query_points(a, frame=body.frame))
+
+    @app.post("/v1/footprint", dependencies=[Depends(authorised)])
+    def footprint(body: FootprintRequest) -> dict:
+        g = publisher.snapshot()
+        f = g.footprint(body.x_m, body.y_m, ring)
+        return {
+            "version": g.version,
+            "max_s_a": _num(f.max_s_a),
+            "max_p_dropoff": _num(f.max_p_dropoff),
+            "worst_class": f.worst_class,
+            "known": f.known,
+            "traversable": f.traversable,
+            "cells": f.cells,
+        }
+
+    @app.post("/v1/path", dependencies=[Depends(authorised)])
+    def path(body: PathRequest) -> dict:
+        g = publisher.snapshot()
+        a = check_points(body.polyline, 2)
+        p = g.path(a)
+        return {
+            "version": g.version,
+            "max_s_a": _num(p.max_s_a),
+            "max_p_dropoff": _num(p.max_p_dropoff),
+            "crosses_unknown": p.crosses_unknown,
+            "traversable": p.traversable,
+            "first_unsafe_index": p.first_unsafe_index,
+            "first_unsafe_m": None if p.first_unsafe_m is None else list(p.first_unsafe_m),
+            "samples": p.samples,
+            "length_m": p.length_m,
+        }
+
+    @app.get("/v1/region", dependencies=[Depends(authorised)])
+    def region(x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> dict:
+        g = publisher.snapshot()
+        try:
+            w = g.region(x_min_m, y_min_m, x_max_m, y_max_m)
+        except ValueError as exc:
+            raise HTTPException(
+                status_code=422, detail=f"x_min_m, y_min_m, x_max_m, y_max_m: {exc}"
+            ) from None
+        cells = int(np.prod(w["s_a"].shape))
+        if cells > server.max_points_per_request:
+            raise HTTPException(
+                status_code=422, detail=f"region: {cells} cells exceed max_points_per_request"
+            )
+        out = {
+            "version": g.version,
+            "origin_m": w.pop("origin_m").tolist(),
+            "resolution_m": g.resolution_m,
+        }
+        out.update({name: _json(a) if a.dtype.kind == "f" else a.tolist() for name, a in w.items()})
+        return out
+
+    @app.get("/v1/grid.tif", dependencies=[Depends(authorised)], response_class=Response)
+    def geotiff() -> Response:
+        import tempfile
+        from pathlib import Path
+
+        from travmap.io.raster import write_layers_geotiff
+
+        g = publisher.snapshot()
+        layers = {name: np.asarray(g.layers[name], dtype=np.float32) for name in g.layers}
+        for name in ("cls", "known"):
+            layers[name] = np.where(g.layers["known"], layers[name], np.nan).astype(np.float32)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = write_layers_geotiff(
+                Path(tmp) / "grid.tif", layers, g.resolution_m, g.origin_m, g.crs, g.T_geo_map
+            )
+            data = path.read_bytes()
+        return Response(data, media_type="image/tiff", headers={"X-Grid-Version": str(g.version)})
+
+    return app
