@@ -160,3 +160,29 @@ def test_grid_files_round_trip(tmp_path):
         np.testing.assert_array_equal(back.layer(name), g.layer(name))
     with pytest.raises(TravmapError, match="grid file not found"):
         load_grid(tmp_path / "none.npz")
+
+
+def test_python_client_against_the_app(client):
+    from travmap.client import GridClient
+
+    c, _ = client
+    with GridClient(http=c) as grid:
+        assert grid.meta()["shape"] == [100, 120]
+        xy = np.array([[0.0, 0.1], [0.2025, 0.2525], [-0.29, 0.1], [9.0, 9.0]])
+        ans = grid.points(xy)
+        np.testing.assert_array_equal(ans["traversable"], [True, False, False, False])
+        np.testing.assert_array_equal(ans["known"], [True, True, False, False])
+        assert (
+            ans["s_a"][1] == pytest.approx(1.0) and np.isnan(ans["s_a"][3]) and ans["version"] == 0
+        )
+        assert grid.path([[0.0, 0.2525], [0.25, 0.2525]])["traversable"] is False
+        with pytest.raises(TravmapError, match="422"):
+            grid.region(1, 0, 0, 1)
+
+
+def test_binary_batch_rejects_a_malformed_body(client):
+    c, _ = client
+    r = c.post(
+        "/v1/points/binary", content=b"123", headers={"content-type": "application/octet-stream"}
+    )
+    assert r.status_code == 422 and "8 bytes per point" in r.json()["detail"]

@@ -5,6 +5,8 @@ Endpoints under /v1/ (JSON; OpenAPI docs at /docs and /openapi.json):
 - ``GET /v1/meta``: version, time, geometry, georeference, layers;
 - ``GET /v1/point?x_m=&y_m=``: one point in the map frame;
 - ``POST /v1/points``: a batch, in the map frame (x, y) or the global CRS (E, N, H);
+- ``POST /v1/points/binary``: a batch as little-endian float32 (x, y) pairs; the answer is
+  one packed record per point, :data:`BINARY_ANSWER` (for millions of points per second);
 - ``POST /v1/footprint``: the worst case over the seal ring at a robot position;
 - ``POST /v1/path``: a polyline, sampled at the grid resolution;
 - ``GET /v1/region?x_min_m=&y_min_m=&x_max_m=&y_max_m=``: a window of the layers;
@@ -29,6 +31,21 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from travmap.traversability import GridPublisher, ring_offsets
+
+
+# One record per point of the binary batch answer (little-endian, 20 bytes).
+BINARY_ANSWER = np.dtype(
+    [
+        ("s_a", "<f4"),
+        ("s_a_lo", "<f4"),
+        ("s_a_hi", "<f4"),
+        ("p_dropoff", "<f4"),
+        ("cls", "i1"),
+        ("known", "u1"),
+        ("traversable", "u1"),
+        ("pad", "u1"),
+    ]
+)
 
 
 def _json(values) -> list:
@@ -115,7 +132,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
                 detail=f"points: {len(points)} points exceed "
                 f"max_points_per_request ({server.max_points_per_request})",
             )
-        a = np.asarray(points, dtype=float) if points else np.zeros((0, width))
+        try:
+            a = np.asarray(points, dtype=float) if points else np.zeros((0, width))
+        except ValueError:  # ragged lists
+            raise HTTPException(
+                status_code=422, detail=f"points: each point needs {width} coordinates"
+            ) from None
         if a.ndim != 2 or a.shape[1] != width:
             raise HTTPException(
                 status_code=422, detail=f"points: each point needs {width} coordinates"
@@ -169,9 +191,41 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             )
         return answer_dict(g, g.query_points(a, frame=body.frame))
 
+    @app.post(
+        "/v1/points/binary",
+        dependencies=[Depends(authorised)],
+        responses={200: {"content": {"application/octet-stream": {}}}},
+    )
+    async def points_binary(request: Request) -> Response:
+        g = publisher.snapshot()
+        body = await request.body()
+        if len(body) % 8:
+            raise HTTPException(
+                status_code=422, detail="body: float32 (x, y) pairs expected (8 bytes per point)"
+            )
+        xy = np.frombuffer(body, dtype="<f4").reshape(-1, 2).astype(np.float64)
+        if len(xy) > server.max_points_per_request:
+            raise HTTPException(
+                status_code=422,
+                detail=f"points: {len(xy)} points exceed max_points_per_request "
+                f"({server.max_points_per_request})",
+            )
+        ans = g.query_points(xy)
+        out = np.zeros(len(xy), dtype=BINARY_ANSWER)
+        for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff"):
+            out[name] = getattr(ans, name)
+        out["cls"], out["known"], out["traversable"] = ans.cls, ans.known, ans.traversable
+        return Response(
+            out.tobytes(),
+            media_type="application/octet-stream",
+            headers={"X-Grid-Version": str(g.version)},
+        )
+
     @app.post("/v1/footprint", dependencies=[Depends(authorised)])
     def footprint(body: FootprintRequest) -> dict:
         g = publisher.snapshot()
+        if not (math.isfinite(body.x_m) and math.isfinite(body.y_m)):
+            raise HTTPException(status_code=422, detail="x_m, y_m: must be finite")
         f = g.footprint(body.x_m, body.y_m, ring)
         return {
             "version": g.version,
@@ -187,6 +241,13 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
     def path(body: PathRequest) -> dict:
         g = publisher.snapshot()
         a = check_points(body.polyline, 2)
+        length = float(np.sum(np.hypot(*np.diff(a, axis=0).T))) if len(a) > 1 else 0.0
+        if not math.isfinite(length) or length / g.resolution_m > server.max_points_per_request:
+            raise HTTPException(
+                status_code=422,
+                detail="polyline: too long to sample at the grid resolution "
+                f"within max_points_per_request ({server.max_points_per_request})",
+            )
         p = g.path(a)
         return {
             "version": g.version,
@@ -203,6 +264,10 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
     @app.get("/v1/region", dependencies=[Depends(authorised)])
     def region(x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> dict:
         g = publisher.snapshot()
+        if not all(math.isfinite(v) for v in (x_min_m, y_min_m, x_max_m, y_max_m)):
+            raise HTTPException(
+                status_code=422, detail="x_min_m, y_min_m, x_max_m, y_max_m: must be finite"
+            )
         try:
             w = g.region(x_min_m, y_min_m, x_max_m, y_max_m)
         except ValueError as exc:

@@ -162,12 +162,11 @@ class TraversabilityGrid:
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"points must have shape (N, 2) as (x, y), got {xy.shape}")
         finite = np.isfinite(xy).all(axis=1)
-        cols = np.floor(
-            (np.where(finite, xy[:, 0], 0.0) - self.origin_m[0]) / self.resolution_m
-        ).astype(np.int64)
-        rows = np.floor(
-            (np.where(finite, xy[:, 1], 0.0) - self.origin_m[1]) / self.resolution_m
-        ).astype(np.int64)
+        # Clip before the cast: a far-away point stays outside instead of overflowing int64.
+        fc = np.floor((np.where(finite, xy[:, 0], 0.0) - self.origin_m[0]) / self.resolution_m)
+        fr = np.floor((np.where(finite, xy[:, 1], 0.0) - self.origin_m[1]) / self.resolution_m)
+        cols = np.clip(fc, -1, self.shape[1]).astype(np.int64)
+        rows = np.clip(fr, -1, self.shape[0]).astype(np.int64)
         inside = (
             finite & (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
         )
@@ -258,10 +257,18 @@ class TraversabilityGrid:
             raise ValueError("region needs x_min < x_max and y_min < y_max")
         res, (x0, y0) = self.resolution_m, self.origin_m
         eps = 1e-9  # a box edge on a cell edge, up to rounding, does not take the next cell
-        c0 = int(np.clip(math.floor((x_min_m - x0) / res + eps), 0, self.shape[1]))
-        c1 = int(np.clip(math.ceil((x_max_m - x0) / res - eps), 0, self.shape[1]))
-        r0 = int(np.clip(math.floor((y_min_m - y0) / res + eps), 0, self.shape[0]))
-        r1 = int(np.clip(math.ceil((y_max_m - y0) / res - eps), 0, self.shape[0]))
+        ny, nx = self.shape
+
+        def index(value_m, origin_m, n, rounding):
+            cells = float(
+                np.clip((value_m - origin_m) / res, -1.0, n + 1.0)
+            )  # clipped first: no overflow
+            return int(np.clip(rounding(cells), 0, n))
+
+        c0 = index(x_min_m, x0, nx, lambda v: math.floor(v + eps))
+        c1 = index(x_max_m, x0, nx, lambda v: math.ceil(v - eps))
+        r0 = index(y_min_m, y0, ny, lambda v: math.floor(v + eps))
+        r1 = index(y_max_m, y0, ny, lambda v: math.ceil(v - eps))
         window = {name: a[r0:r1, c0:c1] for name, a in self.layers.items()}
         window["origin_m"] = np.array([x0 + c0 * res, y0 + r0 * res])
         return window
