@@ -32,7 +32,6 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from travmap.traversability import GridPublisher, ring_offsets
 
-
 # One record per point of the binary batch answer (little-endian, 20 bytes).
 BINARY_ANSWER = np.dtype(
     [
