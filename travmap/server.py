@@ -21,6 +21,7 @@ malformed requests get 422 naming the bad field. The grid is read from a
 while the server answers; each answer carries the version it was computed on.
 """
 
+import json
 import math
 import os
 from typing import Literal
@@ -30,6 +31,7 @@ from fastapi import Depends, FastAPI, HTTPException, Request
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from travmap.adhesion.score import AdhesionClass
 from travmap.traversability import GridPublisher, ring_offsets
 
 # One record per point of the binary batch answer (little-endian, 20 bytes).
@@ -100,18 +102,30 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         description="Adhesion-aware traversability of the wall for planners. Unknown is never traversable.",
     )
 
-    @app.middleware("http")
-    async def limit_size(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > server.max_request_bytes:
-            return JSONResponse(
-                {
-                    "detail": f"request body of {length} bytes exceeds max_request_bytes "
-                    f"({server.max_request_bytes})"
-                },
-                status_code=413,
-            )
-        return await call_next(request)
+    limit = server.max_request_bytes
+
+    class SizeLimit:
+        """Pure ASGI: 413 for a declared body over max_request_bytes (BaseHTTPMiddleware halves the rate)."""
+
+        def __init__(self, inner):
+            self.inner = inner
+
+        async def __call__(self, scope, receive, send):
+            if scope["type"] == "http":
+                for name, value in scope.get("headers", ()):
+                    if name == b"content-length" and value.isdigit() and int(value) > limit:
+                        response = JSONResponse(
+                            {
+                                "detail": f"request body of {int(value)} bytes exceeds "
+                                f"max_request_bytes ({limit})"
+                            },
+                            status_code=413,
+                        )
+                        await response(scope, receive, send)
+                        return
+            await self.inner(scope, receive, send)
+
+    app.add_middleware(SizeLimit)
 
     def authorised(request: Request) -> None:
         if token is None:
@@ -173,12 +187,41 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         }
 
     @app.get("/v1/point", dependencies=[Depends(authorised)])
-    def point(x_m: float, y_m: float) -> dict:
+    async def point(x_m: float, y_m: float) -> Response:
+        # The hot path of planners: no threadpool hop, no response-model pass, plain indexing.
         g = publisher.snapshot()
         if not (math.isfinite(x_m) and math.isfinite(y_m)):
             raise HTTPException(status_code=422, detail="x_m, y_m: must be finite")
-        ans = g.query_points(np.array([[x_m, y_m]]))
-        return {k: (v[0] if isinstance(v, list) else v) for k, v in answer_dict(g, ans).items()}
+        fx = (
+            x_m - g.origin_m[0]
+        ) / g.resolution_m  # bounds checked as floats: no overflow on huge values
+        fy = (y_m - g.origin_m[1]) / g.resolution_m
+        ny, nx = g.shape
+        if 0.0 <= fy < ny and 0.0 <= fx < nx:
+            row, col = int(fy), int(fx)
+            layers = g.layers
+            body = {
+                "version": g.version,
+                "s_a": _num(float(layers["s_a"][row, col])),
+                "s_a_lo": _num(float(layers["s_a_lo"][row, col])),
+                "s_a_hi": _num(float(layers["s_a_hi"][row, col])),
+                "p_dropoff": _num(float(layers["p_dropoff"][row, col])),
+                "cls": int(layers["cls"][row, col]),
+                "known": bool(layers["known"][row, col]),
+                "traversable": bool(g.traversable[row, col]),
+            }
+        else:
+            body = {
+                "version": g.version,
+                "s_a": None,
+                "s_a_lo": None,
+                "s_a_hi": None,
+                "p_dropoff": None,
+                "cls": int(AdhesionClass.UNKNOWN),
+                "known": False,
+                "traversable": False,
+            }
+        return Response(json.dumps(body), media_type="application/json")
 
     @app.post("/v1/points", dependencies=[Depends(authorised)])
     def points(body: PointsRequest) -> dict:
