@@ -681,61 +681,45 @@ def _mechanics(
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _bilinear(field, x0, y0, res, x, y):  # pragma: no cover - compiled
-    """Bilinear sample of a cell-centred grid at map point (x, y); clamps at the edges."""
-    ny, nx = field.shape
+def _bilinear_weights(ny, nx, x0, y0, res, x, y):  # pragma: no cover - compiled
+    """Cell (iy, ix) and the four bilinear weights of map point (x, y) on a cell-centred grid; clamped."""
     fx = (x - x0) / res - 0.5
     fy = (y - y0) / res - 0.5
     ix = int(math.floor(fx))
     iy = int(math.floor(fy))
-    tx = fx - ix
-    ty = fy - iy
+    tx = min(max(fx - ix, 0.0), 1.0)
+    ty = min(max(fy - iy, 0.0), 1.0)
     ix = min(max(ix, 0), nx - 2)
     iy = min(max(iy, 0), ny - 2)
-    tx = min(max(tx, 0.0), 1.0)
-    ty = min(max(ty, 0.0), 1.0)
-    return (1 - ty) * ((1 - tx) * field[iy, ix] + tx * field[iy, ix + 1]) + ty * (
-        (1 - tx) * field[iy + 1, ix] + tx * field[iy + 1, ix + 1]
+    return iy, ix, (1 - ty) * (1 - tx), (1 - ty) * tx, ty * (1 - tx), ty * tx
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _bilinear(field, x0, y0, res, x, y):  # pragma: no cover - compiled
+    """Bilinear sample of a cell-centred grid at map point (x, y); clamps at the edges."""
+    iy, ix, w00, w01, w10, w11 = _bilinear_weights(
+        field.shape[0], field.shape[1], x0, y0, res, x, y
+    )
+    return (
+        w00 * field[iy, ix]
+        + w01 * field[iy, ix + 1]
+        + w10 * field[iy + 1, ix]
+        + w11 * field[iy + 1, ix + 1]
     )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _bilinear3(fields, x0, y0, res, x, y):  # pragma: no cover - compiled
     """:func:`_bilinear` of the three interleaved fields (ny, nx, 3) at once."""
-    ny, nx = fields.shape[0], fields.shape[1]
-    fx = (x - x0) / res - 0.5
-    fy = (y - y0) / res - 0.5
-    ix = int(math.floor(fx))
-    iy = int(math.floor(fy))
-    tx = fx - ix
-    ty = fy - iy
-    ix = min(max(ix, 0), nx - 2)
-    iy = min(max(iy, 0), ny - 2)
-    tx = min(max(tx, 0.0), 1.0)
-    ty = min(max(ty, 0.0), 1.0)
-    w00 = (1 - ty) * (1 - tx)
-    w01 = (1 - ty) * tx
-    w10 = ty * (1 - tx)
-    w11 = ty * tx
-    v1 = (
-        w00 * fields[iy, ix, 0]
-        + w01 * fields[iy, ix + 1, 0]
-        + w10 * fields[iy + 1, ix, 0]
-        + w11 * fields[iy + 1, ix + 1, 0]
+    iy, ix, w00, w01, w10, w11 = _bilinear_weights(
+        fields.shape[0], fields.shape[1], x0, y0, res, x, y
     )
-    v2 = (
-        w00 * fields[iy, ix, 1]
-        + w01 * fields[iy, ix + 1, 1]
-        + w10 * fields[iy + 1, ix, 1]
-        + w11 * fields[iy + 1, ix + 1, 1]
+    a, b, c, d = fields[iy, ix], fields[iy, ix + 1], fields[iy + 1, ix], fields[iy + 1, ix + 1]
+    return (
+        w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0],
+        w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1],
+        w00 * a[2] + w01 * b[2] + w10 * c[2] + w11 * d[2],
     )
-    v3 = (
-        w00 * fields[iy, ix, 2]
-        + w01 * fields[iy, ix + 1, 2]
-        + w10 * fields[iy + 1, ix, 2]
-        + w11 * fields[iy + 1, ix + 1, 2]
-    )
-    return v1, v2, v3
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

@@ -353,15 +353,7 @@ class World:
                 # is a soft constraint in pybullet and lets a loaded robot creep down the wall).
                 if self._brake_angles[k] is None:
                     self._brake_angles[k] = p.getJointState(self.robot, wj, physicsClientId=cid)[0]
-                p.setJointMotorControl2(
-                    self.robot,
-                    sj,
-                    p.POSITION_CONTROL,
-                    targetPosition=current,
-                    force=200,
-                    maxVelocity=4.0,
-                    physicsClientId=cid,
-                )
+                self._steer(sj, current)
                 p.setJointMotorControl2(
                     self.robot,
                     wj,
@@ -380,15 +372,7 @@ class World:
             else:
                 angle = current + diff
             drive = speed / r_wheel
-            p.setJointMotorControl2(
-                self.robot,
-                sj,
-                p.POSITION_CONTROL,
-                targetPosition=angle,
-                force=200,
-                maxVelocity=4.0,
-                physicsClientId=cid,
-            )
+            self._steer(sj, angle)
             p.setJointMotorControl2(
                 self.robot,
                 wj,
@@ -397,6 +381,18 @@ class World:
                 force=self.sim.wheel_torque_nm,
                 physicsClientId=cid,
             )
+
+    def _steer(self, joint: int, angle_rad: float) -> None:
+        """Position-control a steering joint to an angle (rad)."""
+        self.p.setJointMotorControl2(
+            self.robot,
+            joint,
+            self.p.POSITION_CONTROL,
+            targetPosition=angle_rad,
+            force=200,
+            maxVelocity=4.0,
+            physicsClientId=self.client,
+        )
 
     def _update_adhesion(self) -> None:
         pose = self.planar_pose()
