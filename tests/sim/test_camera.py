@@ -45,7 +45,6 @@ def test_open3d_depth_of_a_plane_within_1_mm(pitch_deg):
     depth = renderer.depth(T)
     expected = plane_depth(cam.K, T, cam.width, cam.height)
     valid = np.isfinite(expected) & (expected < cfg.camera.max_depth_m * 0.99) & (expected > 0)
-    valid &= np.abs(T[:3, 3][1] + expected * 0 - 0) >= 0  # all pixels whose hit lies on the wall
     hit = np.isfinite(depth)
     assert hit[valid].mean() > 0.95
     err = np.abs(depth - expected)[valid & hit]

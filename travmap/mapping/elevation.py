@@ -61,6 +61,12 @@ class FuseStats:
     cells_reset: int = 0
     cells_interpolated: int = 0
     ignored: str | None = None  # why the frame was ignored, if it was
+    window: tuple[int, int, int, int] = (
+        0,
+        0,
+        0,
+        0,
+    )  # rows [r0, r1) x cols [c0, c1) the frame touched
 
 
 @dataclass
@@ -244,6 +250,7 @@ class ElevationMap:
             return stats
         stats.points_used = int(used)
         wshape = sum_w.shape
+        stats.window = (int(r0), int(r0) + wshape[0], int(c0), int(c0) + wshape[1])
         cells, rows_c, cols_c, h_f, var_f = _frame_cells(
             sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain
         )

@@ -159,7 +159,7 @@ class Mapper:
                 self.camera.T_body_cam,
                 index,
                 invert(kf.odometry) @ self._odometry,
-                self._last_window,
+                stats.window,
             )
         )
         if len(self.history) > self.history_frames:
@@ -216,26 +216,7 @@ class Mapper:
 
     def _fuse(self, depth, K, T_body_cam, T, cov, time_s) -> FuseStats:
         points, variance = project_depth(depth, self.camera, T @ T_body_cam, K=K)
-        stats = self.map.fuse_points(points, variance, T, cov, time_s)
-        self._last_window = self._window_of(points)
-        return stats
-
-    def _window_of(self, points: np.ndarray) -> tuple[int, int, int, int]:
-        if len(points) == 0:
-            return (0, 0, 0, 0)
-        res, (x0, y0) = self.map.resolution_m, self.map.origin_m
-        c = np.floor((points[:, 0] - x0) / res)
-        r = np.floor((points[:, 1] - y0) / res)
-        ok = np.isfinite(r) & np.isfinite(c)
-        if not ok.any():
-            return (0, 0, 0, 0)
-        ny, nx = self.map.shape
-        return (
-            int(np.clip(r[ok].min(), 0, ny)),
-            int(np.clip(r[ok].max() + 1, 0, ny)),
-            int(np.clip(c[ok].min(), 0, nx)),
-            int(np.clip(c[ok].max() + 1, 0, nx)),
-        )
+        return self.map.fuse_points(points, variance, T, cov, time_s)
 
     # --------------------------------------------------------------- re-fusion
 

@@ -114,8 +114,10 @@ class PoseSmoother:
         self._huber = gtsam.noiseModel.mEstimator.Huber.Create(params.huber_k)
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
-        self._last_odometry: np.ndarray | None = None
-        self._last_time = 0.0
+        self._held_fix: tuple[int, np.ndarray] | None = (
+            None  # a fix held back as a possible outlier
+        )
+        self._marginal_cache: dict[int, np.ndarray] = {}  # marginals of the current estimate
 
     # --------------------------------------------------------------- helpers
 
@@ -183,8 +185,6 @@ class PoseSmoother:
         self._add_wall_contact(key)
         if gravity_body is not None:
             self._add_inclinometer(key, np.asarray(gravity_body, dtype=float))
-        self._last_odometry = np.array(odometry_pose, dtype=float)
-        self._last_time = time_s
         return index
 
     def _add_wall_contact(self, key: int) -> None:
@@ -255,7 +255,7 @@ class PoseSmoother:
             self._add_fix_factor(index, measured, lever)
             self._held_fix = None
             return True
-        held = getattr(self, "_held_fix", None)
+        held = self._held_fix
         if held is not None:
             held_index, held_measured = held
             # Where the held fix's prism would be now, by the odometry between the two keyframes.
@@ -329,7 +329,7 @@ class PoseSmoother:
         result = self.isam.calculateEstimate()
         for kf in self.keyframes:
             self.estimate[kf.key] = self._matrix(result.atPose3(self._key(kf.key)))
-        self._marginal_cache: dict[int, np.ndarray] = {}
+        self._marginal_cache = {}
 
     def _marginal_or_none(self, index: int) -> np.ndarray | None:
         try:
@@ -338,11 +338,9 @@ class PoseSmoother:
             return None
 
     def marginal(self, index: int) -> np.ndarray:
-        cache = getattr(self, "_marginal_cache", {})
-        if index not in cache:
-            cache[index] = np.asarray(self.isam.marginalCovariance(self._key(index)))
-            self._marginal_cache = cache
-        return cache[index]
+        if index not in self._marginal_cache:
+            self._marginal_cache[index] = np.asarray(self.isam.marginalCovariance(self._key(index)))
+        return self._marginal_cache[index]
 
     # --------------------------------------------------------------- queries
 

@@ -262,16 +262,17 @@ class World:
 
     # ------------------------------------------------------------------ state
 
+    def surface_heights(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+        """Heights of the collision terrain at map points (m), nearest cell, clamped to the wall."""
+        res = self.terrain_resolution_m
+        ny, nx = self.terrain_heights.shape
+        col = np.clip((np.asarray(x_m) - self.wall.origin_m[0]) / res, 0, nx - 1).astype(np.int64)
+        row = np.clip((np.asarray(y_m) - self.wall.origin_m[1]) / res, 0, ny - 1).astype(np.int64)
+        return self.terrain_heights[row, col]
+
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the collision terrain at (x, y) (m), nearest cell."""
-        res = self.terrain_resolution_m
-        col = int(
-            np.clip((x_m - self.wall.origin_m[0]) / res, 0, self.terrain_heights.shape[1] - 1)
-        )
-        row = int(
-            np.clip((y_m - self.wall.origin_m[1]) / res, 0, self.terrain_heights.shape[0] - 1)
-        )
-        return float(self.terrain_heights[row, col])
+        return float(self.surface_heights(np.array([x_m]), np.array([y_m]))[0])
 
     def reset(self, x_m: float, y_m: float, yaw_rad: float) -> None:
         """Place the robot at a planar pose, wheels on the wall, at rest."""
@@ -424,7 +425,7 @@ class World:
         params = self.config.adhesion
         plane_origin = pos - R[:, 2] * self._base_height  # the body origin, on its wall plane
         points_world = plane_origin + self._seal_points_body @ R.T  # the seal ring on that plane
-        ground = np.array([self.surface_height(x, y) for x, y in points_world[:, :2]])
+        ground = self.surface_heights(points_world[:, 0], points_world[:, 1])
         compression = params.lip_protrusion_m + ground - points_world[:, 2]
         velocity = lin + np.cross(ang, points_world - (pos + R @ self._inertial_offset))
         pressure = np.minimum(
@@ -433,12 +434,15 @@ class World:
         )
         damping = np.where(compression > 0, -self._seal_damping * velocity[:, 2], 0.0)
         force = np.maximum(pressure * self._seal_area_per_point + damping, 0.0)
-        for k in np.flatnonzero(force > 0):
+        total = float(force.sum())
+        if total > 0:
+            # Parallel forces (all along world z): one resultant at their force-weighted centre is exact.
+            centre = force @ points_world / total
             p.applyExternalForce(
                 self.robot,
                 -1,
-                [0.0, 0.0, float(force[k])],
-                points_world[k].tolist(),
+                [0.0, 0.0, total],
+                centre.tolist(),
                 p.WORLD_FRAME,
                 physicsClientId=cid,
             )
