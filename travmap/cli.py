@@ -56,36 +56,71 @@ def _root(
 
 @app.command("run")
 def run(
-    config: Annotated[Path, typer.Argument(help="YAML config of the mission.")],
+    config: Annotated[Path, typer.Argument(help="YAML config of the session.")],
     quiet: Annotated[
         bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+    serve: Annotated[
+        bool,
+        typer.Option("--serve", help="Serve the live grid to planners over HTTP while the run goes on."),
+    ] = False,
 ) -> None:
-    """Run the configured mission and write its outputs under [bold]session.output_dir/run_name[/bold].
+    """Run a mapping session on the live simulator; outputs go to [bold]session.output_dir/run_name[/bold].
 
-    [yellow]Today this is the ground-truth survey[/yellow]: the live mapping pipeline (stereo,
-    elevation map, learned prediction, tracker) is not built yet. The survey generates or loads
-    the wall, evaluates the seal/chamber/pump model at every pose along the waypoints (true S_A,
-    drop-offs and their causes) and the 13 ring features on the true surface.
+    The simulated robot drives the configured mission; stereo depth, odometry and fixes build the
+    elevation map; the ring features ahead give the calibrated S_A per cell (the model file of
+    [bold]model.path[/bold]); the tracker's advisories slow, stop or divert the robot. Written: the
+    MCAP log (inputs, grid and map snapshots, tracker, advisories), map and grid (.npz and GeoTIFF),
+    report.json and PNG figures.
     """
-    from travmap.survey import run_survey, write_survey
+    from travmap.session import run_session
 
     cfg = load_config(config)
-    out_dir = Path(cfg.session.output_dir) / cfg.session.run_name
-    if not quiet and not as_json:
-        console.print(
-            "[yellow]note:[/yellow] the live mapping session is not built yet; running the "
-            "ground-truth survey of the mission instead."
+    if cfg.session.source != "sim":
+        raise TravmapError(
+            f"{config}: session.source is {cfg.session.source!r}; `travmap run` drives the simulator, "
+            "use `travmap replay LOG.mcap` for a log"
         )
-    with console.status(
-        "generating the wall and evaluating the adhesion physics ...", spinner="dots"
-    ) as status:
-        if quiet or as_json:
-            status.stop()
-        result = run_survey(cfg)
-        written = write_survey(result, cfg, out_dir)
-    report = json.loads((out_dir / "survey.json").read_text())
+    out_dir = Path(cfg.session.output_dir) / cfg.session.run_name
+    servers = []
+
+    def start_server(session) -> None:
+        if serve:
+            servers.append(_serve_in_background(session.publisher, cfg))
+
+    limit = cfg.sim.mission.duration_limit_s
+    with _progress("simulating", quiet or as_json) as progress:
+        task = progress.add_task("simulated s", total=None)
+        try:
+            report = run_session(
+                cfg,
+                out_dir,
+                on_tick=lambda t, frames: progress.update(task, completed=min(t, limit)),
+                on_session=start_server,
+            )
+        finally:
+            for server in servers:
+                server.should_exit = True
+    _print_report(report, out_dir, quiet, as_json)
+
+
+def _serve_in_background(publisher, cfg):
+    import threading
+
+    import uvicorn
+
+    from travmap.server import create_app
+
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(publisher, cfg), host=cfg.server.host, port=cfg.server.port, log_level="warning")
+    )
+    threading.Thread(target=server.run, daemon=True, name="travmap-server").start()
+    console.print(f"serving the live grid on http://{cfg.server.host}:{cfg.server.port}/v1/meta", style="dim")
+    return server
+
+
+def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(report, indent=2))
         return
@@ -94,22 +129,64 @@ def run(
         return
     from rich.table import Table
 
-    table = Table(title=f"ground-truth survey: {cfg.session.run_name}", show_header=False)
-    table.add_row(
-        "wall",
-        f"{report['wall']['family']} {report['wall']['roughness_class']}, seed {report['wall']['seed']}",
-    )
-    table.add_row("path", f"{report['path_length_m']:.2f} m, {report['poses']} poses")
-    table.add_row(
-        "true S_A", "min {min:.2f} / median {median:.2f} / max {max:.2f}".format(**report["s_a"])
-    )
-    table.add_row("classes", ", ".join(f"{k} {v}" for k, v in report["classes"].items()))
-    causes = ", ".join(f"{k} {v}" for k, v in report["drop_off_causes"].items()) or "none"
-    table.add_row("drop-offs", f"{report['drop_offs']} ({causes})")
-    table.add_row("time", ", ".join(f"{k} {v:.1f} s" for k, v in report["timings_s"].items()))
-    console.print(table)
-    for path in written:
-        console.print(f"wrote {path}")
+    mission = report["mission"]
+    t = Table(title=f"session {out_dir}", show_header=False)
+    if report.get("source") == "sim":
+        t.add_row("mission", f"{mission['covered_m']:.2f} of {mission['planned_m']:.2f} m "
+                  f"({100 * mission['coverage']:.0f} %), {mission['sim_time_s']:.1f} s simulated, "
+                  f"{mission['wall_time_s']:.1f} s wall")
+    else:
+        t.add_row("log", f"{mission['log_path']} ({mission['frames_replayed']} frames"
+                  f"{', truncated' if mission['log_truncated'] else ''})")
+    t.add_row("frames / measurements", f"{report['frames']} / {report['measurements']}")
+    acc = report["map"]["accuracy_vs_truth"]
+    if acc:
+        t.add_row("map vs truth", ", ".join(f"{k} {v:.4g}" for k, v in acc.items() if isinstance(v, int | float)))
+    pva = report["predicted_vs_actual"]
+    if pva.get("samples"):
+        t.add_row("predicted vs actual S_A", f"MSE {pva['mse']:.4f}, bias {pva['bias']:+.3f} over {pva['samples']} ticks")
+    t.add_row("advisories", ", ".join(f"{k} {v}" for k, v in report["advisory_counts"].items()) or "none")
+    t.add_row("drop-offs", str(len(report["drop_offs"])))
+    t.add_row("stage time (s)", ", ".join(f"{k} {v:.1f}" for k, v in report["timings_s"].items()))
+    console.print(t)
+    console.print(f"outputs in [bold]{out_dir}[/bold]")
+
+
+@app.command("replay")
+def replay(
+    log: Annotated[Path, typer.Argument(help="MCAP log of a run (`travmap run`, `travmap simulate`).")],
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", "-c", help="YAML config (default: the config recorded in the log)."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output folder (default: output_dir/run_name-replay)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the output folder.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """Replay a recorded log through the same session pipeline as `travmap run`.
+
+    With the run's own config the map and grid files come out bit-identical. A truncated log
+    (a run that was killed) replays up to its last complete message.
+    """
+    import yaml
+
+    from travmap.config import config_from_dict
+    from travmap.io.mcap_log import LogReader
+    from travmap.session import replay_session
+
+    reader = LogReader(log)
+    if config is not None:
+        cfg = load_config(config)
+    else:
+        cfg = config_from_dict(yaml.safe_load(reader.config_yaml()) or {}, f"{log} (recorded config)")
+    out_dir = out if out is not None else Path(cfg.session.output_dir) / f"{cfg.session.run_name}-replay"
+    with _progress("replaying", quiet or as_json) as progress:
+        task = progress.add_task("replayed s", total=None)
+        report = replay_session(cfg, log, out_dir, on_frame_done=lambda t: progress.update(task, completed=t))
+    _print_report(report, out_dir, quiet, as_json)
 
 
 @app.command("simulate")
@@ -221,6 +298,151 @@ def serve(
     publisher = GridPublisher(load_grid(grid))
     app_ = create_app(publisher, cfg)
     uvicorn.run(app_, host=host or cfg.server.host, port=port or cfg.server.port, log_level="info")
+
+
+def _progress(description: str, quiet: bool):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    return Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        disable=quiet,
+        transient=False,
+    )
+
+
+@app.command("dataset")
+def dataset(
+    config: Annotated[Path, typer.Argument(help="YAML config with a [bold]dataset[/bold] section.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The Parquet file to write.")],
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Local Dask worker processes (default: dataset.workers; 0 = in this process)."),
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Address of an existing Dask scheduler (tcp://host:8786).")
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+) -> None:
+    """Simulate the configured runs and write a training dataset (features on the PERCEIVED map,
+    labels from the physics on the TRUE wall) as Parquet.
+
+    The same config and seed give the same rows whatever the worker count.
+    """
+    from travmap.dataset import generate_dataset, write_dataset
+
+    cfg = load_config(config)
+    if workers is not None and workers < 0:
+        raise TravmapError(f"--workers must be >= 0, got {workers}")
+    n_runs = sum(s.runs for s in cfg.dataset.splits.values())
+    with _progress("simulating runs", quiet or as_json) as progress:
+        task = progress.add_task("simulating runs", total=n_runs)
+        table, meta = generate_dataset(
+            cfg,
+            workers=workers,
+            scheduler=scheduler,
+            on_run_done=lambda done, total: progress.update(task, completed=done),
+        )
+    write_dataset(table, meta, out)
+    summary = {
+        "out": str(out),
+        "rows": len(table),
+        "runs": len(meta["runs"]),
+        "class_counts": meta["class_counts"],
+    }
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        return
+    if quiet:
+        typer.echo(str(out))
+        return
+    from rich.table import Table
+
+    t = Table(title=f"dataset {out}")
+    for col in ("split", "rows", "safe", "risky", "drop_off"):
+        t.add_column(col)
+    for split, counts in meta["class_counts"].items():
+        t.add_row(split, str(sum(counts.values())), *(str(counts[k]) for k in ("safe", "risky", "drop_off")))
+    console.print(t)
+    console.print(f"wrote {out}")
+
+
+@app.command("train")
+def train(
+    config: Annotated[Path, typer.Argument(help="YAML config (model, adhesion, features).")],
+    data: Annotated[Path, typer.Option("--data", "-d", help="Dataset (Parquet) from `travmap dataset`.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The model file (.skops) to write.")],
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the model path.")] = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """Train the paper's models and the deployed calibrated SVR; save them with skops."""
+    from travmap.adhesion.models import save_model
+    from travmap.dataset import read_dataset
+    from travmap.training import evaluate_models, model_metadata, train_models
+
+    cfg = load_config(config)
+    table, meta, digest = read_dataset(data)
+    log = (lambda msg: None) if quiet or as_json else (lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    bundle, info = train_models(table, cfg, log=log)
+    metrics = evaluate_models(bundle, table, cfg)
+    save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics))
+    if as_json:
+        typer.echo(json.dumps(metrics, indent=2))
+    elif quiet:
+        typer.echo(str(out))
+    else:
+        _print_metrics(metrics)
+        console.print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+
+
+def _print_metrics(metrics: dict) -> None:
+    from rich.table import Table
+
+    from travmap.training import TABLE_HEADER, metrics_table
+
+    t = Table(title="adhesion models (paper protocol: train = normed walls, test = realistic walls)")
+    for col in TABLE_HEADER:
+        t.add_column(col, justify="left" if col in ("model", "set") else "right")
+    for row in metrics_table(metrics):
+        t.add_row(*row)
+    console.print(t)
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    model: Annotated[Path, typer.Argument(help="Model file (.skops) from `travmap train`.")],
+    data: Annotated[Path, typer.Option("--data", "-d", help="Dataset (Parquet) to evaluate on.")],
+    config: Annotated[
+        Path | None, typer.Option("--config", "-c", help="YAML config (class thresholds).")
+    ] = None,
+    figures: Annotated[
+        Path | None, typer.Option("--figures", help="Folder for the Fig. 5/6 PNGs (default: beside the model).")
+    ] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """Print the paper's comparison (per model, train and test: MSE, R2, class precision and
+    recall, drop-off recall, interval coverage and width) and write the figures."""
+    from travmap.adhesion.models import check_features, load_model
+    from travmap.dataset import FEATURE_COLUMNS, read_dataset
+    from travmap.training import evaluate_models, write_figures
+
+    cfg = load_config(config)
+    bundle, meta = load_model(model)
+    check_features(meta, FEATURE_COLUMNS)
+    table, _, _ = read_dataset(data)
+    metrics = evaluate_models(bundle, table, cfg)
+    fig_dir = figures if figures is not None else model.parent / f"{model.stem}_figures"
+    written = write_figures(bundle, table, cfg, fig_dir)
+    if as_json:
+        typer.echo(json.dumps({"metrics": metrics, "figures": [str(p) for p in written]}, indent=2))
+        return
+    _print_metrics(metrics)
+    for p in written:
+        console.print(f"wrote {p}")
 
 
 @config_app.command("show")

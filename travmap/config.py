@@ -571,12 +571,25 @@ class ModelConfig(_Section):
     """The learned adhesion model and its calibrated prediction."""
 
     path: Path = Field(
-        Path("data/models/default.skops"), description="Model file (skops), relative to the config."
+        Path("data/models/default.skops"),
+        description="Model file (skops); a relative path is looked up in the working directory, "
+        "then in the travmap source tree (where the shipped model lives).",
     )
     confidence_level: float = Field(
         0.9, gt=0, lt=1, description="Coverage of the conformal interval [lo, hi]."
     )
+    dropoff_probability: Fraction = Field(
+        0.05, description="A cell is classed drop-off when P(S_A > score_dropoff_above) reaches this."
+    )
     predict_chunk_rows: int = Field(4000, ge=1, description="Rows per prediction chunk.")
+    cv_folds: int = Field(5, ge=2, description="Training: folds of the grouped cross-validation.")
+    n_jobs: int | None = Field(
+        None, description="Training: parallel grid-search fits (joblib; None = one, -1 = all cores)."
+    )
+    calibration_fraction: float = Field(
+        0.2, gt=0, lt=1, description="Training: share of the training runs held out for calibration."
+    )
+    seed: int = Field(0, ge=0, description="Training: seed of the calibration split and the fast SVR.")
 
 
 class TrackerConfig(_Section):
@@ -588,8 +601,11 @@ class TrackerConfig(_Section):
     measurement_noise: PositiveFloat = Field(
         0.05, description="Standard deviation of the on-board S_A measurement."
     )
+    slow_down_s_a: Fraction = Field(
+        0.6, description="Advise slow-down when the predicted S_A ahead or the tracked S_A exceeds this."
+    )
     slow_down_p_risky: Fraction = Field(
-        0.5, description="Advise slow-down when P(risky or worse) ahead exceeds this."
+        0.5, description="... and, for the tracked S_A, P(risky or worse) under the seal exceeds this."
     )
     stop_p_dropoff: Fraction = Field(
         0.05, description="Advise stop-and-evade when P(drop-off) ahead exceeds this."
@@ -728,6 +744,15 @@ class SessionConfig(_Section):
     corridor_width_m: PositiveFloat = Field(
         0.4, description="Width of the corridor along the planned path that gets predictions (m)."
     )
+    predict_ahead_m: PositiveFloat = Field(
+        1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
+    )
+    snapshot_every_s: PositiveFloat = Field(
+        5.0, description="Map and grid snapshots go to the log this often (s)."
+    )
+    advisories: bool = Field(
+        True, description="The simulated mission obeys the tracker's advisories (false: drive blind)."
+    )
 
 
 class ServerConfig(_Section):
@@ -746,6 +771,90 @@ class ServerConfig(_Section):
     )
 
 
+DEFECT_KIND_NAMES = ("none", "bug_holes", "crack", "joint", "spall", "step", "tie_holes")
+
+
+class DatasetSplitConfig(_Section):
+    """One split of a training dataset: how many simulated runs, over which walls and inclinations."""
+
+    family: Literal["normed", "realistic"] = Field(
+        "normed", description="Wall generator family of this split's runs."
+    )
+    runs: int = Field(10, ge=0, description="Simulated runs (one wall each).")
+    roughness_classes: tuple[Literal["C0", "C1", "C2", "C3"], ...] = Field(
+        ("C0", "C1", "C2", "C3"), min_length=1, description="Roughness classes drawn uniformly per run."
+    )
+    defect_kinds: tuple[Literal[DEFECT_KIND_NAMES], ...] = Field(  # type: ignore[valid-type]
+        ("none", "bug_holes", "crack", "joint", "spall", "step"),
+        min_length=1,
+        description="normed: the one defect kind per wall, drawn uniformly ('none' = roughness only); "
+        "realistic walls always carry their own defect mixture.",
+    )
+    defect_density_range: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
+        (0.5, 2.0), description="realistic: multiplier of the default defect counts, drawn uniformly."
+    )
+    inclinations_deg: tuple[Annotated[float, Field(ge=0, le=180)], ...] = Field(
+        (0.0, 45.0, 90.0, 135.0),
+        min_length=1,
+        description="Wall inclinations drawn uniformly per run (0 floor, 90 vertical, 180 ceiling) (deg).",
+    )
+    note: str = Field(
+        "", description="Free text recorded in the dataset metadata (what this split stands for)."
+    )
+
+
+def _default_splits() -> dict[str, DatasetSplitConfig]:
+    return {
+        "train": DatasetSplitConfig(family="normed", runs=63),
+        "train_extra": DatasetSplitConfig(family="normed", runs=13),
+        "test": DatasetSplitConfig(family="realistic", runs=20),
+    }
+
+
+class DatasetConfig(_Section):
+    """Training data for the adhesion model: features on the PERCEIVED map, labels from the physics.
+
+    Each run simulates the robot on a fresh wall (stereo frames, smoothing,
+    fusion, as in a session); when the robot is ``lookahead_m`` short of a
+    sample pose, the 13 ring features are taken from the map as it is then; the
+    label is the physics S_A on the TRUE wall at that pose.
+    """
+
+    seed: int = Field(0, ge=0, description="Dataset seed; every run's wall and noise derive from it.")
+    splits: dict[str, DatasetSplitConfig] = Field(
+        default_factory=_default_splits,
+        description="Named splits (train, train_extra, test, ...), each a set of runs.",
+    )
+    wall_size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (1.6, 2.6), description="Wall extent (x, y) of every run (m)."
+    )
+    path_length_m: PositiveFloat = Field(
+        1.6, description="Length of each run's straight path up or down the wall (m)."
+    )
+    samples_per_run: int = Field(40, ge=1, description="Sample poses per run.")
+    lateral_range_m: NonNegativeFloat = Field(
+        0.2, description="Sample poses lie up to this far left or right of the path (m)."
+    )
+    lookahead_m: PositiveFloat = Field(
+        0.6, description="A sample's features are taken when the robot is this far short of it (m)."
+    )
+    speed_m_s: PositiveFloat = Field(0.1, description="Driving speed of the runs (m/s).")
+    workers: int = Field(
+        2, ge=0, description="Dask worker processes of the local cluster (0 = run in this process)."
+    )
+
+    @model_validator(mode="after")
+    def _check_geometry(self) -> DatasetConfig:
+        if not self.splits:
+            raise ValueError("splits must name at least one split")
+        if self.lookahead_m >= self.path_length_m:
+            raise ValueError(
+                f"lookahead_m ({self.lookahead_m}) must be shorter than path_length_m "
+                f"({self.path_length_m})"
+            )
+        return self
+
+
 class Config(_Section):
     """The whole travmap configuration, one section per concern."""
 
@@ -760,6 +869,7 @@ class Config(_Section):
     sim: SimConfig = SimConfig()
     session: SessionConfig = SessionConfig()
     server: ServerConfig = ServerConfig()
+    dataset: DatasetConfig = DatasetConfig()
 
 
 # --------------------------------------------------------------------------- loading

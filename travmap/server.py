@@ -334,17 +334,11 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         import tempfile
         from pathlib import Path
 
-        from travmap.io.raster import write_layers_geotiff
+        from travmap.traversability import export_grid_geotiff
 
         g = publisher.snapshot()
-        layers = {name: np.asarray(g.layers[name], dtype=np.float32) for name in g.layers}
-        for name in ("cls", "known"):
-            layers[name] = np.where(g.layers["known"], layers[name], np.nan).astype(np.float32)
         with tempfile.TemporaryDirectory() as tmp:
-            path = write_layers_geotiff(
-                Path(tmp) / "grid.tif", layers, g.resolution_m, g.origin_m, g.crs, g.T_geo_map
-            )
-            data = path.read_bytes()
+            data = export_grid_geotiff(g, Path(tmp) / "grid.tif").read_bytes()
         return Response(data, media_type="image/tiff", headers={"X-Grid-Version": str(g.version)})
 
     return app

@@ -316,6 +316,18 @@ def load_grid(path) -> TraversabilityGrid:
     )
 
 
+def export_grid_geotiff(grid: TraversabilityGrid, path):
+    """The grid as a GeoTIFF: one float32 band per layer (cls and known NaN where unknown)."""
+    from travmap.io.raster import write_layers_geotiff
+
+    layers = {name: np.asarray(grid.layers[name], dtype=np.float32) for name in grid.layers}
+    for name in ("cls", "known"):
+        layers[name] = np.where(grid.layers["known"], layers[name], np.nan).astype(np.float32)
+    return write_layers_geotiff(
+        path, layers, grid.resolution_m, grid.origin_m, grid.crs, grid.T_geo_map
+    )
+
+
 def ring_offsets(inner_radius_m: float, outer_radius_m: float, resolution_m: float) -> np.ndarray:
     """(K, 2) map offsets of the ring's cell centres (the outer seal), for :meth:`footprint`."""
     from travmap.surface.masks import ring

@@ -268,6 +268,42 @@ class LogWriter:
             topic, t_ns, PoseInFrame(timestamp=_timestamp(t_ns), frame_id=frame_id, pose=pose)
         )
 
+    def write_grid(
+        self,
+        topic: str,
+        t_ns: int,
+        layers: dict[str, np.ndarray],
+        resolution_m: float,
+        origin_m: tuple[float, float],
+        frame_id: str = "map",
+    ) -> None:
+        """A foxglove.Grid of float32 layers [row = y, col = x] (NaN = unknown), origin at the map cell (0, 0) corner."""
+        from foxglove_schemas_protobuf.Grid_pb2 import Grid
+        from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+        from foxglove_schemas_protobuf.Pose_pb2 import Pose
+
+        names = list(layers)
+        stack = np.stack([np.asarray(layers[n], dtype="<f4") for n in names], axis=-1)
+        ny, nx, k = stack.shape
+        msg = Grid(
+            timestamp=_timestamp(t_ns),
+            frame_id=frame_id,
+            pose=Pose(),
+            column_count=nx,
+            row_stride=nx * k * 4,
+            cell_stride=k * 4,
+            fields=[
+                PackedElementField(name=n, offset=4 * i, type=PackedElementField.FLOAT32)
+                for i, n in enumerate(names)
+            ],
+            data=np.ascontiguousarray(stack).tobytes(),
+        )
+        msg.cell_size.x = resolution_m
+        msg.cell_size.y = resolution_m
+        msg.pose.position.x, msg.pose.position.y = float(origin_m[0]), float(origin_m[1])
+        msg.pose.orientation.w = 1.0
+        self.write_proto(topic, t_ns, msg)
+
     def close(self) -> None:
         if not self._closed:
             self._closed = True

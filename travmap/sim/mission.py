@@ -236,9 +236,10 @@ def run_mission(
     log_path=None,
     advise: Callable[[float, np.ndarray], Advisory] | None = None,
     on_frame: Callable | None = None,
-    on_tick: Callable[[float, int], None] | None = None,
+    on_tick: Callable[[float, int], bool | None] | None = None,
     wall=None,
     on_message: Callable[[str, float, dict], None] | None = None,
+    on_writer: Callable | None = None,
 ):
     """Simulate the configured mission; optionally record it to an MCAP log.
 
@@ -246,7 +247,8 @@ def run_mission(
     on_frame(frame) gets every camera :class:`travmap.sensing.frame.Frame`;
     on_message(topic, time_s, data) gets every JSON message the log would hold (the
     same dicts), so a live consumer sees exactly what a replay of the log sees;
-    on_tick(sim_time_s, frames) reports progress. Returns a :class:`MissionSummary`.
+    on_tick(sim_time_s, frames) reports progress and ends the mission early by returning True;
+    on_writer(writer) gets the log writer once it is open (to add channels of its own). Returns a :class:`MissionSummary`.
     """
     import time as _time
     from pathlib import Path
@@ -294,6 +296,8 @@ def run_mission(
         odometry = sensors.WheelOdometry(sim.sensors, world.planar_pose(), rng)
         if log_path is not None:
             writer = LogWriter(Path(log_path), log_metadata(config, wall))
+            if on_writer is not None:
+                on_writer(writer)
             writer.write_transform("/tf_static", 0, camera.T_body_cam, "base_link", "camera")
         tick_hz = sim.adhesion_rate_hz
         steps_per_tick = max(int(round(sim.physics_rate_hz / tick_hz)), 1)
@@ -417,8 +421,8 @@ def run_mission(
                             T_mb,
                         )
                     )
-            if on_tick is not None:
-                on_tick(t, frames)
+            if on_tick is not None and on_tick(t, frames):
+                break
             if world.drop_off is not None:
                 emit("/events/drop_off", world.drop_off.as_dict(), "travmap.DropOff")
                 break

@@ -1,0 +1,322 @@
+"""Training and evaluating the adhesion models on a dataset, on the paper's protocol.
+
+Protocol (paper section 4): the regressors and classifiers of Fig. 5 learn on
+the ``train`` split (normed walls) and are tested on ``test`` (realistic walls
+of settings training never saw); the T-scaled SVR of Fig. 6 learns on
+``train`` + ``train_extra``. The deployed model is the fast (distilled) SVR
+with conformal intervals: it learns on ``train`` + ``train_extra`` except a
+fifth of their runs, which calibrate the intervals. Runs are never split
+between fitting, cross-validation folds and calibration (their samples are
+correlated).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from travmap import __version__
+from travmap.adhesion.models import (
+    AdhesionPredictor,
+    TScaled,
+    fit_with_groups,
+    make_classifier,
+    make_regressor,
+)
+from travmap.adhesion.score import AdhesionClass, classify, scale_score
+from travmap.dataset import FEATURE_COLUMNS, FEATURE_UNITS, LABEL_COLUMN
+from travmap.errors import TravmapError
+
+CLASS_NAMES = ("safe", "risky", "drop_off")
+PAPER = {
+    "tree": {"train": {"mse": 0.015}, "test": {"mse": 0.123}},
+    "svr_T": {"test": {"mse": 0.032, "r2": 0.71}},
+    "tree_classifier": {"test": {"precision": 0.57}},
+    "svc": {"test": {"precision": 0.40}},
+}
+
+
+def _split(table, names: tuple[str, ...]):
+    sub = table[table["split"].isin(names)]
+    finite = np.isfinite(sub[list(FEATURE_COLUMNS)].to_numpy(float)).all(axis=1)
+    sub = sub[finite]
+    X = sub[list(FEATURE_COLUMNS)].to_numpy(float)
+    y = sub[LABEL_COLUMN].to_numpy(float)
+    groups = (sub["split"].astype(str) + "/" + sub["run"].astype(str)).to_numpy()
+    return sub, X, y, groups
+
+
+def _need(table, split: str) -> None:
+    if not (table["split"] == split).any():
+        have = ", ".join(sorted(set(table["split"]))) or "none"
+        raise TravmapError(f"the dataset has no '{split}' split (it has: {have})")
+
+
+def class_labels(s_a: np.ndarray, model_config, adhesion) -> np.ndarray:
+    return classify(s_a, adhesion.score_safe_max, adhesion.score_dropoff_above)
+
+
+def train_models(table, config, log=print) -> tuple[dict, dict]:
+    """Fit every model of the protocol; returns (bundle, training info)."""
+    for split in ("train", "test"):
+        _need(table, split)
+    model_cfg, adhesion = config.model, config.adhesion
+    folds = model_cfg.cv_folds
+    jobs = model_cfg.n_jobs
+    _, X_tr, y_tr, g_tr = _split(table, ("train",))
+    full_names = ("train", "train_extra")
+    _, X_all, y_all, g_all = _split(table, full_names)
+    n_groups = len(set(g_tr))
+    if n_groups < folds:
+        raise TravmapError(
+            f"the 'train' split has {n_groups} runs, fewer than model.cv_folds = {folds}"
+        )
+    c_tr = class_labels(y_tr, model_cfg, adhesion)
+    bundle: dict = {}
+    timings: dict[str, float] = {}
+
+    def fit(name, estimator, X, y, groups):
+        t0 = time.perf_counter()
+        log(f"fitting {name} on {len(y)} samples")
+        fit_with_groups(estimator, X, y, groups)
+        timings[name] = round(time.perf_counter() - t0, 2)
+        bundle[name] = estimator
+
+    fit("linear_poly3", make_regressor("linear_poly3"), X_tr, y_tr, g_tr)
+    fit("tree", make_regressor("tree"), X_tr, y_tr, g_tr)
+    fit("svr", make_regressor("svr", cv_folds=folds, n_jobs=jobs), X_tr, y_tr, g_tr)
+    fit("svr_T", TScaled(make_regressor("svr", cv_folds=folds, n_jobs=jobs)), X_all, y_all, g_all)
+    fit("tree_classifier", make_classifier("tree_classifier"), X_tr, c_tr, g_tr)
+    fit("svc", make_classifier("svc", cv_folds=folds, n_jobs=jobs), X_tr, c_tr, g_tr)
+
+    rng = np.random.default_rng(model_cfg.seed)
+    runs = np.array(sorted(set(g_all)))
+    calib_runs = set(rng.choice(runs, max(int(round(model_cfg.calibration_fraction * len(runs))), 2), replace=False))
+    is_cal = np.array([g in calib_runs for g in g_all])
+    predictor = AdhesionPredictor(
+        make_regressor("svr_fast", cv_folds=folds, n_jobs=jobs),
+        confidence_level=model_cfg.confidence_level,
+        safe_max=adhesion.score_safe_max,
+        dropoff_above=adhesion.score_dropoff_above,
+        dropoff_probability=model_cfg.dropoff_probability,
+        random_state=model_cfg.seed,
+    )
+    t0 = time.perf_counter()
+    log(f"fitting the deployed model on {int((~is_cal).sum())} samples, calibrating on {int(is_cal.sum())}")
+    predictor.fit(X_all[~is_cal], y_all[~is_cal], groups=g_all[~is_cal])
+    predictor.conformalize(X_all[is_cal], y_all[is_cal])
+    timings["deployed"] = round(time.perf_counter() - t0, 2)
+    bundle["deployed"] = predictor
+    info = {
+        "samples": {"train": len(y_tr), "train_all": len(y_all), "calibration": int(is_cal.sum())},
+        "calibration_runs": sorted(calib_runs),
+        "fit_time_s": timings,
+        "svr_params": {k: float(v) for k, v in bundle["svr"].best_params_.items()},
+    }
+    return bundle, info
+
+
+def _class_scores(true_cls: np.ndarray, pred_cls: np.ndarray) -> dict:
+    from sklearn.metrics import precision_recall_fscore_support
+
+    labels = [int(c) for c in (AdhesionClass.SAFE, AdhesionClass.RISKY, AdhesionClass.DROP_OFF)]
+    p, r, _, support = precision_recall_fscore_support(
+        true_cls, pred_cls, labels=labels, zero_division=0
+    )
+    present = support > 0
+    predicted = np.isin(labels, pred_cls)
+    macro_mask = present | predicted
+    return {
+        "accuracy": float(np.mean(true_cls == pred_cls)),
+        "precision": float(np.mean(p[macro_mask])) if macro_mask.any() else float("nan"),
+        "per_class": {
+            name: {"precision": float(p[i]), "recall": float(r[i]), "support": int(support[i])}
+            for i, name in enumerate(CLASS_NAMES)
+        },
+        "dropoff_recall": float(r[2]) if support[2] else float("nan"),
+    }
+
+
+def evaluate_models(bundle: dict, table, config) -> dict:
+    """Metrics of every model of the bundle on train and test (JSON-able)."""
+    from sklearn.metrics import mean_squared_error, r2_score
+
+    adhesion = config.adhesion
+    results: dict = {}
+    sets = {"train": ("train",), "test": ("test",)}
+    for set_name, names in sets.items():
+        if not table["split"].isin(names).any():
+            continue
+        _, X, y, _ = _split(table, names)
+        if set_name == "train" and "train_extra" in set(table["split"]):
+            _, X_all, y_all, _ = _split(table, ("train", "train_extra"))
+        else:
+            X_all, y_all = X, y
+        true_cls = classify(y, adhesion.score_safe_max, adhesion.score_dropoff_above)
+        for name, model in bundle.items():
+            row: dict = {"samples": len(y)}
+            if name in ("tree_classifier", "svc"):
+                row.update(_class_scores(true_cls, model.predict(X).astype(np.int8)))
+            elif name == "deployed":
+                Xs, ys = (X_all, y_all) if set_name == "train" else (X, y)
+                t0 = time.perf_counter()
+                full = model.predict_full(Xs)
+                row["predict_s"] = time.perf_counter() - t0
+                row["samples"] = len(ys)
+                row["mse"] = float(mean_squared_error(ys, full.s_a))
+                row["r2"] = float(r2_score(ys, full.s_a))
+                cls = classify(ys, adhesion.score_safe_max, adhesion.score_dropoff_above)
+                row.update(_class_scores(cls, full.classes))
+                row["interval_coverage"] = float(np.mean((ys >= full.lo) & (ys <= full.hi)))
+                row["interval_mean_width"] = float(np.mean(full.hi - full.lo))
+                row["confidence_level"] = model.confidence_level
+            else:
+                Xs, ys = (X_all, y_all) if name == "svr_T" and set_name == "train" else (X, y)
+                pred = model.predict(Xs)
+                target = scale_score(ys) if name == "svr_T" else ys
+                if name != "svr_T":
+                    pred = np.clip(pred, 0.0, 1.0)
+                row["samples"] = len(ys)
+                row["mse"] = float(mean_squared_error(target, pred))
+                row["r2"] = float(r2_score(target, pred))
+                cls = classify(ys, adhesion.score_safe_max, adhesion.score_dropoff_above)
+                if name != "svr_T":
+                    row.update(_class_scores(cls, classify(pred, adhesion.score_safe_max, adhesion.score_dropoff_above)))
+            results.setdefault(name, {})[set_name] = row
+    return results
+
+
+def model_metadata(config, dataset_meta: dict, data_hash: str, info: dict, metrics: dict) -> dict:
+    return {
+        "travmap_version": __version__,
+        "feature_names": list(FEATURE_COLUMNS),
+        "feature_units": {k: FEATURE_UNITS[k] for k in FEATURE_COLUMNS},
+        "target": "S_A (paper eq. 1), in [0, 1]",
+        "data_sha256": data_hash,
+        "dataset_class_counts": dataset_meta.get("class_counts", {}),
+        "config": {
+            "model": config.model.model_dump(mode="json"),
+            "features": config.features.model_dump(mode="json"),
+            "robot": config.robot.model_dump(mode="json"),
+            "thresholds": {
+                "score_safe_max": config.adhesion.score_safe_max,
+                "score_dropoff_above": config.adhesion.score_dropoff_above,
+            },
+        },
+        "training": info,
+        "metrics": metrics,
+    }
+
+
+# ----------------------------------------------------------------------------- reporting
+
+TABLE_MODELS = ("linear_poly3", "tree", "svr", "svr_T", "tree_classifier", "svc", "deployed")
+
+
+def metrics_table(metrics: dict) -> list[list[str]]:
+    """Rows of the comparison table: model, set, n, MSE, R2, accuracy, precision, recalls, coverage, width."""
+
+    def f(v, digits=3):
+        return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{digits}f}"
+
+    rows = []
+    for name in TABLE_MODELS:
+        for set_name in ("train", "test"):
+            m = metrics.get(name, {}).get(set_name)
+            if m is None:
+                continue
+            pc = m.get("per_class", {})
+            rows.append(
+                [
+                    name,
+                    set_name,
+                    str(m["samples"]),
+                    f(m.get("mse"), 4),
+                    f(m.get("r2")),
+                    f(m.get("accuracy")),
+                    f(m.get("precision")),
+                    f(pc.get("safe", {}).get("recall")),
+                    f(pc.get("risky", {}).get("recall")),
+                    f(m.get("dropoff_recall")),
+                    f(m.get("interval_coverage")),
+                    f(m.get("interval_mean_width")),
+                ]
+            )
+    return rows
+
+
+TABLE_HEADER = [
+    "model",
+    "set",
+    "n",
+    "MSE",
+    "R2",
+    "accuracy",
+    "precision",
+    "recall safe",
+    "recall risky",
+    "recall drop-off",
+    "coverage",
+    "width",
+]
+
+
+def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
+    """Fig. 5 (predicted dots over the sorted true curve, per regressor, train and test) and Fig. 6."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from travmap.io.files import atomic_write_bytes
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    models = [m for m in ("linear_poly3", "tree", "svr", "deployed") if m in bundle]
+    sets = [s for s in ("train", "test") if (table["split"] == s).any()]
+    fig, axes = plt.subplots(len(models), len(sets), figsize=(5 * len(sets), 2.4 * len(models)), squeeze=False)
+    for i, name in enumerate(models):
+        for j, set_name in enumerate(sets):
+            _, X, y, _ = _split(table, (set_name,))
+            ax = axes[i, j]
+            order = np.argsort(y, kind="stable")
+            if name == "deployed":
+                full = bundle[name].predict_full(X)
+                pred = full.s_a
+                ax.fill_between(np.arange(len(y)), full.lo[order], full.hi[order], color="tab:blue", alpha=0.15, lw=0, label="90 % interval")
+            else:
+                pred = np.clip(bundle[name].predict(X), 0, 1)
+            mse = float(np.mean((pred - y) ** 2))
+            ax.plot(np.arange(len(y)), y[order], color="0.5", lw=2, label="true S_A")
+            ax.plot(np.arange(len(y)), pred[order], ".", ms=2, color="tab:blue", label="predicted")
+            ax.set_title(f"{name}, {set_name} (n={len(y)}, MSE {mse:.4f})", fontsize=9)
+            ax.set_ylim(-0.05, 1.05)
+            if j == 0:
+                ax.set_ylabel("S_A")
+    axes[-1, 0].set_xlabel("samples, sorted by true S_A")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    written.append(atomic_write_bytes(out_dir / "fig5_regressors.png", buf.getvalue()))
+    if "svr_T" in bundle and "test" in sets:
+        _, X, y, _ = _split(table, ("test",))
+        t_true = scale_score(y)
+        pred = bundle["svr_T"].predict(X)
+        order = np.argsort(t_true, kind="stable")
+        fig, ax = plt.subplots(figsize=(7, 3))
+        ax.plot(t_true[order], color="0.5", lw=2, label="T(true S_A)")
+        ax.plot(pred[order], ".", ms=2, color="tab:red", label="T(predicted)")
+        ax.set_title(f"T-scaled SVR, test (n={len(y)}, MSE {np.mean((pred - t_true) ** 2):.4f})", fontsize=9)
+        ax.set_xlabel("samples, sorted")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110)
+        plt.close(fig)
+        written.append(atomic_write_bytes(out_dir / "fig6_svr_scaled.png", buf.getvalue()))
+    return written
