@@ -6,3 +6,35 @@ import pytest
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return Path(__file__).resolve().parents[1]
+
+
+TINY_DATASET = {
+    "dataset": {
+        "seed": 3,
+        "splits": {
+            "train": {"family": "normed", "runs": 4, "inclinations_deg": [0.0, 90.0]},
+            "test": {"family": "realistic", "runs": 1, "inclinations_deg": [90.0]},
+        },
+        "wall_size_m": [1.3, 2.1],
+        "path_length_m": 1.0,
+        "samples_per_run": 12,
+        "lateral_range_m": 0.1,
+        "workers": 0,
+    },
+    "model": {"cv_folds": 2, "calibration_fraction": 0.5, "n_jobs": None},
+}
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_dict():
+    return TINY_DATASET
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset():
+    """A five-run dataset (four normed training runs, one realistic test run), made in-process."""
+    from travmap.config import config_from_dict
+    from travmap.dataset import generate_dataset
+
+    config = config_from_dict(TINY_DATASET)
+    return config, *generate_dataset(config, workers=0)

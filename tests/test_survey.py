@@ -1,4 +1,4 @@
-"""The ground-truth survey behind `travmap run` (until the live session exists)."""
+"""The ground-truth survey (`travmap survey`): physics and true-surface features along a mission."""
 
 import json
 
@@ -62,23 +62,25 @@ def test_a_path_off_the_wall_is_named():
         run_survey(cfg)
 
 
-def test_run_command_writes_outputs(tmp_path, capsys):
+def test_survey_command_writes_outputs(tmp_path, capsys):
     cfg = {**SMALL, "session": {"output_dir": str(tmp_path), "run_name": "t"}}
     path = tmp_path / "c.yaml"
     import yaml
 
     path.write_text(yaml.safe_dump(cfg))
-    assert main(["run", str(path), "--json"]) == 0
+    assert main(["survey", str(path), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["poses"] > 10
-    assert (tmp_path / "t" / "ground_truth.png").stat().st_size > 1000
+    assert (tmp_path / "t-survey" / "ground_truth.png").stat().st_size > 1000
 
 
-def test_run_command_with_a_missing_wall_file_fails_clearly(tmp_path, capsys):
+def test_survey_command_with_a_missing_wall_file_fails_clearly(tmp_path, capsys):
     import yaml
 
     cfg = {"sim": {"wall": {"file": str(tmp_path / "nowall.npz")}}}
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(cfg))
+    assert main(["survey", str(path)]) == 2
+    assert "nowall.npz: wall file not found" in capsys.readouterr().err
     assert main(["run", str(path), "--quiet"]) == 2
     assert "nowall.npz: wall file not found" in capsys.readouterr().err

@@ -32,7 +32,9 @@ def run(args: list[str]) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--config", default="configs/default.yaml")
     parser.add_argument("--out", type=Path, default=Path("runs/paper"))
     parser.add_argument("--data", type=Path, help="reuse this dataset instead of simulating one")
@@ -45,7 +47,18 @@ def main() -> None:
         run(["dataset", args.config, "--out", str(data), "--workers", str(args.workers)])
     model = args.out / "model.skops"
     run(["train", args.config, "--data", str(data), "--out", str(model), "--quiet"])
-    run(["evaluate", str(model), "--data", str(data), "--config", args.config, "--figures", str(args.out)])
+    run(
+        [
+            "evaluate",
+            str(model),
+            "--data",
+            str(data),
+            "--config",
+            args.config,
+            "--figures",
+            str(args.out),
+        ]
+    )
     print("\nthe paper (Fig. 5, 6 and text):")
     print(json.dumps(PAPER, indent=1))
     print(f"\ntotal {time.perf_counter() - started:.0f} s; outputs in {args.out}")

@@ -63,7 +63,9 @@ def run(
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
     serve: Annotated[
         bool,
-        typer.Option("--serve", help="Serve the live grid to planners over HTTP while the run goes on."),
+        typer.Option(
+            "--serve", help="Serve the live grid to planners over HTTP while the run goes on."
+        ),
     ] = False,
 ) -> None:
     """Run a mapping session on the live simulator; outputs go to [bold]session.output_dir/run_name[/bold].
@@ -113,10 +115,17 @@ def _serve_in_background(publisher, cfg):
     from travmap.server import create_app
 
     server = uvicorn.Server(
-        uvicorn.Config(create_app(publisher, cfg), host=cfg.server.host, port=cfg.server.port, log_level="warning")
+        uvicorn.Config(
+            create_app(publisher, cfg),
+            host=cfg.server.host,
+            port=cfg.server.port,
+            log_level="warning",
+        )
     )
     threading.Thread(target=server.run, daemon=True, name="travmap-server").start()
-    console.print(f"serving the live grid on http://{cfg.server.host}:{cfg.server.port}/v1/meta", style="dim")
+    console.print(
+        f"serving the live grid on http://{cfg.server.host}:{cfg.server.port}/v1/meta", style="dim"
+    )
     return server
 
 
@@ -132,20 +141,34 @@ def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> No
     mission = report["mission"]
     t = Table(title=f"session {out_dir}", show_header=False)
     if report.get("source") == "sim":
-        t.add_row("mission", f"{mission['covered_m']:.2f} of {mission['planned_m']:.2f} m "
-                  f"({100 * mission['coverage']:.0f} %), {mission['sim_time_s']:.1f} s simulated, "
-                  f"{mission['wall_time_s']:.1f} s wall")
+        t.add_row(
+            "mission",
+            f"{mission['covered_m']:.2f} of {mission['planned_m']:.2f} m "
+            f"({100 * mission['coverage']:.0f} %), {mission['sim_time_s']:.1f} s simulated, "
+            f"{mission['wall_time_s']:.1f} s wall",
+        )
     else:
-        t.add_row("log", f"{mission['log_path']} ({mission['frames_replayed']} frames"
-                  f"{', truncated' if mission['log_truncated'] else ''})")
+        t.add_row(
+            "log",
+            f"{mission['log_path']} ({mission['frames_replayed']} frames"
+            f"{', truncated' if mission['log_truncated'] else ''})",
+        )
     t.add_row("frames / measurements", f"{report['frames']} / {report['measurements']}")
     acc = report["map"]["accuracy_vs_truth"]
     if acc:
-        t.add_row("map vs truth", ", ".join(f"{k} {v:.4g}" for k, v in acc.items() if isinstance(v, int | float)))
+        t.add_row(
+            "map vs truth",
+            ", ".join(f"{k} {v:.4g}" for k, v in acc.items() if isinstance(v, int | float)),
+        )
     pva = report["predicted_vs_actual"]
     if pva.get("samples"):
-        t.add_row("predicted vs actual S_A", f"MSE {pva['mse']:.4f}, bias {pva['bias']:+.3f} over {pva['samples']} ticks")
-    t.add_row("advisories", ", ".join(f"{k} {v}" for k, v in report["advisory_counts"].items()) or "none")
+        t.add_row(
+            "predicted vs actual S_A",
+            f"MSE {pva['mse']:.4f}, bias {pva['bias']:+.3f} over {pva['samples']} ticks",
+        )
+    t.add_row(
+        "advisories", ", ".join(f"{k} {v}" for k, v in report["advisory_counts"].items()) or "none"
+    )
     t.add_row("drop-offs", str(len(report["drop_offs"])))
     t.add_row("stage time (s)", ", ".join(f"{k} {v:.1f}" for k, v in report["timings_s"].items()))
     console.print(t)
@@ -154,16 +177,22 @@ def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> No
 
 @app.command("replay")
 def replay(
-    log: Annotated[Path, typer.Argument(help="MCAP log of a run (`travmap run`, `travmap simulate`).")],
+    log: Annotated[
+        Path, typer.Argument(help="MCAP log of a run (`travmap run`, `travmap simulate`).")
+    ],
     config: Annotated[
         Path | None,
-        typer.Option("--config", "-c", help="YAML config (default: the config recorded in the log)."),
+        typer.Option(
+            "--config", "-c", help="YAML config (default: the config recorded in the log)."
+        ),
     ] = None,
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="Output folder (default: output_dir/run_name-replay)."),
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the output folder.")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Replay a recorded log through the same session pipeline as `travmap run`.
@@ -181,12 +210,41 @@ def replay(
     if config is not None:
         cfg = load_config(config)
     else:
-        cfg = config_from_dict(yaml.safe_load(reader.config_yaml()) or {}, f"{log} (recorded config)")
-    out_dir = out if out is not None else Path(cfg.session.output_dir) / f"{cfg.session.run_name}-replay"
+        cfg = config_from_dict(
+            yaml.safe_load(reader.config_yaml()) or {}, f"{log} (recorded config)"
+        )
+    out_dir = (
+        out if out is not None else Path(cfg.session.output_dir) / f"{cfg.session.run_name}-replay"
+    )
     with _progress("replaying", quiet or as_json) as progress:
         task = progress.add_task("replayed s", total=None)
-        report = replay_session(cfg, log, out_dir, on_frame_done=lambda t: progress.update(task, completed=t))
+        report = replay_session(
+            cfg, log, out_dir, on_frame_done=lambda t: progress.update(task, completed=t)
+        )
     _print_report(report, out_dir, quiet, as_json)
+
+
+@app.command("survey")
+def survey(
+    config: Annotated[Path, typer.Argument(help="YAML config of the mission.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
+) -> None:
+    """The ground truth of a mission, without perception: physics S_A and causes at every pose along
+    the path, true-surface ring features; writes survey.json, path.csv and ground_truth.png."""
+    from travmap.survey import run_survey, write_survey
+
+    cfg = load_config(config)
+    out_dir = Path(cfg.session.output_dir) / f"{cfg.session.run_name}-survey"
+    written = write_survey(run_survey(cfg), cfg, out_dir)
+    report = json.loads((out_dir / "survey.json").read_text())
+    if as_json:
+        typer.echo(json.dumps(report, indent=2))
+        return
+    console.print_json(
+        data={k: report[k] for k in ("poses", "s_a", "classes", "drop_offs", "drop_off_causes")}
+    )
+    for path in written:
+        console.print(f"wrote {path}")
 
 
 @app.command("simulate")
@@ -316,11 +374,15 @@ def _progress(description: str, quiet: bool):
 
 @app.command("dataset")
 def dataset(
-    config: Annotated[Path, typer.Argument(help="YAML config with a [bold]dataset[/bold] section.")],
+    config: Annotated[
+        Path, typer.Argument(help="YAML config with a [bold]dataset[/bold] section.")
+    ],
     out: Annotated[Path, typer.Option("--out", "-o", help="The Parquet file to write.")],
     workers: Annotated[
         int | None,
-        typer.Option(help="Local Dask worker processes (default: dataset.workers; 0 = in this process)."),
+        typer.Option(
+            help="Local Dask worker processes (default: dataset.workers; 0 = in this process)."
+        ),
     ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Address of an existing Dask scheduler (tcp://host:8786).")
@@ -366,7 +428,11 @@ def dataset(
     for col in ("split", "rows", "safe", "risky", "drop_off"):
         t.add_column(col)
     for split, counts in meta["class_counts"].items():
-        t.add_row(split, str(sum(counts.values())), *(str(counts[k]) for k in ("safe", "risky", "drop_off")))
+        t.add_row(
+            split,
+            str(sum(counts.values())),
+            *(str(counts[k]) for k in ("safe", "risky", "drop_off")),
+        )
     console.print(t)
     console.print(f"wrote {out}")
 
@@ -374,9 +440,13 @@ def dataset(
 @app.command("train")
 def train(
     config: Annotated[Path, typer.Argument(help="YAML config (model, adhesion, features).")],
-    data: Annotated[Path, typer.Option("--data", "-d", help="Dataset (Parquet) from `travmap dataset`.")],
+    data: Annotated[
+        Path, typer.Option("--data", "-d", help="Dataset (Parquet) from `travmap dataset`.")
+    ],
     out: Annotated[Path, typer.Option("--out", "-o", help="The model file (.skops) to write.")],
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only the model path.")] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print only the model path.")
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
 ) -> None:
     """Train the paper's models and the deployed calibrated SVR; save them with skops."""
@@ -386,7 +456,9 @@ def train(
 
     cfg = load_config(config)
     table, meta, digest = read_dataset(data)
-    log = (lambda msg: None) if quiet or as_json else (lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    log = (
+        (lambda msg: None) if quiet or as_json else (lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    )
     bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
     save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics))
@@ -404,7 +476,9 @@ def _print_metrics(metrics: dict) -> None:
 
     from travmap.training import TABLE_HEADER, metrics_table
 
-    t = Table(title="adhesion models (paper protocol: train = normed walls, test = realistic walls)")
+    t = Table(
+        title="adhesion models (paper protocol: train = normed walls, test = realistic walls)"
+    )
     for col in TABLE_HEADER:
         t.add_column(col, justify="left" if col in ("model", "set") else "right")
     for row in metrics_table(metrics):
@@ -420,7 +494,8 @@ def evaluate_cmd(
         Path | None, typer.Option("--config", "-c", help="YAML config (class thresholds).")
     ] = None,
     figures: Annotated[
-        Path | None, typer.Option("--figures", help="Folder for the Fig. 5/6 PNGs (default: beside the model).")
+        Path | None,
+        typer.Option("--figures", help="Folder for the Fig. 5/6 PNGs (default: beside the model)."),
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
 ) -> None:

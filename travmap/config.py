@@ -579,17 +579,23 @@ class ModelConfig(_Section):
         0.9, gt=0, lt=1, description="Coverage of the conformal interval [lo, hi]."
     )
     dropoff_probability: Fraction = Field(
-        0.05, description="A cell is classed drop-off when P(S_A > score_dropoff_above) reaches this."
+        0.05,
+        description="A cell is classed drop-off when P(S_A > score_dropoff_above) reaches this.",
     )
     predict_chunk_rows: int = Field(4000, ge=1, description="Rows per prediction chunk.")
     cv_folds: int = Field(5, ge=2, description="Training: folds of the grouped cross-validation.")
     n_jobs: int | None = Field(
-        None, description="Training: parallel grid-search fits (joblib; None = one, -1 = all cores)."
+        -1, description="Training: parallel grid-search fits (joblib; None = one, -1 = all cores)."
     )
     calibration_fraction: float = Field(
-        0.2, gt=0, lt=1, description="Training: share of the training runs held out for calibration."
+        0.2,
+        gt=0,
+        lt=1,
+        description="Training: share of the training runs held out for calibration.",
     )
-    seed: int = Field(0, ge=0, description="Training: seed of the calibration split and the fast SVR.")
+    seed: int = Field(
+        0, ge=0, description="Training: seed of the calibration split and the fast SVR."
+    )
 
 
 class TrackerConfig(_Section):
@@ -602,16 +608,22 @@ class TrackerConfig(_Section):
         0.05, description="Standard deviation of the on-board S_A measurement."
     )
     slow_down_s_a: Fraction = Field(
-        0.6, description="Advise slow-down when the predicted S_A ahead or the tracked S_A exceeds this."
+        0.6,
+        description="Advise slow-down when the predicted S_A ahead or the tracked S_A exceeds this.",
     )
     slow_down_p_risky: Fraction = Field(
-        0.5, description="... and, for the tracked S_A, P(risky or worse) under the seal exceeds this."
+        0.5,
+        description="... and, for the tracked S_A, P(risky or worse) under the seal exceeds this.",
     )
     stop_p_dropoff: Fraction = Field(
         0.05, description="Advise stop-and-evade when P(drop-off) ahead exceeds this."
     )
     lookahead_m: PositiveFloat = Field(
         0.6, description="Distance ahead that advisories look at (m)."
+    )
+    stop_distance_m: PositiveFloat = Field(
+        0.15,
+        description="With no safe detour mapped, slow down until the hazard is this close, then stop (m).",
     )
 
 
@@ -742,7 +754,9 @@ class SessionConfig(_Section):
     output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
     run_name: str = Field("default", min_length=1, description="Name of the run folder.")
     corridor_width_m: PositiveFloat = Field(
-        0.4, description="Width of the corridor along the planned path that gets predictions (m)."
+        1.0,
+        description="Width of the corridor along the route that gets predictions (m); wide enough "
+        "to find a detour beside a defect.",
     )
     predict_ahead_m: PositiveFloat = Field(
         1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
@@ -751,7 +765,8 @@ class SessionConfig(_Section):
         5.0, description="Map and grid snapshots go to the log this often (s)."
     )
     advisories: bool = Field(
-        True, description="The simulated mission obeys the tracker's advisories (false: drive blind)."
+        True,
+        description="The simulated mission obeys the tracker's advisories (false: drive blind).",
     )
 
 
@@ -782,7 +797,9 @@ class DatasetSplitConfig(_Section):
     )
     runs: int = Field(10, ge=0, description="Simulated runs (one wall each).")
     roughness_classes: tuple[Literal["C0", "C1", "C2", "C3"], ...] = Field(
-        ("C0", "C1", "C2", "C3"), min_length=1, description="Roughness classes drawn uniformly per run."
+        ("C0", "C1", "C2", "C3"),
+        min_length=1,
+        description="Roughness classes drawn uniformly per run.",
     )
     defect_kinds: tuple[Literal[DEFECT_KIND_NAMES], ...] = Field(  # type: ignore[valid-type]
         ("none", "bug_holes", "crack", "joint", "spall", "step"),
@@ -791,7 +808,8 @@ class DatasetSplitConfig(_Section):
         "realistic walls always carry their own defect mixture.",
     )
     defect_density_range: tuple[NonNegativeFloat, NonNegativeFloat] = Field(
-        (0.5, 2.0), description="realistic: multiplier of the default defect counts, drawn uniformly."
+        (0.5, 2.0),
+        description="realistic: multiplier of the default defect counts, drawn uniformly.",
     )
     inclinations_deg: tuple[Annotated[float, Field(ge=0, le=180)], ...] = Field(
         (0.0, 45.0, 90.0, 135.0),
@@ -820,7 +838,9 @@ class DatasetConfig(_Section):
     label is the physics S_A on the TRUE wall at that pose.
     """
 
-    seed: int = Field(0, ge=0, description="Dataset seed; every run's wall and noise derive from it.")
+    seed: int = Field(
+        0, ge=0, description="Dataset seed; every run's wall and noise derive from it."
+    )
     splits: dict[str, DatasetSplitConfig] = Field(
         default_factory=_default_splits,
         description="Named splits (train, train_extra, test, ...), each a set of runs.",

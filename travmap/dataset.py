@@ -325,7 +325,9 @@ def generate_dataset(
     else:
         results = _run_on_dask(data, specs, workers, scheduler, on_run_done)
     frames = [pd.DataFrame(r["rows"]) for r in results if r["rows"]["s_a"].size]
-    table = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=REQUIRED_COLUMNS)
+    table = (
+        pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=REQUIRED_COLUMNS)
+    )
     metadata = dataset_metadata(config, table, [r["summary"] for r in results])
     return table, metadata
 
@@ -341,7 +343,9 @@ def _run_on_dask(data, specs, workers, scheduler, on_run_done) -> list[dict]:
             try:
                 client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise TravmapError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+                raise TravmapError(
+                    f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})"
+                ) from None
         else:
             cluster = LocalCluster(
                 n_workers=max(workers, 1),

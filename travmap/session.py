@@ -92,6 +92,23 @@ def polyline_points(path: np.ndarray, s0: float, s1: float, step_m: float) -> np
     return points, heading
 
 
+def polyline_points_at(path: np.ndarray, s_values) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 2) of ``path`` at the arc lengths ``s_values`` and the headings there (N,)."""
+    seg = np.diff(path, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+    s = np.clip(np.asarray(s_values, dtype=float), 0.0, cum[-1])
+    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    t = (s - cum[i]) / np.maximum(length[i], 1e-12)
+    return path[i] + t[:, None] * seg[i], np.arctan2(seg[i, 1], seg[i, 0])
+
+
+def _route_after(path: np.ndarray, s: float) -> np.ndarray:
+    """The vertices of ``path`` beyond arc length ``s`` (the rest of the route after a detour)."""
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    return path[cum > s + 1e-6]
+
+
 @dataclass
 class SessionStats:
     frames: int = 0
@@ -118,6 +135,8 @@ class Session:
         self.geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(self.geo.inclination_rad)
         self.path = mission_path(config.sim.mission)
+        self.route = self.path.copy()  # the path being driven: the plan with its detours
+        self._pending_detour: Advisory | None = None
         stride = config.features.stride_cells
         m = config.map
         self.stride = stride
@@ -191,16 +210,20 @@ class Session:
     def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
         """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the planned path, from the
         robot's progress to predict_ahead_m ahead."""
-        s0 = polyline_progress(self.path, pose[:2])
+        s0 = polyline_progress(self.route, pose[:2])
         res = self.grid_resolution_m
-        centre, heading = polyline_points(self.path, s0, s0 + self.config.session.predict_ahead_m, res)
+        centre, heading = polyline_points(
+            self.route, s0, s0 + self.config.session.predict_ahead_m, res
+        )
         half = self.config.session.corridor_width_m / 2
         offsets = np.arange(-half, half + 1e-9, res)
         normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
         points = (centre[:, None, :] + offsets[None, :, None] * normal[:, None, :]).reshape(-1, 2)
         rows = np.floor((points[:, 1] - self.grid_origin_m[1]) / res).astype(np.int64)
         cols = np.floor((points[:, 0] - self.grid_origin_m[0]) / res).astype(np.int64)
-        inside = (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
+        inside = (
+            (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
+        )
         return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
 
     def predict_cells(self, cells: np.ndarray) -> None:
@@ -255,8 +278,10 @@ class Session:
 
     def ahead(self, pose: np.ndarray, grid: TraversabilityGrid) -> tuple[float, float, bool]:
         """Largest P(drop-off) and S_A on the planned path within lookahead_m, and whether all is known."""
-        s0 = polyline_progress(self.path, pose[:2])
-        points, _ = polyline_points(self.path, s0, s0 + self.config.tracker.lookahead_m, grid.resolution_m)
+        s0 = polyline_progress(self.route, pose[:2])
+        points, _ = polyline_points(
+            self.route, s0, s0 + self.config.tracker.lookahead_m, grid.resolution_m
+        )
         answers = grid.query_points(points)
         known = bool(answers.known.all())
         p = float(np.nanmax(answers.p_dropoff)) if answers.known.any() else float("nan")
@@ -294,22 +319,88 @@ class Session:
     def update_advisory(self, time_s: float, pose: np.ndarray, grid: TraversabilityGrid) -> None:
         p, s, known = self.ahead(pose, grid)
         kind, reason = self.tracker.advise(p, s, known)
+        detour = None
+        if kind == "evade":
+            detour, distance = self.plan_detour(pose, grid)
+            if detour is None and distance > self.config.tracker.stop_distance_m:
+                kind = "slow_down"
+                reason += f"; no safe detour mapped yet, the hazard is {distance:.2f} m ahead"
+            elif detour is not None:
+                reason += f"; detour {len(detour)} waypoints, {detour[0][2]:+.2f} m aside"
+                points = [d[:2] for d in detour]
+                self._pending_detour = Advisory(AdvisoryKind.EVADE, reason, tuple(points))
+                s_resume = polyline_progress(self.route, np.asarray(points[-1]))
+                rest = _route_after(self.route, s_resume)
+                self.route = np.vstack([pose[None, :2], np.asarray(points), rest])
+            else:
+                reason += "; no safe detour in the mapped corridor: stopping here"
         if kind != self._advisory.kind.value:
-            entry = {"time_s": time_s, "kind": kind, "reason": reason, "x_m": float(pose[0]), "y_m": float(pose[1])}
+            entry = {
+                "time_s": time_s,
+                "kind": kind,
+                "reason": reason,
+                "x_m": float(pose[0]),
+                "y_m": float(pose[1]),
+            }
             self.advisories.append(entry)
             self._log_json("/travmap/advisory", time_s, entry, "travmap.Advisory")
         self._advisory = Advisory(AdvisoryKind(kind), reason)
 
     def advise(self, t_s: float, pose: np.ndarray) -> Advisory:
-        """The mission controller's hook: the current advisory."""
+        """The mission controller's hook: the current advisory (a detour is handed over once)."""
+        if self._pending_detour is not None:
+            detour, self._pending_detour = self._pending_detour, None
+            self._advisory = Advisory(AdvisoryKind.SLOW_DOWN, "following a detour")
+            return detour
         return self._advisory
+
+    def plan_detour(self, pose: np.ndarray, grid: TraversabilityGrid):
+        """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
+        traversable cells at the smallest lateral offset that works, or None; and the distance
+        along the route to the first drop-off cell (m, inf when there is none))."""
+        res = grid.resolution_m
+        thr = self.config.tracker.stop_p_dropoff
+        s0 = polyline_progress(self.route, pose[:2])
+        pts, _ = polyline_points(self.route, s0, s0 + self.config.tracker.lookahead_m + 0.8, res)
+        answers = grid.query_points(pts)
+        bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
+        if len(bad) == 0:
+            return None, math.inf
+        distance = float(bad[0] * res)
+        s_bad0 = s0 + bad[0] * res
+        s_bad1 = s0 + bad[bad * res <= bad[0] * res + 0.8].max() * res
+        total = float(np.sum(np.hypot(*np.diff(self.route, axis=0).T)))
+        s_a = max(s0 + 0.05, s_bad0 - 0.1)
+        s_b = min(s_bad1 + 0.35, total)
+        s_r = min(s_b + 0.25, total)
+        margin = self.config.robot.outer_seal_outer_radius_m + 0.05
+        m = self.mapper.map
+        lo = np.array(m.origin_m) + margin
+        hi = np.array(m.origin_m) + np.array(m.size_m) - margin
+        (pa, pb, pr), heading = polyline_points_at(self.route, [s_a, s_b, s_r])
+        for d in (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.4, -0.4, 0.5, -0.5):
+            na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
+            nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
+            a, b = pa + d * na, pb + d * nb
+            legs = np.array([pose[:2], a, b, pr])
+            if np.any(legs[1:] < lo) or np.any(legs[1:] > hi):
+                continue
+            samples, _ = polyline_points(
+                legs, 0.0, float(np.sum(np.hypot(*np.diff(legs, axis=0).T))), res
+            )
+            q = grid.query_points(samples[1:])
+            if q.known.all() and np.all(q.p_dropoff <= thr):
+                return [(*a, d), (*b, d), (*pr, 0.0)], distance
+        return None, distance
 
     # ----------------------------------------------------------------- log channels
 
     def attach_writer(self, writer) -> None:
         self._writer = writer
 
-    def _log_json(self, topic: str, time_s: float, data: dict, schema: str = "travmap.Json") -> None:
+    def _log_json(
+        self, topic: str, time_s: float, data: dict, schema: str = "travmap.Json"
+    ) -> None:
         if self._writer is not None:
             self._writer.write_json(topic, int(round(time_s * 1e9)), _json_safe(data), schema)
 
@@ -370,7 +461,9 @@ class Session:
 
 
 def _json_safe(data: dict) -> dict:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()}
+    return {
+        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()
+    }
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -412,7 +505,11 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "map": {
             "known_cells": int(m.known.sum()),
             "accuracy_vs_truth": accuracy,
-            "smoother": {k: v for k, v in vars(session.mapper.smoother.stats).items() if isinstance(v, int | float)},
+            "smoother": {
+                k: v
+                for k, v in vars(session.mapper.smoother.stats).items()
+                if isinstance(v, int | float)
+            },
         },
         "grid": {"version": grid.version, "classes": counts},
         "predicted_vs_actual": along,
@@ -421,7 +518,11 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "drop_offs": session.drop_offs,
         "model": None if session.model_path is None else str(session.model_path),
     }
-    written.append(atomic_write_text(out_dir / "report.json", json.dumps(_deep_json_safe(report), indent=2) + "\n"))
+    written.append(
+        atomic_write_text(
+            out_dir / "report.json", json.dumps(_deep_json_safe(report), indent=2) + "\n"
+        )
+    )
     written += _figures(session, grid, out_dir)
     report["written"] = [str(p) for p in written]
     return report
@@ -447,8 +548,12 @@ def _deep_json_safe(value):
 
 
 def _predicted_vs_actual(timeline: list[dict]) -> dict:
-    pred = np.array([e["predicted_s_a"] if e["predicted_s_a"] is not None else np.nan for e in timeline], float)
-    true = np.array([e["true_s_a"] if e["true_s_a"] is not None else np.nan for e in timeline], float)
+    pred = np.array(
+        [e["predicted_s_a"] if e["predicted_s_a"] is not None else np.nan for e in timeline], float
+    )
+    true = np.array(
+        [e["true_s_a"] if e["true_s_a"] is not None else np.nan for e in timeline], float
+    )
     both = np.isfinite(pred) & np.isfinite(true)
     if not both.any():
         return {"samples": 0}
@@ -479,8 +584,15 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
         written.append(atomic_write_bytes(out_dir / name, buf.getvalue()))
 
     m = session.mapper.map
-    extent = [m.origin_m[0], m.origin_m[0] + m.size_m[0], m.origin_m[1], m.origin_m[1] + m.size_m[1]]
-    xy = np.array([[e["x_m"], e["y_m"]] for e in session.timeline if e["x_m"] is not None]).reshape(-1, 2)
+    extent = [
+        m.origin_m[0],
+        m.origin_m[0] + m.size_m[0],
+        m.origin_m[1],
+        m.origin_m[1] + m.size_m[1],
+    ]
+    xy = np.array([[e["x_m"], e["y_m"]] for e in session.timeline if e["x_m"] is not None]).reshape(
+        -1, 2
+    )
     fig, ax = plt.subplots(figsize=(5, 6))
     im = ax.imshow(m.elevation * 1e3, origin="lower", extent=extent, cmap="viridis")
     fig.colorbar(im, ax=ax, label="elevation (mm)")
@@ -490,7 +602,9 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
     save(fig, "elevation.png")
 
     fig, ax = plt.subplots(figsize=(5, 6))
-    im = ax.imshow(grid.layers["s_a"], origin="lower", extent=extent, cmap="RdYlGn_r", vmin=0, vmax=1)
+    im = ax.imshow(
+        grid.layers["s_a"], origin="lower", extent=extent, cmap="RdYlGn_r", vmin=0, vmax=1
+    )
     fig.colorbar(im, ax=ax, label="predicted S_A (white: unknown)")
     ax.plot(session.path[:, 0], session.path[:, 1], "k--", lw=1, label="planned")
     if len(xy):
@@ -530,7 +644,11 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
     for i, a in enumerate(session.advisories):
         if a["kind"] == "none":
             continue
-        end = session.advisories[i + 1]["time_s"] if i + 1 < len(session.advisories) else (t[-1] if len(t) else a["time_s"])
+        end = (
+            session.advisories[i + 1]["time_s"]
+            if i + 1 < len(session.advisories)
+            else (t[-1] if len(t) else a["time_s"])
+        )
         ax.axvspan(a["time_s"], end, color=colors.get(a["kind"], "grey"), alpha=0.2, lw=0)
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel("time (s)")
@@ -545,14 +663,18 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
 # ----------------------------------------------------------------------------- commands
 
 
-def run_session(config: Config, out_dir: Path, on_tick=None, predictor=None, on_session=None) -> dict:
+def run_session(
+    config: Config, out_dir: Path, on_tick=None, predictor=None, on_session=None
+) -> dict:
     """``travmap run``: the live simulator through a session; writes out_dir and returns the report."""
     from travmap.sim.surfaces import wall_from_config
 
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TravmapError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+        raise TravmapError(
+            f"{out_dir}: cannot create the output folder ({exc.strerror or exc})"
+        ) from None
     session = Session(config, predictor)
     if on_session is not None:
         on_session(session)
@@ -565,7 +687,9 @@ def run_session(config: Config, out_dir: Path, on_tick=None, predictor=None, on_
     return write_outputs(session, out_dir, result, truth_wall=wall)
 
 
-def replay_session(config: Config, log_path: Path, out_dir: Path, on_frame_done=None, predictor=None) -> dict:
+def replay_session(
+    config: Config, log_path: Path, out_dir: Path, on_frame_done=None, predictor=None
+) -> dict:
     """``travmap replay``: a recorded log through a session; writes out_dir and returns the report."""
     from travmap.io.mcap_log import LogReader
     from travmap.sim.surfaces import wall_from_config
@@ -574,7 +698,9 @@ def replay_session(config: Config, log_path: Path, out_dir: Path, on_frame_done=
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TravmapError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+        raise TravmapError(
+            f"{out_dir}: cannot create the output folder ({exc.strerror or exc})"
+        ) from None
     session = Session(config, predictor)
     t0 = time.perf_counter()
     with warnings.catch_warnings():

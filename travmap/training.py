@@ -93,7 +93,11 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
 
     rng = np.random.default_rng(model_cfg.seed)
     runs = np.array(sorted(set(g_all)))
-    calib_runs = set(rng.choice(runs, max(int(round(model_cfg.calibration_fraction * len(runs))), 2), replace=False))
+    calib_runs = set(
+        rng.choice(
+            runs, max(int(round(model_cfg.calibration_fraction * len(runs))), 2), replace=False
+        )
+    )
     is_cal = np.array([g in calib_runs for g in g_all])
     predictor = AdhesionPredictor(
         make_regressor("svr_fast", cv_folds=folds, n_jobs=jobs),
@@ -104,7 +108,9 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
         random_state=model_cfg.seed,
     )
     t0 = time.perf_counter()
-    log(f"fitting the deployed model on {int((~is_cal).sum())} samples, calibrating on {int(is_cal.sum())}")
+    log(
+        f"fitting the deployed model on {int((~is_cal).sum())} samples, calibrating on {int(is_cal.sum())}"
+    )
     predictor.fit(X_all[~is_cal], y_all[~is_cal], groups=g_all[~is_cal])
     predictor.conformalize(X_all[is_cal], y_all[is_cal])
     timings["deployed"] = round(time.perf_counter() - t0, 2)
@@ -183,7 +189,12 @@ def evaluate_models(bundle: dict, table, config) -> dict:
                 row["r2"] = float(r2_score(target, pred))
                 cls = classify(ys, adhesion.score_safe_max, adhesion.score_dropoff_above)
                 if name != "svr_T":
-                    row.update(_class_scores(cls, classify(pred, adhesion.score_safe_max, adhesion.score_dropoff_above)))
+                    row.update(
+                        _class_scores(
+                            cls,
+                            classify(pred, adhesion.score_safe_max, adhesion.score_dropoff_above),
+                        )
+                    )
             results.setdefault(name, {})[set_name] = row
     return results
 
@@ -219,7 +230,9 @@ def metrics_table(metrics: dict) -> list[list[str]]:
     """Rows of the comparison table: model, set, n, MSE, R2, accuracy, precision, recalls, coverage, width."""
 
     def f(v, digits=3):
-        return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{digits}f}"
+        return (
+            "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{digits}f}"
+        )
 
     rows = []
     for name in TABLE_MODELS:
@@ -278,7 +291,9 @@ def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
     written = []
     models = [m for m in ("linear_poly3", "tree", "svr", "deployed") if m in bundle]
     sets = [s for s in ("train", "test") if (table["split"] == s).any()]
-    fig, axes = plt.subplots(len(models), len(sets), figsize=(5 * len(sets), 2.4 * len(models)), squeeze=False)
+    fig, axes = plt.subplots(
+        len(models), len(sets), figsize=(5 * len(sets), 2.4 * len(models)), squeeze=False
+    )
     for i, name in enumerate(models):
         for j, set_name in enumerate(sets):
             _, X, y, _ = _split(table, (set_name,))
@@ -287,7 +302,15 @@ def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
             if name == "deployed":
                 full = bundle[name].predict_full(X)
                 pred = full.s_a
-                ax.fill_between(np.arange(len(y)), full.lo[order], full.hi[order], color="tab:blue", alpha=0.15, lw=0, label="90 % interval")
+                ax.fill_between(
+                    np.arange(len(y)),
+                    full.lo[order],
+                    full.hi[order],
+                    color="tab:blue",
+                    alpha=0.15,
+                    lw=0,
+                    label="90 % interval",
+                )
             else:
                 pred = np.clip(bundle[name].predict(X), 0, 1)
             mse = float(np.mean((pred - y) ** 2))
@@ -311,7 +334,9 @@ def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7, 3))
         ax.plot(t_true[order], color="0.5", lw=2, label="T(true S_A)")
         ax.plot(pred[order], ".", ms=2, color="tab:red", label="T(predicted)")
-        ax.set_title(f"T-scaled SVR, test (n={len(y)}, MSE {np.mean((pred - t_true) ** 2):.4f})", fontsize=9)
+        ax.set_title(
+            f"T-scaled SVR, test (n={len(y)}, MSE {np.mean((pred - t_true) ** 2):.4f})", fontsize=9
+        )
         ax.set_xlabel("samples, sorted")
         ax.legend(fontsize=8)
         fig.tight_layout()

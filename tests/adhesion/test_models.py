@@ -34,7 +34,9 @@ def _data(n=600, seed=0):
     return X, y, noise
 
 
-@given(st.lists(st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False), min_size=3, max_size=30))
+@given(
+    st.lists(st.floats(-1e3, 1e3, allow_nan=False, allow_subnormal=False), min_size=3, max_size=30)
+)
 def test_signed_log_keeps_order_and_sign(values):
     x = np.asarray(values)[:, None]
     z = SignedLog().fit(x).transform(x)[:, 0]

@@ -188,7 +188,9 @@ SVR_GRID = {
 SVC_GRID = {"svc__C": [1.0, 10.0, 100.0], "svc__gamma": [0.02, 0.05, 0.1, 0.2]}
 
 
-def make_regressor(name: str, *, cv_folds: int = 5, n_jobs: int | None = None, random_state: int = 0):
+def make_regressor(
+    name: str, *, cv_folds: int = 5, n_jobs: int | None = None, random_state: int = 0
+):
     """A fresh, unfitted regressor by name (see :data:`REGRESSOR_NAMES`).
 
     'svr' is a grid search (C bounded at 30: larger C only slowed the fits and
@@ -202,9 +204,7 @@ def make_regressor(name: str, *, cv_folds: int = 5, n_jobs: int | None = None, r
     from sklearn.tree import DecisionTreeRegressor
 
     if name == "linear_poly3":
-        return Pipeline(
-            [*_prep(), ("poly", PerFeaturePolynomial(3)), ("lr", LinearRegression())]
-        )
+        return Pipeline([*_prep(), ("poly", PerFeaturePolynomial(3)), ("lr", LinearRegression())])
     if name == "tree":
         return DecisionTreeRegressor(max_depth=5, random_state=random_state)
     if name == "svr":
@@ -222,7 +222,9 @@ def make_regressor(name: str, *, cv_folds: int = 5, n_jobs: int | None = None, r
     raise ValueError(f"unknown regressor {name!r}; choose from {', '.join(REGRESSOR_NAMES)}")
 
 
-def make_classifier(name: str, *, cv_folds: int = 5, n_jobs: int | None = None, random_state: int = 0):
+def make_classifier(
+    name: str, *, cv_folds: int = 5, n_jobs: int | None = None, random_state: int = 0
+):
     """A fresh three-class classifier by name (see :data:`CLASSIFIER_NAMES`)."""
     from sklearn.model_selection import GridSearchCV, GroupKFold
     from sklearn.svm import SVC
@@ -260,6 +262,7 @@ class AdhesionPrediction:
     hi: np.ndarray
     p_dropoff: np.ndarray
     classes: np.ndarray
+    novel: np.ndarray  # bool: outside the training envelope (P(drop-off) set to 1)
 
 
 class AdhesionPredictor(BaseEstimator):
@@ -272,6 +275,11 @@ class AdhesionPredictor(BaseEstimator):
     ``confidence_level`` and at a ladder of levels; P(S_A > dropoff_above) is
     read off that ladder (the conformal predictive distribution), and a row is
     DROP_OFF when that probability reaches ``dropoff_probability``.
+
+    The model never vouches for a surface unlike any it was trained on: a row
+    whose scaled features leave the training range by more than
+    ``novelty_margin`` standard deviations gets P(drop-off) = 1, hi = 1 and the
+    class DROP_OFF (``novel`` in the prediction), whatever the regressor says.
     """
 
     LEVELS = (0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99)
@@ -283,6 +291,8 @@ class AdhesionPredictor(BaseEstimator):
         safe_max: float = 0.25,
         dropoff_above: float = 0.99,
         dropoff_probability: float = 0.05,
+        novelty_margin: float = 1.0,
+        two_sided_columns: tuple[int, ...] = (2, 14),
         random_state: int = 0,
     ):
         self.regressor = regressor
@@ -290,6 +300,8 @@ class AdhesionPredictor(BaseEstimator):
         self.safe_max = safe_max
         self.dropoff_above = dropoff_above
         self.dropoff_probability = dropoff_probability
+        self.novelty_margin = novelty_margin
+        self.two_sided_columns = two_sided_columns
         self.random_state = random_state
 
     def fit(self, X, y, groups=None):
@@ -297,7 +309,32 @@ class AdhesionPredictor(BaseEstimator):
         fit_with_groups(reg, np.asarray(X, float), np.asarray(y, float), groups)
         self.regressor_ = reg
         self.n_features_in_ = np.asarray(X).shape[1]
+        return self.fit_envelope(X)
+
+    def fit_envelope(self, X):
+        """Learn the training envelope (per-feature range after SignedLog + scaling)."""
+        X = np.asarray(X, float)
+        self.envelope_prep_ = Pipeline(_prep()).fit(X)
+        Z = self.envelope_prep_.transform(X)
+        self.envelope_lo_ = Z.min(axis=0)
+        self.envelope_hi_ = Z.max(axis=0)
         return self
+
+    def novel(self, X) -> np.ndarray:
+        """(N,) bool: rows beyond the training envelope by more than novelty_margin.
+
+        Magnitudes (heights, slopes, areas, volumes, Sku) count only above the envelope: a
+        surface rougher or more defective than any in training is unknown ground, a smoother
+        one is not a hazard the model missed. Signed features (Ssk, the inclination) count on
+        both sides. Which columns are signed is given by ``two_sided_columns``.
+        """
+        check_is_fitted(self, "envelope_lo_")
+        Z = self.envelope_prep_.transform(np.asarray(X, float))
+        m = self.novelty_margin
+        low = Z < self.envelope_lo_ - m
+        two_sided = np.zeros(Z.shape[1], dtype=bool)
+        two_sided[list(getattr(self, "two_sided_columns", (2, Z.shape[1] - 1)))] = True
+        return np.any((Z > self.envelope_hi_ + m) | (low & two_sided), axis=1)
 
     def conformalize(self, X, y):
         from mapie.conformity_scores import ResidualNormalisedScore
@@ -339,6 +376,7 @@ class AdhesionPredictor(BaseEstimator):
         n = len(X)
         out = {k: np.full(n, np.nan) for k in ("s_a", "lo", "hi", "p")}
         finite = np.flatnonzero(np.isfinite(X).all(axis=1))
+        novel = np.zeros(n, dtype=bool)
         level_index = int(np.argmin(np.abs(self.levels_ - self.confidence_level)))
         for start in range(0, len(finite), chunk_rows):
             rows = finite[start : start + chunk_rows]
@@ -348,10 +386,13 @@ class AdhesionPredictor(BaseEstimator):
             out["lo"][rows] = np.clip(pis[:, 0, level_index], 0.0, 1.0)
             out["hi"][rows] = np.clip(pis[:, 1, level_index], 0.0, 1.0)
             out["p"][rows] = _exceedance(pred, half, self.levels_, self.dropoff_above)
+            novel[rows] = self.novel(X[rows])
+        out["p"][novel] = 1.0
+        out["hi"][novel] = 1.0
         classes = classify(out["s_a"], self.safe_max, self.dropoff_above)
         known = np.isfinite(out["p"])
         classes[known & (out["p"] >= self.dropoff_probability)] = AdhesionClass.DROP_OFF
-        return AdhesionPrediction(out["s_a"], out["lo"], out["hi"], out["p"], classes)
+        return AdhesionPrediction(out["s_a"], out["lo"], out["hi"], out["p"], classes, novel)
 
 
 def _exceedance(pred, half, levels, threshold) -> np.ndarray:
@@ -422,7 +463,9 @@ def load_model(path: str | Path) -> tuple[dict, dict]:
     try:
         untrusted = sio.get_untrusted_types(data=raw)
     except Exception as exc:  # skops raises many kinds on a damaged zip/schema
-        raise TravmapError(f"{path}: not a travmap model file (skops could not read it: {exc})") from None
+        raise TravmapError(
+            f"{path}: not a travmap model file (skops could not read it: {exc})"
+        ) from None
     refused = [t for t in untrusted if not t.startswith(_TRUSTED_PREFIXES)]
     if refused:
         raise TravmapError(

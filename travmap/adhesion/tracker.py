@@ -31,7 +31,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.discrete_bayes import normalize, predict as bayes_predict, update as bayes_update
+from filterpy.discrete_bayes import normalize
+from filterpy.discrete_bayes import predict as bayes_predict
+from filterpy.discrete_bayes import update as bayes_update
 from filterpy.kalman import KalmanFilter
 
 from travmap.adhesion.score import AdhesionClass
@@ -128,8 +130,14 @@ class AdhesionTracker:
         from scipy.stats import norm
 
         sigma = self.config.measurement_noise
-        edges = [(-np.inf, self.safe_max), (self.safe_max, self.dropoff_above), (self.dropoff_above, np.inf)]
-        lik = np.array([norm.cdf((hi - z) / sigma) - norm.cdf((lo - z) / sigma) for lo, hi in edges])
+        edges = [
+            (-np.inf, self.safe_max),
+            (self.safe_max, self.dropoff_above),
+            (self.dropoff_above, np.inf),
+        ]
+        lik = np.array(
+            [norm.cdf((hi - z) / sigma) - norm.cdf((lo - z) / sigma) for lo, hi in edges]
+        )
         return normalize(np.maximum(lik, 1e-9))
 
     def _clip(self) -> None:
@@ -137,7 +145,9 @@ class AdhesionTracker:
 
     # --------------------------------------------------------------- advisories
 
-    def advise(self, p_dropoff_ahead: float, s_a_ahead: float, known_ahead: bool) -> tuple[str, str]:
+    def advise(
+        self, p_dropoff_ahead: float, s_a_ahead: float, known_ahead: bool
+    ) -> tuple[str, str]:
         """Pick the advisory from the grid ahead (largest P(drop-off) and S_A along the lookahead,
         whether all of it is mapped) and the tracked state; returns (kind, reason)."""
         c = self.config

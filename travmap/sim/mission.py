@@ -53,10 +53,16 @@ class AdvisoryKind(StrEnum):
 
 @dataclass(frozen=True)
 class Advisory:
-    """An advisory: slow down, stop, or evade (skip the current path segment's rest)."""
+    """An advisory: slow down, stop, or evade.
+
+    An EVADE with ``detour_m`` (waypoints (K, 2), map frame) drives through them and
+    then on along the rest of the path; without one the controller skips the rest of
+    the current segment, or, on the last segment, stops for good (the path is blocked).
+    """
 
     kind: AdvisoryKind = AdvisoryKind.NONE
     reason: str = ""
+    detour_m: tuple[tuple[float, float], ...] | None = None
 
 
 NO_ADVISORY = Advisory()
@@ -71,6 +77,9 @@ class ControllerState:
     finished: bool = False
     skipped_m: float = 0.0
     stopped_s: float = 0.0
+    blocked: bool = False
+    detours: int = 0
+    best_progress_m: float = 0.0
 
 
 class PathController:
@@ -92,6 +101,7 @@ class PathController:
         heading_gain: float = 1.5,
     ):
         self.waypoints = np.asarray(waypoints, dtype=float)
+        self.planned = self.waypoints.copy()
         self.speed = speed_m_s
         self.slow_speed = slow_speed_m_s
         self.tolerance = goal_tolerance_m
@@ -102,26 +112,25 @@ class PathController:
 
     @property
     def planned_length_m(self) -> float:
-        return path_length(self.waypoints)
+        return path_length(self.planned)
 
     def progress_m(self, pose: np.ndarray) -> float:
-        """Distance along the planned path reached so far (m): finished segments plus the current one."""
+        """How far along the ORIGINAL planned path the robot has come (m): the furthest arc length
+        of its nearest path point within 0.6 m, so a detour around a defect still counts."""
         st = self.state
-        w = self.waypoints
-        done = (
-            float(np.sum(np.hypot(*np.diff(w[: st.target_index], axis=0).T)))
-            if st.target_index > 1
-            else 0.0
-        )
-        if st.finished:
-            return self.planned_length_m - st.skipped_m
-        a, b = w[st.target_index - 1], w[st.target_index]
+        a, b = self.planned[:-1], self.planned[1:]
         seg = b - a
-        length = float(np.hypot(*seg))
-        along = (
-            float(np.clip(np.dot(pose[:2] - a, seg) / length, 0.0, length)) if length > 0 else 0.0
-        )
-        return done + along - st.skipped_m
+        length = np.hypot(seg[:, 0], seg[:, 1])
+        t = np.clip(np.einsum("ij,ij->i", pose[:2] - a, seg) / np.maximum(length**2, 1e-12), 0, 1)
+        nearest = a + t[:, None] * seg
+        dist = np.hypot(*(nearest - pose[:2]).T)
+        cum = np.concatenate([[0.0], np.cumsum(length)])
+        reach = np.where(dist <= 0.6, cum[:-1] + t * length, 0.0)
+        if st.finished and not st.blocked:
+            st.best_progress_m = self.planned_length_m - st.skipped_m
+        elif reach.size:
+            st.best_progress_m = max(st.best_progress_m, float(reach.max()))
+        return st.best_progress_m
 
     def command(self, t_s: float, pose: np.ndarray, dt_s: float) -> tuple[float, float, float]:
         """Body-frame velocity command (v_x m/s, v_y m/s, omega rad/s) at the current pose (x, y, yaw)."""
@@ -130,10 +139,21 @@ class PathController:
             return 0.0, 0.0, 0.0
         advisory = self.advise(t_s, pose) if self.advise is not None else NO_ADVISORY
         self.last_advisory = advisory
-        if advisory.kind == AdvisoryKind.EVADE and st.target_index < len(self.waypoints) - 1:
-            remaining = float(np.hypot(*(self.waypoints[st.target_index] - pose[:2])))
-            st.skipped_m += remaining
-            st.target_index += 1
+        self.progress_m(pose)
+        if advisory.kind == AdvisoryKind.EVADE:
+            if advisory.detour_m:
+                detour = np.asarray(advisory.detour_m, dtype=float).reshape(-1, 2)
+                self.waypoints = np.vstack([pose[:2], detour, self.waypoints[st.target_index :]])
+                st.target_index = 1
+                st.detours += 1
+            elif st.target_index < len(self.waypoints) - 1:
+                remaining = float(np.hypot(*(self.waypoints[st.target_index] - pose[:2])))
+                st.skipped_m += remaining
+                st.target_index += 1
+            else:
+                st.blocked = True
+                st.finished = True
+                return 0.0, 0.0, 0.0
         target = self.waypoints[st.target_index]
         delta = target - pose[:2]
         dist = float(np.hypot(*delta))
@@ -179,6 +199,8 @@ class MissionSummary:
     render_time_s: float = 0.0
     advisories: dict[str, int] | None = None
     message_counts: dict[str, int] | None = None
+    blocked: bool = False
+    detours: int = 0
 
     @property
     def real_time_factor(self) -> float:
@@ -211,6 +233,8 @@ class MissionSummary:
             else 0.0,
             "advisories": self.advisories,
             "message_counts": self.message_counts,
+            "blocked": self.blocked,
+            "detours": self.detours,
         }
 
 
@@ -435,7 +459,9 @@ def run_mission(
             frames=frames,
             planned_m=controller.planned_length_m,
             covered_m=covered,
-            finished=controller.state.finished,
+            finished=controller.state.finished and not controller.state.blocked,
+            blocked=controller.state.blocked,
+            detours=controller.state.detours,
             drop_off=world.drop_off.as_dict() if world.drop_off else None,
             render_time_s=render_time,
             advisories=advisories,

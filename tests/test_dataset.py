@@ -1,0 +1,83 @@
+"""Dataset generation: perceived features, physics labels, reproducible whatever the worker count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from travmap.config import config_from_dict
+from travmap.dataset import (
+    FEATURE_COLUMNS,
+    REQUIRED_COLUMNS,
+    generate_dataset,
+    plan_runs,
+    read_dataset,
+    run_config,
+    write_dataset,
+)
+from travmap.errors import TravmapError
+
+
+def test_runs_are_planned_from_the_seed_alone(tiny_dataset_dict):
+    TINY = tiny_dataset_dict
+    config = config_from_dict(TINY)
+    a, b = plan_runs(config), plan_runs(config)
+    assert a == b and len(a) == 5
+    assert [s.split for s in a] == ["train"] * 4 + ["test"]
+    other = config_from_dict({**TINY, "dataset": {**TINY["dataset"], "seed": 4}})
+    assert plan_runs(other) != a
+    run = run_config(config, a[0])
+    assert run.georeference.wall_inclination_deg == a[0].inclination_deg
+    assert run.sim.wall.seed == a[0].wall_seed
+
+
+def test_rows_have_perceived_features_and_physics_labels(tiny_dataset):
+    config, table, meta = tiny_dataset
+    assert set(REQUIRED_COLUMNS) <= set(table.columns)
+    assert set(table["split"]) == {"train", "test"}
+    assert table["s_a"].between(0, 1).all()
+    # features were taken when the robot was lookahead_m short of the sample (one frame of slack)
+    assert (table["lookahead_at_m"] >= config.dataset.lookahead_m - 0.06).all()
+    assert (table["lookahead_at_m"] <= config.dataset.lookahead_m + 1e-9).all()
+    ok = table["coverage"] >= config.features.min_coverage
+    assert np.isfinite(table.loc[ok, list(FEATURE_COLUMNS)].to_numpy(float)).all()
+    # the perceived map is noisier than a C0-C3 wall: Sq of a few tenths of a mm at least
+    assert (table.loc[ok, "Sq"] > 1e-4).all()
+    assert (
+        meta["class_counts"]["train"]["safe"]
+        + meta["class_counts"]["train"]["risky"]
+        + meta["class_counts"]["train"]["drop_off"]
+        == (table["split"] == "train").sum()
+    )
+    assert "self-affine" in meta["splits"]["test"]["generator_settings"]
+
+
+def test_file_round_trip_and_missing_columns(tiny_dataset, tmp_path):
+    _, table, meta = tiny_dataset
+    path = write_dataset(table, meta, tmp_path / "d.parquet")
+    back, meta2, digest = read_dataset(path)
+    assert (
+        back.equals(table) and meta2["class_counts"] == meta["class_counts"] and len(digest) == 64
+    )
+    write_dataset(table.drop(columns=["Sq", "s_a"]), meta, tmp_path / "bad.parquet")
+    with pytest.raises(TravmapError, match="lacks the columns Sq, s_a"):
+        read_dataset(tmp_path / "bad.parquet")
+    (tmp_path / "junk.parquet").write_text("hello")
+    with pytest.raises(TravmapError, match="not a Parquet dataset"):
+        read_dataset(tmp_path / "junk.parquet")
+
+
+def test_bad_layout_is_named(tiny_dataset_dict):
+    TINY = tiny_dataset_dict
+    config = config_from_dict({"dataset": {**TINY["dataset"], "wall_size_m": [1.3, 1.2]}})
+    with pytest.raises(TravmapError, match="dataset.wall_size_m"):
+        generate_dataset(config)
+
+
+@pytest.mark.slow
+def test_one_and_two_dask_workers_give_the_same_rows(tiny_dataset):
+    config, table, _ = tiny_dataset
+    one, _ = generate_dataset(config, workers=1)
+    two, _ = generate_dataset(config, workers=2)
+    assert one.equals(table)
+    assert two.equals(table)

@@ -1,0 +1,141 @@
+"""Mapping sessions: `travmap run` and `travmap replay` as a user runs them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from travmap.cli import main
+from travmap.config import config_from_dict, load_config
+from travmap.io.mcap_log import LogWriter
+from travmap.session import polyline_points, polyline_progress
+
+SHORT = {
+    "map": {"resolution_m": 0.005, "size_m": [1.6, 2.2], "origin_m": [-0.8, -0.5]},
+    "sim": {
+        "wall": {
+            "family": "normed",
+            "roughness_class": "C1",
+            "seed": 2,
+            "size_m": [1.6, 2.2],
+            "origin_m": [-0.8, -0.5],
+        },
+        "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 1.1]], "speed_m_s": 0.1},
+    },
+}
+
+
+def _config_file(tmp_path, data, name="c.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_polyline_helpers():
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    assert polyline_progress(path, np.array([0.5, 0.2])) == pytest.approx(0.5)
+    assert polyline_progress(path, np.array([1.3, 0.5])) == pytest.approx(1.5)
+    pts, heading = polyline_points(path, 0.5, 1.5, 0.5)
+    np.testing.assert_allclose(pts, [[0.5, 0.0], [1.0, 0.0], [1.0, 0.5]])
+    np.testing.assert_allclose(heading, [0.0, np.pi / 2, np.pi / 2])
+
+
+@pytest.mark.slow
+def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
+    data = {**SHORT, "session": {"output_dir": str(tmp_path), "run_name": "r"}}
+    cfg = _config_file(tmp_path, data)
+    assert main(["run", str(cfg), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    run_dir = tmp_path / "r"
+    for name in (
+        "mission.mcap",
+        "map.npz",
+        "map.tif",
+        "grid.npz",
+        "grid.tif",
+        "report.json",
+        "elevation.png",
+        "s_a_map.png",
+        "timeline.png",
+        "config.yaml",
+    ):
+        assert (run_dir / name).stat().st_size > 0, name
+    assert report["frames"] > 5 and report["predictions"] > 0
+    assert report["map"]["accuracy_vs_truth"]["rmse_measured_m"] < 0.003
+    assert report["predicted_vs_actual"]["samples"] > 0
+    assert report["mission"]["message_counts"]["/travmap/tracker"] > 0
+
+    assert (
+        main(
+            ["replay", str(run_dir / "mission.mcap"), "--out", str(tmp_path / "replay"), "--quiet"]
+        )
+        == 0
+    )
+    for name in ("map.npz", "grid.npz"):
+        assert (run_dir / name).read_bytes() == (tmp_path / "replay" / name).read_bytes(), name
+
+    # a run killed part-way leaves a log that still replays
+    raw = (run_dir / "mission.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(raw[: int(len(raw) * 0.6)])
+    assert main(["replay", str(cut), "--out", str(tmp_path / "cut"), "--json"]) == 0
+    capsys.readouterr()
+    rep = json.loads((tmp_path / "cut" / "report.json").read_text())
+    assert rep["mission"]["log_truncated"] is True
+    assert 0 < rep["frames"] < report["frames"]
+
+
+def test_replay_errors_exit_2(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
+    assert "missing.mcap: log file not found" in capsys.readouterr().err
+    old = tmp_path / "old.mcap"
+    with LogWriter(old, {"format_version": "0", "config_yaml": "{}"}):
+        pass
+    assert main(["replay", str(old)]) == 2
+    assert "log format version 0" in capsys.readouterr().err
+
+
+def test_run_with_a_bad_config_exits_2(tmp_path, capsys):
+    cfg = _config_file(tmp_path, {"session": {"corridor_widht_m": 1.0}})
+    assert main(["run", str(cfg)]) == 2
+    assert "session.corridor_widht_m: unknown key" in capsys.readouterr().err
+    cfg = _config_file(tmp_path, {"model": {"path": str(tmp_path / "none.skops")}}, "m.yaml")
+    assert main(["run", str(cfg), "--quiet"]) == 2
+    assert "none.skops: model file not found" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_advisories_prevent_the_drop_off_a_blind_run_suffers(tmp_path):
+    """A 40 mm lump (a concrete runner, 0.15 m radius) 0.15 m beside the path: blind, the seal
+    climbs it and the robot drops off; with travmap's advisories it never does."""
+    from travmap.session import run_session
+    from travmap.sim.surfaces import add_pits, wall_from_config
+
+    base = load_config()
+    base_data = config_from_dict(
+        {**yaml.safe_load(open("configs/default.yaml")), "session": {"output_dir": str(tmp_path)}}
+    ).model_dump(mode="json")
+    wall = wall_from_config(config_from_dict(base_data).sim.wall)
+    add_pits(
+        wall.heights_m,
+        wall.resolution_m,
+        wall.origin_m,
+        np.array([[0.15, 1.45]]),
+        np.array([0.15]),
+        np.array([-0.04]),
+    )
+    wall.save(tmp_path / "lump.npz")
+    base_data["sim"]["wall"]["file"] = str(tmp_path / "lump.npz")
+    reports = {}
+    for advisories in (False, True):
+        data = {**base_data, "session": {**base_data["session"], "advisories": advisories}}
+        reports[advisories] = run_session(
+            config_from_dict(data), tmp_path / f"adv{int(advisories)}"
+        )
+    assert reports[False]["mission"]["drop_off"] is not None
+    assert reports[True]["mission"]["drop_off"] is None
+    assert any(a["kind"] == "evade" for a in reports[True]["advisories"])
+    assert base is not None

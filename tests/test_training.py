@@ -1,0 +1,87 @@
+"""Training and evaluation end to end on a tiny dataset, through the CLI as a user runs it."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import yaml
+
+from travmap.adhesion.models import load_model
+from travmap.cli import main
+from travmap.dataset import FEATURE_COLUMNS, write_dataset
+
+
+def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsys):
+    config, table, meta = tiny_dataset
+    data = write_dataset(table, meta, tmp_path / "tiny.parquet")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(tiny_dataset_dict))
+    model = tmp_path / "m.skops"
+    assert main(["train", str(cfg), "--data", str(data), "--out", str(model), "--json"]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert set(metrics) >= {
+        "linear_poly3",
+        "tree",
+        "svr",
+        "svr_T",
+        "tree_classifier",
+        "svc",
+        "deployed",
+    }
+    assert 0 <= metrics["deployed"]["test"]["interval_coverage"] <= 1
+    bundle, info = load_model(model)
+    assert info["feature_names"] == list(FEATURE_COLUMNS)
+    assert info["data_sha256"] and info["training"]["samples"]["train"] > 0
+    out = bundle["deployed"].predict_full(table[list(FEATURE_COLUMNS)].to_numpy(float))
+    assert np.all((out.lo <= out.s_a + 1e-9) | np.isnan(out.s_a))
+
+    figures = tmp_path / "figs"
+    assert (
+        main(["evaluate", str(model), "--data", str(data), "--figures", str(figures), "--json"])
+        == 0
+    )
+    result = json.loads(capsys.readouterr().out)
+    assert result["metrics"]["svr"]["test"]["mse"] >= 0
+    assert (figures / "fig5_regressors.png").stat().st_size > 10_000
+    assert (figures / "fig6_svr_scaled.png").stat().st_size > 5_000
+
+
+def test_train_on_a_dataset_without_a_test_split_fails_clearly(tiny_dataset, tmp_path, capsys):
+    _, table, meta = tiny_dataset
+    data = write_dataset(table[table["split"] == "train"], meta, tmp_path / "t.parquet")
+    assert (
+        main(
+            [
+                "train",
+                "--data",
+                str(data),
+                "--out",
+                str(tmp_path / "m.skops"),
+                str(tmp_path / "none.yaml"),
+            ]
+        )
+        == 2
+    )
+    assert main(["train", str(data), "--data", str(data), "--out", str(tmp_path / "m.skops")]) == 2
+
+
+def test_evaluate_with_a_corrupt_model_exits_2(tiny_dataset, tmp_path, capsys):
+    _, table, meta = tiny_dataset
+    data = write_dataset(table, meta, tmp_path / "t.parquet")
+    bad = tmp_path / "bad.skops"
+    bad.write_bytes(b"PK\x03\x04 broken")
+    assert main(["evaluate", str(bad), "--data", str(data)]) == 2
+    assert "not a travmap model file" in capsys.readouterr().err
+
+
+def test_shipped_model_matches_the_shipped_dataset(repo_root):
+    bundle, meta = load_model(repo_root / "data" / "models" / "default.skops")
+    assert meta["feature_names"] == list(FEATURE_COLUMNS)
+    assert (repo_root / "data" / "models" / "default.skops").stat().st_size < 10e6
+    import hashlib
+
+    digest = hashlib.sha256(
+        (repo_root / "data" / "datasets" / "paper.parquet").read_bytes()
+    ).hexdigest()
+    assert meta["data_sha256"] == digest
