@@ -9,7 +9,7 @@ CONFIG ?= configs/default.yaml
 # open3d cannot be imported without these Debian packages.
 OS_PACKAGES := libusb-1.0-0 libgl1 libegl1 libx11-6 libudev1 libidn2-0
 
-.PHONY: install run test test-fast lint bench os-packages docs clean
+.PHONY: install run test test-fast lint bench os-packages docs model paper clean
 
 install: os-packages $(STAMP)
 
@@ -40,6 +40,16 @@ bench: install
 
 docs: install
 	$(BIN)/travmap config reference > docs/config-reference.md
+
+# The shipped dataset and default model, from the seeded dataset section of the config
+# (about 15 min for the dataset on 2 cores, 10 min for training).
+model: install
+	$(BIN)/travmap dataset $(CONFIG) --out data/datasets/paper.parquet
+	$(BIN)/travmap train $(CONFIG) --data data/datasets/paper.parquet --out data/models/default.skops
+
+# The paper's learning experiment on the shipped dataset (add DATA= to simulate a new one).
+paper: install
+	$(BIN)/python tools/reproduce_paper.py --config $(CONFIG) --data data/datasets/paper.parquet --out runs/paper
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

@@ -155,3 +155,16 @@ def test_corrupt_foreign_and_untrusted_model_files(tmp_path):
 
 class Foreign:
     """A type no travmap model contains."""
+
+
+def test_rows_beyond_the_training_envelope_are_never_vouched_for():
+    X, y, _ = _data(600)
+    model = AdhesionPredictor(Pipeline([("svr", SVR())]), two_sided_columns=(2,)).fit(
+        X[:400], y[:400]
+    )
+    model.conformalize(X[400:], y[400:])
+    far = np.array([[10.0, 0.0, 0.0], [0.0, -10.0, 0.0], [0.0, 0.0, -10.0], [0.1, 0.1, 0.1]])
+    out = model.predict_full(far)
+    # above the range: novel; below on a magnitude column: not; below on a two-sided column: novel
+    assert out.novel.tolist() == [True, False, True, False]
+    assert out.p_dropoff[0] == 1.0 and out.hi[0] == 1.0 and out.classes[0] == AdhesionClass.DROP_OFF

@@ -36,10 +36,6 @@ from filterpy.discrete_bayes import predict as bayes_predict
 from filterpy.discrete_bayes import update as bayes_update
 from filterpy.kalman import KalmanFilter
 
-from travmap.adhesion.score import AdhesionClass
-
-CLASS_ORDER = (AdhesionClass.SAFE, AdhesionClass.RISKY, AdhesionClass.DROP_OFF)
-
 
 @dataclass(frozen=True)
 class TrackerState:

@@ -98,6 +98,9 @@ def write_layers_geotiff(
                 T_geo_map=json.dumps(None if T_geo_map is None else np.asarray(T_geo_map).tolist()),
                 row_order="row 0 is the map's top row (largest y)",
             )
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a GeoTIFF is for others to read
         os.replace(tmp, path)
     except (OSError, rasterio.errors.RasterioError) as exc:
         Path(tmp).unlink(missing_ok=True)
