@@ -433,13 +433,10 @@ def read_dataset(path: str | Path, required: tuple[str, ...] = REQUIRED_COLUMNS)
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from travmap.io.files import read_bytes
+
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise TravmapError(f"{path}: dataset file not found") from None
-    except OSError as exc:
-        raise TravmapError(f"{path}: cannot read the dataset ({exc.strerror or exc})") from None
+    raw = read_bytes(path, "dataset")
     try:
         arrow = pq.read_table(pa.BufferReader(raw))
     except (pa.ArrowException, OSError) as exc:

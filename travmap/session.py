@@ -31,7 +31,7 @@ from travmap.config import Config, config_to_yaml
 from travmap.dataset import FEATURE_COLUMNS
 from travmap.errors import TravmapError
 from travmap.frames import Georeference
-from travmap.io.files import atomic_write_bytes, atomic_write_text
+from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.mapping.mapper import Mapper
 from travmap.sim.mission import Advisory, AdvisoryKind, mission_path
 from travmap.surface.features import feature_grid
@@ -669,12 +669,7 @@ def run_session(
     """``travmap run``: the live simulator through a session; writes out_dir and returns the report."""
     from travmap.sim.surfaces import wall_from_config
 
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TravmapError(
-            f"{out_dir}: cannot create the output folder ({exc.strerror or exc})"
-        ) from None
+    make_output_dir(out_dir)
     session = Session(config, predictor)
     if on_session is not None:
         on_session(session)
@@ -695,12 +690,7 @@ def replay_session(
     from travmap.sim.surfaces import wall_from_config
 
     reader = LogReader(log_path)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TravmapError(
-            f"{out_dir}: cannot create the output folder ({exc.strerror or exc})"
-        ) from None
+    make_output_dir(out_dir)
     session = Session(config, predictor)
     t0 = time.perf_counter()
     with warnings.catch_warnings():

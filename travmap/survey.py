@@ -25,7 +25,7 @@ from travmap.adhesion.score import AdhesionClass, classify
 from travmap.config import Config, config_to_yaml
 from travmap.errors import TravmapError
 from travmap.frames import Georeference
-from travmap.io.files import atomic_write_bytes, atomic_write_text
+from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.sim.mission import mission_path
 from travmap.sim.surfaces import Wall, downsample_mean, wall_from_config
 from travmap.surface.features import feature_grid
@@ -119,12 +119,7 @@ def write_survey(result: SurveyResult, config: Config, out_dir: Path) -> list[Pa
     (``Wall.save`` writes one when wanted).
     """
     wall = result.wall
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise TravmapError(
-            f"{out_dir}: cannot create the output folder ({exc.strerror or exc})"
-        ) from None
+    make_output_dir(out_dir)
     phys = result.physics
     classes = result.classes
     counts = {c.name.lower(): int((classes == c).sum()) for c in AdhesionClass}

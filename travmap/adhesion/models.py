@@ -484,13 +484,10 @@ def load_model(path: str | Path) -> tuple[dict, dict]:
     """
     import skops.io as sio
 
+    from travmap.io.files import read_bytes
+
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise TravmapError(f"{path}: model file not found") from None
-    except OSError as exc:
-        raise TravmapError(f"{path}: cannot read the model ({exc.strerror or exc})") from None
+    raw = read_bytes(path, "model")
     try:
         untrusted = sio.get_untrusted_types(data=raw)
     except Exception as exc:  # skops raises many kinds on a damaged zip/schema

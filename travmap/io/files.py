@@ -33,6 +33,29 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     return path
 
 
+def make_output_dir(path: str | Path) -> Path:
+    """Create an output folder (and its parents); a failure names the folder."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise TravmapError(
+            f"{path}: cannot create the output folder ({exc.strerror or exc})"
+        ) from None
+    return path
+
+
+def read_bytes(path: str | Path, what: str) -> bytes:
+    """The bytes of a file; ``what`` names it in the errors ("dataset", "model")."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise TravmapError(f"{path}: {what} file not found") from None
+    except OSError as exc:
+        raise TravmapError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
