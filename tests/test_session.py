@@ -139,3 +139,27 @@ def test_advisories_prevent_the_drop_off_a_blind_run_suffers(tmp_path):
     assert reports[True]["mission"]["drop_off"] is None
     assert any(a["kind"] == "evade" for a in reports[True]["advisories"])
     assert base is not None
+
+
+def test_the_server_answers_from_a_live_session(tmp_path):
+    """`travmap run --serve` hands the session's publisher to the app: each new grid is served."""
+    from fastapi.testclient import TestClient
+
+    from travmap.server import create_app
+    from travmap.session import Session
+
+    config = load_config("configs/default.yaml")
+    session = Session(config)
+    client = TestClient(create_app(session.publisher, config))
+    first = client.get("/v1/meta").json()
+    answer = client.post("/v1/points", json={"points": [[0.0, 1.0]]}).json()
+    assert answer["known"] == [False] and answer["traversable"] == [False]  # nothing mapped yet
+    row, col = session.corridor_cells(np.array([0.0, 1.0, 0.0]))[0]
+    for name, value in (("s_a", 0.3), ("s_a_lo", 0.2), ("s_a_hi", 0.4), ("p_dropoff", 0.01)):
+        session.layers[name][:] = value
+    session.publish_grid(1.0)
+    second = client.get("/v1/meta").json()
+    assert second["version"] == first["version"] + 1
+    answer = client.post("/v1/points", json={"points": [[0.0, 1.0]]}).json()
+    assert answer["known"] == [True] and answer["s_a"] == [pytest.approx(0.3)]
+    assert row >= 0 and col >= 0
