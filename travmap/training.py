@@ -106,6 +106,7 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
         dropoff_above=adhesion.score_dropoff_above,
         dropoff_probability=model_cfg.dropoff_probability,
         two_sided_columns=(FEATURE_COLUMNS.index("Ssk"), FEATURE_COLUMNS.index("inclination_deg")),
+        ignored_columns=(FEATURE_COLUMNS.index("Sku"),),
         random_state=model_cfg.seed,
     )
     t0 = time.perf_counter()

@@ -324,6 +324,7 @@ class AdhesionPredictor(BaseEstimator):
         dropoff_probability: float = 0.05,
         novelty_margin: float = 1.0,
         two_sided_columns: tuple[int, ...] = (),
+        ignored_columns: tuple[int, ...] = (),
         random_state: int = 0,
     ):
         self.regressor = regressor
@@ -333,6 +334,7 @@ class AdhesionPredictor(BaseEstimator):
         self.dropoff_probability = dropoff_probability
         self.novelty_margin = novelty_margin
         self.two_sided_columns = two_sided_columns
+        self.ignored_columns = ignored_columns
         self.random_state = random_state
 
     def fit(self, X, y, groups=None):
@@ -357,7 +359,8 @@ class AdhesionPredictor(BaseEstimator):
         Magnitudes (heights, slopes, areas, volumes, Sku) count only above the envelope: a
         surface rougher or more defective than any in training is unknown ground, a smoother
         one is not a hazard the model missed. Signed features (Ssk, the inclination) count on
-        both sides. Which columns are signed is given by ``two_sided_columns``.
+        both sides (``two_sided_columns``); shape statistics whose extremes mean nothing for the
+        seal (Sku: one small deep pit on a smooth ring) are left out (``ignored_columns``).
         """
         check_is_fitted(self, "envelope_lo_")
         Z = self.envelope_prep_.transform(np.asarray(X, float))
@@ -365,7 +368,9 @@ class AdhesionPredictor(BaseEstimator):
         low = Z < self.envelope_lo_ - m
         two_sided = np.zeros(Z.shape[1], dtype=bool)
         two_sided[[i for i in self.two_sided_columns if i < Z.shape[1]]] = True
-        return np.any((Z > self.envelope_hi_ + m) | (low & two_sided), axis=1)
+        out = (Z > self.envelope_hi_ + m) | (low & two_sided)
+        out[:, [i for i in self.ignored_columns if i < Z.shape[1]]] = False
+        return np.any(out, axis=1)
 
     def conformalize(self, X, y):
         from mapie.conformity_scores import ResidualNormalisedScore
