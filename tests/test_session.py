@@ -11,7 +11,6 @@ import yaml
 from travmap.cli import main
 from travmap.config import config_from_dict, load_config
 from travmap.io.mcap_log import LogWriter
-from travmap.session import polyline_points, polyline_progress
 
 SHORT = {
     "map": {"resolution_m": 0.005, "size_m": [1.6, 2.2], "origin_m": [-0.8, -0.5]},
@@ -32,15 +31,6 @@ def _config_file(tmp_path, data, name="c.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
     return path
-
-
-def test_polyline_helpers():
-    path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
-    assert polyline_progress(path, np.array([0.5, 0.2])) == pytest.approx(0.5)
-    assert polyline_progress(path, np.array([1.3, 0.5])) == pytest.approx(1.5)
-    pts, heading = polyline_points(path, 0.5, 1.5, 0.5)
-    np.testing.assert_allclose(pts, [[0.5, 0.0], [1.0, 0.0], [1.0, 0.5]])
-    np.testing.assert_allclose(heading, [0.0, np.pi / 2, np.pi / 2])
 
 
 @pytest.mark.slow

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from travmap import __version__
+from travmap import __version__, polyline
 from travmap.adhesion.score import AdhesionClass
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config import Config, config_to_yaml
@@ -64,49 +64,6 @@ def load_predictor(config: Config):
     predictor = bundle["deployed"]
     predictor.set_params(confidence_level=predictor.confidence_level)
     return predictor, meta, path
-
-
-def polyline_progress(path: np.ndarray, xy: np.ndarray) -> float:
-    """Arc length (m) of the point of ``path`` (K, 2) nearest to ``xy``."""
-    a, b = path[:-1], path[1:]
-    seg = b - a
-    length = np.hypot(seg[:, 0], seg[:, 1])
-    t = np.clip(np.einsum("ij,ij->i", xy - a, seg) / np.maximum(length**2, 1e-12), 0.0, 1.0)
-    nearest = a + t[:, None] * seg
-    i = int(np.argmin(np.hypot(*(nearest - xy).T)))
-    return float(np.concatenate([[0.0], np.cumsum(length)])[i] + t[i] * length[i])
-
-
-def polyline_points(path: np.ndarray, s0: float, s1: float, step_m: float) -> np.ndarray:
-    """Points (N, 2) every ``step_m`` along ``path`` from arc length s0 to s1, and their headings (N,)."""
-    seg = np.diff(path, axis=0)
-    length = np.hypot(seg[:, 0], seg[:, 1])
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    s = np.arange(max(s0, 0.0), min(s1, cum[-1]) + 1e-9, step_m)
-    if len(s) == 0:
-        s = np.array([min(max(s0, 0.0), cum[-1])])
-    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    t = (s - cum[i]) / np.maximum(length[i], 1e-12)
-    points = path[i] + t[:, None] * seg[i]
-    heading = np.arctan2(seg[i, 1], seg[i, 0])
-    return points, heading
-
-
-def polyline_points_at(path: np.ndarray, s_values) -> tuple[np.ndarray, np.ndarray]:
-    """Points (N, 2) of ``path`` at the arc lengths ``s_values`` and the headings there (N,)."""
-    seg = np.diff(path, axis=0)
-    length = np.hypot(seg[:, 0], seg[:, 1])
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    s = np.clip(np.asarray(s_values, dtype=float), 0.0, cum[-1])
-    i = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    t = (s - cum[i]) / np.maximum(length[i], 1e-12)
-    return path[i] + t[:, None] * seg[i], np.arctan2(seg[i, 1], seg[i, 0])
-
-
-def _route_after(path: np.ndarray, s: float) -> np.ndarray:
-    """The vertices of ``path`` beyond arc length ``s`` (the rest of the route after a detour)."""
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
-    return path[cum > s + 1e-6]
 
 
 @dataclass
@@ -210,9 +167,9 @@ class Session:
     def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
         """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the planned path, from the
         robot's progress to predict_ahead_m ahead."""
-        s0 = polyline_progress(self.route, pose[:2])
+        s0 = polyline.progress(self.route, pose[:2])
         res = self.grid_resolution_m
-        centre, heading = polyline_points(
+        centre, heading = polyline.points_between(
             self.route, s0, s0 + self.config.session.predict_ahead_m, res
         )
         half = self.config.session.corridor_width_m / 2
@@ -278,8 +235,8 @@ class Session:
 
     def ahead(self, pose: np.ndarray, grid: TraversabilityGrid) -> tuple[float, float, bool]:
         """Largest P(drop-off) and S_A on the planned path within lookahead_m, and whether all is known."""
-        s0 = polyline_progress(self.route, pose[:2])
-        points, _ = polyline_points(
+        s0 = polyline.progress(self.route, pose[:2])
+        points, _ = polyline.points_between(
             self.route, s0, s0 + self.config.tracker.lookahead_m, grid.resolution_m
         )
         answers = grid.query_points(points)
@@ -329,8 +286,8 @@ class Session:
                 reason += f"; detour {len(detour)} waypoints, {detour[0][2]:+.2f} m aside"
                 points = [d[:2] for d in detour]
                 self._pending_detour = Advisory(AdvisoryKind.EVADE, reason, tuple(points))
-                s_resume = polyline_progress(self.route, np.asarray(points[-1]))
-                rest = _route_after(self.route, s_resume)
+                s_resume = polyline.progress(self.route, np.asarray(points[-1]))
+                rest = polyline.after(self.route, s_resume)
                 self.route = np.vstack([pose[None, :2], np.asarray(points), rest])
             else:
                 reason += "; no safe detour in the mapped corridor: stopping here"
@@ -360,8 +317,10 @@ class Session:
         along the route to the first drop-off cell (m, inf when there is none))."""
         res = grid.resolution_m
         thr = self.config.tracker.stop_p_dropoff
-        s0 = polyline_progress(self.route, pose[:2])
-        pts, _ = polyline_points(self.route, s0, s0 + self.config.tracker.lookahead_m + 0.8, res)
+        s0 = polyline.progress(self.route, pose[:2])
+        pts, _ = polyline.points_between(
+            self.route, s0, s0 + self.config.tracker.lookahead_m + 0.8, res
+        )
         answers = grid.query_points(pts)
         bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
         if len(bad) == 0:
@@ -369,7 +328,7 @@ class Session:
         distance = float(bad[0] * res)
         s_bad0 = s0 + bad[0] * res
         s_bad1 = s0 + bad[bad * res <= bad[0] * res + 0.8].max() * res
-        total = float(np.sum(np.hypot(*np.diff(self.route, axis=0).T)))
+        total = polyline.length(self.route)
         s_a = max(s0 + 0.05, s_bad0 - 0.1)
         s_b = min(s_bad1 + 0.35, total)
         s_r = min(s_b + 0.25, total)
@@ -377,7 +336,7 @@ class Session:
         m = self.mapper.map
         lo = np.array(m.origin_m) + margin
         hi = np.array(m.origin_m) + np.array(m.size_m) - margin
-        (pa, pb, pr), heading = polyline_points_at(self.route, [s_a, s_b, s_r])
+        (pa, pb, pr), heading = polyline.points_at(self.route, [s_a, s_b, s_r])
         for d in (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.4, -0.4, 0.5, -0.5):
             na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
             nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
@@ -385,9 +344,7 @@ class Session:
             legs = np.array([pose[:2], a, b, pr])
             if np.any(legs[1:] < lo) or np.any(legs[1:] > hi):
                 continue
-            samples, _ = polyline_points(
-                legs, 0.0, float(np.sum(np.hypot(*np.diff(legs, axis=0).T))), res
-            )
+            samples, _ = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             q = grid.query_points(samples[1:])
             if q.known.all() and np.all(q.p_dropoff <= thr):
                 return [(*a, d), (*b, d), (*pr, 0.0)], distance

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from travmap import __version__
+from travmap import __version__, polyline
 from travmap.adhesion.physics import AdhesionResult, evaluate, prepare_wall
 from travmap.adhesion.score import AdhesionClass, classify
 from travmap.config import Config, config_to_yaml
@@ -37,18 +36,10 @@ def path_poses(waypoints_m, spacing_m: float) -> np.ndarray:
     pts = np.asarray(waypoints_m, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
         raise TravmapError("sim.mission: need at least two (x, y) waypoints")
-    poses = []
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
-        length = float(np.hypot(*(b - a)))
-        if length == 0:
-            continue
-        n = max(int(math.ceil(length / spacing_m)), 1)
-        t = np.arange(n) / n
-        yaw = math.atan2(b[1] - a[1], b[0] - a[0])
-        seg = a + t[:, None] * (b - a)
-        poses.append(np.column_stack([seg, np.full(n, yaw)]))
-    poses.append(np.array([[*pts[-1], poses[-1][-1, 2]]]))
-    return np.vstack(poses)
+    if polyline.length(pts) == 0:
+        raise TravmapError("sim.mission: the waypoints are all the same point")
+    points, yaw = polyline.densify(pts, spacing_m)
+    return np.column_stack([points, yaw])
 
 
 @dataclass

@@ -220,18 +220,11 @@ class TraversabilityGrid:
 
     def path(self, polyline_m: np.ndarray) -> PathAnswer:
         """A polyline (K, 2) in M, sampled every resolution_m: worst values and the first unsafe point."""
-        pts = np.asarray(polyline_m, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 1:
-            raise ValueError(f"path must have shape (K, 2) with K >= 1, got {pts.shape}")
-        samples = [pts[:1]]
-        length = 0.0
-        for a, b in zip(pts[:-1], pts[1:], strict=True):
-            seg = float(np.hypot(*(b - a)))
-            length += seg
-            n = max(int(math.ceil(seg / self.resolution_m)), 1)
-            t = (np.arange(1, n + 1) / n)[:, None]
-            samples.append(a + t * (b - a))
-        xy = np.vstack(samples)
+        from travmap import polyline
+
+        pts = polyline.check(polyline_m)
+        xy, _ = polyline.densify(pts, self.resolution_m)
+        length = polyline.length(pts)
         answers = self.query_points(xy)
         bad = ~answers.traversable
         first = int(np.argmax(bad)) if bad.any() else None

@@ -15,6 +15,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from travmap import polyline
 from travmap.errors import TravmapError
 
 
@@ -39,7 +40,8 @@ def mission_path(mission) -> np.ndarray:
 
 
 def path_length(waypoints: np.ndarray) -> float:
-    return float(np.sum(np.hypot(*np.diff(waypoints, axis=0).T)))
+    """Length of a waypoint path (m)."""
+    return polyline.length(np.asarray(waypoints, dtype=float))
 
 
 class AdvisoryKind(StrEnum):
@@ -118,14 +120,8 @@ class PathController:
         """How far along the ORIGINAL planned path the robot has come (m): the furthest arc length
         of its nearest path point within 0.6 m, so a detour around a defect still counts."""
         st = self.state
-        a, b = self.planned[:-1], self.planned[1:]
-        seg = b - a
-        length = np.hypot(seg[:, 0], seg[:, 1])
-        t = np.clip(np.einsum("ij,ij->i", pose[:2] - a, seg) / np.maximum(length**2, 1e-12), 0, 1)
-        nearest = a + t[:, None] * seg
-        dist = np.hypot(*(nearest - pose[:2]).T)
-        cum = np.concatenate([[0.0], np.cumsum(length)])
-        reach = np.where(dist <= 0.6, cum[:-1] + t * length, 0.0)
+        along, distance = polyline.project(self.planned, pose[:2])
+        reach = np.where(distance <= 0.6, along, 0.0)
         if st.finished and not st.blocked:
             st.best_progress_m = self.planned_length_m - st.skipped_m
         elif reach.size:
