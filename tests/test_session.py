@@ -98,15 +98,17 @@ def test_run_with_a_bad_config_exits_2(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_advisories_prevent_the_drop_off_a_blind_run_suffers(tmp_path):
+def test_advisories_prevent_the_drop_off_a_blind_run_suffers(tmp_path, repo_root):
     """A 40 mm lump (a concrete runner, 0.15 m radius) 0.15 m beside the path: blind, the seal
     climbs it and the robot drops off; with travmap's advisories it never does."""
     from travmap.session import run_session
     from travmap.sim.surfaces import add_pits, wall_from_config
 
-    base = load_config()
     base_data = config_from_dict(
-        {**yaml.safe_load(open("configs/default.yaml")), "session": {"output_dir": str(tmp_path)}}
+        {
+            **yaml.safe_load((repo_root / "configs" / "default.yaml").read_text()),
+            "session": {"output_dir": str(tmp_path)},
+        }
     ).model_dump(mode="json")
     wall = wall_from_config(config_from_dict(base_data).sim.wall)
     add_pits(
@@ -128,23 +130,21 @@ def test_advisories_prevent_the_drop_off_a_blind_run_suffers(tmp_path):
     assert reports[False]["mission"]["drop_off"] is not None
     assert reports[True]["mission"]["drop_off"] is None
     assert any(a["kind"] == "evade" for a in reports[True]["advisories"])
-    assert base is not None
 
 
-def test_the_server_answers_from_a_live_session(tmp_path):
+def test_the_server_answers_from_a_live_session(repo_root):
     """`travmap run --serve` hands the session's publisher to the app: each new grid is served."""
     from fastapi.testclient import TestClient
 
     from travmap.server import create_app
     from travmap.session import Session
 
-    config = load_config("configs/default.yaml")
+    config = load_config(repo_root / "configs" / "default.yaml")
     session = Session(config)
     client = TestClient(create_app(session.publisher, config))
     first = client.get("/v1/meta").json()
     answer = client.post("/v1/points", json={"points": [[0.0, 1.0]]}).json()
     assert answer["known"] == [False] and answer["traversable"] == [False]  # nothing mapped yet
-    row, col = session.corridor_cells(np.array([0.0, 1.0, 0.0]))[0]
     for name, value in (("s_a", 0.3), ("s_a_lo", 0.2), ("s_a_hi", 0.4), ("p_dropoff", 0.01)):
         session.layers[name][:] = value
     session.publish_grid(1.0)
@@ -152,4 +152,16 @@ def test_the_server_answers_from_a_live_session(tmp_path):
     assert second["version"] == first["version"] + 1
     answer = client.post("/v1/points", json={"points": [[0.0, 1.0]]}).json()
     assert answer["known"] == [True] and answer["s_a"] == [pytest.approx(0.3)]
-    assert row >= 0 and col >= 0
+
+
+def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
+    from travmap.errors import TravmapError
+    from travmap.session import load_predictor
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["model"].update(confidence_level=0.8, dropoff_probability=0.2)
+    predictor, _, _ = load_predictor(config_from_dict(data))
+    assert predictor.confidence_level == 0.8 and predictor.dropoff_probability == 0.2
+    data["model"]["confidence_level"] = 0.77
+    with pytest.raises(TravmapError, match="model.confidence_level: 0.77 is not calibrated"):
+        load_predictor(config_from_dict(data))

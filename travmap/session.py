@@ -42,6 +42,13 @@ OWN_TOPIC_PREFIX = "/travmap/"
 TOPIC_MEASURED = "/adhesion/measured"
 TOPIC_TRUTH = "/truth/adhesion"
 TOPIC_DROPOFF = "/events/drop_off"
+# Detour geometry along the route (m): the longest hazard stretch one detour passes, how far
+# before its first flagged cell the detour leaves the route, how far past its last one it
+# turns back, and where it rejoins the route after that.
+DETOUR_HAZARD_SPAN_M = 0.8
+DETOUR_RUN_IN_M = 0.1
+DETOUR_RUN_OUT_M = 0.35
+DETOUR_REJOIN_M = 0.25
 
 
 def resolve_model_path(path: Path) -> Path:
@@ -62,7 +69,18 @@ def load_predictor(config: Config):
     if "deployed" not in bundle:
         raise TravmapError(f"{path}: the model file has no deployed predictor")
     predictor = bundle["deployed"]
-    predictor.set_params(confidence_level=predictor.confidence_level)
+    level = config.model.confidence_level
+    if not np.isclose(predictor.levels_, level).any():
+        levels = ", ".join(f"{c:g}" for c in predictor.levels_)
+        raise TravmapError(
+            f"model.confidence_level: {level:g} is not calibrated in {path} (it has {levels})"
+        )
+    predictor.set_params(
+        confidence_level=level,
+        dropoff_probability=config.model.dropoff_probability,
+        safe_max=config.adhesion.score_safe_max,
+        dropoff_above=config.adhesion.score_dropoff_above,
+    )
     return predictor, meta, path
 
 
@@ -319,7 +337,7 @@ class Session:
         thr = self.config.tracker.stop_p_dropoff
         s0 = polyline.progress(self.route, pose[:2])
         pts, _ = polyline.points_between(
-            self.route, s0, s0 + self.config.tracker.lookahead_m + 0.8, res
+            self.route, s0, s0 + self.config.tracker.lookahead_m + DETOUR_HAZARD_SPAN_M, res
         )
         answers = grid.query_points(pts)
         bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
@@ -327,19 +345,21 @@ class Session:
             return None, math.inf
         distance = float(bad[0] * res)
         s_bad0 = s0 + bad[0] * res
-        s_bad1 = s0 + bad[bad * res <= bad[0] * res + 0.8].max() * res
+        s_bad1 = s0 + bad[bad * res <= bad[0] * res + DETOUR_HAZARD_SPAN_M].max() * res
         total = polyline.length(self.route)
-        s_a = max(s0 + 0.05, s_bad0 - 0.1)
-        s_b = min(s_bad1 + 0.35, total)
-        s_r = min(s_b + 0.25, total)
+        s_a = max(s0 + 0.05, s_bad0 - DETOUR_RUN_IN_M)
+        s_b = min(s_bad1 + DETOUR_RUN_OUT_M, total)
+        s_r = min(s_b + DETOUR_REJOIN_M, total)
         margin = self.config.robot.outer_seal_outer_radius_m + 0.05
         m = self.mapper.map
         lo = np.array(m.origin_m) + margin
         hi = np.array(m.origin_m) + np.array(m.size_m) - margin
         (pa, pb, pr), heading = polyline.points_at(self.route, [s_a, s_b, s_r])
-        for d in (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.4, -0.4, 0.5, -0.5):
-            na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
-            nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
+        na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
+        nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
+        # Offsets every 0.1 m, nearest first, within the corridor (nothing beyond it is predicted).
+        steps = np.arange(0.1, self.config.session.corridor_width_m / 2 + 1e-9, 0.1)
+        for d in np.column_stack([steps, -steps]).ravel():
             a, b = pa + d * na, pb + d * nb
             legs = np.array([pose[:2], a, b, pr])
             if np.any(legs[1:] < lo) or np.any(legs[1:] > hi):
@@ -347,7 +367,7 @@ class Session:
             samples, _ = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             q = grid.query_points(samples[1:])
             if q.known.all() and np.all(q.p_dropoff <= thr):
-                return [(*a, d), (*b, d), (*pr, 0.0)], distance
+                return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
         return None, distance
 
     # ----------------------------------------------------------------- log channels
@@ -417,12 +437,6 @@ class Session:
         return replay_log(reader, self.on_message, frame)
 
 
-def _json_safe(data: dict) -> dict:
-    return {
-        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()
-    }
-
-
 # ----------------------------------------------------------------------------- outputs
 
 
@@ -476,9 +490,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "model": None if session.model_path is None else str(session.model_path),
     }
     written.append(
-        atomic_write_text(
-            out_dir / "report.json", json.dumps(_deep_json_safe(report), indent=2) + "\n"
-        )
+        atomic_write_text(out_dir / "report.json", json.dumps(_json_safe(report), indent=2) + "\n")
     )
     written += _figures(session, grid, out_dir)
     report["written"] = [str(p) for p in written]
@@ -492,15 +504,15 @@ def _count(items) -> dict[str, int]:
     return out
 
 
-def _deep_json_safe(value):
+def _json_safe(value):
     if isinstance(value, dict):
-        return {k: _deep_json_safe(v) for k, v in value.items()}
+        return {k: _json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_deep_json_safe(v) for v in value]
+        return [_json_safe(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, np.generic):
-        return _deep_json_safe(value.item())
+        return _json_safe(value.item())
     return value
 
 

@@ -54,10 +54,6 @@ def _need(table, split: str) -> None:
         raise TravmapError(f"the dataset has no '{split}' split (it has: {have})")
 
 
-def class_labels(s_a: np.ndarray, model_config, adhesion) -> np.ndarray:
-    return classify(s_a, adhesion.score_safe_max, adhesion.score_dropoff_above)
-
-
 def train_models(table, config, log=print) -> tuple[dict, dict]:
     """Fit every model of the protocol; returns (bundle, training info)."""
     for split in ("train", "test"):
@@ -73,7 +69,7 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
         raise TravmapError(
             f"the 'train' split has {n_groups} runs, fewer than model.cv_folds = {folds}"
         )
-    c_tr = class_labels(y_tr, model_cfg, adhesion)
+    c_tr = classify(y_tr, adhesion.score_safe_max, adhesion.score_dropoff_above)
     bundle: dict = {}
     timings: dict[str, float] = {}
 
@@ -147,57 +143,52 @@ def _class_scores(true_cls: np.ndarray, pred_cls: np.ndarray) -> dict:
     }
 
 
-def evaluate_models(bundle: dict, table, config) -> dict:
-    """Metrics of every model of the bundle on train and test (JSON-able)."""
+TRAINED_ON = {"svr_T": ("train", "train_extra"), "deployed": ("train", "train_extra")}
+CLASSIFIERS = ("tree_classifier", "svc")
+
+
+def _score(name: str, model, X: np.ndarray, y: np.ndarray, adhesion) -> dict:
+    """One model's metrics on (X, y); svr_T is scored in T space against T(y)."""
     from sklearn.metrics import mean_squared_error, r2_score
 
-    adhesion = config.adhesion
+    def classes(s_a):
+        return classify(s_a, adhesion.score_safe_max, adhesion.score_dropoff_above)
+
+    row: dict = {"samples": len(y)}
+    if name in CLASSIFIERS:
+        return {**row, **_class_scores(classes(y), model.predict(X).astype(np.int8))}
+    if name == "deployed":
+        t0 = time.perf_counter()
+        full = model.predict_full(X)
+        row["predict_s"] = time.perf_counter() - t0
+        pred, pred_cls = full.s_a, full.classes
+        row["interval_coverage"] = float(np.mean((y >= full.lo) & (y <= full.hi)))
+        row["interval_mean_width"] = float(np.mean(full.hi - full.lo))
+        row["confidence_level"] = model.confidence_level
+    elif name == "svr_T":
+        pred, y, pred_cls = model.predict(X), scale_score(y), None
+    else:
+        pred = np.clip(model.predict(X), 0.0, 1.0)
+        pred_cls = classes(pred)
+    row["mse"] = float(mean_squared_error(y, pred))
+    row["r2"] = float(r2_score(y, pred))
+    if pred_cls is not None:
+        row.update(_class_scores(classes(y), pred_cls))
+    return row
+
+
+def evaluate_models(bundle: dict, table, config) -> dict:
+    """Metrics of every model of the bundle on the splits it learned from ("train") and on "test"."""
     results: dict = {}
-    sets = {"train": ("train",), "test": ("test",)}
-    for set_name, names in sets.items():
-        if not table["split"].isin(names).any():
-            continue
-        _, X, y, _ = _split(table, names)
-        if set_name == "train" and "train_extra" in set(table["split"]):
-            _, X_all, y_all, _ = _split(table, ("train", "train_extra"))
-        else:
-            X_all, y_all = X, y
-        true_cls = classify(y, adhesion.score_safe_max, adhesion.score_dropoff_above)
-        for name, model in bundle.items():
-            row: dict = {"samples": len(y)}
-            if name in ("tree_classifier", "svc"):
-                row.update(_class_scores(true_cls, model.predict(X).astype(np.int8)))
-            elif name == "deployed":
-                Xs, ys = (X_all, y_all) if set_name == "train" else (X, y)
-                t0 = time.perf_counter()
-                full = model.predict_full(Xs)
-                row["predict_s"] = time.perf_counter() - t0
-                row["samples"] = len(ys)
-                row["mse"] = float(mean_squared_error(ys, full.s_a))
-                row["r2"] = float(r2_score(ys, full.s_a))
-                cls = classify(ys, adhesion.score_safe_max, adhesion.score_dropoff_above)
-                row.update(_class_scores(cls, full.classes))
-                row["interval_coverage"] = float(np.mean((ys >= full.lo) & (ys <= full.hi)))
-                row["interval_mean_width"] = float(np.mean(full.hi - full.lo))
-                row["confidence_level"] = model.confidence_level
-            else:
-                Xs, ys = (X_all, y_all) if name == "svr_T" and set_name == "train" else (X, y)
-                pred = model.predict(Xs)
-                target = scale_score(ys) if name == "svr_T" else ys
-                if name != "svr_T":
-                    pred = np.clip(pred, 0.0, 1.0)
-                row["samples"] = len(ys)
-                row["mse"] = float(mean_squared_error(target, pred))
-                row["r2"] = float(r2_score(target, pred))
-                cls = classify(ys, adhesion.score_safe_max, adhesion.score_dropoff_above)
-                if name != "svr_T":
-                    row.update(
-                        _class_scores(
-                            cls,
-                            classify(pred, adhesion.score_safe_max, adhesion.score_dropoff_above),
-                        )
-                    )
-            results.setdefault(name, {})[set_name] = row
+    present = set(table["split"])
+    for name, model in bundle.items():
+        sets = {"train": TRAINED_ON.get(name, ("train",)), "test": ("test",)}
+        for set_name, splits in sets.items():
+            splits = tuple(sp for sp in splits if sp in present)
+            if not splits:
+                continue
+            _, X, y, _ = _split(table, splits)
+            results.setdefault(name, {})[set_name] = _score(name, model, X, y, config.adhesion)
     return results
 
 

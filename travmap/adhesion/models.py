@@ -118,11 +118,7 @@ class FastKernelRegressor(RegressorMixin, BaseEstimator):
     def fit(self, X, y, groups=None):
         X = np.asarray(X, dtype=float)
         teacher = clone(self.teacher if self.teacher is not None else make_regressor("svr"))
-        if groups is not None and _accepts_groups(teacher):
-            teacher.fit(X, y, groups=groups)
-        else:
-            teacher.fit(X, y)
-        self.teacher_ = teacher
+        self.teacher_ = fit_with_groups(teacher, X, y, groups)
         return self.distill(X)
 
     def distill(self, X):
@@ -191,11 +187,7 @@ class TScaled(RegressorMixin, BaseEstimator):
 
     def fit(self, X, y, groups=None):
         reg = clone(self.regressor if self.regressor is not None else make_regressor("svr"))
-        if groups is not None and _accepts_groups(reg):
-            reg.fit(X, y, groups=groups)
-        else:
-            reg.fit(X, y)
-        self.regressor_ = reg
+        self.regressor_ = fit_with_groups(reg, X, y, groups)
         self.n_features_in_ = np.asarray(X).shape[1]
         return self
 
@@ -275,8 +267,8 @@ def make_classifier(
 
 
 def fit_with_groups(estimator, X, y, groups):
-    """Fit, passing ``groups`` to the estimators whose cross-validation uses them."""
-    if _accepts_groups(estimator):
+    """Fit, passing ``groups`` (when given) to the estimators whose cross-validation uses them."""
+    if groups is not None and _accepts_groups(estimator):
         return estimator.fit(X, y, groups=groups)
     return estimator.fit(X, y)
 
@@ -314,6 +306,7 @@ class AdhesionPredictor(BaseEstimator):
     """
 
     LEVELS = (0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.98, 0.99)
+    RESIDUAL_SPLIT = 0.4  # share of the calibration rows that train the residual model
 
     def __init__(
         self,
@@ -378,18 +371,18 @@ class AdhesionPredictor(BaseEstimator):
         from sklearn.tree import DecisionTreeRegressor
 
         check_is_fitted(self, "regressor_")
-        n_scores = int(len(X) * (1 - 0.4)) - 1
+        n_scores = int(len(X) * (1 - self.RESIDUAL_SPLIT)) - 1
         if 1 / (1 - self.confidence_level) >= n_scores:
             raise TravmapError(
                 f"{len(X)} calibration rows cannot calibrate a {self.confidence_level:.0%} interval "
-                f"(need more than {1 / (1 - self.confidence_level) / 0.6:.0f})"
+                f"(need more than {1 / (1 - self.confidence_level) / (1 - self.RESIDUAL_SPLIT):.0f})"
             )
         levels = sorted(
             {c for c in self.LEVELS if 1 / (1 - c) < n_scores} | {float(self.confidence_level)}
         )
         score = ResidualNormalisedScore(
             residual_estimator=DecisionTreeRegressor(max_depth=4, min_samples_leaf=40),
-            split_size=0.4,
+            split_size=self.RESIDUAL_SPLIT,
             random_state=self.random_state,
         )
         mapie = SplitConformalRegressor(
@@ -413,7 +406,12 @@ class AdhesionPredictor(BaseEstimator):
         out = {k: np.full(n, np.nan) for k in ("s_a", "lo", "hi", "p")}
         finite = np.flatnonzero(np.isfinite(X).all(axis=1))
         novel = np.zeros(n, dtype=bool)
-        level_index = int(np.argmin(np.abs(self.levels_ - self.confidence_level)))
+        matches = np.flatnonzero(np.isclose(self.levels_, self.confidence_level))
+        if len(matches) == 0:
+            raise ValueError(
+                f"confidence_level {self.confidence_level} was not calibrated (levels {self.levels_})"
+            )
+        level_index = int(matches[0])
         for start in range(0, len(finite), chunk_rows):
             rows = finite[start : start + chunk_rows]
             pred, pis = self.conformal_.predict_interval(X[rows])

@@ -35,6 +35,7 @@ from filterpy.discrete_bayes import normalize
 from filterpy.discrete_bayes import predict as bayes_predict
 from filterpy.discrete_bayes import update as bayes_update
 from filterpy.kalman import KalmanFilter
+from scipy.stats import norm
 
 
 @dataclass(frozen=True)
@@ -123,8 +124,6 @@ class AdhesionTracker:
 
     def _likelihood(self, z: float) -> np.ndarray:
         """P(z | class): the measurement noise around each class's S_A range."""
-        from scipy.stats import norm
-
         sigma = self.config.measurement_noise
         edges = [
             (-np.inf, self.safe_max),
