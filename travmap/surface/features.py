@@ -390,24 +390,8 @@ def _features_kernel(
         out_values[n, 6] = peak - pit
 
         # Sdq: forward differences over valid pairs, each direction its own mean.
-        gx2 = 0.0
-        n_x = 0
-        for p in range(x_pairs.shape[0]):
-            i = x_pairs[p, 0]
-            j = x_pairs[p, 1]
-            if valid[i] and valid[j]:
-                g = (z[j] - z[i]) / dx
-                gx2 += g * g
-                n_x += 1
-        gy2 = 0.0
-        n_y = 0
-        for p in range(y_pairs.shape[0]):
-            i = y_pairs[p, 0]
-            j = y_pairs[p, 1]
-            if valid[i] and valid[j]:
-                g = (z[j] - z[i]) / dy
-                gy2 += g * g
-                n_y += 1
+        gx2, n_x = _squared_slopes(x_pairs, valid, z, dx)
+        gy2, n_y = _squared_slopes(y_pairs, valid, z, dy)
         if n_x > 0 and n_y > 0:
             out_values[n, 7] = math.sqrt(gx2 / n_x + gy2 / n_y)
         else:
@@ -465,6 +449,21 @@ def _features_kernel(
         out_values[n, 10] = (vm_q - vm_p) / n_valid
         out_values[n, 11] = (vv_p - vv_q) / n_valid
         out_values[n, 12] = vv_q / n_valid
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _squared_slopes(pairs, valid, z, step):  # pragma: no cover - compiled
+    """Sum of squared forward differences (z[j] - z[i]) / step over the valid pairs, and their count."""
+    total = 0.0
+    count = 0
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        if valid[i] and valid[j]:
+            g = (z[j] - z[i]) / step
+            total += g * g
+            count += 1
+    return total, count
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
