@@ -447,6 +447,14 @@ class MapConfig(_Section):
     refuse_rotation_deg: PositiveFloat = Field(
         0.1, description="Re-fuse a keyframe's cells when the smoother rotates it further (deg)."
     )
+    odometry_max_speed_m_s: PositiveFloat = Field(
+        0.5,
+        description="An odometry step faster than this is a glitch (a jump the robot cannot make): it is "
+        "counted and left out, the odometry is re-based on the last good reading (m/s).",
+    )
+    odometry_max_turn_rate_deg_s: PositiveFloat = Field(
+        90.0, description="The same guard on the heading rate of the odometry (deg/s)."
+    )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -752,7 +760,13 @@ class SessionConfig(_Section):
     source: Literal["sim", "log"] = Field("sim", description="Live simulator or a recorded log.")
     log_path: Path | None = Field(None, description="MCAP log to replay when source is 'log'.")
     output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
-    run_name: str = Field("default", min_length=1, description="Name of the run folder.")
+    run_name: str = Field(
+        "default",
+        min_length=1,
+        pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
+        description="Name of the run folder inside output_dir (letters, digits, '_', '-', '.'; "
+        "no path separators).",
+    )
     corridor_width_m: PositiveFloat = Field(
         1.0,
         description="Width of the corridor along the route that gets predictions (m); wide enough "

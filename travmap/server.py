@@ -104,26 +104,56 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
 
     limit = server.max_request_bytes
 
+    def too_large(size: str) -> JSONResponse:
+        return JSONResponse(
+            {"detail": f"request body of {size} bytes exceeds max_request_bytes ({limit})"},
+            status_code=413,
+        )
+
     class SizeLimit:
-        """Pure ASGI: 413 for a declared body over max_request_bytes (BaseHTTPMiddleware halves the rate)."""
+        """Pure ASGI: 413 for a body over max_request_bytes, declared or streamed (chunked).
+
+        (BaseHTTPMiddleware would halve the request rate.)
+        """
 
         def __init__(self, inner):
             self.inner = inner
 
         async def __call__(self, scope, receive, send):
-            if scope["type"] == "http":
-                for name, value in scope.get("headers", ()):
-                    if name == b"content-length" and value.isdigit() and int(value) > limit:
-                        response = JSONResponse(
-                            {
-                                "detail": f"request body of {int(value)} bytes exceeds "
-                                f"max_request_bytes ({limit})"
-                            },
-                            status_code=413,
-                        )
-                        await response(scope, receive, send)
-                        return
-            await self.inner(scope, receive, send)
+            if scope["type"] != "http":
+                await self.inner(scope, receive, send)
+                return
+            for name, value in scope.get("headers", ()):
+                if name == b"content-length" and value.isdigit() and int(value) > limit:
+                    await too_large(str(int(value)))(scope, receive, send)
+                    return
+            received = 0
+            started = refused = False
+
+            async def counting_receive():
+                nonlocal received, refused
+                if refused:
+                    return {"type": "http.disconnect"}
+                message = await receive()
+                if message["type"] == "http.request":
+                    received += len(message.get("body", b""))
+                    if received > limit:
+                        # Answer 413 now; the app sees the client gone and its answer is dropped.
+                        refused = True
+                        if not started:
+                            await too_large(f"more than {limit}")(scope, receive, send)
+                        return {"type": "http.disconnect"}
+                return message
+
+            async def guarded_send(message):
+                nonlocal started
+                if refused:
+                    return
+                if message["type"] == "http.response.start":
+                    started = True
+                await send(message)
+
+            await self.inner(scope, counting_receive, guarded_send)
 
     app.add_middleware(SizeLimit)
 

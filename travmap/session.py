@@ -482,6 +482,13 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
                 if isinstance(v, int | float)
             },
         },
+        "inputs_left_out": {
+            "frames_by_reason": dict(session.mapper.stats.ignored_reasons),
+            "messages_by_reason": dict(session.mapper.stats.rejected_messages),
+            "odometry_jumps": session.mapper.stats.odometry_jumps,
+            "fixes_rejected": session.mapper.smoother.stats.fixes_rejected,
+            "map_warnings": dict(m.warnings),
+        },
         "grid": {"version": grid.version, "classes": counts},
         "predicted_vs_actual": along,
         "advisories": session.advisories,

@@ -20,10 +20,10 @@ WALL = {
 }
 
 
-def config(slips=()):
+def config(slips=(), **map_settings):
     return config_from_dict(
         {
-            "map": {"size_m": WALL["size_m"], "origin_m": WALL["origin_m"]},
+            "map": {"size_m": WALL["size_m"], "origin_m": WALL["origin_m"], **map_settings},
             "sim": {
                 "wall": WALL,
                 "render_resolution_m": 0.003,
@@ -74,9 +74,12 @@ def test_replaying_the_log_rebuilds_the_same_map(clean):
 
 
 @pytest.mark.slow
-def test_a_10cm_odometry_slip_keeps_the_rmse_within_1_5x(clean, wall):
+def test_a_10cm_odometry_slip_the_guard_misses_is_corrected_by_the_fixes(clean, wall):
     _, acc_clean, _ = clean
-    mapper, acc = run(config(slips=[(10.0, 0.10, 0.0)]), wall)  # halfway through the 20 s mission
+    # a guard loose enough to let the jump through: the smoother and the re-fusion must repair it
+    cfg = config(slips=[(10.0, 0.10, 0.0)], odometry_max_speed_m_s=100.0)
+    mapper, acc = run(cfg, wall)  # halfway through the 20 s mission
+    assert mapper.stats.odometry_jumps == 0
     assert acc["rmse_measured_m"] <= 1.5 * acc_clean["rmse_measured_m"]
     assert mapper.stats.refusions >= 1  # the smoother moved keyframes and the map was re-fused
     pose, _ = mapper.current_pose()

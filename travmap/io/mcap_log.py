@@ -177,8 +177,23 @@ class LogWriter:
         self._add(topic, channel, t_ns, message.SerializeToString())
 
     def _add(self, topic: str, channel: int, t_ns: int, data: bytes) -> None:
-        self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns)
+        try:
+            self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns)
+        except OSError as exc:
+            self._failed(exc)
         self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _failed(self, exc: OSError):
+        """A write failed (full disk, removed drive): stop with a message; what was flushed stays readable."""
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        raise TravmapError(
+            f"{self.path}: cannot write the log ({exc.strerror or exc}); "
+            "it reads back up to the last complete chunk"
+        ) from None
 
     # --------------------------------------------------------------- Foxglove helpers
 
@@ -309,8 +324,9 @@ class LogWriter:
             self._closed = True
             try:
                 self._writer.finish()
-            finally:
                 self._file.close()
+            except OSError as exc:
+                self._failed(exc)
 
     def __enter__(self) -> LogWriter:
         return self
@@ -361,6 +377,7 @@ class LogReader:
         if not self.path.is_file():
             raise TravmapError(f"{self.path}: log file not found")
         self.truncated = False
+        self.corrupt_messages: dict[str, int] = {}  # skipped messages, by reason
         self.metadata: dict[str, str] = {}
         with open(self.path, "rb") as fh:
             head = fh.read(8)
@@ -417,20 +434,33 @@ class LogReader:
             elif isinstance(record, Channel):
                 channels[record.id] = record
             elif isinstance(record, Message):
-                channel = channels[record.channel_id]
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    self._bad_message(f"message on unknown channel {record.channel_id}")
+                    continue
                 if topics is not None and channel.topic not in topics:
                     continue
                 schema = schemas.get(channel.schema_id)
                 name = schema.name if schema else ""
-                if channel.message_encoding == "json":
-                    data = json.loads(record.data)
-                elif channel.message_encoding == "protobuf":
-                    if channel.id not in decoders:
-                        decoders[channel.id] = factory.decoder_for("protobuf", schema)
-                    data = decoders[channel.id](record.data)
-                else:
-                    data = record.data
+                try:
+                    if channel.message_encoding == "json":
+                        data = json.loads(record.data)
+                    elif channel.message_encoding == "protobuf":
+                        if channel.id not in decoders:
+                            decoders[channel.id] = factory.decoder_for("protobuf", schema)
+                        data = decoders[channel.id](record.data)
+                    else:
+                        data = record.data
+                except Exception as exc:  # noqa: BLE001 - a corrupt message is skipped, not fatal
+                    self._bad_message(
+                        f"{channel.topic}: undecodable message ({type(exc).__name__})"
+                    )
+                    continue
                 yield LogMessage(channel.topic, record.log_time, name, data)
+
+    def _bad_message(self, why: str) -> None:
+        self.corrupt_messages[why] = self.corrupt_messages.get(why, 0) + 1
+        warnings.warn(f"{self.path}: {why}; skipped", stacklevel=4)
 
     def config_yaml(self) -> str:
         """The config the log was recorded with (YAML)."""

@@ -14,6 +14,7 @@ frames at the corrected poses.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +28,9 @@ from travmap.sensing.frame import Frame
 TOPIC_ODOMETRY = "/odometry"
 TOPIC_INCLINOMETER = "/inclinometer"
 TOPIC_FIX = "/georeference/fix"
+# An odometry step may exceed max speed x dt by this much before it counts as a jump (timing jitter).
+ODOMETRY_JUMP_SLACK_M = 0.01
+ODOMETRY_JUMP_SLACK_RAD = math.radians(2.0)
 
 
 @dataclass
@@ -53,7 +57,9 @@ class MapperStats:
     fuse_time_s: float = 0.0
     registration_time_s: float = 0.0
     last_fuse: FuseStats | None = None
-    ignored_reasons: dict[str, int] = field(default_factory=dict)
+    ignored_reasons: dict[str, int] = field(default_factory=dict)  # frames left out, by reason
+    rejected_messages: dict[str, int] = field(default_factory=dict)  # "topic: why" -> count
+    odometry_jumps: int = 0
 
 
 class Mapper:
@@ -80,22 +86,83 @@ class Mapper:
         self._kf_angle = math.radians(m.keyframe_angle_deg)
         self._refuse_t = m.refuse_translation_m
         self._refuse_r = math.radians(m.refuse_rotation_deg)
+        self._max_speed = m.odometry_max_speed_m_s
+        self._max_turn_rate = math.radians(m.odometry_max_turn_rate_deg_s)
+        self._odometry_offset = np.eye(4)  # re-basing after rejected odometry jumps
+        self._last_frame_time = -math.inf
 
     # --------------------------------------------------------------- inputs
 
     def handle(self, topic: str, time_s: float, data: dict) -> None:
-        """A sensor message (the dict of a log's JSON channel); other topics are ignored."""
+        """A sensor message (the dict of a log's JSON channel); other topics are ignored.
+
+        A malformed message (missing or non-numeric fields, wrong sizes, non-finite
+        values, a time before the previous one) is left out and counted in
+        ``stats.rejected_messages`` (with a warning); the state stays unchanged.
+        """
+        if topic not in (TOPIC_ODOMETRY, TOPIC_INCLINOMETER, TOPIC_FIX):
+            return
+        try:
+            time_s = float(time_s)
+        except (TypeError, ValueError):
+            time_s = math.nan
+        if not math.isfinite(time_s):
+            self._reject(topic, "time not finite")
+            return
+        try:
+            if topic == TOPIC_ODOMETRY:
+                values = [float(data[k]) for k in ("x_m", "y_m", "yaw_rad")]
+            elif topic == TOPIC_INCLINOMETER:
+                values = _vector3(data["gravity_body"])
+            else:
+                values = _vector3(data["position_geo_m"])
+        except (KeyError, TypeError, ValueError) as exc:
+            what = f"missing field {exc}" if isinstance(exc, KeyError) else str(exc)
+            self._reject(topic, f"malformed ({what})")
+            return
+        if not np.all(np.isfinite(values)):
+            self._reject(topic, "not finite")
+            return
         if topic == TOPIC_ODOMETRY:
-            self.on_odometry(time_s, data["x_m"], data["y_m"], data["yaw_rad"])
+            self.on_odometry(time_s, *values)
         elif topic == TOPIC_INCLINOMETER:
-            self._gravity = np.asarray(data["gravity_body"], dtype=float)
-        elif topic == TOPIC_FIX:
-            self.on_fix(time_s, np.asarray(data["position_geo_m"], dtype=float))
+            if np.linalg.norm(values) == 0:
+                self._reject(topic, "zero gravity vector")
+                return
+            self._gravity = np.asarray(values)
+        else:
+            self.on_fix(time_s, np.asarray(values))
+
+    def _reject(self, topic: str, why: str) -> None:
+        key = f"{topic}: {why}"
+        self.stats.rejected_messages[key] = self.stats.rejected_messages.get(key, 0) + 1
+        warnings.warn(f"message on {topic} left out: {why}", stacklevel=3)
 
     def on_odometry(self, time_s: float, x_m: float, y_m: float, yaw_rad: float) -> None:
-        pose = planar_pose(x_m, y_m, yaw_rad)
-        if not np.all(np.isfinite(pose)):
+        """A wheel-odometry reading; an implausible step (a glitch) is left out and the odometry re-based."""
+        raw = planar_pose(x_m, y_m, yaw_rad)
+        if not np.all(np.isfinite(raw)):
+            self._reject(TOPIC_ODOMETRY, "not finite")
             return
+        pose = self._odometry_offset @ raw
+        if self._odometry is not None:
+            dt = time_s - self._odometry_time
+            if dt < 0:
+                self._reject(TOPIC_ODOMETRY, "out of order")
+                return
+            step = invert(self._odometry) @ pose
+            moved = float(np.hypot(*step[:2, 3]))
+            turned = abs(math.atan2(step[1, 0], step[0, 0]))
+            if (
+                moved > self._max_speed * dt + ODOMETRY_JUMP_SLACK_M
+                or turned > self._max_turn_rate * dt + ODOMETRY_JUMP_SLACK_RAD
+            ):
+                # The robot cannot have made this step: keep the last pose, re-base what follows on it.
+                self._odometry_offset = self._odometry @ invert(raw)
+                self._odometry_time = time_s
+                self.stats.odometry_jumps += 1
+                self._reject(TOPIC_ODOMETRY, "jump")
+                return
         self._odometry, self._odometry_time = pose, time_s
         if not self.smoother.keyframes:
             self._new_keyframe(time_s)
@@ -107,6 +174,7 @@ class Mapper:
             self._new_keyframe(time_s)
 
     def on_fix(self, time_s: float, position_geo_m: np.ndarray) -> None:
+        """A georeference fix (global CRS, m); the smoother's gate rejects one far off its prediction."""
         if self._odometry is None or not np.all(np.isfinite(position_geo_m)):
             return
         last = self.smoother.keyframes[-1] if self.smoother.keyframes else None
@@ -129,19 +197,25 @@ class Mapper:
         """Fuse a camera frame at the smoothed pose; returns what the fusion did (None before any pose)."""
         import time
 
+        fault = frame_fault(frame, self._last_frame_time)
+        if fault is not None:
+            self._ignore_frame(fault)
+            return None
+        self._last_frame_time = float(frame.time_s)
         if frame.depth_m is None and frame.left is not None and frame.right is not None:
             frame = self._stereo_depth(frame)
         if self._odometry is None or not self.smoother.keyframes or frame.depth_m is None:
-            self.stats.frames_ignored += 1
-            self.stats.ignored_reasons["no pose or depth"] = (
-                self.stats.ignored_reasons.get("no pose or depth", 0) + 1
-            )
+            self._ignore_frame("no pose or depth")
             return None
         started = time.perf_counter()
         T, cov = self.smoother.pose_at(self._odometry)
         # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
         stats = self._fuse(frame.depth_m, frame.K, self.camera.T_body_cam, T, cov, frame.time_s)
+        self.stats.last_fuse = stats
+        if stats.ignored:  # nothing of it in the map: keep it out of the history and the ICP too
+            self._ignore_frame(stats.ignored, warn=False)  # the map warned already
+            return stats
         index = len(self.smoother.keyframes) - 1
         kf = self.smoother.keyframes[index]
         if kf.fused_pose is None:
@@ -165,14 +239,14 @@ class Mapper:
         if len(self.history) > self.history_frames:
             self.history.pop(0)
         self.stats.frames += 1
-        if stats.ignored:
-            self.stats.frames_ignored += 1
-            self.stats.ignored_reasons[stats.ignored] = (
-                self.stats.ignored_reasons.get(stats.ignored, 0) + 1
-            )
         self.stats.fuse_time_s += time.perf_counter() - started
-        self.stats.last_fuse = stats
         return stats
+
+    def _ignore_frame(self, reason: str, warn: bool = True) -> None:
+        self.stats.frames_ignored += 1
+        self.stats.ignored_reasons[reason] = self.stats.ignored_reasons.get(reason, 0) + 1
+        if warn:
+            warnings.warn(f"camera frame ignored: {reason}", stacklevel=3)
 
     def _stereo_depth(self, frame: Frame) -> Frame:
         """A stereo-only frame: depth from OpenCV SGBM on its rectified pair."""
@@ -265,6 +339,46 @@ class Mapper:
         if self._odometry is None or not self.smoother.keyframes:
             return None
         return self.smoother.pose_at(self._odometry)
+
+
+def _vector3(values) -> list[float]:
+    """Three numbers from a JSON list (ValueError otherwise)."""
+    if not isinstance(values, list | tuple) or len(values) != 3:
+        raise ValueError(f"expected 3 numbers, got {values!r:.60}")
+    return [float(v) for v in values]
+
+
+def frame_fault(frame: Frame, last_time_s: float = -math.inf) -> str | None:
+    """Why a camera frame cannot be fused (None when it can): bad time, order, image or intrinsics."""
+    try:
+        t = float(frame.time_s)
+    except (TypeError, ValueError):
+        return f"time {frame.time_s!r} is not a number"
+    if not math.isfinite(t):
+        return "time not finite"
+    if t < last_time_s:
+        return "out of order (time before the previous frame)"
+    K = np.asarray(frame.K) if frame.K is not None else None
+    if K is None or K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        return "intrinsics K not a finite 3x3 matrix with positive focal lengths"
+    images = [("depth", frame.depth_m)] if frame.depth_m is not None else []
+    images += [
+        (n, im) for n, im in (("left", frame.left), ("right", frame.right)) if im is not None
+    ]
+    if not images:
+        return "no depth and no stereo pair"
+    shapes = set()
+    for name, image in images:
+        image = np.asarray(image)
+        if image.ndim != 2 or image.size == 0 or image.dtype.kind not in "fiu":
+            return f"{name} image is not a non-empty 2-D numeric array (shape {image.shape})"
+        shapes.add(image.shape)
+    if len(shapes) > 1:
+        return f"images of different shapes {sorted(shapes)}"
+    h, w = shapes.pop()
+    if not (0 <= K[0, 2] <= w and 0 <= K[1, 2] <= h):
+        return f"principal point ({K[0, 2]:.0f}, {K[1, 2]:.0f}) px outside the {w}x{h} image"
+    return None
 
 
 def round_significant(values: np.ndarray, digits: int) -> np.ndarray:
