@@ -448,9 +448,17 @@ def train(
         bool, typer.Option("--quiet", "-q", help="Print only the model path.")
     ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="Run the grid searches' folds on this Dask scheduler (tcp://host:8786) "
+            "through joblib; model.n_jobs sets how many run at once."
+        ),
+    ] = None,
 ) -> None:
     """Train the paper's models and the deployed calibrated SVR; save them with skops."""
     from travmap.adhesion.models import save_model
+    from travmap.cluster import joblib_on_dask
     from travmap.dataset import read_dataset
     from travmap.training import evaluate_models, model_metadata, train_models
 
@@ -459,7 +467,8 @@ def train(
     log = (
         (lambda msg: None) if quiet or as_json else (lambda msg: console.print(f"[dim]{msg}[/dim]"))
     )
-    bundle, info = train_models(table, cfg, log=log)
+    with joblib_on_dask(scheduler):
+        bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
     save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics))
     if as_json:

@@ -333,40 +333,19 @@ def generate_dataset(
 
 
 def _run_on_dask(data, specs, workers, scheduler, on_run_done) -> list[dict]:
-    import logging
+    from dask.distributed import as_completed
 
-    from dask.distributed import Client, LocalCluster, as_completed
+    from travmap.cluster import dask_client
 
-    cluster = None
-    try:
-        if scheduler is not None:
-            try:
-                client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError) as exc:
-                raise TravmapError(
-                    f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})"
-                ) from None
-        else:
-            cluster = LocalCluster(
-                n_workers=max(workers, 1),
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0",
-                silence_logs=logging.ERROR,
-            )
-            client = Client(cluster)
-        with client:
-            futures = client.map(simulate_run, [data] * len(specs), specs, pure=False)
-            index = {f.key: i for i, f in enumerate(futures)}
-            results: list[dict | None] = [None] * len(specs)
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[index[future.key]] = future.result()
-                if on_run_done:
-                    on_run_done(done, len(specs))
-            return results
-    finally:
-        if cluster is not None:
-            cluster.close()
+    with dask_client(scheduler, workers) as client:
+        futures = client.map(simulate_run, [data] * len(specs), specs, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: list[dict | None] = [None] * len(specs)
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[index[future.key]] = future.result()
+            if on_run_done:
+                on_run_done(done, len(specs))
+        return results
 
 
 def class_counts(table) -> dict[str, dict[str, int]]:
