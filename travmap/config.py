@@ -447,6 +447,31 @@ class MapConfig(_Section):
     refuse_rotation_deg: PositiveFloat = Field(
         0.1, description="Re-fuse a keyframe's cells when the smoother rotates it further (deg)."
     )
+    tile_cells: int = Field(
+        0,
+        ge=0,
+        description="0: the map is one array per layer. N >= 8: the map is kept in N x N-cell tiles, "
+        "the latest-used tiles_in_memory in memory and the rest on disk in tile_dir (large walls).",
+    )
+    tiles_in_memory: int = Field(
+        64, ge=4, description="Tiles held in memory by a tiled map (each N x N x 24 bytes)."
+    )
+    tile_dir: Path | None = Field(
+        None, description="Folder for the tiles of a tiled map (default: a temporary folder)."
+    )
+    refuse_max_frames: int = Field(
+        40,
+        ge=1,
+        description="A re-fusion re-fuses at most this many stored frames (the latest); older "
+        "contributions to the cleared cells are dropped (their variance grows, never shrinks), "
+        "which bounds the cost when the robot revisits a place.",
+    )
+    smoother_window_keyframes: int = Field(
+        300,
+        ge=2,
+        description="The smoother reads back and watches for re-fusion only the latest keyframes; "
+        "older ones keep their estimate (bounded work per update on long missions).",
+    )
     odometry_max_speed_m_s: PositiveFloat = Field(
         0.5,
         description="An odometry step faster than this is a glitch (a jump the robot cannot make): it is "

@@ -33,12 +33,18 @@ from travmap.errors import TravmapError
 from travmap.frames import Georeference
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.mapping.mapper import Mapper
+from travmap.mapping.tiles import TiledElevationMap
 from travmap.sim.mission import Advisory, AdvisoryKind, mission_path
 from travmap.surface.features import feature_grid
 from travmap.surface.masks import kernel_from_config
 from travmap.traversability import GridPublisher, TraversabilityGrid
 
 OWN_TOPIC_PREFIX = "/travmap/"
+# Memory bounds of a long session (the log holds everything): the timeline is thinned past this many
+# entries, the advisories list keeps the latest changes.
+TIMELINE_MAX_ENTRIES = 20_000
+SNAPSHOT_MAX_CELLS = 1_000_000  # map snapshots in the log are decimated beyond this
+ADVISORIES_KEPT = 2_000
 TOPIC_MEASURED = "/adhesion/measured"
 TOPIC_TRUTH = "/truth/adhesion"
 TOPIC_DROPOFF = "/events/drop_off"
@@ -129,8 +135,12 @@ class Session:
             config.tracker, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above
         )
         self.stats = SessionStats()
-        self.timeline: list[dict] = []
-        self.advisories: list[dict] = []
+        self.timeline: list[
+            dict
+        ] = []  # thinned past TIMELINE_MAX_ENTRIES; the log keeps every entry
+        self.along_path = AlongPathError()  # predicted against actual S_A over every measurement
+        self.advisories: list[dict] = []  # the latest ADVISORIES_KEPT changes; counted all along
+        self.advisory_counts: dict[str, int] = {}
         self.path_log: list[dict] = []
         self.drop_offs: list[dict] = []
         self._advisory = Advisory()
@@ -203,17 +213,23 @@ class Session:
 
     def predict_cells(self, cells: np.ndarray) -> None:
         """Ring features on the current map at the cells' centres, then S_A, interval, P(drop-off)."""
-        if len(cells) == 0 or not np.isfinite(self.mapper.map.elevation).any():
+        if len(cells) == 0 or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
+        m = self.mapper.map
         map_cells = cells * self.stride + self.stride // 2
-        map_cells = np.minimum(map_cells, np.array(self.mapper.map.shape) - 1)
+        map_cells = np.minimum(map_cells, np.array(m.shape) - 1)
+        # only the part of the map the masks reach (a tiled map reads it from its tiles)
+        reach = np.array(self.kernel.shape) // 2 + 1
+        (r0, c0), (r1, c1) = map_cells.min(axis=0) - reach, map_cells.max(axis=0) + reach + 1
+        r0, c0 = max(int(r0), 0), max(int(c0), 0)
+        r1, c1 = min(int(r1), m.shape[0]), min(int(c1), m.shape[1])
         level = None if self.config.features.level == "none" else "plane"
         grid = feature_grid(
-            self.mapper.map.elevation,
+            m.read("elevation", r0, r1, c0, c1),
             self.config.map.resolution_m,
             self.kernel,
-            map_cells,
+            map_cells - np.array([r0, c0]),
             level=level,
             min_coverage=self.config.features.min_coverage,
             chunk_centers=self.config.features.chunk_centers,
@@ -289,6 +305,12 @@ class Session:
             "y_m": None if pose is None else float(pose[1]),
         }
         self.timeline.append(entry)
+        if len(self.timeline) > TIMELINE_MAX_ENTRIES:
+            half = (
+                len(self.timeline) // 2
+            )  # every other one of the older half: the whole run, coarser
+            self.timeline[:half] = self.timeline[:half:2]
+        self.along_path.add(prior, truth.get("s_a"))
         self._log_json("/travmap/tracker", time_s, entry)
 
     def update_advisory(self, time_s: float, pose: np.ndarray, grid: TraversabilityGrid) -> None:
@@ -318,6 +340,9 @@ class Session:
                 "y_m": float(pose[1]),
             }
             self.advisories.append(entry)
+            self.advisory_counts[kind] = self.advisory_counts.get(kind, 0) + 1
+            if len(self.advisories) > ADVISORIES_KEPT:
+                del self.advisories[: len(self.advisories) - ADVISORIES_KEPT]
             self._log_json("/travmap/advisory", time_s, entry, "travmap.Advisory")
         self._advisory = Advisory(AdvisoryKind(kind), reason)
 
@@ -400,11 +425,13 @@ class Session:
                 grid.origin_m,
             )
             m = self.mapper.map
+            elevation, step = m.overview("elevation", SNAPSHOT_MAX_CELLS)
+            variance, _ = m.overview("variance", SNAPSHOT_MAX_CELLS)
             self._writer.write_grid(
                 "/travmap/elevation",
                 t_ns,
-                {"elevation": m.elevation, "sigma": np.sqrt(m.variance)},
-                m.resolution_m,
+                {"elevation": elevation, "sigma": np.sqrt(variance)},
+                m.resolution_m * step,
                 m.origin_m,
             )
 
@@ -449,20 +476,24 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     written = []
     m = session.mapper.map
     grid = session.publisher.snapshot()
-    written.append(m.save(out_dir / "map.npz"))
-    written.append(m.export_geotiff(out_dir / "map.tif"))
+    tiled = isinstance(m, TiledElevationMap)
+    if tiled:  # a large wall: its tiles and an index (a GeoTIFF export of tiles is not built yet)
+        written.append(m.save(out_dir / "map_tiles"))
+    else:
+        written.append(m.save(out_dir / "map.npz"))
+        written.append(m.export_geotiff(out_dir / "map.tif"))
     written.append(save_grid(grid, out_dir / "grid.npz"))
     written.append(export_grid_geotiff(grid, out_dir / "grid.tif"))
     written.append(atomic_write_text(out_dir / "config.yaml", config_to_yaml(session.config)))
     accuracy = None
-    if truth_wall is not None:
+    if truth_wall is not None and not tiled:
         from travmap.sim.surfaces import downsample_mean
 
         factor = max(int(round(m.resolution_m / truth_wall.resolution_m)), 1)
         truth = downsample_mean(truth_wall.heights_m, factor)
         if truth.shape == m.elevation.shape:
             accuracy = map_accuracy(m, truth)
-    along = _predicted_vs_actual(session.timeline)
+    along = session.along_path.summary()
     counts = {c.name.lower(): int((grid.layers["cls"] == c).sum()) for c in AdhesionClass}
     report = {
         "travmap_version": __version__,
@@ -474,7 +505,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "cells_predicted": session.stats.cells_predicted,
         "timings_s": {k: round(v, 3) for k, v in session.stats.timings_s.items()},
         "map": {
-            "known_cells": int(m.known.sum()),
+            "known_cells": m.known_cells(),
             "accuracy_vs_truth": accuracy,
             "smoother": {
                 k: v
@@ -492,7 +523,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "grid": {"version": grid.version, "classes": counts},
         "predicted_vs_actual": along,
         "advisories": session.advisories,
-        "advisory_counts": _count(a["kind"] for a in session.advisories),
+        "advisory_counts": dict(session.advisory_counts),
         "drop_offs": session.drop_offs,
         "model": None if session.model_path is None else str(session.model_path),
     }
@@ -502,13 +533,6 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     written += _figures(session, grid, out_dir)
     report["written"] = [str(p) for p in written]
     return report
-
-
-def _count(items) -> dict[str, int]:
-    out: dict[str, int] = {}
-    for k in items:
-        out[k] = out.get(k, 0) + 1
-    return out
 
 
 def _json_safe(value):
@@ -523,24 +547,38 @@ def _json_safe(value):
     return value
 
 
-def _predicted_vs_actual(timeline: list[dict]) -> dict:
-    pred = np.array(
-        [e["predicted_s_a"] if e["predicted_s_a"] is not None else np.nan for e in timeline], float
-    )
-    true = np.array(
-        [e["true_s_a"] if e["true_s_a"] is not None else np.nan for e in timeline], float
-    )
-    both = np.isfinite(pred) & np.isfinite(true)
-    if not both.any():
-        return {"samples": 0}
-    err = pred[both] - true[both]
-    return {
-        "samples": int(both.sum()),
-        "share_of_path_predicted": float(both.sum() / max(np.isfinite(true).sum(), 1)),
-        "mse": float(np.mean(err**2)),
-        "mae": float(np.mean(np.abs(err))),
-        "bias": float(np.mean(err)),
-    }
+class AlongPathError:
+    """Predicted (the map's prior under the seal) against actual S_A, accumulated per measurement."""
+
+    def __init__(self):
+        self.measured = self.samples = 0
+        self.sum = self.sum_sq = self.sum_abs = 0.0
+
+    def add(self, predicted: float | None, actual: float | None) -> None:
+        if actual is None or not math.isfinite(actual):
+            return
+        self.measured += 1
+        if predicted is None or not math.isfinite(predicted):
+            return
+        e = predicted - actual
+        self.samples += 1
+        self.sum, self.sum_sq, self.sum_abs = (
+            self.sum + e,
+            self.sum_sq + e * e,
+            self.sum_abs + abs(e),
+        )
+
+    def summary(self) -> dict:
+        if not self.samples:
+            return {"samples": 0}
+        n = self.samples
+        return {
+            "samples": n,
+            "share_of_path_predicted": n / max(self.measured, 1),
+            "mse": self.sum_sq / n,
+            "mae": self.sum_abs / n,
+            "bias": self.sum / n,
+        }
 
 
 def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[Path]:
@@ -570,7 +608,8 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
         -1, 2
     )
     fig, ax = plt.subplots(figsize=(5, 6))
-    im = ax.imshow(m.elevation * 1e3, origin="lower", extent=extent, cmap="viridis")
+    elevation, _ = m.overview("elevation")
+    im = ax.imshow(elevation * 1e3, origin="lower", extent=extent, cmap="viridis")
     fig.colorbar(im, ax=ax, label="elevation (mm)")
     ax.set_title("elevation map (map frame)")
     ax.set_xlabel("x (m)")

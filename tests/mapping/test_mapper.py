@@ -73,6 +73,16 @@ def test_replaying_the_log_rebuilds_the_same_map(clean):
         np.testing.assert_array_equal(replayed.map.layer(name), live.map.layer(name))
 
 
+def test_a_tiled_map_replays_the_log_to_the_same_map(clean, tmp_path):
+    live, _, log = clean
+    cfg = config(tile_cells=64, tiles_in_memory=6, tile_dir=str(tmp_path / "tiles"))
+    tiled = Mapper(cfg)
+    replay_log(LogReader(log), tiled.handle, tiled.on_frame)
+    assert tiled.map.tile_stats.evictions > 0  # the 2 m x 3 m map is 24 tiles, 6 held
+    for name in ("elevation", "variance", "count", "interpolated"):
+        np.testing.assert_array_equal(tiled.map.layer(name), live.map.layer(name))
+
+
 @pytest.mark.slow
 def test_a_10cm_odometry_slip_the_guard_misses_is_corrected_by_the_fixes(clean, wall):
     _, acc_clean, _ = clean

@@ -46,6 +46,15 @@ import numpy as np
 from travmap.errors import TravmapError
 
 LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
+# Every stored layer (the public ones and the gate's counter) with its dtype and its "unknown" value.
+STORED_LAYERS = {
+    "elevation": (np.float64, np.nan),
+    "variance": (np.float64, np.inf),
+    "count": (np.uint16, 0),
+    "last_update": (np.float32, np.nan),
+    "interpolated": (np.bool_, False),
+    "disagree": (np.uint8, 0),
+}
 MAP_FORMAT = "travmap-elevation-map"
 MAP_FORMAT_VERSION = 1
 
@@ -121,14 +130,14 @@ class ElevationMap:
         ny, nx = self.shape
         if ny < 1 or nx < 1:
             raise ValueError(f"shape must be positive, got {self.shape}")
-        self.elevation = np.full((ny, nx), np.nan)
-        self.variance = np.full((ny, nx), np.inf)
-        self.count = np.zeros((ny, nx), dtype=np.uint16)
-        self.last_update = np.full((ny, nx), np.nan, dtype=np.float32)
-        self.interpolated = np.zeros((ny, nx), dtype=bool)
-        self._disagree = np.zeros((ny, nx), dtype=np.uint8)
         if self.T_geo_map is not None:
             self.T_geo_map = np.asarray(self.T_geo_map, dtype=float)
+        self._allocate()
+
+    def _allocate(self) -> None:
+        """The whole map as one array per layer (a tiled map keeps tiles instead)."""
+        for name, (dtype, fill) in STORED_LAYERS.items():
+            setattr(self, _attribute(name), np.full(self.shape, fill, dtype=dtype))
 
     @classmethod
     def from_config(cls, config) -> ElevationMap:
@@ -191,6 +200,54 @@ class ElevationMap:
         z = np.nan_to_num(self.elevation[cells[:, 0], cells[:, 1]], nan=0.0)
         points = np.column_stack([xy, z])
         return points @ self.T_geo_map[:3, :3].T + self.T_geo_map[:3, 3]
+
+    # ------------------------------------------------------------------ windows
+
+    def window(self, r0: int, r1: int, c0: int, c1: int) -> dict[str, np.ndarray]:
+        """Writable arrays of every stored layer over rows [r0, r1) x cols [c0, c1) (in bounds).
+
+        Here they are views; a tiled map hands out copies, so pass them back with
+        :meth:`store_window` after changing them.
+        """
+        return {name: getattr(self, _attribute(name))[r0:r1, c0:c1] for name in STORED_LAYERS}
+
+    def store_window(self, r0: int, c0: int, layers: dict[str, np.ndarray]) -> None:
+        """Write back what :meth:`window` gave (nothing to do for views)."""
+
+    def read(self, name: str, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """One layer over rows [r0, r1) x cols [c0, c1); cells outside the map read as unknown."""
+        dtype, fill = STORED_LAYERS[name]
+        out = np.full((r1 - r0, c1 - c0), fill, dtype=dtype)
+        a0, a1 = max(r0, 0), min(r1, self.shape[0])
+        b0, b1 = max(c0, 0), min(c1, self.shape[1])
+        if a0 < a1 and b0 < b1:
+            out[a0 - r0 : a1 - r0, b0 - c0 : b1 - c0] = self.window(a0, a1, b0, b1)[name]
+        return out
+
+    def known_cells(self) -> int:
+        """Cells with a finite elevation (measured or interpolated)."""
+        return int(np.isfinite(self.elevation).sum())
+
+    def overview(self, name: str, max_cells: int = 4_000_000) -> tuple[np.ndarray, int]:
+        """(every step-th cell of a layer in both directions, step): a bounded-size picture of the
+        map for figures and log snapshots (step 1 when the map has at most max_cells cells)."""
+        ny, nx = self.shape
+        step = max(1, math.ceil(math.sqrt(ny * nx / max_cells)))
+        if step == 1:
+            return self.read(name, 0, ny, 0, nx), 1
+        strip = max(step, (256 // step) * step)
+        parts = [
+            self.read(name, r, min(r + strip, ny), 0, nx)[::step, ::step]
+            for r in range(0, ny, strip)
+        ]
+        return np.vstack(parts), step
+
+    def clear_window(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        """Forget rows [r0, r1) x cols [c0, c1): every layer back to unknown (re-fusion)."""
+        layers = self.window(r0, r1, c0, c1)
+        for name, (_, fill) in STORED_LAYERS.items():
+            layers[name][...] = fill
+        self.store_window(r0, c0, layers)
 
     # ------------------------------------------------------------------ fusion
 
@@ -269,16 +326,18 @@ class ElevationMap:
             # Consecutive frames share nearly the same pose error, so its part must not average
             # down with the number of frames: the cell keeps at least this share of it.
             floor = np.maximum(floor, self.params.pose_floor_gain * pose_var)
-        # 3.-4. the cell update with the gate
+        # 3.-4. the cell update with the gate, on the frame's window of the layers
+        r1, c1 = stats.window[1], stats.window[3]
+        w = self.window(int(r0), r1, int(c0), c1)
         gated, reset = _kalman_update(
-            self.elevation,
-            self.variance,
-            self.count,
-            self.last_update,
-            self.interpolated,
-            self._disagree,
-            rows_c,
-            cols_c,
+            w["elevation"],
+            w["variance"],
+            w["count"],
+            w["last_update"],
+            w["interpolated"],
+            w["disagree"],
+            rows_c - r0,
+            cols_c - c0,
             h_f,
             var_f,
             float(time_s),
@@ -296,17 +355,18 @@ class ElevationMap:
             max_gap = int(self.params.interpolation_max_gap_m / res)
             stats.cells_interpolated = int(
                 _interpolate_window(
-                    self.elevation,
-                    self.variance,
-                    self.interpolated,
+                    w["elevation"],
+                    w["variance"],
+                    w["interpolated"],
                     seen,
-                    r0,
-                    c0,
+                    0,
+                    0,
                     max_gap,
                     res,
                     self.params.interpolation_variance_gain,
                 )
             )
+        self.store_window(int(r0), int(c0), w)
         return stats
 
     # ------------------------------------------------------------------ files
@@ -372,6 +432,10 @@ class ElevationMap:
         return write_layers_geotiff(
             path, layers, self.resolution_m, self.origin_m, self.crs, self.T_geo_map
         )
+
+
+def _attribute(layer: str) -> str:
+    return "_disagree" if layer == "disagree" else layer
 
 
 def pose_height_variance(

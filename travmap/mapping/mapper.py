@@ -22,6 +22,7 @@ import numpy as np
 from travmap.frames import Georeference, invert
 from travmap.mapping.elevation import ElevationMap, FuseStats
 from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
+from travmap.mapping.tiles import map_from_config
 from travmap.sensing.camera import CameraModel, project_depth
 from travmap.sensing.frame import Frame
 
@@ -60,6 +61,7 @@ class MapperStats:
     ignored_reasons: dict[str, int] = field(default_factory=dict)  # frames left out, by reason
     rejected_messages: dict[str, int] = field(default_factory=dict)  # "topic: why" -> count
     odometry_jumps: int = 0
+    frames_dropped_from_refusion: int = 0  # older frames a capped re-fusion left out
 
 
 class Mapper:
@@ -67,7 +69,7 @@ class Mapper:
 
     def __init__(self, config, history_frames: int = 400):
         self.config = config
-        self.map = ElevationMap.from_config(config)
+        self.map = map_from_config(config)
         geo = Georeference.from_config(config.georeference)
         self.smoother = PoseSmoother(
             SmootherParams.from_config(config), geo.T_geo_map, geo.gravity_direction_map
@@ -86,6 +88,7 @@ class Mapper:
         self._kf_angle = math.radians(m.keyframe_angle_deg)
         self._refuse_t = m.refuse_translation_m
         self._refuse_r = math.radians(m.refuse_rotation_deg)
+        self._refuse_max = m.refuse_max_frames
         self._max_speed = m.odometry_max_speed_m_s
         self._max_turn_rate = math.radians(m.odometry_max_turn_rate_deg_s)
         self._odometry_offset = np.eye(4)  # re-basing after rejected odometry jumps
@@ -306,18 +309,16 @@ class Mapper:
         c0 = min(f.window[2] for f in affected)
         c1 = max(f.window[3] for f in affected)
         m = self.map
-        m.elevation[r0:r1, c0:c1] = np.nan
-        m.variance[r0:r1, c0:c1] = np.inf
-        m.count[r0:r1, c0:c1] = 0
-        m.last_update[r0:r1, c0:c1] = np.nan
-        m.interpolated[r0:r1, c0:c1] = False
-        m._disagree[r0:r1, c0:c1] = 0
-        region = np.zeros(m.shape, dtype=bool)
-        region[r0:r1, c0:c1] = True
-        for f in self.history:
-            fr0, fr1, fc0, fc1 = f.window
-            if fr1 <= r0 or fr0 >= r1 or fc1 <= c0 or fc0 >= c1:
-                continue
+        m.clear_window(r0, r1, c0, c1)
+        overlapping = [
+            f
+            for f in self.history
+            if not (
+                f.window[1] <= r0 or f.window[0] >= r1 or f.window[3] <= c0 or f.window[2] >= c1
+            )
+        ]
+        self.stats.frames_dropped_from_refusion += max(len(overlapping) - self._refuse_max, 0)
+        for f in overlapping[-self._refuse_max :]:
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             cov = self.smoother.marginal(f.keyframe)
             points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
@@ -328,7 +329,7 @@ class Mapper:
             if keep.any():
                 m.fuse_points(points[keep], variance[keep], T, cov, f.time_s)
             self.stats.frames_refused += 1
-        for kf in self.smoother.keyframes:
+        for kf in self.smoother.active_keyframes():
             if kf.fused_pose is not None:
                 kf.fused_pose = self.smoother.estimate[kf.key].copy()
         self.stats.refusions += 1

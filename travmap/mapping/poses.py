@@ -55,6 +55,7 @@ class SmootherParams:
     huber_k: float = 1.345
     icp_min_fitness: float = 0.5
     prism_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.6)
+    window_keyframes: int = 300  # estimates read back / watched: the latest this many keyframes
 
     @classmethod
     def from_config(cls, config) -> SmootherParams:
@@ -67,6 +68,7 @@ class SmootherParams:
             inclinometer_sigma_rad=max(math.radians(noise.inclinometer_noise_deg), 1e-4),
             fix_sigma_m=max(noise.fix_noise_m * 1.5, 1e-4),
             prism_offset_m=tuple(noise.prism_offset_m),
+            window_keyframes=config.map.smoother_window_keyframes,
         )
 
 
@@ -319,17 +321,23 @@ class PoseSmoother:
         self._graph = self._g.NonlinearFactorGraph()
         self._values = self._g.Values()
         newest = self._key(len(self.keyframes) - 1)
-        previous = self._matrix(self.isam.calculateEstimate().atPose3(newest))
+        previous = self._matrix(self.isam.calculateEstimatePose3(newest))
         for _ in range(max_extra_iterations):
             self.isam.update()
-            current = self._matrix(self.isam.calculateEstimate().atPose3(newest))
+            current = self._matrix(self.isam.calculateEstimatePose3(newest))
             if np.linalg.norm(current[:3, 3] - previous[:3, 3]) < tolerance_m:
                 break
             previous = current
-        result = self.isam.calculateEstimate()
-        for kf in self.keyframes:
-            self.estimate[kf.key] = self._matrix(result.atPose3(self._key(kf.key)))
+        for kf in self.active_keyframes():
+            self.estimate[kf.key] = self._matrix(
+                self.isam.calculateEstimatePose3(self._key(kf.key))
+            )
         self._marginal_cache = {}
+
+    def active_keyframes(self) -> list:
+        """The latest ``window_keyframes`` keyframes: the ones read back and watched for re-fusion
+        (older ones keep their last estimate; a fix far away barely moves them)."""
+        return self.keyframes[-self.params.window_keyframes :]
 
     def _marginal_or_none(self, index: int) -> np.ndarray | None:
         try:
@@ -363,7 +371,7 @@ class PoseSmoother:
         from travmap.frames import so3_log
 
         moved = []
-        for kf in self.keyframes:
+        for kf in self.active_keyframes():
             if kf.fused_pose is None:
                 continue
             d = invert(kf.fused_pose) @ self.estimate[kf.key]

@@ -1,0 +1,94 @@
+"""The tiled map: the same fusion as the dense map, bit for bit, in bounded memory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from travmap.mapping.elevation import LAYER_NAMES, ElevationMap, MapParams
+from travmap.mapping.tiles import TiledElevationMap
+
+SHAPE = (90, 130)  # rows, cols at 1 cm: 6 x 9 tiles of 16 cells, only 4 held
+PARAMS = MapParams(gate_sigma=3.0, interpolation_max_gap_m=0.03, cell_sigma_floor_m=1e-4)
+
+
+def _frames(n=40, seed=0):
+    """Synthetic frames: patches of noisy points on a wavy surface, scattered over the map."""
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        cx, cy = rng.uniform(0.0, 1.3), rng.uniform(0.0, 0.9)
+        xy = rng.uniform([cx - 0.2, cy - 0.15], [cx + 0.2, cy + 0.15], size=(3000, 2))
+        z = 0.002 * np.sin(20 * xy[:, 0]) + rng.normal(0, 2e-4, len(xy))
+        if k % 7 == 3:
+            z[:200] += 0.05  # outliers the gate must handle the same way
+        pose = np.eye(4)
+        pose[:2, 3] = cx, cy
+        yield np.column_stack([xy, z]), np.full(len(xy), 4e-8), pose, np.eye(6) * 1e-8, 0.1 * k
+
+
+def _pair(tmp_path):
+    dense = ElevationMap(0.01, SHAPE, (0.0, 0.0), PARAMS)
+    tiled = TiledElevationMap(
+        0.01, SHAPE, (0.0, 0.0), PARAMS, tile_cells=16, tiles_in_memory=4, tile_dir=tmp_path
+    )
+    return dense, tiled
+
+
+def test_a_tiled_map_fuses_bit_for_bit_like_the_dense_one(tmp_path):
+    dense, tiled = _pair(tmp_path / "tiles")
+    for points, var, pose, cov, t in _frames():
+        a = dense.fuse_points(points, var, pose, cov, t)
+        b = tiled.fuse_points(points, var, pose, cov, t)
+        assert (a.cells_updated, a.cells_gated, a.cells_interpolated) == (
+            b.cells_updated,
+            b.cells_gated,
+            b.cells_interpolated,
+        )
+        assert tiled.tiles_held <= 4
+    for name in LAYER_NAMES:
+        np.testing.assert_array_equal(tiled.layer(name), dense.layer(name), name)
+    assert tiled.tile_stats.evictions > 0 and tiled.tile_stats.loads > 0
+    assert tiled.known_cells() == int(dense.known.sum())
+
+
+def test_windows_across_tiles_and_beyond_the_map_read_unknown_outside(tmp_path):
+    dense, tiled = _pair(tmp_path / "tiles")
+    for points, var, pose, cov, t in _frames(10):
+        dense.fuse_points(points, var, pose, cov, t)
+        tiled.fuse_points(points, var, pose, cov, t)
+    window = tiled.read("elevation", -5, 40, 100, 140)  # off the top-left and the right edge
+    assert window.shape == (45, 40)
+    assert np.all(np.isnan(window[:5])) and np.all(np.isnan(window[:, 30:]))
+    np.testing.assert_array_equal(window[5:, :30], dense.elevation[:40, 100:130])
+    assert np.all(tiled.read("variance", 80, 100, 0, 10)[10:] == np.inf)
+
+
+def test_clearing_a_window_forgets_it_in_every_tile(tmp_path):
+    _, tiled = _pair(tmp_path / "tiles")
+    for points, var, pose, cov, t in _frames(20):
+        tiled.fuse_points(points, var, pose, cov, t)
+    tiled.clear_window(10, 50, 20, 70)
+    assert np.all(np.isnan(tiled.read("elevation", 10, 50, 20, 70)))
+    assert not tiled.read("count", 10, 50, 20, 70).any()
+
+
+def test_untouched_tiles_are_never_stored_and_save_writes_an_index(tmp_path):
+    import json
+
+    tiled = TiledElevationMap(
+        0.01, (1000, 1000), (0.0, 0.0), PARAMS, tile_cells=64, tiles_in_memory=4
+    )
+    points, var, pose, cov, t = next(_frames(1))
+    tiled.fuse_points(points, var, pose, cov, t)
+    assert 1 <= tiled.tiles_stored <= 4  # a 40 cm x 30 cm patch on a 10 m x 10 m map
+    out = tiled.save(tmp_path / "map_tiles")
+    index = json.loads((out / "index.json").read_text())
+    assert index["format"] == "travmap-elevation-tiles" and index["tile_cells"] == 64
+    assert len(index["tiles"]) == len(list(out.glob("tile_*.npz"))) == tiled.tiles_stored
+
+
+def test_bad_tile_settings_are_refused():
+    with pytest.raises(ValueError, match="tile_cells"):
+        TiledElevationMap(0.01, SHAPE, (0.0, 0.0), tile_cells=4)
+    with pytest.raises(ValueError, match="tiles_in_memory"):
+        TiledElevationMap(0.01, SHAPE, (0.0, 0.0), tiles_in_memory=2)
