@@ -55,6 +55,12 @@ DETOUR_HAZARD_SPAN_M = 0.8
 DETOUR_RUN_IN_M = 0.1
 DETOUR_RUN_OUT_M = 0.35
 DETOUR_REJOIN_M = 0.25
+# Looking around before giving up at a hazard: turn this far left and right of the path (the camera
+# looks along the body x axis), hold each heading for LOOK_FRAMES camera frames.
+LOOK_ANGLE_RAD = math.radians(90.0)  # sideways: the wall beside the robot, where a detour starts
+LOOK_TOLERANCE_RAD = math.radians(3.0)
+LOOK_FRAMES = 2
+LOOK_AGAIN_AFTER_M = 0.1
 
 
 def resolve_model_path(path: Path) -> Path:
@@ -118,6 +124,8 @@ class Session:
         self.path = mission_path(config.sim.mission)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
         self._pending_detour: Advisory | None = None
+        self._look: dict | None = None  # the look-around in progress
+        self._looked_at_m: float | None = None  # where on the route the robot last looked around
         stride = config.features.stride_cells
         m = config.map
         self.stride = stride
@@ -316,10 +324,16 @@ class Session:
     def update_advisory(self, time_s: float, pose: np.ndarray, grid: TraversabilityGrid) -> None:
         p, s, known = self.ahead(pose, grid)
         kind, reason = self.tracker.advise(p, s, known)
-        detour = None
+        detour = look_yaw = None
         if kind == "evade":
             detour, distance = self.plan_detour(pose, grid)
-            if detour is None and distance > self.config.tracker.stop_distance_m:
+            if detour is not None:
+                self._look = None
+            if (
+                detour is None
+                and distance > self.config.tracker.stop_distance_m
+                and self._look is None  # a look-around once begun is finished
+            ):
                 kind = "slow_down"
                 reason += f"; no safe detour mapped yet, the hazard is {distance:.2f} m ahead"
             elif detour is not None:
@@ -330,7 +344,12 @@ class Session:
                 rest = polyline.after(self.route, s_resume)
                 self.route = np.vstack([pose[None, :2], np.asarray(points), rest])
             else:
-                reason += "; no safe detour in the mapped corridor: stopping here"
+                look_yaw = self._look_around(pose)
+                if look_yaw is not None:
+                    kind = "look"
+                    reason += "; no safe detour mapped yet: turning to map beside the path"
+                else:
+                    reason += "; no safe detour in the mapped corridor: stopping here"
         if kind != self._advisory.kind.value:
             entry = {
                 "time_s": time_s,
@@ -344,7 +363,35 @@ class Session:
             if len(self.advisories) > ADVISORIES_KEPT:
                 del self.advisories[: len(self.advisories) - ADVISORIES_KEPT]
             self._log_json("/travmap/advisory", time_s, entry, "travmap.Advisory")
-        self._advisory = Advisory(AdvisoryKind(kind), reason)
+        self._advisory = Advisory(
+            AdvisoryKind(kind), reason, look_yaw_rad=look_yaw if kind == "look" else None
+        )
+
+    def _look_around(self, pose: np.ndarray) -> float | None:
+        """Before giving up at a hazard with no mapped detour: the heading to turn to next (left of
+        the path, right of it, back along it, each held for LOOK_FRAMES frames), or None once the
+        robot has looked from here (then it stops)."""
+        s0 = polyline.progress(self.route, pose[:2])
+        if self._look is None:
+            if self._looked_at_m is not None and abs(s0 - self._looked_at_m) < LOOK_AGAIN_AFTER_M:
+                return None
+            _, heading = polyline.points_at(self.route, [s0])
+            h = float(heading[0])
+            self._look = {"targets": [h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h], "at_frame": None}
+        look = self._look
+        target = look["targets"][0]
+        err = math.atan2(math.sin(pose[2] - target), math.cos(pose[2] - target))
+        if abs(err) <= LOOK_TOLERANCE_RAD:
+            if look["at_frame"] is None:
+                look["at_frame"] = self.stats.frames
+            elif self.stats.frames - look["at_frame"] >= LOOK_FRAMES:
+                look["targets"].pop(0)
+                look["at_frame"] = None
+                if not look["targets"]:
+                    self._look, self._looked_at_m = None, s0
+                    return None
+                target = look["targets"][0]
+        return target
 
     def advise(self, t_s: float, pose: np.ndarray) -> Advisory:
         """The mission controller's hook: the current advisory (a detour is handed over once)."""
@@ -391,7 +438,11 @@ class Session:
                 continue
             samples, _ = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             q = grid.query_points(samples[1:])
-            if q.known.all() and np.all(q.p_dropoff <= thr):
+            # Mapped and safe within the lookahead; beyond it, nothing known to be unsafe (the rest
+            # is checked as the robot gets there, as on the planned path: unknown slows it down).
+            near = np.arange(1, len(samples)) * res <= self.config.tracker.lookahead_m
+            safe = q.known & (q.p_dropoff <= thr)
+            if np.all(safe[near]) and not np.any(q.known[~near] & (q.p_dropoff[~near] > thr)):
                 return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
         return None, distance
 
@@ -655,7 +706,7 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
         ax.plot(t, col("predicted_s_a"), "-", color="tab:orange", lw=1, label="map prediction")
         if any(e["true_s_a"] is not None for e in session.timeline):
             ax.plot(t, col("true_s_a"), "-", color="k", lw=0.6, alpha=0.6, label="true S_A")
-    colors = {"slow_down": "gold", "stop": "red", "evade": "magenta"}
+    colors = {"slow_down": "gold", "stop": "red", "evade": "magenta", "look": "cyan"}
     for i, a in enumerate(session.advisories):
         if a["kind"] == "none":
             continue
@@ -668,7 +719,7 @@ def _figures(session: Session, grid: TraversabilityGrid, out_dir: Path) -> list[
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("S_A")
-    ax.set_title("tracked adhesion (bands: slow-down yellow, stop red, evade magenta)")
+    ax.set_title("tracked adhesion (bands: slow-down yellow, stop red, evade magenta, look cyan)")
     ax.legend(fontsize=7, loc="upper left")
     fig.tight_layout()
     save(fig, "timeline.png")

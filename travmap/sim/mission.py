@@ -51,6 +51,7 @@ class AdvisoryKind(StrEnum):
     SLOW_DOWN = "slow_down"
     STOP = "stop"
     EVADE = "evade"
+    LOOK = "look"  # hold position and turn the body (and the camera) to look_yaw_rad
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,14 @@ class Advisory:
     An EVADE with ``detour_m`` (waypoints (K, 2), map frame) drives through them and
     then on along the rest of the path; without one the controller skips the rest of
     the current segment, or, on the last segment, stops for good (the path is blocked).
+    A LOOK holds the position and turns the body to ``look_yaw_rad``, so the camera
+    maps the wall beside the path before a detour is planned.
     """
 
     kind: AdvisoryKind = AdvisoryKind.NONE
     reason: str = ""
     detour_m: tuple[tuple[float, float], ...] | None = None
+    look_yaw_rad: float | None = None  # LOOK: the heading to turn to (map frame)
 
 
 NO_ADVISORY = Advisory()
@@ -164,6 +168,11 @@ class PathController:
         if advisory.kind == AdvisoryKind.STOP:
             st.stopped_s += dt_s
             return 0.0, 0.0, 0.0
+        if advisory.kind == AdvisoryKind.LOOK and advisory.look_yaw_rad is not None:
+            st.stopped_s += dt_s
+            err = advisory.look_yaw_rad - pose[2]
+            err = math.atan2(math.sin(err), math.cos(err))
+            return 0.0, 0.0, float(np.clip(self.heading_gain * err, -0.5, 0.5))
         speed = self.slow_speed if advisory.kind == AdvisoryKind.SLOW_DOWN else self.speed
         speed = min(speed, dist / max(dt_s, 1e-6))
         heading = math.atan2(delta[1], delta[0])
