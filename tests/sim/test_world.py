@@ -98,6 +98,16 @@ def test_controller_obeys_stop_and_slow_down_advisories():
     assert ctrl.command(0.0, pose, 0.05) == (0.0, 0.0, 0.0)
 
 
+def test_controller_turns_on_the_spot_for_a_look():
+    path = np.array([[0.0, 0.0], [0.0, 1.0]])
+    look = Advisory(AdvisoryKind.LOOK, "look left", look_yaw_rad=math.pi)
+    ctrl = PathController(path, 0.05, 0.02, advise=lambda t, pose: look, heading_gain=1.5)
+    vx, vy, omega = ctrl.command(0.0, np.array([0.0, 0.2, math.pi / 2]), 0.05)
+    assert (vx, vy) == (0.0, 0.0) and omega == pytest.approx(0.5)  # gain x 90 deg, clipped
+    vx, vy, omega = ctrl.command(0.0, np.array([0.0, 0.2, math.pi - 0.1]), 0.05)
+    assert (vx, vy) == (0.0, 0.0) and omega == pytest.approx(0.15)
+
+
 def test_lawnmower_path():
     cfg = config_from_dict(
         {
