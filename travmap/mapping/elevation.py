@@ -140,8 +140,9 @@ class ElevationMap:
             setattr(self, _attribute(name), np.full(self.shape, fill, dtype=dtype))
 
     @classmethod
-    def from_config(cls, config) -> ElevationMap:
-        """The map a :class:`travmap.config.Config` describes (map section and georeference)."""
+    def from_config(cls, config, **extra) -> ElevationMap:
+        """The map a :class:`travmap.config.Config` describes (map section and georeference);
+        ``extra``: the settings of a subclass."""
         m = config.map
         return cls(
             m.resolution_m,
@@ -150,6 +151,7 @@ class ElevationMap:
             MapParams.from_config(m),
             config.georeference.crs,
             config.georeference.transform,
+            **extra,
         )
 
     # ------------------------------------------------------------------ geometry

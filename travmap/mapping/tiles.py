@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.errors import TravmapError
-from travmap.mapping.elevation import LAYER_NAMES, STORED_LAYERS, ElevationMap, MapParams
+from travmap.mapping.elevation import LAYER_NAMES, STORED_LAYERS, ElevationMap
 
 TILE_FORMAT = "travmap-elevation-tiles"
 TILE_FORMAT_VERSION = 1
@@ -72,16 +72,8 @@ class TiledElevationMap(ElevationMap):
     @classmethod
     def from_config(cls, config) -> TiledElevationMap:
         m = config.map
-        return cls(
-            m.resolution_m,
-            m.shape,
-            tuple(m.origin_m),
-            MapParams.from_config(m),
-            config.georeference.crs,
-            config.georeference.transform,
-            tile_cells=m.tile_cells,
-            tiles_in_memory=m.tiles_in_memory,
-            tile_dir=m.tile_dir,
+        return super().from_config(
+            config, tile_cells=m.tile_cells, tiles_in_memory=m.tiles_in_memory, tile_dir=m.tile_dir
         )
 
     # ------------------------------------------------------------------ tiles
