@@ -598,6 +598,12 @@ class FeatureConfig(_Section):
     chunk_centers: int = Field(
         256, ge=1, description="Centres processed per vectorized chunk (bounds memory)."
     )
+    threads: int = Field(
+        0,
+        ge=0,
+        description="Threads the chunks run on (0: one per CPU core); the features do not "
+        "depend on it.",
+    )
 
 
 class ModelConfig(_Section):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -138,6 +139,7 @@ class Session:
             for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff")
         }
         self.kernel = kernel_from_config(config.features, config.robot, m.resolution_m)
+        self._feature_threads = config.features.threads or _cpu_cores()
         self.publisher = GridPublisher()
         self.tracker = AdhesionTracker(
             config.tracker, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above
@@ -241,6 +243,7 @@ class Session:
             level=level,
             min_coverage=self.config.features.min_coverage,
             chunk_centers=self.config.features.chunk_centers,
+            threads=self._feature_threads,
         )
         X = np.column_stack(
             [grid.values, np.degrees(grid.slope_rad), np.full(len(cells), self.inclination_deg)]
@@ -584,6 +587,13 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     written += _figures(session, grid, out_dir)
     report["written"] = [str(p) for p in written]
     return report
+
+
+def _cpu_cores() -> int:
+    """CPU cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def _json_safe(value):

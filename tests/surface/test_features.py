@@ -130,12 +130,14 @@ def test_reproducible_monte_carlo():
     np.testing.assert_array_equal(a.std, b.std)
 
 
-def test_chunking_does_not_change_results():
+def test_chunking_and_threads_do_not_change_results():
     h = rough_map((60, 60))
     k = ring(0.1, 0.14, 0.01)
     c = grid_centers(h.shape, 3)
+    whole = feature_grid(h, 0.01, k, c).values
+    np.testing.assert_array_equal(feature_grid(h, 0.01, k, c, chunk_centers=7).values, whole)
     np.testing.assert_array_equal(
-        feature_grid(h, 0.01, k, c, chunk_centers=7).values, feature_grid(h, 0.01, k, c).values
+        feature_grid(h, 0.01, k, c, chunk_centers=7, threads=3).values, whole
     )
 
 
@@ -150,6 +152,7 @@ def test_chunking_does_not_change_results():
         ({"centers": np.array([[1, 99]])}, "centers: 1 centre"),
         ({"heights": np.full((30, 30), np.nan)}, "heights has no finite value"),
         ({"variance": np.zeros((3, 3))}, "variance must have the shape"),
+        ({"threads": 0}, "threads must be >= 1"),
     ],
 )
 def test_bad_input_names_the_argument(kwargs, match):

@@ -130,6 +130,7 @@ def feature_grid(
     n_samples: int = 16,
     seed: int = 0,
     chunk_centers: int = 4096,
+    threads: int = 1,
 ) -> FeatureGrid:
     """Features of ``kernel`` placed at each of ``centers`` on ``heights``.
 
@@ -142,7 +143,9 @@ def feature_grid(
     inf/NaN = unknown), the standard deviation of every feature is estimated by
     Monte Carlo: ``n_samples`` maps with independent N(0, variance) noise per
     cell (seeded, so reproducible), features recomputed, per-feature std.
-    Centres are processed ``chunk_centers`` at a time (bounds peak memory).
+    Centres are processed ``chunk_centers`` at a time (bounds peak memory), the
+    chunks on ``threads`` threads (the compiled kernel releases the GIL; every chunk
+    writes its own rows, so the result does not depend on the thread count).
     """
     heights = np.asarray(heights, dtype=np.float64)
     if heights.ndim != 2:
@@ -167,12 +170,16 @@ def feature_grid(
     index = KernelIndex.from_kernel(kernel)
     heights = np.ascontiguousarray(heights)
 
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+
     def run(h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = centers.shape[0]
         values = np.empty((n, N_PARAMETERS))
         coverage = np.empty(n)
         gradient = np.empty((n, 2))
-        for start in range(0, n, chunk_centers):
+
+        def chunk(start: int) -> None:
             stop = min(start + chunk_centers, n)
             _features_kernel(
                 h,
@@ -193,6 +200,16 @@ def feature_grid(
                 coverage[start:stop],
                 gradient[start:stop],
             )
+
+        starts = range(0, n, chunk_centers)
+        if threads == 1 or len(starts) == 1:
+            for start in starts:
+                chunk(start)
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(min(threads, len(starts))) as pool:
+                list(pool.map(chunk, starts))
         return values, coverage, gradient
 
     values, coverage, gradient = run(heights)
