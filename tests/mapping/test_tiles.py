@@ -87,6 +87,17 @@ def test_untouched_tiles_are_never_stored_and_save_writes_an_index(tmp_path):
     assert len(index["tiles"]) == len(list(out.glob("tile_*.npz"))) == tiled.tiles_stored
 
 
+def test_a_large_tiled_map_refuses_to_assemble_a_whole_layer():
+    from travmap.errors import TravmapError
+
+    big = TiledElevationMap(0.005, (4000, 10000), (0.0, 0.0), tile_cells=256, tiles_in_memory=4)
+    with pytest.raises(TravmapError, match="does not fit in memory; use read"):
+        big.layer("elevation")
+    assert big.read("elevation", 0, 10, 0, 10).shape == (10, 10)
+    picture, step = big.overview("elevation")
+    assert step == 4 and picture.shape == (1000, 2500) and np.isnan(picture).all()
+
+
 def test_bad_tile_settings_are_refused():
     with pytest.raises(ValueError, match="tile_cells"):
         TiledElevationMap(0.01, SHAPE, (0.0, 0.0), tile_cells=4)

@@ -28,6 +28,7 @@ from travmap.mapping.elevation import LAYER_NAMES, STORED_LAYERS, ElevationMap
 
 TILE_FORMAT = "travmap-elevation-tiles"
 TILE_FORMAT_VERSION = 1
+WHOLE_LAYER_MAX_CELLS = 16_000_000  # layer() assembles the whole map only up to this size
 
 
 @dataclass
@@ -199,6 +200,11 @@ class TiledElevationMap(ElevationMap):
         """The whole layer as one array: for small maps and tests (a large wall does not fit)."""
         if name not in LAYER_NAMES:
             raise KeyError(f"no layer {name!r}; layers: {', '.join(LAYER_NAMES)}")
+        if self.shape[0] * self.shape[1] > WHOLE_LAYER_MAX_CELLS:
+            raise TravmapError(
+                f"the whole {name} layer of a {self.shape[0]} x {self.shape[1]}-cell tiled map "
+                "does not fit in memory; use read() for a window or overview() for a picture"
+            )
         return self.read(name, 0, self.shape[0], 0, self.shape[1])
 
     def __getattr__(self, name: str):
