@@ -12,7 +12,8 @@ does for it, plus the messages since the previous frame), the rate that allows, 
 the smoother's keyframe count. Then the growth of the RSS after warm-up (target < 10 %) and
 the ratio of the last block's p50 to the first block's after warm-up (target: flat, about 1).
 
-    python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--json FILE]
+    python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--camera 240x180]
+                         [--json FILE]
 """
 
 from __future__ import annotations
@@ -36,11 +37,13 @@ from travmap.sources import replay_log
 LAP = [[-0.3, 0.4], [-0.3, 1.6], [0.3, 1.6], [0.3, 0.4], [-0.3, 0.4]]
 
 
-def lap_config(repo: Path):
+def lap_config(repo: Path, camera_px: tuple[int, int] | None = None):
     from travmap.config import load_config
 
     base = load_config(repo / "configs" / "default.yaml").model_dump(mode="json")
     base["sim"]["mission"] = {**base["sim"]["mission"], "waypoints_m": LAP}
+    if camera_px is not None:
+        base["camera"]["width_px"], base["camera"]["height_px"] = camera_px
     base["model"]["path"] = str(repo / "data" / "models" / "default.skops")
     return config_from_dict(base, "soak lap")
 
@@ -81,10 +84,18 @@ def main() -> None:
     parser.add_argument("--block", type=int, default=1_000)
     parser.add_argument("--work", type=Path, default=Path("runs/soak"))
     parser.add_argument("--json", type=Path, default=None, help="also write the table as JSON")
+    parser.add_argument(
+        "--camera",
+        type=lambda v: tuple(int(p) for p in v.split("x")),
+        default=None,
+        help="camera size WxH (default: the default config's 480x360); a smaller camera makes the "
+        "soak faster without changing what it watches (growth over time)",
+    )
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
-    config = lap_config(repo)
-    lap_log = args.work / "lap.mcap"
+    config = lap_config(repo, args.camera)
+    name = "lap" if args.camera is None else f"lap_{args.camera[0]}x{args.camera[1]}"
+    lap_log = args.work / f"{name}.mcap"
     if not lap_log.exists():
         record_lap(config, lap_log)
     events, lap_s = load_lap(lap_log)
