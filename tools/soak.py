@@ -13,7 +13,10 @@ the smoother's keyframe count. Then the growth of the RSS after warm-up (target 
 the ratio of the last block's p50 to the first block's after warm-up (target: flat, about 1).
 
     python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--camera 240x180]
-                         [--json FILE]
+                         [--corridor-width-m 0.8] [--predict-ahead-m 0.6] [--json FILE]
+
+The session settings change the work per frame (the ring features of the corridor cells are most
+of it), not what the soak watches: whether memory and latency stay flat over time.
 """
 
 from __future__ import annotations
@@ -37,13 +40,17 @@ from travmap.sources import replay_log
 LAP = [[-0.3, 0.4], [-0.3, 1.6], [0.3, 1.6], [0.3, 0.4], [-0.3, 0.4]]
 
 
-def lap_config(repo: Path, camera_px: tuple[int, int] | None = None):
+def lap_config(repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_m=None):
     from travmap.config import load_config
 
     base = load_config(repo / "configs" / "default.yaml").model_dump(mode="json")
     base["sim"]["mission"] = {**base["sim"]["mission"], "waypoints_m": LAP}
     if camera_px is not None:
         base["camera"]["width_px"], base["camera"]["height_px"] = camera_px
+    if corridor_width_m is not None:
+        base["session"]["corridor_width_m"] = corridor_width_m
+    if predict_ahead_m is not None:
+        base["session"]["predict_ahead_m"] = predict_ahead_m
     base["model"]["path"] = str(repo / "data" / "models" / "default.skops")
     return config_from_dict(base, "soak lap")
 
@@ -91,9 +98,11 @@ def main() -> None:
         help="camera size WxH (default: the default config's 480x360); a smaller camera makes the "
         "soak faster without changing what it watches (growth over time)",
     )
+    parser.add_argument("--corridor-width-m", type=float, default=None, help="session setting")
+    parser.add_argument("--predict-ahead-m", type=float, default=None, help="session setting")
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
-    config = lap_config(repo, args.camera)
+    config = lap_config(repo, args.camera, args.corridor_width_m, args.predict_ahead_m)
     name = "lap" if args.camera is None else f"lap_{args.camera[0]}x{args.camera[1]}"
     lap_log = args.work / f"{name}.mcap"
     if not lap_log.exists():
