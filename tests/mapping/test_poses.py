@@ -88,3 +88,26 @@ def test_low_fitness_registrations_are_rejected():
     assert not s.add_registration(0, 1, planar_pose(0.05, 0, 0), np.eye(6) * 1e4, fitness=0.1)
     assert s.add_registration(0, 1, planar_pose(0.05, 0, 0), np.eye(6) * 1e4, fitness=0.9)
     assert s.stats.icp_rejected == 1 and s.stats.icp_used == 1
+
+
+def test_a_long_drive_keeps_a_bounded_graph_and_the_same_trajectory():
+    """Past 2 x window_keyframes the graph is rebuilt on its latest window (marginal prior): the
+    estimates stay those of the full graph, and the graph stops growing."""
+    truth = [planar_pose(0.002 * k, 0.05 * k, math.pi / 2) for k in range(70)]
+    odometry = [T.copy() for T in truth]
+    for T in odometry[30:]:
+        T[0, 3] += 0.01  # an odometry error the fixes correct
+    fixes = [fix_of(T) if k % 3 == 0 else None for k, T in enumerate(truth)]
+    full = smoother()
+    drive(full, truth, odometry, fixes)
+    windowed = PoseSmoother(
+        SmootherParams(window_keyframes=10), GEO.T_geo_map, GEO.gravity_direction_map
+    )
+    drive(windowed, truth, odometry, fixes)
+    assert windowed.stats.rebases >= 2
+    assert windowed.isam.size() <= 2 * 10 + 1 < full.isam.size()
+    for k in (5, 35, 69):
+        np.testing.assert_allclose(windowed.estimate[k][:3, 3], full.estimate[k][:3, 3], atol=2e-3)
+        assert np.all(np.isfinite(windowed.marginal(k)))  # frozen for dropped keyframes
+    err = np.linalg.norm(windowed.estimate[69][:3, 3] - truth[69][:3, 3])
+    assert err < 0.005

@@ -95,6 +95,7 @@ class SmootherStats:
     icp_used: int = 0
     icp_rejected: int = 0
     inclinometer: int = 0
+    rebases: int = 0  # rebuilds of the graph on its latest window
 
 
 class PoseSmoother:
@@ -107,9 +108,14 @@ class PoseSmoother:
         self.params = params
         self.T_map_geo = invert(np.asarray(T_geo_map, dtype=float))
         self.gravity_map = np.asarray(gravity_map, dtype=float) / np.linalg.norm(gravity_map)
-        isam_params = gtsam.ISAM2Params()
-        isam_params.setRelinearizeThreshold(0.01)
-        self.isam = gtsam.ISAM2(isam_params)
+        self._isam_params = gtsam.ISAM2Params()
+        self._isam_params.setRelinearizeThreshold(0.01)
+        self.isam = gtsam.ISAM2(self._isam_params)
+        # Bounded graph: past 2 x window_keyframes, iSAM2 is rebuilt on the latest window with the
+        # oldest kept keyframe's marginal as its prior (older keyframes keep their estimate).
+        self._base = 0  # oldest keyframe in the graph
+        self._factors: list[tuple[int, object]] = []  # (oldest keyframe it touches, factor)
+        self._frozen_marginals: dict[int, np.ndarray] = {}  # of keyframes dropped from the graph
         self.keyframes: list[Keyframe] = []
         self.estimate: dict[int, np.ndarray] = {}
         self.stats = SmootherStats()
@@ -136,6 +142,36 @@ class PoseSmoother:
     def _key(self, index: int) -> int:
         return self._g.symbol_shorthand.X(index)
 
+    def _add_factor(self, factor) -> None:
+        """A factor for the next update, remembered for a rebuild of the graph."""
+        self._graph.add(factor)
+        oldest = min(self._g.Symbol(k).index() for k in factor.keys())
+        self._factors.append((oldest, factor))
+
+    def _rebase(self, new_base: int) -> None:
+        """Rebuild iSAM2 on keyframes [new_base, n): their factors, their current estimates, and a
+        Gaussian prior on new_base from its marginal (the information of what is dropped)."""
+        g = self._g
+        for i in range(self._base, new_base):
+            self._frozen_marginals[i] = self.marginal(i)
+        prior = g.PriorFactorPose3(
+            self._key(new_base),
+            self._pose3(self.estimate[new_base]),
+            g.noiseModel.Gaussian.Covariance(self.marginal(new_base)),
+        )
+        self._factors = [(new_base, prior)] + [(i, f) for i, f in self._factors if i >= new_base]
+        graph = g.NonlinearFactorGraph()
+        for _, f in self._factors:
+            graph.add(f)
+        values = g.Values()
+        for i in range(new_base, len(self.keyframes)):
+            values.insert(self._key(i), self._pose3(self.estimate[i]))
+        self.isam = g.ISAM2(self._isam_params)
+        self.isam.update(graph, values)
+        self._base = new_base
+        self._marginal_cache = {}
+        self.stats.rebases += 1
+
     # --------------------------------------------------------------- factors
 
     def add_keyframe(
@@ -147,7 +183,7 @@ class PoseSmoother:
         key = self._key(index)
         if index == 0:
             initial = odometry_pose
-            self._graph.add(
+            self._add_factor(
                 g.PriorFactorPose3(
                     key,
                     self._pose3(initial),
@@ -171,7 +207,7 @@ class PoseSmoother:
                     p.wall_plane_sigma_m,
                 ]
             )
-            self._graph.add(
+            self._add_factor(
                 g.BetweenFactorPose3(
                     self._key(index - 1),
                     key,
@@ -208,7 +244,7 @@ class PoseSmoother:
         noise = g.noiseModel.Diagonal.Sigmas(
             np.array([p.wall_tilt_sigma_rad] * 3 + [p.wall_height_sigma_m])
         )
-        self._graph.add(g.CustomFactor(noise, [key], error))
+        self._add_factor(g.CustomFactor(noise, [key], error))
 
     def _add_inclinometer(self, key: int, gravity_body: np.ndarray) -> None:
         g = self._g
@@ -224,7 +260,7 @@ class PoseSmoother:
             return predicted - measured
 
         noise = g.noiseModel.Isotropic.Sigma(3, self.params.inclinometer_sigma_rad)
-        self._graph.add(g.CustomFactor(noise, [key], error))
+        self._add_factor(g.CustomFactor(noise, [key], error))
         self.stats.inclinometer += 1
 
     def add_fix(self, position_geo_m: np.ndarray) -> bool:
@@ -290,7 +326,7 @@ class PoseSmoother:
             return R @ lever + pose.translation() - measured
 
         noise = self._robust(g.noiseModel.Isotropic.Sigma(3, self.params.fix_sigma_m))
-        self._graph.add(g.CustomFactor(noise, [self._key(index)], error))
+        self._add_factor(g.CustomFactor(noise, [self._key(index)], error))
         self.stats.fixes_used += 1
 
     def add_registration(
@@ -303,7 +339,7 @@ class PoseSmoother:
             return False
         info = 0.5 * (information + information.T) + np.eye(6) * 1e-3  # keep it positive definite
         noise = self._robust(g.noiseModel.Gaussian.Information(info))
-        self._graph.add(
+        self._add_factor(
             g.BetweenFactorPose3(self._key(index_a), self._key(index_b), self._pose3(T_a_b), noise)
         )
         self.stats.icp_used += 1
@@ -333,6 +369,9 @@ class PoseSmoother:
                 self.isam.calculateEstimatePose3(self._key(kf.key))
             )
         self._marginal_cache = {}
+        window = self.params.window_keyframes
+        if len(self.keyframes) - self._base > 2 * window:
+            self._rebase(len(self.keyframes) - window)
 
     def active_keyframes(self) -> list:
         """The latest ``window_keyframes`` keyframes: the ones read back and watched for re-fusion
@@ -346,6 +385,8 @@ class PoseSmoother:
             return None
 
     def marginal(self, index: int) -> np.ndarray:
+        if index < self._base:
+            return self._frozen_marginals[index]
         if index not in self._marginal_cache:
             self._marginal_cache[index] = np.asarray(self.isam.marginalCovariance(self._key(index)))
         return self._marginal_cache[index]
