@@ -151,7 +151,6 @@ class Session:
         self.along_path = AlongPathError()  # predicted against actual S_A over every measurement
         self.advisories: list[dict] = []  # the latest ADVISORIES_KEPT changes; counted all along
         self.advisory_counts: dict[str, int] = {}
-        self.path_log: list[dict] = []
         self.drop_offs: list[dict] = []
         self._advisory = Advisory()
         self._writer = None
