@@ -129,12 +129,17 @@ def _serve_in_background(publisher, cfg):
     return server
 
 
-def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> None:
+def _printed_for_scripts(data: dict, quiet_line: str, quiet: bool, as_json: bool) -> bool:
+    """--json prints ``data``, --quiet prints ``quiet_line``; True when one of them did."""
     if as_json:
-        typer.echo(json.dumps(report, indent=2))
-        return
-    if quiet:
-        typer.echo(str(out_dir))
+        typer.echo(json.dumps(data, indent=2))
+    elif quiet:
+        typer.echo(quiet_line)
+    return as_json or quiet
+
+
+def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> None:
+    if _printed_for_scripts(report, str(out_dir), quiet, as_json):
         return
     from rich.table import Table
 
@@ -416,11 +421,7 @@ def dataset(
         "runs": len(meta["runs"]),
         "class_counts": meta["class_counts"],
     }
-    if as_json:
-        typer.echo(json.dumps(summary, indent=2))
-        return
-    if quiet:
-        typer.echo(str(out))
+    if _printed_for_scripts(summary, str(out), quiet, as_json):
         return
     from rich.table import Table
 
@@ -471,11 +472,7 @@ def train(
         bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
     save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics))
-    if as_json:
-        typer.echo(json.dumps(metrics, indent=2))
-    elif quiet:
-        typer.echo(str(out))
-    else:
+    if not _printed_for_scripts(metrics, str(out), quiet, as_json):
         _print_metrics(metrics)
         console.print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
 

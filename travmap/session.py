@@ -565,6 +565,9 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
                 for k, v in vars(session.mapper.smoother.stats).items()
                 if isinstance(v, int | float)
             },
+            "refusions": session.mapper.stats.refusions,
+            "frames_refused": session.mapper.stats.frames_refused,
+            "frames_dropped_from_refusion": session.mapper.stats.frames_dropped_from_refusion,
         },
         "inputs_left_out": {
             "frames_by_reason": dict(session.mapper.stats.ignored_reasons),

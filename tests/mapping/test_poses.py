@@ -108,6 +108,8 @@ def test_a_long_drive_keeps_a_bounded_graph_and_the_same_trajectory():
     assert windowed.isam.size() <= 2 * 10 + 1 < full.isam.size()
     for k in (5, 35, 69):
         np.testing.assert_allclose(windowed.estimate[k][:3, 3], full.estimate[k][:3, 3], atol=2e-3)
-        assert np.all(np.isfinite(windowed.marginal(k)))  # frozen for dropped keyframes
+    assert np.all(np.isfinite(windowed.marginal(windowed._base - 1)))  # frozen when just dropped
+    assert windowed.marginal_or_none(5) is None  # long dropped: not kept (bounded memory)
+    assert len(windowed._frozen_marginals) <= 10
     err = np.linalg.norm(windowed.estimate[69][:3, 3] - truth[69][:3, 3])
     assert err < 0.005

@@ -319,8 +319,11 @@ class Mapper:
         ]
         self.stats.frames_dropped_from_refusion += max(len(overlapping) - self._refuse_max, 0)
         for f in overlapping[-self._refuse_max :]:
+            cov = self.smoother.marginal_or_none(f.keyframe)
+            if cov is None:  # its keyframe left the smoother long ago
+                self.stats.frames_dropped_from_refusion += 1
+                continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
-            cov = self.smoother.marginal(f.keyframe)
             points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
             cells = m.cells_of(points[:, :2])
             keep = (

@@ -152,8 +152,12 @@ class PoseSmoother:
         """Rebuild iSAM2 on keyframes [new_base, n): their factors, their current estimates, and a
         Gaussian prior on new_base from its marginal (the information of what is dropped)."""
         g = self._g
-        for i in range(self._base, new_base):
+        window = self.params.window_keyframes
+        for i in range(max(self._base, new_base - window), new_base):
             self._frozen_marginals[i] = self.marginal(i)
+        # Only the latest dropped ones can still be asked for (frames stored for a re-fusion).
+        for i in [i for i in self._frozen_marginals if i < new_base - window]:
+            del self._frozen_marginals[i]
         prior = g.PriorFactorPose3(
             self._key(new_base),
             self._pose3(self.estimate[new_base]),
@@ -281,7 +285,7 @@ class PoseSmoother:
         lever = np.asarray(self.params.prism_offset_m, dtype=float)
         T = self.estimate[index]
         predicted = T[:3, :3] @ lever + T[:3, 3]
-        cov = self._marginal_or_none(index)
+        cov = self.marginal_or_none(index)
         spread = self.params.fix_sigma_m**2
         if cov is not None:
             J = np.hstack([-T[:3, :3] @ skew(lever), T[:3, :3]])
@@ -378,7 +382,7 @@ class PoseSmoother:
         (older ones keep their last estimate; a fix far away barely moves them)."""
         return self.keyframes[-self.params.window_keyframes :]
 
-    def _marginal_or_none(self, index: int) -> np.ndarray | None:
+    def marginal_or_none(self, index: int) -> np.ndarray | None:
         try:
             return self.marginal(index)
         except (RuntimeError, IndexError):  # a keyframe not yet in the Bayes tree
@@ -386,6 +390,8 @@ class PoseSmoother:
 
     def marginal(self, index: int) -> np.ndarray:
         if index < self._base:
+            if index not in self._frozen_marginals:
+                raise IndexError(f"keyframe {index} is too old: its marginal is no longer kept")
             return self._frozen_marginals[index]
         if index not in self._marginal_cache:
             self._marginal_cache[index] = np.asarray(self.isam.marginalCovariance(self._key(index)))
