@@ -124,3 +124,24 @@ def test_lawnmower_path():
     np.testing.assert_allclose(
         path, [[-0.4, 0.5], [-0.4, 1.5], [0.0, 1.5], [0.0, 0.5], [0.4, 0.5], [0.4, 1.5]]
     )
+
+
+def test_a_tethered_robot_is_held_where_the_untethered_one_drops_off():
+    # 3 mm of sub-grid roughness everywhere: the pump saturates and the seal cannot hold
+    hopeless = smooth_wall(sq_sub=3e-3)
+    tethered = CFG.model_copy(update={"sim": CFG.sim.model_copy(update={"tethered": True})})
+    with World(hopeless, CFG) as free:
+        free.reset(0.0, 0.6, math.pi / 2)
+        free.advance(2.0)
+        assert free.drop_off is not None and free.rope_holds == 0
+    with World(hopeless, tethered) as roped:
+        roped.reset(0.0, 0.6, math.pi / 2)
+        roped.advance(2.0)
+        assert roped.drop_off is None
+        assert bool(roped.adhesion.drop_off[0]), "the model still says the seal cannot hold"
+        assert roped.rope_holds > 0
+        pose = roped.planar_pose()
+        assert np.hypot(pose[0], pose[1] - 0.6) < 0.005  # held like on a sound wall
+        roped.command(0.05, 0.0, 0.0)
+        roped.advance(3.0)
+        assert roped.drop_off is None and roped.planar_pose()[1] > 0.65  # and it still drives

@@ -206,6 +206,7 @@ class MissionSummary:
     message_counts: dict[str, int] | None = None
     blocked: bool = False
     detours: int = 0
+    rope_holds: int = 0  # tethered: adhesion steps at which the rope held a robot that fell
 
     @property
     def real_time_factor(self) -> float:
@@ -470,6 +471,7 @@ def run_mission(
             drop_off=world.drop_off.as_dict() if world.drop_off else None,
             render_time_s=render_time,
             advisories=advisories,
+            rope_holds=world.rope_holds,
         )
     finally:
         world.close()

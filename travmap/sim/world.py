@@ -28,6 +28,14 @@ A drop-off is a physical event. It is recorded when the dynamics show it
 it tips), or when the quasi-static model's drop-off condition (slip, detach, or
 wheel lift-off with climbing impossible) holds for ``dropoff_persistence_s``:
 the rigid-body dynamics cannot show a seal peeling off by themselves.
+
+Tethered (``sim.tethered``): the robot hangs on a safety-rope rig, as when data
+are collected on a wall that could throw it off. The rig holds the chassis with
+the suction of a sound wall (the setpoint underpressure on every chamber, applied
+at the chambers' centroid) whatever the surface does to the seal; the adhesion
+model still runs at every adhesion step (:attr:`World.adhesion`), its drop-off
+conditions are counted in :attr:`World.rope_holds` instead of ending the
+mission, and :attr:`World.drop_off` stays None.
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ from travmap.adhesion.physics import (
     AdhesionResult,
     PreparedWall,
     evaluate,
+    evaluate_uniform_gaps,
     prepare_wall,
 )
 from travmap.frames import Georeference
@@ -50,6 +59,7 @@ from travmap.sim.surfaces import Wall, downsample_mean
 SLIDE_THRESHOLD_M = 0.03
 TIP_THRESHOLD_RAD = math.radians(20.0)
 LIFT_THRESHOLD_M = 0.05
+SOUND_WALL_GAP_M = 50e-6  # the "smooth" reference scenario of specs/adhesion_model.md 5.12
 
 
 @dataclass
@@ -133,6 +143,8 @@ class World:
         self._unexpected_downhill_m = 0.0
         self.drop_off: DropOffEvent | None = None
         self.n_adhesion_evaluations = 0
+        self.rope_holds = 0  # tethered: adhesion steps at which the rope held a robot that fell
+        self._rope_suction = self._sound_wall_suction() if self.sim.tethered else None
 
     # ------------------------------------------------------------------ construction
 
@@ -413,9 +425,25 @@ class World:
         )
         self.n_adhesion_evaluations += 1
         self.adhesion = result
+        if self._rope_suction is not None:
+            self._suction = self._rope_suction
+            return
         suction = float(result.f_chamber[0])
         point = result.moment_chamber[0] / suction if suction > 1.0 else np.zeros(2)
         self._suction = (suction, np.clip(point, -0.4, 0.4), float(result.n_seal[0]))
+
+    def _sound_wall_suction(self) -> tuple[float, np.ndarray, float]:
+        """(chamber force N, its point in B (m), seal load N) on a sound wall: every outer seal
+        arc with the smooth reference gap of the adhesion spec (50 um), the regulators at u_set."""
+        n_outer = self.geometry.n_outer_chambers
+        sound = evaluate_uniform_gaps(
+            np.full((1, n_outer), SOUND_WALL_GAP_M),
+            self.geometry,
+            self.config.adhesion,
+            self.inclination_rad,
+        )
+        force = float(sound.f_chamber[0])
+        return force, sound.moment_chamber[0] / force, float(sound.n_seal[0])
 
     def _seal_springs(
         self, pos: np.ndarray, R: np.ndarray, lin: np.ndarray, ang: np.ndarray
@@ -535,6 +563,11 @@ class World:
             self._model_drop_since = None
         if result is None and symptom is None:
             symptom = "off the wall"
+        if symptom is not None and self._rope_suction is not None:
+            self.rope_holds += 1
+            self._model_drop_since = None
+            self._unexpected_downhill_m = 0.0
+            return
         if symptom is not None:
             self.drop_off = DropOffEvent(
                 self.time_s, tuple(float(v) for v in pose), symptom, causes, s_a
