@@ -81,3 +81,38 @@ def test_one_and_two_dask_workers_give_the_same_rows(tiny_dataset):
     two, _ = generate_dataset(config, workers=2)
     assert one.equals(table)
     assert two.equals(table)
+
+
+def test_a_run_whose_robot_cannot_move_ends_at_the_stall_timeout(tiny_dataset_dict):
+    from travmap.dataset import simulate_run
+
+    stuck = {
+        **tiny_dataset_dict,
+        "dataset": {**tiny_dataset_dict["dataset"], "stall_timeout_s": 2.0},
+        "sim": {"wheel_torque_nm": 0.01},  # the wheels cannot drive a 45 kg robot up a wall
+    }
+    config = config_from_dict(stuck)
+    spec = next(s for s in plan_runs(config) if s.inclination_deg == 90.0 and s.upward)
+    out = simulate_run(config.model_dump(mode="json"), spec)
+    summary = out["summary"]
+    assert summary["stalled"] and not summary["mission_drop_off"]
+    assert 2.0 < summary["sim_time_s"] < 3.0  # not the mission's 1,200 s duration limit
+    assert summary["samples_kept"] == 0 and out["rows"]["s_a"].size == 0
+
+
+def test_runs_are_tethered_so_a_wall_that_throws_the_robot_off_is_still_sampled(
+    tiny_dataset_dict,
+):
+    from travmap.dataset import simulate_run
+
+    config = config_from_dict(tiny_dataset_dict)
+    spec = next(s for s in plan_runs(config) if s.inclination_deg == 90.0)
+    data = config.model_dump(mode="json")
+    data["adhesion"]["subgrid_gap_factor"] = 60.0  # millimetres of sub-grid gap: a hopeless seal
+    out = simulate_run(data, spec)
+    assert not out["summary"]["mission_drop_off"] and out["summary"]["rope_holds"] > 0
+    assert out["summary"]["samples_kept"] == config.dataset.samples_per_run
+    assert (out["rows"]["s_a"] == 1.0).all() and out["rows"]["drop_off"].all()
+    data["dataset"]["tethered"] = False
+    free = simulate_run(data, spec)["summary"]
+    assert free["mission_drop_off"] and free["samples_kept"] < config.dataset.samples_per_run

@@ -783,6 +783,12 @@ class SimConfig(_Section):
         0.25,
         description="A drop-off condition of the adhesion model lasting this long is a drop-off (s).",
     )
+    tethered: bool = Field(
+        False,
+        description="The robot hangs on a safety-rope rig that holds it with a sound wall's suction: "
+        "the adhesion model still runs, but no drop-off ends the mission (for collecting data on "
+        "walls that would throw the robot off; `travmap dataset` runs are tethered).",
+    )
 
 
 class SessionConfig(_Section):
@@ -904,6 +910,17 @@ class DatasetConfig(_Section):
         0.6, description="A sample's features are taken when the robot is this far short of it (m)."
     )
     speed_m_s: PositiveFloat = Field(0.1, description="Driving speed of the runs (m/s).")
+    tethered: bool = Field(
+        True,
+        description="Runs hang on a safety rope (`sim.tethered`): a wall that would throw the robot "
+        "off still gets driven, seen and labelled, so its hazards reach the dataset.",
+    )
+    stall_timeout_s: PositiveFloat = Field(
+        60.0,
+        description="A run ends when the robot has not advanced 1 cm along its path for this long "
+        "(simulated s): a robot that cannot climb records nothing more, so waiting for the "
+        "mission's duration limit only costs time.",
+    )
     workers: int = Field(
         2, ge=0, description="Dask worker processes of the local cluster (0 = run in this process)."
     )

@@ -10,6 +10,12 @@ Sample poses are drawn along and beside the path; when the robot is
 coverage) are computed on the map AS IT IS THEN, which is what the robot knows
 ahead of time. The label is the physics S_A on the TRUE wall at the sample pose.
 
+Runs are tethered (``dataset.tethered``, see ``sim.tethered``): the robot hangs on
+a safety rope, so a wall that would throw it off is still driven, seen and
+labelled (untethered, such walls end their run at the start and their hazards
+never reach the dataset). A run whose robot has not advanced 1 cm for
+``stall_timeout_s`` ends there.
+
 Runs are independent and seeded from (dataset seed, split, run), so the rows do
 not depend on how many workers made them. They run on Dask: a local cluster of
 spawned worker processes by default, or an existing cluster by address.
@@ -55,6 +61,7 @@ FEATURE_UNITS = {
     "inclination_deg": "deg",
 }
 LABEL_COLUMN = "s_a"
+STALL_PROGRESS_M = 0.01  # advancing less than this along the path is not progress
 METADATA_COLUMNS = (
     "split",
     "family",
@@ -163,6 +170,7 @@ def run_config(config: Config, spec: RunSpec) -> Config:
     sim["mission"].update(kind="waypoints", waypoints_m=[start, end], speed_m_s=d.speed_m_s)
     sim["texture_seed"] = spec.texture_seed
     sim["record_stereo"] = False
+    sim["tethered"] = d.tethered
     return config_from_dict(data, f"dataset run {spec.split}/{spec.run}")
 
 
@@ -214,10 +222,13 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     slope = np.full(n, np.nan)
     taken = np.zeros(n, dtype=bool)
     taken_at = np.full(n, np.nan)
+    advanced = {"progress_m": -math.inf, "time_s": 0.0}
 
     def on_frame(frame) -> None:
         mapper.on_frame(frame)
         progress = float(np.dot(frame.T_map_body_true[:2, 3] - start, direction))
+        if progress > advanced["progress_m"] + STALL_PROGRESS_M:
+            advanced.update(progress_m=progress, time_s=frame.time_s)
         due = np.flatnonzero(~taken & (along - d.lookahead_m <= progress))
         if len(due) == 0 or not np.isfinite(mapper.map.elevation).any():
             return
@@ -235,13 +246,16 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         taken[due] = True
         taken_at[due] = progress
 
+    def stalled(time_s: float) -> bool:
+        return time_s - advanced["time_s"] > d.stall_timeout_s
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         summary = run_mission(
             config,
             on_frame=on_frame,
             on_message=mapper.handle,
-            on_tick=lambda t, frames: bool(taken.all()),
+            on_tick=lambda t, frames: bool(taken.all()) or stalled(t),
             wall=wall,
         )
         geo = Georeference.from_config(config.georeference)
@@ -288,6 +302,10 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
             "sim_time_s": round(summary.sim_time_s, 3),
             "wall_time_s": round(summary.wall_time_s, 3),
             "mission_drop_off": summary.drop_off is not None,
+            "rope_holds": summary.rope_holds,
+            "stalled": bool(
+                not taken.all() and summary.drop_off is None and stalled(summary.sim_time_s)
+            ),
         },
     }
 
