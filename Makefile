@@ -42,7 +42,7 @@ docs: install
 	$(BIN)/travmap config reference > docs/config-reference.md
 
 # The shipped dataset and default model, from the seeded dataset section of the config
-# (about 15 min for the dataset on 2 cores, 10 min for training).
+# (about 7 min for the dataset on 2 cores, 2 min for training).
 model: install
 	$(BIN)/travmap dataset $(CONFIG) --out data/datasets/paper.parquet
 	$(BIN)/travmap train $(CONFIG) --data data/datasets/paper.parquet --out data/models/default.skops
