@@ -81,7 +81,7 @@ def test_dataset_and_grid_search_on_a_cluster_match_one_process(
 ):
     _, local_table, _ = tiny_dataset  # made in this process (workers: 0)
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(yaml.safe_dump(tiny_dataset_dict, sort_keys=False))  # split order seeds the runs
+    cfg.write_text(yaml.safe_dump(tiny_dataset_dict))
     data = tmp_path / "cluster.parquet"
     assert main(["dataset", str(cfg), "--out", str(data), "--scheduler", scheduler, "--quiet"]) == 0
     pd.testing.assert_frame_equal(pd.read_parquet(data), local_table)

@@ -26,6 +26,18 @@ def test_runs_are_planned_from_the_seed_alone(tiny_dataset_dict):
     assert [s.split for s in a] == ["train"] * 4 + ["test"]
     other = config_from_dict({**TINY, "dataset": {**TINY["dataset"], "seed": 4}})
     assert plan_runs(other) != a
+    reordered = config_from_dict(
+        {
+            **TINY,
+            "dataset": {
+                **TINY["dataset"],
+                "splits": dict(reversed(TINY["dataset"]["splits"].items())),
+            },
+        }
+    )
+    assert sorted(plan_runs(reordered), key=lambda s: (s.split, s.run)) == sorted(
+        a, key=lambda s: (s.split, s.run)
+    )
     run = run_config(config, a[0])
     assert run.georeference.wall_inclination_deg == a[0].inclination_deg
     assert run.sim.wall.seed == a[0].wall_seed

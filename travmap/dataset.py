@@ -31,6 +31,7 @@ import io
 import json
 import math
 import warnings
+import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -108,11 +109,13 @@ class RunSpec:
 
 
 def plan_runs(config: Config) -> list[RunSpec]:
-    """The runs of the configured dataset, in a fixed order, each drawn from its own seed."""
+    """The runs of the configured dataset in the splits' order, each drawn from its own seed
+    (dataset seed, split name, run index)."""
     specs = []
-    for split_index, (name, split) in enumerate(config.dataset.splits.items()):
+    for name, split in config.dataset.splits.items():
+        split_seed = zlib.crc32(name.encode())  # by name: reordering the splits changes nothing
         for run in range(split.runs):
-            rng = np.random.default_rng([config.dataset.seed, split_index, run, 77])
+            rng = np.random.default_rng([config.dataset.seed, split_seed, run, 77])
             defect = str(rng.choice(split.defect_kinds)) if split.family == "normed" else None
             specs.append(
                 RunSpec(
