@@ -35,7 +35,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
-from travmap.dataset import RunSpec, read_dataset, run_config  # noqa: E402
+from travmap.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
 
 NO_DEFECTS = types.SimpleNamespace(
     vertices=np.zeros((0, 2)),
@@ -73,25 +73,13 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
 
     from travmap.adhesion.physics import evaluate, prepare_wall
     from travmap.frames import Georeference
-    from travmap.sim.surfaces import WallSpec, generate_wall
 
     config_yaml, spec_fields, poses, cells_mm = task
     base = config_from_dict(yaml.safe_load(config_yaml), "dataset metadata")
     spec = RunSpec(**{k: spec_fields[k] for k in RunSpec.__dataclass_fields__})
     config = run_config(base, spec)
-    w = config.sim.wall
-    wall = generate_wall(
-        WallSpec(
-            spec.family,
-            spec.roughness_class,
-            spec.wall_seed,
-            tuple(w.size_m),
-            tuple(w.origin_m),
-            w.resolution_m,
-            defect=spec.defect,
-            defect_density=spec.defect_density,
-        )
-    )
+    wall = run_wall(config, spec)
+    factor_of_mm = 1e-3 / wall.resolution_m
     geo = Georeference.from_config(config.georeference)
     args = (
         config.robot,
@@ -106,7 +94,7 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
         "heights only": evaluate(heights_only, poses, *args).s_a,
     }
     for mm in cells_mm:
-        factor = int(round(mm * 1e-3 / w.resolution_m))
+        factor = int(round(mm * factor_of_mm))
         out[f"perfect map {mm:g} mm"] = evaluate(perfect_map(wall, factor), poses, *args).s_a
     sideways = np.column_stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])]) * 0.005
     out["pose + 5 mm"] = evaluate(

@@ -177,6 +177,25 @@ def run_config(config: Config, spec: RunSpec) -> Config:
     return config_from_dict(data, f"dataset run {spec.split}/{spec.run}")
 
 
+def run_wall(config: Config, spec: RunSpec):
+    """The TRUE wall of one run (a :class:`travmap.sim.surfaces.Wall`); config: the run's config."""
+    from travmap.sim.surfaces import WallSpec, generate_wall
+
+    w = config.sim.wall
+    return generate_wall(
+        WallSpec(
+            spec.family,
+            spec.roughness_class,
+            spec.wall_seed,
+            tuple(w.size_m),
+            tuple(w.origin_m),
+            w.resolution_m,
+            defect=spec.defect,
+            defect_density=spec.defect_density,
+        )
+    )
+
+
 def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     """Simulate one run; the rows (a dict of equal-length columns) and a summary of the run.
 
@@ -187,26 +206,13 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     from travmap.frames import Georeference
     from travmap.mapping.mapper import Mapper
     from travmap.sim.mission import run_mission
-    from travmap.sim.surfaces import WallSpec, generate_wall
     from travmap.surface.features import feature_grid
     from travmap.surface.masks import kernel_from_config
 
     base = config_from_dict(config_data, "dataset config")
     config = run_config(base, spec)
     d = base.dataset
-    wall_cfg = config.sim.wall
-    wall = generate_wall(
-        WallSpec(
-            spec.family,
-            spec.roughness_class,
-            spec.wall_seed,
-            tuple(wall_cfg.size_m),
-            tuple(wall_cfg.origin_m),
-            wall_cfg.resolution_m,
-            defect=spec.defect,
-            defect_density=spec.defect_density,
-        )
-    )
+    wall = run_wall(config, spec)
     start, end = (np.asarray(p, float) for p in config.sim.mission.waypoints_m)
     direction = (end - start) / np.linalg.norm(end - start)
     normal = np.array([-direction[1], direction[0]])
