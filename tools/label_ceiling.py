@@ -10,8 +10,9 @@ sample pose on versions of that wall a map could at best hold:
 - ``perfect map k mm``: the heights block-averaged to k mm cells, noise-free, with
   the TRUE sub-grid roughness Sq_sub averaged alike. This is a perfect elevation map
   at that resolution (no stereo noise, no pose error) read by the exact physics
-  that made the labels: no learned model can do better from such a map, only
-  differently wrong;
+  that made the labels. What it misses is decided below the cell size: a learned
+  model can only guess it from what the resolved texture says, statistically,
+  about the finer one (and normed and realistic walls say it differently);
 - ``pose + 5 mm``: the truth at the pose shifted 5 mm sideways: how smooth the label
   is in space (a label that changed under a 5 mm shift would be unpredictable noise).
 

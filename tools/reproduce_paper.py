@@ -10,6 +10,12 @@
    fast calibrated SVR (``travmap train``);
 3. evaluate: the comparison table against the paper's numbers, Fig. 5 and 6
    (``travmap evaluate``). Everything lands in --out.
+
+With ``--seeds 0,1,2`` the whole protocol runs once per dataset seed (the config
+with ``dataset.seed`` replaced, in --out/seed-N) and a table of the test metrics
+per model gives each seed's value and their mean and standard deviation: with
+20 realistic test walls, a few very rough ones decide much of the test variance,
+so one seed's figures say little on their own (about 9 min per seed here).
 """
 
 from __future__ import annotations
@@ -39,8 +45,14 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/paper"))
     parser.add_argument("--data", type=Path, help="reuse this dataset instead of simulating one")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seeds", help="dataset seeds, comma-separated: the protocol per seed")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.seeds:
+        if args.data:
+            parser.error("--seeds simulates one dataset per seed; it cannot reuse --data")
+        over_seeds(args, [int(v) for v in args.seeds.split(",")])
+        return
     started = time.perf_counter()
     data = args.data or args.out / "dataset.parquet"
     if args.data is None:
@@ -62,6 +74,38 @@ def main() -> None:
     print("\nthe paper (Fig. 5, 6 and text):")
     print(json.dumps(PAPER, indent=1))
     print(f"\ntotal {time.perf_counter() - started:.0f} s; outputs in {args.out}")
+
+
+SEED_METRICS = ("mse", "r2", "precision", "dropoff_recall", "interval_coverage")
+
+
+def over_seeds(args, seeds: list[int]) -> None:
+    """The protocol once per dataset seed; the test metrics per model, per seed, mean and sd."""
+    import numpy as np
+
+    from travmap.adhesion.models import load_model
+    from travmap.config import config_to_yaml, load_config
+
+    base = load_config(args.config)
+    metrics = {}
+    for seed in seeds:
+        out = args.out / f"seed-{seed}"
+        out.mkdir(parents=True, exist_ok=True)
+        config = out / "config.yaml"
+        seeded = base.model_copy(update={"dataset": base.dataset.model_copy(update={"seed": seed})})
+        config.write_text(config_to_yaml(seeded))
+        data, model = out / "dataset.parquet", out / "model.skops"
+        run(["dataset", str(config), "--out", str(data), "--workers", str(args.workers), "--quiet"])
+        run(["train", str(config), "--data", str(data), "--out", str(model), "--quiet"])
+        metrics[seed] = load_model(model)[1]["metrics"]
+    print(f"\ntest metrics over dataset seeds {seeds}: each seed, then mean +- sd")
+    for name in metrics[seeds[0]]:
+        for key in SEED_METRICS:
+            values = [metrics[s][name].get("test", {}).get(key) for s in seeds]
+            if any(v is None for v in values):
+                continue
+            each = " ".join(f"{v:7.3f}" for v in values)
+            print(f"{name:<16} {key:<18} {each}   {np.mean(values):6.3f} +- {np.std(values):5.3f}")
 
 
 if __name__ == "__main__":
