@@ -81,10 +81,14 @@ def test_dataset_and_grid_search_on_a_cluster_match_one_process(
 ):
     _, local_table, _ = tiny_dataset  # made in this process (workers: 0)
     cfg = tmp_path / "c.yaml"
-    cfg.write_text(yaml.safe_dump(tiny_dataset_dict))
+    cfg.write_text(yaml.safe_dump(tiny_dataset_dict))  # sorted keys: the splits in another order
     data = tmp_path / "cluster.parquet"
     assert main(["dataset", str(cfg), "--out", str(data), "--scheduler", scheduler, "--quiet"]) == 0
-    pd.testing.assert_frame_equal(pd.read_parquet(data), local_table)
+
+    def by_run(table):
+        return table.sort_values(["split", "run", "sample"], kind="stable").reset_index(drop=True)
+
+    pd.testing.assert_frame_equal(by_run(pd.read_parquet(data)), by_run(local_table))
 
     def train(*extra):
         assert (
