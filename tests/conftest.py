@@ -8,6 +8,20 @@ def repo_root() -> Path:
     return Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(scope="session")
+def load_tool(repo_root):
+    """load_tool(name): a script of tools/ (not a package) as a module, to test its functions."""
+    import importlib.util
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(name, repo_root / "tools" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load
+
+
 TINY_DATASET = {
     "dataset": {
         "seed": 3,

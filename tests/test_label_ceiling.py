@@ -1,19 +1,12 @@
 """tools/label_ceiling.py: it regenerates each run's true wall (the truth reproduces the labels)."""
 
-import importlib.util
-
 import numpy as np
 import pytest
 
 
 @pytest.fixture(scope="module")
-def label_ceiling(repo_root):
-    spec = importlib.util.spec_from_file_location(
-        "label_ceiling", repo_root / "tools" / "label_ceiling.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def label_ceiling(load_tool):
+    return load_tool("label_ceiling")
 
 
 def test_a_perfect_map_is_the_block_mean_of_the_wall(label_ceiling):

@@ -1,7 +1,5 @@
 """tools/plan_route.py: the minimum-cost route avoids drop-off cells and passes the path query."""
 
-import importlib.util
-
 import numpy as np
 import pytest
 
@@ -9,13 +7,8 @@ from travmap.traversability import TraversabilityGrid
 
 
 @pytest.fixture(scope="module")
-def plan_route(repo_root):
-    spec = importlib.util.spec_from_file_location(
-        "plan_route", repo_root / "tools" / "plan_route.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def plan_route(load_tool):
+    return load_tool("plan_route")
 
 
 def test_route_goes_through_the_gap_in_a_drop_off_wall(plan_route):

@@ -1,6 +1,5 @@
 """tools/reproduce_paper.py --seeds: the protocol per dataset seed, and the spread of the test metrics."""
 
-import importlib.util
 import sys
 
 import pytest
@@ -9,13 +8,9 @@ import yaml
 
 @pytest.mark.slow
 def test_the_protocol_runs_once_per_seed_and_reports_the_spread(
-    repo_root, tiny_dataset_dict, tmp_path, monkeypatch, capsys
+    load_tool, tiny_dataset_dict, tmp_path, monkeypatch, capsys
 ):
-    spec = importlib.util.spec_from_file_location(
-        "reproduce_paper", repo_root / "tools" / "reproduce_paper.py"
-    )
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+    tool = load_tool("reproduce_paper")
     config = tmp_path / "tiny.yaml"
     config.write_text(yaml.safe_dump(tiny_dataset_dict))
     out = tmp_path / "paper"
