@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
+from travmap.sim.surfaces import downsample_mean  # noqa: E402
 
 NO_DEFECTS = types.SimpleNamespace(
     vertices=np.zeros((0, 2)),
@@ -48,22 +49,15 @@ NO_DEFECTS = types.SimpleNamespace(
 
 def perfect_map(wall, factor: int):
     """The wall as a noise-free map of ``factor`` x its cells: block means of heights and Sq_sub."""
-    heights = np.asarray(wall.heights_m, float) + wall.crack_fill_m
-    ny, nx = (heights.shape[0] // factor) * factor, (heights.shape[1] // factor) * factor
-
-    def blocks(field):
-        f = np.asarray(field, float)[:ny, :nx]
-        return f.reshape(ny // factor, factor, nx // factor, factor).mean(axis=(1, 3))
-
-    mean_heights = blocks(heights)
+    mean_heights = downsample_mean(np.asarray(wall.heights_m, float) + wall.crack_fill_m, factor)
     res = factor * wall.resolution_m
     return types.SimpleNamespace(
         heights_m=mean_heights,
         crack_fill_m=np.zeros_like(mean_heights),
         resolution_m=res,
         origin_m=tuple(wall.origin_m),
-        size_m=(nx // factor * res, ny // factor * res),
-        sq_sub_m=blocks(wall.sq_sub_m),
+        size_m=(mean_heights.shape[1] * res, mean_heights.shape[0] * res),
+        sq_sub_m=downsample_mean(np.asarray(wall.sq_sub_m, float), factor),
         defects=NO_DEFECTS,
     )
 
@@ -89,7 +83,7 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
         tuple(geo.downhill_direction_map),
     )
     prepared = prepare_wall(wall, config.adhesion)
-    heights_only = types.SimpleNamespace(**{**vars(perfect_map(wall, 1)), "defects": NO_DEFECTS})
+    heights_only = perfect_map(wall, 1)  # the same heights, without the linear-defect ducts
     out = {
         "truth": evaluate(prepared, poses, *args).s_a,
         "heights only": evaluate(heights_only, poses, *args).s_a,
