@@ -110,3 +110,13 @@ def test_check_rigid_names_the_argument():
         check_rigid(np.eye(3), "T_x")
     with pytest.raises(ValueError, match="points must have shape"):
         Georeference.from_config(GeoreferenceConfig()).map_to_global(np.zeros((4, 2)))
+
+
+@given(st.floats(-20, 20), st.floats(-20, 20))
+def test_angle_difference_is_wrapped_and_equal_modulo_a_turn(a, b):
+    from travmap.frames import angle_difference_rad
+
+    d = angle_difference_rad(a, b)
+    assert -math.pi <= d <= math.pi
+    turns = (a - b - d) / (2 * math.pi)
+    assert abs(turns - round(turns)) < 1e-9

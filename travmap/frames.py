@@ -95,6 +95,11 @@ def so3_log(R: np.ndarray) -> np.ndarray:
     return theta * axis / np.linalg.norm(axis)
 
 
+def angle_difference_rad(a_rad: float, b_rad: float) -> float:
+    """a - b wrapped to [-pi, pi] (rad)."""
+    return math.atan2(math.sin(a_rad - b_rad), math.cos(a_rad - b_rad))
+
+
 def rot_z(angle_rad: float) -> np.ndarray:
     """Rotation about z by angle_rad."""
     c, s = math.cos(angle_rad), math.sin(angle_rad)

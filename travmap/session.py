@@ -31,7 +31,7 @@ from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config import Config, config_to_yaml
 from travmap.dataset import FEATURE_COLUMNS
 from travmap.errors import TravmapError
-from travmap.frames import Georeference
+from travmap.frames import Georeference, angle_difference_rad
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.mapping.mapper import Mapper
 from travmap.mapping.tiles import TiledElevationMap
@@ -382,8 +382,7 @@ class Session:
             self._look = {"targets": [h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h], "at_frame": None}
         look = self._look
         target = look["targets"][0]
-        err = math.atan2(math.sin(pose[2] - target), math.cos(pose[2] - target))
-        if abs(err) <= LOOK_TOLERANCE_RAD:
+        if abs(angle_difference_rad(pose[2], target)) <= LOOK_TOLERANCE_RAD:
             if look["at_frame"] is None:
                 look["at_frame"] = self.stats.frames
             elif self.stats.frames - look["at_frame"] >= LOOK_FRAMES:

@@ -17,6 +17,9 @@ import numpy as np
 
 from travmap import polyline
 from travmap.errors import TravmapError
+from travmap.frames import angle_difference_rad
+
+MAX_TURN_RATE_RAD_S = 0.5  # the controller's yaw-rate limit
 
 
 def mission_path(mission) -> np.ndarray:
@@ -170,9 +173,7 @@ class PathController:
             return 0.0, 0.0, 0.0
         if advisory.kind == AdvisoryKind.LOOK and advisory.look_yaw_rad is not None:
             st.stopped_s += dt_s
-            err = advisory.look_yaw_rad - pose[2]
-            err = math.atan2(math.sin(err), math.cos(err))
-            return 0.0, 0.0, float(np.clip(self.heading_gain * err, -0.5, 0.5))
+            return 0.0, 0.0, self._turn_rate(advisory.look_yaw_rad, pose[2])
         speed = self.slow_speed if advisory.kind == AdvisoryKind.SLOW_DOWN else self.speed
         speed = min(speed, dist / max(dt_s, 1e-6))
         heading = math.atan2(delta[1], delta[0])
@@ -180,9 +181,12 @@ class PathController:
         yaw = pose[2]
         vx_w, vy_w = speed * math.cos(heading), speed * math.sin(heading)
         c, s = math.cos(yaw), math.sin(yaw)
-        err = math.atan2(math.sin(heading - yaw), math.cos(heading - yaw))
-        omega = float(np.clip(self.heading_gain * err, -0.5, 0.5))
-        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, omega
+        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, self._turn_rate(heading, yaw)
+
+    def _turn_rate(self, target_yaw_rad: float, yaw_rad: float) -> float:
+        """Yaw rate toward a heading (rad/s): proportional, limited to MAX_TURN_RATE_RAD_S."""
+        err = angle_difference_rad(target_yaw_rad, yaw_rad)
+        return float(np.clip(self.heading_gain * err, -MAX_TURN_RATE_RAD_S, MAX_TURN_RATE_RAD_S))
 
 
 # ----------------------------------------------------------------------------- running a mission

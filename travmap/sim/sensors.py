@@ -22,7 +22,7 @@ import numpy as np
 
 from travmap.adhesion.physics import AdhesionResult
 from travmap.adhesion.score import adhesion_score_from_params
-from travmap.frames import Georeference, so3_exp, transform_points
+from travmap.frames import Georeference, angle_difference_rad, so3_exp, transform_points
 
 
 @dataclass
@@ -54,7 +54,7 @@ class WheelOdometry:
         step = float(np.hypot(*body))
         measured = body * (1.0 - self.noise.odometry_slip_fraction)
         measured += self.rng.normal(0.0, self.noise.odometry_noise_fraction * step, 2)
-        dyaw = math.atan2(math.sin(true_pose[2] - yaw0), math.cos(true_pose[2] - yaw0))
+        dyaw = angle_difference_rad(true_pose[2], yaw0)
         dyaw += self.rng.normal(
             0.0, math.radians(self.noise.odometry_heading_noise_deg_per_m) * math.sqrt(step)
         )

@@ -53,7 +53,7 @@ from travmap.adhesion.physics import (
     evaluate_uniform_gaps,
     prepare_wall,
 )
-from travmap.frames import Georeference
+from travmap.frames import Georeference, angle_difference_rad
 from travmap.sim.surfaces import Wall, downsample_mean
 
 SLIDE_THRESHOLD_M = 0.03
@@ -379,7 +379,7 @@ class World:
             self._brake_angles[k] = None
             angle = math.atan2(vy, vx)
             # Turn the short way: flip the wheel's direction rather than steer past 90 deg.
-            diff = math.atan2(math.sin(angle - current), math.cos(angle - current))
+            diff = angle_difference_rad(angle, current)
             if abs(diff) > math.pi / 2:
                 angle, speed = angle - math.copysign(math.pi, diff), -speed
             else:
