@@ -210,7 +210,7 @@ class MissionSummary:
     message_counts: dict[str, int] | None = None
     blocked: bool = False
     detours: int = 0
-    rope_holds: int = 0  # tethered: adhesion steps at which the rope held a robot that fell
+    rope_holds: int = 0  # tethered: times the rope caught the robot (World.rope_holds)
 
     @property
     def real_time_factor(self) -> float:

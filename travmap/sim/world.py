@@ -33,9 +33,11 @@ Tethered (``sim.tethered``): the robot hangs on a safety-rope rig, as when data
 are collected on a wall that could throw it off. The rig holds the chassis with
 the suction of a sound wall (the setpoint underpressure on every chamber, applied
 at the chambers' centroid) whatever the surface does to the seal; the adhesion
-model still runs at every adhesion step (:attr:`World.adhesion`), its drop-off
-conditions are counted in :attr:`World.rope_holds` instead of ending the
-mission, and :attr:`World.drop_off` stays None.
+model still runs at every adhesion step (:attr:`World.adhesion`). Each drop-off
+the untethered robot would have had (a slide, a tip, a lift, or the model's
+condition held for ``dropoff_persistence_s``, again every such span while it
+lasts) is counted in :attr:`World.rope_holds` instead of ending the mission, and
+:attr:`World.drop_off` stays None.
 """
 
 from __future__ import annotations
@@ -143,7 +145,9 @@ class World:
         self._unexpected_downhill_m = 0.0
         self.drop_off: DropOffEvent | None = None
         self.n_adhesion_evaluations = 0
-        self.rope_holds = 0  # tethered: adhesion steps at which the rope held a robot that fell
+        self.rope_holds = (
+            0  # tethered: times the rope caught the robot (a drop-off it would have had)
+        )
         self._rope_suction = self._sound_wall_suction() if self.sim.tethered else None
 
     # ------------------------------------------------------------------ construction
