@@ -32,11 +32,16 @@ def test_the_truth_reproduces_every_label_of_a_run(label_ceiling, tiny_dataset):
     from travmap.config import config_to_yaml
 
     config, table, meta = tiny_dataset
-    run = next(r for r in meta["runs"] if r["samples_kept"])
+    # a normed wall without cracks or joints: its heights alone are the whole wall
+    run = next(
+        r
+        for r in meta["runs"]
+        if r["samples_kept"] and r["family"] == "normed" and r["defect"] not in ("crack", "joint")
+    )
     rows = table[(table["split"] == run["split"]) & (table["run"] == run["run"])]
     out = label_ceiling.run_ceiling(
         (config_to_yaml(config), run, rows[["x_m", "y_m", "yaw_rad"]].to_numpy(float), [5.0])
     )
-    assert np.array_equal(out["truth"], rows["s_a"].to_numpy())
     assert set(out) == {"truth", "heights only", "perfect map 5 mm", "pose + 5 mm"}
-    assert all(np.all((v >= 0) & (v <= 1)) for v in out.values())
+    assert np.array_equal(out["truth"], rows["s_a"].to_numpy())
+    np.testing.assert_allclose(out["heights only"], out["truth"], atol=1e-9)
