@@ -45,3 +45,64 @@ def test_the_truth_reproduces_every_label_of_a_run(label_ceiling, tiny_dataset):
     assert set(out) == {"truth", "heights only", "perfect map 5 mm", "pose + 5 mm"}
     assert np.array_equal(out["truth"], rows["s_a"].to_numpy())
     np.testing.assert_allclose(out["heights only"], out["truth"], atol=1e-9)
+
+
+def _tilted_sine_wall(slope: float, amplitude_m: float, wavelength_m: float):
+    """A 1 mm wall z = slope x + A sin(2 pi y / wavelength), big enough for the seal ring."""
+    from travmap.sim.surfaces import LinearDefects, Wall
+
+    n = 901
+    x = (np.arange(n) - n // 2) * 0.001
+    xx, yy = np.meshgrid(x, x)
+    heights = slope * xx + amplitude_m * np.sin(2 * np.pi * yy / wavelength_m)
+    zeros = np.zeros((n, n), np.float32)
+    return Wall(heights, 0.001, (x[0] - 0.0005, x[0] - 0.0005), zeros, zeros, LinearDefects())
+
+
+def test_perfect_map_features_are_the_closed_forms_of_a_tilted_sine(label_ceiling):
+    from travmap.config import Config
+
+    slope, amplitude, wavelength = 0.1, 0.001, 0.05
+    wall = _tilted_sine_wall(slope, amplitude, wavelength)
+    poses = np.array([[0.0, 0.0, 0.0], [0.02, -0.013, 0.0]])
+    for cell_mm in (1, 5):
+        coarse = label_ceiling.perfect_map(wall, cell_mm, carved=True)
+        features = label_ceiling.map_features(coarse, poses, Config())
+        # a block mean of a sine is the sine damped by sinc(cell / wavelength)
+        damped = amplitude * np.sinc(cell_mm * 1e-3 / wavelength)
+        np.testing.assert_allclose(features["Sq"], damped / np.sqrt(2), rtol=0.03)
+        np.testing.assert_allclose(features["Sa"], damped * 2 / np.pi, rtol=0.03)
+        np.testing.assert_allclose(features["slope_deg"], np.degrees(np.arctan(slope)), atol=0.05)
+        np.testing.assert_allclose(features["coverage"], 1.0)
+
+
+def test_a_perfect_map_without_carving_fills_the_linear_defects(label_ceiling):
+    from travmap.sim.surfaces import LinearDefects, Wall
+
+    heights = np.zeros((10, 10))
+    heights[:, 4] = -0.002  # a 1 mm groove carved 2 mm deep
+    fill = np.where(heights < 0, 0.002, 0.0).astype(np.float32)
+    wall = Wall(heights, 0.001, (0.0, 0.0), np.zeros((10, 10), np.float32), fill, LinearDefects())
+    assert np.allclose(label_ceiling.perfect_map(wall, 5).heights_m, 0.0)
+    carved = label_ceiling.perfect_map(wall, 5, carved=True).heights_m
+    assert np.allclose(carved[:, 0], -0.002 / 5) and np.allclose(carved[:, 1], 0.0)
+
+
+def test_learned_ceiling_trains_on_the_replaced_features_row_for_row(label_ceiling, tiny_dataset):
+    config, table, _ = tiny_dataset
+    groups = list(table.groupby(["split", "run"], sort=False))
+    from travmap.surface.iso25178 import PARAMETER_NAMES
+
+    columns = (*PARAMETER_NAMES, "slope_deg", "coverage")
+    # "perfect" features that are the dataset's own: any misplaced row would change the scores
+    results = [{"features": {5.0: {c: rows[c].to_numpy() for c in columns}}} for _, rows in groups]
+    report = label_ceiling.learned_ceiling(table, groups, results, config, [5.0])
+    assert list(report) == ["perceived map (the dataset)", "perfect map 5 mm"]
+    own, replaced = report.values()
+    assert set(own) == set(label_ceiling.LEARNED_MODELS)
+    for model in label_ceiling.LEARNED_MODELS:
+        for key in ("mse", "r2", "precision", "dropoff_recall"):
+            if key in own[model]:
+                expected = pytest.approx(own[model][key], nan_ok=True)  # no drop-off: NaN recall
+                assert replaced[model][key] == expected, (model, key)
+    assert np.isfinite([own[m]["mse"] for m in ("deployed", "svr", "svr_T")]).all()
