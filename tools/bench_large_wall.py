@@ -9,7 +9,8 @@ the texture repeats; the map's work and memory are the same as for a unique wall
 
 Printed: frames, fused points and cells, frames per second, the process RSS sampled every 200
 frames (max and growth after the first lane), tiles held / stored / written / read back, the disk
-used, and the memory the same map would need as dense layers.
+used, the memory the same map would need as dense layers, and the export of the map as a tiled,
+sparse GeoTIFF (time, size, RSS after it).
 
     python tools/bench_large_wall.py [--width 50] [--height 20] [--tiles 64] [--lane 0.7]
 """
@@ -111,6 +112,10 @@ def main() -> None:
     known = m.known_cells()
     dense_bytes = ny * nx * sum(np.dtype(d).itemsize for d, _ in STORED_LAYERS.values())
     rss_values = [r for _, r in rss]
+    t_export = time.perf_counter()
+    geotiff = m.export_geotiff(tile_dir / "map.tif")
+    export_s = time.perf_counter() - t_export
+    export_rss = process.memory_info().rss / 1e6
     tile_mb = 256 * 256 * sum(np.dtype(d).itemsize for d, _ in STORED_LAYERS.values()) / 1e6
 
     print(
@@ -135,6 +140,8 @@ def main() -> None:
         ("tile writes / read-backs", f"{m.tile_stats.writes} / {m.tile_stats.loads}"),
         ("disk used by tiles (MB)", f"{disk / 1e6:.0f}"),
         ("the same map dense (MB)", f"{dense_bytes / 1e6:.0f}"),
+        ("GeoTIFF export (s) / size (MB)", f"{export_s:.1f} / {geotiff.stat().st_size / 1e6:.0f}"),
+        ("RSS after the export (MB)", f"{export_rss:.0f}"),
     ]
     width = max(len(k) for k, _ in rows)
     print("| quantity | value |\n|---|---|")

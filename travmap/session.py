@@ -529,11 +529,11 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     m = session.mapper.map
     grid = session.publisher.snapshot()
     tiled = isinstance(m, TiledElevationMap)
-    if tiled:  # a large wall: its tiles and an index (a GeoTIFF export of tiles is not built yet)
+    if tiled:  # a large wall: its tiles and an index, and a sparse tiled GeoTIFF
         written.append(m.save(out_dir / "map_tiles"))
     else:
         written.append(m.save(out_dir / "map.npz"))
-        written.append(m.export_geotiff(out_dir / "map.tif"))
+    written.append(m.export_geotiff(out_dir / "map.tif"))
     written.append(save_grid(grid, out_dir / "grid.npz"))
     written.append(export_grid_geotiff(grid, out_dir / "grid.tif"))
     written.append(atomic_write_text(out_dir / "config.yaml", config_to_yaml(session.config)))

@@ -1,10 +1,11 @@
-"""Large walls: a session on a tiled map (tiles on disk) gives the grid a dense map gives."""
+"""Large walls: a session on a tiled map (tiles on disk) gives the grid and map a dense map gives."""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
+import rasterio
 
 from travmap.config import config_from_dict
 from travmap.session import write_outputs
@@ -33,3 +34,6 @@ def test_a_session_on_a_tiled_map_gives_the_same_grid(
     assert len(index["tiles"]) == tiled.mapper.map.tiles_stored
     assert report["map"]["known_cells"] == clean_replay.mapper.map.known_cells()
     assert (tmp_path / "out" / "grid.tif").stat().st_size > 0
+    with rasterio.open(tmp_path / "out" / "map.tif") as src:
+        elevation = np.flipud(src.read(1))  # raster row 0 is the map's top row
+    np.testing.assert_array_equal(elevation, clean_replay.mapper.map.elevation.astype(np.float32))

@@ -103,3 +103,69 @@ def test_bad_tile_settings_are_refused():
         TiledElevationMap(0.01, SHAPE, (0.0, 0.0), tile_cells=4)
     with pytest.raises(ValueError, match="tiles_in_memory"):
         TiledElevationMap(0.01, SHAPE, (0.0, 0.0), tiles_in_memory=2)
+
+
+def _georeferenced(tmp_path, shape, tile_cells=16):
+    """A dense and a tiled map of a vertical south-facing wall, the same frames fused into both."""
+    T_geo_map = np.array(
+        [
+            [1.0, 0.0, 0.0, 410000.0],
+            [0.0, 0.0, -1.0, 5478000.0],
+            [0.0, 1.0, 0.0, 240.0],
+            [0, 0, 0, 1],
+        ]
+    )
+    geo = {"crs": "EPSG:32632", "T_geo_map": T_geo_map}
+    dense = ElevationMap(0.01, shape, (0.0, 0.0), PARAMS, **geo)
+    tiled = TiledElevationMap(
+        0.01,
+        shape,
+        (0.0, 0.0),
+        PARAMS,
+        **geo,
+        tile_cells=tile_cells,
+        tiles_in_memory=4,
+        tile_dir=tmp_path / "tiles",
+    )
+    return dense, tiled
+
+
+def test_a_tiled_map_exports_the_dense_maps_geotiff_block_by_block(tmp_path):
+    import rasterio
+
+    dense, tiled = _georeferenced(tmp_path, SHAPE)
+    for points, var, pose, cov, t in _frames(15):
+        dense.fuse_points(points, var, pose, cov, t)
+        tiled.fuse_points(points, var, pose, cov, t)
+    with (
+        rasterio.open(dense.export_geotiff(tmp_path / "dense.tif")) as a,
+        rasterio.open(tiled.export_geotiff(tmp_path / "tiled.tif")) as b,
+    ):
+        assert b.descriptions == a.descriptions and b.shape == a.shape == SHAPE
+        assert b.block_shapes[0] == (16, 16) and b.crs == a.crs
+        np.testing.assert_array_equal(b.read(), a.read())  # NaN where unknown in both
+        assert [(g.row, g.col, g.x, g.y, g.z) for g in b.gcps[0]] == [
+            (g.row, g.col, g.x, g.y, g.z) for g in a.gcps[0]
+        ]
+        assert b.tags() == a.tags()
+    assert np.isfinite(dense.elevation).sum() > 1000  # the frames did map something
+
+
+def test_a_tiled_maps_geotiff_stores_only_the_mapped_blocks(tmp_path):
+    import rasterio
+
+    _, tiled = _georeferenced(tmp_path, (1000, 1000), tile_cells=64)
+    points, var, pose, cov, t = next(_frames(1))  # a 40 cm x 30 cm patch on a 10 m x 10 m wall
+    tiled.fuse_points(points, var, pose, cov, t)
+    with rasterio.open(tiled.export_geotiff(tmp_path / "map.tif")) as src:
+        stored = [
+            (row, col)
+            for row in range(16)
+            for col in range(16)
+            if src.get_tag_item(f"BLOCK_OFFSET_{col}_{row}", "TIFF", bidx=1) is not None
+        ]
+        assert 1 <= len(stored) <= 12  # of 256 blocks
+        far = src.read(1, window=((0, 64), (900, 964)))
+        assert np.isnan(far).all()  # a block never stored reads as unknown
+        mapped = src.read(1)
+    assert np.isfinite(mapped).sum() == tiled.known_cells()

@@ -11,6 +11,7 @@ map-view footprint. The tags carry T_geo_map, the resolution and the origin.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -26,17 +27,44 @@ def write_layers_geotiff(
     crs: str | None,
     T_geo_map: np.ndarray | None,
 ) -> Path:
-    """One float32 band per layer (band description = layer name), NaN nodata; atomic write."""
-    import os
-    import tempfile
+    """One float32 band per layer (band description = layer name), NaN nodata; atomic write.
 
-    import rasterio
-    from rasterio.control import GroundControlPoint
-    from rasterio.transform import Affine
-
-    path = Path(path)
+    layers: {name: (ny, nx) array in map row order [row = y, col = x]}.
+    """
     names = list(layers)
     shape = layers[names[0]].shape
+    return write_windowed_geotiff(
+        path, names, shape, [(0, 0, layers)], resolution_m, origin_m, crs, T_geo_map
+    )
+
+
+def write_windowed_geotiff(
+    path: str | Path,
+    names: list[str],
+    shape: tuple[int, int],
+    windows: Iterable[tuple[int, int, dict[str, np.ndarray]]],
+    resolution_m: float,
+    origin_m: tuple[float, float],
+    crs: str | None,
+    T_geo_map: np.ndarray | None,
+    *,
+    block_cells: int | None = None,
+) -> Path:
+    """A GeoTIFF of a map of ``shape`` (ny, nx) cells written window by window; atomic write.
+
+    windows: (row0, col0, {name: (rows, cols) array}) in map row order, consumed
+    one at a time, so a map larger than memory can be written. With
+    ``block_cells`` (a multiple of 16) the raster is tiled in blocks of that size
+    and sparse: blocks no window writes are not stored and read as nodata (NaN).
+    """
+    import os
+    import tempfile
+    import warnings
+
+    import rasterio
+    from rasterio.windows import Window
+
+    path = Path(path)
     ny, nx = shape
     profile = {
         "driver": "GTiff",
@@ -47,39 +75,19 @@ def write_layers_geotiff(
         "nodata": float("nan"),
         "compress": "deflate",
     }
-    gcps = None
-    if T_geo_map is not None:
-        R = T_geo_map[:3, :3]
-        horizontal = abs(abs(R[2, 2]) - 1.0) < 1e-9
-        # Pixel (col, row) of the north-up raster -> map (x, y): x = x0 + (col + 0.5) res,
-        # y = y0 + (ny - row - 0.5) res; pixel corner convention for the affine.
-        x0, y0 = origin_m
-        if horizontal:
-            top_left = T_geo_map @ np.array([x0, y0 + ny * resolution_m, 0.0, 1.0])
-            ex = R[:2, 0] * resolution_m
-            ey = -R[:2, 1] * resolution_m
-            profile["transform"] = Affine(ex[0], ey[0], top_left[0], ex[1], ey[1], top_left[1])
-        else:
-            gcps = []
-            for row in np.linspace(0, ny - 1, 5):
-                for col in np.linspace(0, nx - 1, 5):
-                    p = T_geo_map @ np.array(
-                        [
-                            x0 + (col + 0.5) * resolution_m,
-                            y0 + (ny - row - 0.5) * resolution_m,
-                            0.0,
-                            1.0,
-                        ]
-                    )
-                    gcps.append(
-                        GroundControlPoint(row=row + 0.5, col=col + 0.5, x=p[0], y=p[1], z=p[2])
-                    )
-        if crs is not None:
-            profile["crs"] = crs
+    if block_cells is not None:
+        if block_cells < 16 or block_cells % 16:
+            raise ValueError(f"block_cells must be a positive multiple of 16, got {block_cells}")
+        profile.update(
+            tiled=True,
+            blockxsize=block_cells,
+            blockysize=block_cells,
+            sparse_ok=True,
+            bigtiff="IF_SAFER",
+        )
+    gcps = _georeference(profile, shape, resolution_m, origin_m, crs, T_geo_map)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
-    import warnings
-
     try:
         with warnings.catch_warnings():
             if gcps is not None:  # the GCPs are set right after opening; rasterio warns before
@@ -87,8 +95,13 @@ def write_layers_geotiff(
             dst = rasterio.open(tmp, "w", **profile)
         with dst:
             for band, name in enumerate(names, start=1):
-                dst.write(np.flipud(layers[name]).astype(np.float32), band)
                 dst.set_band_description(band, name)
+            for row0, col0, layers in windows:
+                rows, cols = layers[names[0]].shape
+                # raster row 0 is the map's top row: map rows [row0, row0 + rows) flip
+                window = Window(col0, ny - row0 - rows, cols, rows)
+                for band, name in enumerate(names, start=1):
+                    dst.write(np.flipud(layers[name]).astype(np.float32), band, window=window)
             if gcps is not None:
                 dst.gcps = (gcps, profile.get("crs"))
             dst.update_tags(
@@ -105,4 +118,38 @@ def write_layers_geotiff(
     except (OSError, rasterio.errors.RasterioError) as exc:
         Path(tmp).unlink(missing_ok=True)
         raise TravmapError(f"{path}: cannot write GeoTIFF ({exc})") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
+
+
+def _georeference(profile: dict, shape, resolution_m, origin_m, crs, T_geo_map):
+    """Put the affine transform and CRS into ``profile``; the GCPs for a non-horizontal map."""
+    from rasterio.control import GroundControlPoint
+    from rasterio.transform import Affine
+
+    if T_geo_map is None:
+        return None
+    ny, nx = shape
+    R = T_geo_map[:3, :3]
+    horizontal = abs(abs(R[2, 2]) - 1.0) < 1e-9
+    if crs is not None:
+        profile["crs"] = crs
+    # Pixel (col, row) of the north-up raster -> map (x, y): x = x0 + (col + 0.5) res,
+    # y = y0 + (ny - row - 0.5) res; pixel corner convention for the affine.
+    x0, y0 = origin_m
+    if horizontal:
+        top_left = T_geo_map @ np.array([x0, y0 + ny * resolution_m, 0.0, 1.0])
+        ex = R[:2, 0] * resolution_m
+        ey = -R[:2, 1] * resolution_m
+        profile["transform"] = Affine(ex[0], ey[0], top_left[0], ex[1], ey[1], top_left[1])
+        return None
+    gcps = []
+    for row in np.linspace(0, ny - 1, 5):
+        for col in np.linspace(0, nx - 1, 5):
+            p = T_geo_map @ np.array(
+                [x0 + (col + 0.5) * resolution_m, y0 + (ny - row - 0.5) * resolution_m, 0.0, 1.0]
+            )
+            gcps.append(GroundControlPoint(row=row + 0.5, col=col + 0.5, x=p[0], y=p[1], z=p[2]))
+    return gcps

@@ -421,19 +421,32 @@ class ElevationMap:
         """
         from travmap.io.raster import write_layers_geotiff
 
-        layers = {
-            "elevation": self.elevation.astype(np.float32),
-            "std": np.sqrt(self.variance).astype(np.float32),
-            "count": self.count.astype(np.float32),
-            "last_update": self.last_update.astype(np.float32),
-            "interpolated": self.interpolated.astype(np.float32),
-        }
-        layers["std"][~np.isfinite(layers["std"])] = np.nan
-        for name in ("count", "last_update", "interpolated"):
-            layers[name][~self.known] = np.nan
+        layers = geotiff_layers({name: self.layer(name) for name in LAYER_NAMES})
         return write_layers_geotiff(
             path, layers, self.resolution_m, self.origin_m, self.crs, self.T_geo_map
         )
+
+
+GEOTIFF_BANDS = ("elevation", "std", "count", "last_update", "interpolated")
+
+
+def geotiff_layers(layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The GeoTIFF bands (:data:`GEOTIFF_BANDS`: float32, NaN where unknown) of a window of layers.
+
+    layers: {name: (rows, cols) array} of every :data:`LAYER_NAMES` layer.
+    """
+    known = np.isfinite(layers["elevation"])
+    out = {
+        "elevation": layers["elevation"].astype(np.float32),
+        "std": np.sqrt(layers["variance"]).astype(np.float32),
+        "count": layers["count"].astype(np.float32),
+        "last_update": layers["last_update"].astype(np.float32),
+        "interpolated": layers["interpolated"].astype(np.float32),
+    }
+    out["std"][~np.isfinite(out["std"])] = np.nan
+    for name in ("count", "last_update", "interpolated"):
+        out[name][~known] = np.nan
+    return out
 
 
 def _attribute(layer: str) -> str:

@@ -24,7 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from travmap.errors import TravmapError
-from travmap.mapping.elevation import LAYER_NAMES, STORED_LAYERS, ElevationMap
+from travmap.mapping.elevation import (
+    GEOTIFF_BANDS,
+    LAYER_NAMES,
+    STORED_LAYERS,
+    ElevationMap,
+    geotiff_layers,
+)
 
 TILE_FORMAT = "travmap-elevation-tiles"
 TILE_FORMAT_VERSION = 1
@@ -246,6 +252,43 @@ class TiledElevationMap(ElevationMap):
         }
         atomic_write_text(path / "index.json", json.dumps(index) + "\n")
         return path
+
+    def export_geotiff(self, path: str | Path) -> Path:
+        """The dense map's GeoTIFF (same bands, georeference and tags), written block by block.
+
+        The raster is tiled in blocks of ``tile_cells`` (rounded to a multiple of 16)
+        and sparse: a block with nothing known is not stored and reads as nodata, so
+        the file and the memory stay in proportion to the mapped part of the wall.
+        """
+        from travmap.io.raster import write_windowed_geotiff
+
+        block = max(16, int(round(self.tile_cells / 16)) * 16)
+        return write_windowed_geotiff(
+            path,
+            list(GEOTIFF_BANDS),
+            self.shape,
+            self._geotiff_blocks(block),
+            self.resolution_m,
+            self.origin_m,
+            self.crs,
+            self.T_geo_map,
+            block_cells=block,
+        )
+
+    def _geotiff_blocks(self, block: int):
+        """(row0, col0, bands) of every raster block holding a known cell, in raster order.
+
+        Raster row 0 is the map's top row, so raster block row k covers map rows
+        [ny - (k + 1) block, ny - k block) (clipped at 0).
+        """
+        ny, nx = self.shape
+        for top in range(ny, 0, -block):
+            r0 = max(top - block, 0)
+            for c0 in range(0, nx, block):
+                c1 = min(c0 + block, nx)
+                window = self.window(r0, top, c0, c1)
+                if np.isfinite(window["elevation"]).any():
+                    yield r0, c0, geotiff_layers({name: window[name] for name in LAYER_NAMES})
 
 
 def _key_of(name: str) -> tuple[int, int] | None:
