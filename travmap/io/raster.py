@@ -18,6 +18,8 @@ import numpy as np
 
 from travmap.errors import TravmapError
 
+GDAL_CACHE_MB = 64  # GDAL's block cache while writing: the memory a windowed write may hold
+
 
 def write_layers_geotiff(
     path: str | Path,
@@ -62,7 +64,6 @@ def write_windowed_geotiff(
     import warnings
 
     import rasterio
-    from rasterio.windows import Window
 
     path = Path(path)
     ny, nx = shape
@@ -89,28 +90,24 @@ def write_windowed_geotiff(
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        with warnings.catch_warnings():
-            if gcps is not None:  # the GCPs are set right after opening; rasterio warns before
-                warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
-            dst = rasterio.open(tmp, "w", **profile)
-        with dst:
-            for band, name in enumerate(names, start=1):
-                dst.set_band_description(band, name)
-            for row0, col0, layers in windows:
-                rows, cols = layers[names[0]].shape
-                # raster row 0 is the map's top row: map rows [row0, row0 + rows) flip
-                window = Window(col0, ny - row0 - rows, cols, rows)
-                for band, name in enumerate(names, start=1):
-                    dst.write(np.flipud(layers[name]).astype(np.float32), band, window=window)
-            if gcps is not None:
-                dst.gcps = (gcps, profile.get("crs"))
-            dst.update_tags(
-                travmap_layers=",".join(names),
-                resolution_m=str(resolution_m),
-                origin_m=json.dumps(list(origin_m)),
-                T_geo_map=json.dumps(None if T_geo_map is None else np.asarray(T_geo_map).tolist()),
-                row_order="row 0 is the map's top row (largest y)",
-            )
+        with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB):
+            with warnings.catch_warnings():
+                if "transform" not in profile:  # GCPs are set right after opening, or none
+                    warnings.simplefilter("ignore", rasterio.errors.NotGeoreferencedWarning)
+                dst = rasterio.open(tmp, "w", **profile)
+            with dst:
+                _write_windows(dst, names, ny, windows)
+                if gcps is not None:
+                    dst.gcps = (gcps, profile.get("crs"))
+                dst.update_tags(
+                    travmap_layers=",".join(names),
+                    resolution_m=str(resolution_m),
+                    origin_m=json.dumps(list(origin_m)),
+                    T_geo_map=json.dumps(
+                        None if T_geo_map is None else np.asarray(T_geo_map).tolist()
+                    ),
+                    row_order="row 0 is the map's top row (largest y)",
+                )
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a GeoTIFF is for others to read
@@ -122,6 +119,19 @@ def write_windowed_geotiff(
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _write_windows(dst, names: list[str], ny: int, windows) -> None:
+    from rasterio.windows import Window
+
+    for band, name in enumerate(names, start=1):
+        dst.set_band_description(band, name)
+    for row0, col0, layers in windows:
+        rows, cols = layers[names[0]].shape
+        # raster row 0 is the map's top row: map rows [row0, row0 + rows) flip
+        window = Window(col0, ny - row0 - rows, cols, rows)
+        for band, name in enumerate(names, start=1):
+            dst.write(np.flipud(layers[name]).astype(np.float32), band, window=window)
 
 
 def _georeference(profile: dict, shape, resolution_m, origin_m, crs, T_geo_map):
