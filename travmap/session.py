@@ -98,6 +98,28 @@ def load_predictor(config: Config):
 
 
 @dataclass
+class LookAround:
+    """A look-around in progress: the headings still to face (rad, map frame, in order) and the
+    frame count at which the robot began facing the first of them (None while it still turns)."""
+
+    headings_rad: list[float]
+    facing_since_frame: int | None = None
+
+    def heading(self, yaw_rad: float, frame: int) -> float | None:
+        """The heading to turn to at ``frame`` with the robot at ``yaw_rad``; each is held for
+        LOOK_FRAMES frames once faced (within LOOK_TOLERANCE_RAD); None when all have been."""
+        if abs(angle_difference_rad(yaw_rad, self.headings_rad[0])) <= LOOK_TOLERANCE_RAD:
+            if self.facing_since_frame is None:
+                self.facing_since_frame = frame
+            elif frame - self.facing_since_frame >= LOOK_FRAMES:
+                self.headings_rad.pop(0)
+                self.facing_since_frame = None
+                if not self.headings_rad:
+                    return None
+        return self.headings_rad[0]
+
+
+@dataclass
 class SessionStats:
     frames: int = 0
     predictions: int = 0
@@ -125,7 +147,7 @@ class Session:
         self.path = mission_path(config.sim.mission)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
         self._pending_detour: Advisory | None = None
-        self._look: dict | None = None  # the look-around in progress
+        self._look: LookAround | None = None
         self._looked_at_m: float | None = None  # where on the route the robot last looked around
         stride = config.features.stride_cells
         m = config.map
@@ -379,19 +401,10 @@ class Session:
                 return None
             _, heading = polyline.points_at(self.route, [s0])
             h = float(heading[0])
-            self._look = {"targets": [h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h], "at_frame": None}
-        look = self._look
-        target = look["targets"][0]
-        if abs(angle_difference_rad(pose[2], target)) <= LOOK_TOLERANCE_RAD:
-            if look["at_frame"] is None:
-                look["at_frame"] = self.stats.frames
-            elif self.stats.frames - look["at_frame"] >= LOOK_FRAMES:
-                look["targets"].pop(0)
-                look["at_frame"] = None
-                if not look["targets"]:
-                    self._look, self._looked_at_m = None, s0
-                    return None
-                target = look["targets"][0]
+            self._look = LookAround([h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h])
+        target = self._look.heading(float(pose[2]), self.stats.frames)
+        if target is None:
+            self._look, self._looked_at_m = None, s0
         return target
 
     def advise(self, t_s: float, pose: np.ndarray) -> Advisory:
