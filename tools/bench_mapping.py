@@ -4,7 +4,10 @@ Rows: travmap's fusion (projection + per-cell aggregation + pose variance +
 gated Kalman update + interpolation) per frame, and a straightforward per-point
 Python loop of a sequential 1-D Kalman update of the same points (what simple
 implementations do: one update per point), in frames and points per second;
-the memory of the map's layers for a 10 m x 10 m wall at 5 mm.
+the memory of the map's layers for a 10 m x 10 m wall at 5 mm; and the fused map
+against the true wall (each frame's pose off by an error drawn from the pose
+covariance the fusion is told): RMSE of measured cells and the fraction of true heights within 1 and 2
+sigma, which mapping.md section 5 asks to be 0.683 and 0.954 within 3 points.
 
     python tools/bench_mapping.py [--frames 30]
 """
@@ -22,12 +25,13 @@ if hasattr(os, "sched_setaffinity"):
 import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
-from travmap.frames import pose2_to_transform  # noqa: E402
+from travmap.frames import make_transform, pose2_to_transform, so3_exp  # noqa: E402
 from travmap.mapping.elevation import ElevationMap  # noqa: E402
+from travmap.mapping.mapper import map_accuracy  # noqa: E402
 from travmap.sensing.camera import project_depth  # noqa: E402
 from travmap.sim.camera import CameraModel, Open3DRenderer  # noqa: E402
 from travmap.sim.sensors import noisy_depth  # noqa: E402
-from travmap.sim.surfaces import WallSpec, generate_wall  # noqa: E402
+from travmap.sim.surfaces import WallSpec, downsample_mean, generate_wall  # noqa: E402
 
 
 def per_point_loop(m: ElevationMap, points: np.ndarray, variance: np.ndarray) -> None:
@@ -57,12 +61,15 @@ def main() -> None:
     renderer = Open3DRenderer(wall, camera, 0.003)
     rng = np.random.default_rng(0)
     frames = []
+    cov = np.diag([1e-6] * 3 + [4e-6] * 3)  # (omega, rho): 1 mrad, 2 mm per axis
     for k in range(args.frames):
         T = pose2_to_transform(0.0, 0.4 + 0.025 * k, math.pi / 2)
-        frames.append(
-            (noisy_depth(renderer.depth(T @ camera.T_body_cam), camera, rng, cfg.camera), T)
-        )
-    cov = np.diag([1e-6] * 3 + [4e-6] * 3)
+        depth = noisy_depth(renderer.depth(T @ camera.T_body_cam), camera, rng, cfg.camera)
+        # the pose the robot believes: the true one with an error drawn from the covariance it
+        # is told (right perturbation), so the calibration row measures what the model claims
+        xi = rng.multivariate_normal(np.zeros(6), cov)
+        T_believed = T @ make_transform(so3_exp(xi[:3]), xi[3:])
+        frames.append((depth, T_believed))
     m = ElevationMap.from_config(cfg)
     m.fuse_points(
         *project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam),
@@ -78,6 +85,7 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
         points += len(p)
     fast = float(np.median(times))
+    accuracy = map_accuracy(m, downsample_mean(wall.heights_m, 5))
     loop_map = ElevationMap.from_config(cfg)
     p, v = project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam)
     t0 = time.perf_counter()
@@ -104,6 +112,12 @@ def main() -> None:
     )
     print(
         f"10 m x 10 m map at 5 mm (4 M cells): {layer_bytes / 1e6:.0f} MB of layers (target <= 200 MB)"
+    )
+    print(
+        f"map vs truth ({accuracy['measured_cells']:,} measured cells): RMSE "
+        f"{accuracy['rmse_measured_m'] * 1e3:.2f} mm, within 1 / 2 sigma "
+        f"{accuracy['within_1_sigma']:.3f} / {accuracy['within_2_sigma']:.3f} "
+        "(mapping.md: 0.683 / 0.954 within 0.03)"
     )
 
 
