@@ -1,22 +1,55 @@
 """Crash-safe file writes: write to a temporary name in the same folder, fsync, then rename.
 
 A reader (or a run killed at any moment) sees either the old file or the whole
-new one, never half of it.
+new one, never half of it. A run killed mid-write leaves its temporary
+(``.NAME.xxxx.tmp``) beside the target; the next write of that target removes
+the ones older than STALE_TEMPORARY_S (no live writer holds one that long).
 """
 
 from __future__ import annotations
 
+import glob
 import os
 import tempfile
+import time
 from pathlib import Path
 
 from travmap.errors import TravmapError
+
+STALE_TEMPORARY_S = 3600.0
+
+
+def remove_stale_temporaries(
+    folder: str | Path, pattern: str, older_than_s: float = STALE_TEMPORARY_S
+) -> int:
+    """Remove the files of ``folder`` matching the glob ``pattern`` last modified more than
+    ``older_than_s`` ago (temporaries of killed writers); how many were removed."""
+    now = time.time()
+    removed = 0
+    for candidate in Path(folder).glob(pattern):
+        try:
+            if now - candidate.stat().st_mtime > older_than_s:
+                candidate.unlink()
+                removed += 1
+        except OSError:
+            continue  # gone already, or not ours to remove: leave it
+    return removed
+
+
+def temporary_beside(path: Path) -> tuple[int, str]:
+    """(fd, name) of a new temporary for ``path`` in its folder (so the rename is atomic), after
+    removing the stale temporaries earlier writes of ``path`` left behind."""
+    remove_stale_temporaries(path.parent, f".{glob.escape(path.name)}.*.tmp")
+    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; errors (full disk, no permission) name the file."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = temporary_beside(path)
+    except OSError as exc:
+        raise TravmapError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.errors import TravmapError
+from travmap.io.files import temporary_beside
 
 GDAL_CACHE_MB = 64  # GDAL's block cache while writing: the memory a windowed write may hold
 
@@ -60,7 +61,6 @@ def write_windowed_geotiff(
     and sparse: blocks no window writes are not stored and read as nodata (NaN).
     """
     import os
-    import tempfile
     import warnings
 
     import rasterio
@@ -87,7 +87,10 @@ def write_windowed_geotiff(
             bigtiff="IF_SAFER",
         )
     gcps = _georeference(profile, shape, resolution_m, origin_m, crs, T_geo_map)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = temporary_beside(path)
+    except OSError as exc:
+        raise TravmapError(f"{path}: cannot write GeoTIFF ({exc.strerror or exc})") from None
     os.close(fd)
     try:
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB):

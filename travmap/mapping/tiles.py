@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.errors import TravmapError
+from travmap.io.files import remove_stale_temporaries
 from travmap.mapping.elevation import (
     GEOTIFF_BANDS,
     LAYER_NAMES,
@@ -70,6 +71,7 @@ class TiledElevationMap(ElevationMap):
                 raise TravmapError(
                     f"{self.tile_dir}: cannot create the tile folder ({exc.strerror or exc})"
                 ) from None
+            remove_stale_temporaries(self.tile_dir, ".tile_*.tmp")  # left by a killed run
         self._tiles: OrderedDict[tuple[int, int], dict[str, np.ndarray]] = OrderedDict()
         self._dirty: set[tuple[int, int]] = set()
         self._on_disk: set[tuple[int, int]] = {
