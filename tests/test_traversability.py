@@ -45,6 +45,16 @@ def test_unknown_cells_and_outside_points_are_never_traversable():
     assert np.isnan(ans.s_a[1:]).all()
 
 
+def test_points_beyond_float_range_are_outside_without_a_warning():
+    import warnings
+
+    g = grid([[0.1, 0.2]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning would fail here
+        rows, cols, inside = g.cells_of(np.array([[1.7e308, -1.7e308], [-1.7e308, 1e308]]))
+    assert not inside.any() and (rows == 0).all() and (cols == 0).all()
+
+
 def test_layers_are_read_only():
     g = grid([[0.1]])
     with pytest.raises(ValueError):

@@ -162,9 +162,11 @@ class TraversabilityGrid:
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"points must have shape (N, 2) as (x, y), got {xy.shape}")
         finite = np.isfinite(xy).all(axis=1)
-        # Clip before the cast: a far-away point stays outside instead of overflowing int64.
-        fc = np.floor((np.where(finite, xy[:, 0], 0.0) - self.origin_m[0]) / self.resolution_m)
-        fr = np.floor((np.where(finite, xy[:, 1], 0.0) - self.origin_m[1]) / self.resolution_m)
+        # Clip before the cast: a far-away point stays outside instead of overflowing int64
+        # (one beyond float range becomes +-inf on the way, which the clip handles too).
+        with np.errstate(over="ignore"):
+            fc = np.floor((np.where(finite, xy[:, 0], 0.0) - self.origin_m[0]) / self.resolution_m)
+            fr = np.floor((np.where(finite, xy[:, 1], 0.0) - self.origin_m[1]) / self.resolution_m)
         cols = np.clip(fc, -1, self.shape[1]).astype(np.int64)
         rows = np.clip(fr, -1, self.shape[0]).astype(np.int64)
         inside = (
