@@ -102,7 +102,7 @@ def map_features(heights_map, poses: np.ndarray, config) -> dict[str, np.ndarray
         res,
         kernel_from_config(config.features, config.robot, res),
         np.clip(cells, 0, np.array(heights.shape) - 1),
-        level=None if config.features.level == "none" else "plane",
+        level=config.features.level,
         min_coverage=config.features.min_coverage,
     )
     out = {name: grid.values[:, j] for j, name in enumerate(PARAMETER_NAMES)}

@@ -225,7 +225,6 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
 
     mapper = Mapper(config)
     kernel = kernel_from_config(config.features, config.robot, config.map.resolution_m)
-    level = None if config.features.level == "none" else "plane"
     values = np.full((n, len(PARAMETER_NAMES)), np.nan)
     coverage = np.zeros(n)
     slope = np.full(n, np.nan)
@@ -246,7 +245,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
             config.map.resolution_m,
             kernel,
             np.clip(mapper.map.cells_of(xy[due]), 0, np.array(mapper.map.shape) - 1),
-            level=level,
+            level=config.features.level,
             min_coverage=config.features.min_coverage,
         )
         values[due] = grid.values

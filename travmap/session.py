@@ -255,13 +255,12 @@ class Session:
         (r0, c0), (r1, c1) = map_cells.min(axis=0) - reach, map_cells.max(axis=0) + reach + 1
         r0, c0 = max(int(r0), 0), max(int(c0), 0)
         r1, c1 = min(int(r1), m.shape[0]), min(int(c1), m.shape[1])
-        level = None if self.config.features.level == "none" else "plane"
         grid = feature_grid(
             m.read("elevation", r0, r1, c0, c1),
             self.config.map.resolution_m,
             self.kernel,
             map_cells - np.array([r0, c0]),
-            level=level,
+            level=self.config.features.level,
             min_coverage=self.config.features.min_coverage,
             chunk_centers=self.config.features.chunk_centers,
             threads=self._feature_threads,

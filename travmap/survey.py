@@ -95,9 +95,13 @@ def run_survey(config: Config, wall: Wall | None = None, spacing_m: float = 0.02
         [np.clip(rows, 0, coarse.shape[0] - 1), np.clip(cols, 0, coarse.shape[1] - 1)]
     )
     kernel = kernel_from_config(config.features, config.robot, res)
-    level = None if config.features.level == "none" else "plane"
     grid = feature_grid(
-        coarse, res, kernel, centers, level=level, min_coverage=config.features.min_coverage
+        coarse,
+        res,
+        kernel,
+        centers,
+        level=config.features.level,
+        min_coverage=config.features.min_coverage,
     )
     timings["features"] = time.perf_counter() - t0
     return SurveyResult(wall, poses, physics, grid.values, grid.names, grid.coverage, timings)
