@@ -40,7 +40,7 @@ def test_the_truth_reproduces_every_label_of_a_run(label_ceiling, tiny_dataset):
     )
     rows = table[(table["split"] == run["split"]) & (table["run"] == run["run"])]
     out = label_ceiling.run_ceiling(
-        (config_to_yaml(config), run, rows[["x_m", "y_m", "yaw_rad"]].to_numpy(float), [5.0])
+        (config_to_yaml(config), run, rows[["x_m", "y_m", "yaw_rad"]].to_numpy(float), [5.0], [])
     )
     assert set(out) == {"truth", "heights only", "perfect map 5 mm", "pose + 5 mm"}
     assert np.array_equal(out["truth"], rows["s_a"].to_numpy())
@@ -91,9 +91,8 @@ def test_a_perfect_map_without_carving_fills_the_linear_defects(label_ceiling):
 def test_learned_ceiling_trains_on_the_replaced_features_row_for_row(label_ceiling, tiny_dataset):
     config, table, _ = tiny_dataset
     groups = list(table.groupby(["split", "run"], sort=False))
-    from travmap.surface.iso25178 import PARAMETER_NAMES
+    from travmap.dataset import SAMPLE_FEATURE_COLUMNS as columns
 
-    columns = (*PARAMETER_NAMES, "slope_deg", "coverage")
     # "perfect" features that are the dataset's own: any misplaced row would change the scores
     results = [{"features": {5.0: {c: rows[c].to_numpy() for c in columns}}} for _, rows in groups]
     report = label_ceiling.learned_ceiling(table, groups, results, config, [5.0])

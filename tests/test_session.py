@@ -175,6 +175,7 @@ def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
 def test_a_look_around_faces_left_right_and_back_holding_each_for_its_frames():
     import math
 
+    from travmap.frames import angle_difference_rad
     from travmap.session import LOOK_FRAMES, LOOK_TOLERANCE_RAD, LookAround
 
     headings = [math.pi, 0.0, math.pi / 2]  # left of, right of and back along a path going +y
@@ -182,11 +183,10 @@ def test_a_look_around_faces_left_right_and_back_holding_each_for_its_frames():
     asked, facing = [], []
     yaw, frame = math.pi / 2, 0
     while (target := look.heading(yaw, frame)) is not None:
+        error = angle_difference_rad(target, yaw)
         asked.append(target)
-        facing.append(abs(math.atan2(math.sin(target - yaw), math.cos(target - yaw))))
-        # the controller turns 0.3 rad per frame toward the target
-        error = math.atan2(math.sin(target - yaw), math.cos(target - yaw))
-        yaw += max(-0.3, min(0.3, error))
+        facing.append(abs(error))
+        yaw += max(-0.3, min(0.3, error))  # the controller turns 0.3 rad per frame toward it
         frame += 1
         assert frame < 100
     assert list(dict.fromkeys(asked)) == headings  # in order, each once

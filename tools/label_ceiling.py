@@ -47,9 +47,15 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
-from travmap.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
+from travmap.dataset import (  # noqa: E402
+    RunSpec,
+    feature_columns_at,
+    read_dataset,
+    run_config,
+    run_wall,
+)
+from travmap.mapping.elevation import cells_of  # noqa: E402
 from travmap.sim.surfaces import downsample_mean  # noqa: E402
-from travmap.surface.iso25178 import PARAMETER_NAMES  # noqa: E402
 
 LEARNED_MODELS = ("deployed", "svr", "svr_T", "svc")
 
@@ -83,47 +89,34 @@ def perfect_map(wall, factor: int, *, carved: bool = False):
 
 
 def map_features(heights_map, poses: np.ndarray, config) -> dict[str, np.ndarray]:
-    """The dataset's feature columns at ``poses`` ((N, 3) x_m, y_m, yaw_rad) on a perfect map.
-
-    Computed as ``travmap dataset`` computes them on the perceived map (the config's
-    mask, levelling and minimum coverage); inclination_deg is left to the caller.
-    """
-    from travmap.surface.features import feature_grid
+    """The dataset's feature columns at ``poses`` ((N, 3) x_m, y_m, yaw_rad) on a perfect map,
+    computed as ``travmap dataset`` computes them on the perceived map; inclination_deg is
+    left to the caller."""
     from travmap.surface.masks import kernel_from_config
 
     res = heights_map.resolution_m
-    heights = np.asarray(heights_map.heights_m, float)
-    ox, oy = heights_map.origin_m
-    cells = np.column_stack(
-        [np.floor((poses[:, 1] - oy) / res), np.floor((poses[:, 0] - ox) / res)]
-    ).astype(int)
-    grid = feature_grid(
-        heights,
+    return feature_columns_at(
+        np.asarray(heights_map.heights_m, float),
         res,
         kernel_from_config(config.features, config.robot, res),
-        np.clip(cells, 0, np.array(heights.shape) - 1),
-        level=config.features.level,
-        min_coverage=config.features.min_coverage,
+        cells_of(poses[:, :2], heights_map.origin_m, res),
+        config.features,
     )
-    out = {name: grid.values[:, j] for j, name in enumerate(PARAMETER_NAMES)}
-    out.update(slope_deg=np.degrees(grid.slope_rad), coverage=grid.coverage)
-    return out
 
 
 def run_ceiling(task) -> dict[str, np.ndarray]:
     """The S_A variants of one run's samples (see the module docstring).
 
-    ``task``: (config YAML, run spec fields, poses (N, 3), physics cell sizes (mm)
-    [, feature cell sizes (mm)]). With feature cell sizes, the result also holds
-    ``features``: {cell size mm: {column: (N,) values}} from :func:`map_features`.
+    ``task``: (config YAML, run spec fields, poses (N, 3), physics cell sizes (mm),
+    feature cell sizes (mm), empty for none). With feature cell sizes, the result also
+    holds ``features``: {cell size mm: {column: (N,) values}} from :func:`map_features`.
     """
     import yaml
 
     from travmap.adhesion.physics import evaluate, prepare_wall
     from travmap.frames import Georeference
 
-    config_yaml, spec_fields, poses, cells_mm, *rest = task
-    feature_cells_mm = rest[0] if rest else ()
+    config_yaml, spec_fields, poses, cells_mm, feature_cells_mm = task
     base = config_from_dict(yaml.safe_load(config_yaml), "dataset metadata")
     spec = RunSpec(**{k: spec_fields[k] for k in RunSpec.__dataclass_fields__})
     config = run_config(base, spec)

@@ -196,6 +196,34 @@ def run_wall(config: Config, spec: RunSpec):
     )
 
 
+SAMPLE_FEATURE_COLUMNS = (*PARAMETER_NAMES, "slope_deg", "coverage")
+
+
+def feature_columns_at(
+    heights: np.ndarray, resolution_m: float, kernel: np.ndarray, cells: np.ndarray, features
+) -> dict[str, np.ndarray]:
+    """A sample's feature columns (:data:`SAMPLE_FEATURE_COLUMNS`: the 13 ring parameters,
+    slope_deg, coverage) of ``kernel`` at ``cells`` on a height grid, as ``features`` (the
+    ``features`` config section: levelling, minimum coverage) asks.
+
+    heights: (ny, nx) m, [row = y, col = x], NaN = unknown; cells: (N, 2) [row, col], clipped
+    into the grid. Returns {column: (N,) values}.
+    """
+    from travmap.surface.features import feature_grid
+
+    grid = feature_grid(
+        heights,
+        resolution_m,
+        kernel,
+        np.clip(cells, 0, np.array(heights.shape) - 1),
+        level=features.level,
+        min_coverage=features.min_coverage,
+    )
+    out = {name: grid.values[:, j] for j, name in enumerate(grid.names)}
+    out.update(slope_deg=np.degrees(grid.slope_rad), coverage=grid.coverage)
+    return out
+
+
 def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     """Simulate one run; the rows (a dict of equal-length columns) and a summary of the run.
 
@@ -206,7 +234,6 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     from travmap.frames import Georeference
     from travmap.mapping.mapper import Mapper
     from travmap.sim.mission import run_mission
-    from travmap.surface.features import feature_grid
     from travmap.surface.masks import kernel_from_config
 
     base = config_from_dict(config_data, "dataset config")
@@ -225,9 +252,8 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
 
     mapper = Mapper(config)
     kernel = kernel_from_config(config.features, config.robot, config.map.resolution_m)
-    values = np.full((n, len(PARAMETER_NAMES)), np.nan)
-    coverage = np.zeros(n)
-    slope = np.full(n, np.nan)
+    columns = {name: np.full(n, np.nan) for name in SAMPLE_FEATURE_COLUMNS}
+    columns["coverage"][:] = 0.0
     taken = np.zeros(n, dtype=bool)
     taken_at = np.full(n, np.nan)
     advanced = {"progress_m": -math.inf, "time_s": 0.0}
@@ -240,17 +266,15 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         due = np.flatnonzero(~taken & (along - d.lookahead_m <= progress))
         if len(due) == 0 or not np.isfinite(mapper.map.elevation).any():
             return
-        grid = feature_grid(
+        sampled = feature_columns_at(
             mapper.map.elevation,
             config.map.resolution_m,
             kernel,
-            np.clip(mapper.map.cells_of(xy[due]), 0, np.array(mapper.map.shape) - 1),
-            level=config.features.level,
-            min_coverage=config.features.min_coverage,
+            mapper.map.cells_of(xy[due]),
+            config.features,
         )
-        values[due] = grid.values
-        coverage[due] = grid.coverage
-        slope[due] = np.degrees(grid.slope_rad)
+        for name, values in sampled.items():
+            columns[name][due] = values
         taken[due] = True
         taken_at[due] = progress
 
@@ -278,9 +302,8 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     keep = np.flatnonzero(taken)
     s_a = physics.s_a[keep]
     classes = classify(s_a, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above)
-    rows = {name: values[keep, j] for j, name in enumerate(PARAMETER_NAMES)}
+    rows = {name: columns[name][keep] for name in (*PARAMETER_NAMES, "slope_deg")}
     rows.update(
-        slope_deg=slope[keep],
         inclination_deg=np.full(len(keep), spec.inclination_deg),
         s_a=s_a,
         split=[spec.split] * len(keep),
@@ -293,7 +316,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         x_m=xy[keep, 0],
         y_m=xy[keep, 1],
         yaw_rad=yaw[keep],
-        coverage=coverage[keep],
+        coverage=columns["coverage"][keep],
         lookahead_at_m=along[keep] - taken_at[keep],
         **{"class": [AdhesionClass(int(c)).name.lower() for c in classes]},
         drop_off=physics.drop_off[keep].astype(bool),

@@ -184,14 +184,7 @@ class ElevationMap:
 
     def cells_of(self, xy_m: np.ndarray) -> np.ndarray:
         """[row, col] (N, 2) of the cells containing map points (N, 2); may lie outside the map."""
-        xy_m = np.asarray(xy_m, dtype=float)
-        return np.stack(
-            [
-                np.floor((xy_m[:, 1] - self.origin_m[1]) / self.resolution_m),
-                np.floor((xy_m[:, 0] - self.origin_m[0]) / self.resolution_m),
-            ],
-            axis=1,
-        ).astype(np.int64)
+        return cells_of(xy_m, self.origin_m, self.resolution_m)
 
     def to_global(self, cells: np.ndarray) -> np.ndarray:
         """Global CRS coordinates (N, 3) of cells (N, 2) [row, col], at their elevation (0 where unknown)."""
@@ -447,6 +440,19 @@ def geotiff_layers(layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     for name in ("count", "last_update", "interpolated"):
         out[name][~known] = np.nan
     return out
+
+
+def cells_of(xy_m: np.ndarray, origin_m: tuple[float, float], resolution_m: float) -> np.ndarray:
+    """[row, col] (N, 2) int64 of the cells of a grid (origin, cell size in m) holding map points
+    (N, 2) as (x, y) (m); cells may lie outside the grid."""
+    xy_m = np.asarray(xy_m, dtype=float)
+    return np.stack(
+        [
+            np.floor((xy_m[:, 1] - origin_m[1]) / resolution_m),
+            np.floor((xy_m[:, 0] - origin_m[0]) / resolution_m),
+        ],
+        axis=1,
+    ).astype(np.int64)
 
 
 def _attribute(layer: str) -> str:
