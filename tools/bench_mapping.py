@@ -6,8 +6,9 @@ Python loop of a sequential 1-D Kalman update of the same points (what simple
 implementations do: one update per point), in frames and points per second;
 the memory of the map's layers for a 10 m x 10 m wall at 5 mm; and the fused map
 against the true wall (each frame's pose off by an error drawn from the pose
-covariance the fusion is told): RMSE of measured cells and the fraction of true heights within 1 and 2
-sigma, which mapping.md section 5 asks to be 0.683 and 0.954 within 3 points.
+covariance the fusion is told): RMSE of measured cells and the fraction of true
+heights within 1 and 2 sigma, which mapping.md section 5 asks to be 0.683 and
+0.954 within 3 points.
 
     python tools/bench_mapping.py [--frames 30]
 """

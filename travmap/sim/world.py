@@ -145,9 +145,8 @@ class World:
         self._unexpected_downhill_m = 0.0
         self.drop_off: DropOffEvent | None = None
         self.n_adhesion_evaluations = 0
-        self.rope_holds = (
-            0  # tethered: times the rope caught the robot (a drop-off it would have had)
-        )
+        # tethered: times the rope caught the robot (a drop-off it would have had)
+        self.rope_holds = 0
         self._rope_suction = self._sound_wall_suction() if self.sim.tethered else None
 
     # ------------------------------------------------------------------ construction
