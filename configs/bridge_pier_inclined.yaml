@@ -23,11 +23,12 @@ sim:
     seed: 21
     size_m: [3.0, 4.0]
     origin_m: [-1.5, -0.5]
-  mission:
-    kind: lawnmower
-    region_m: [-0.9, 0.5, 0.9, 3.0]
-    lane_spacing_m: 0.6
-    speed_m_s: 0.04
+
+mission:
+  kind: lawnmower
+  region_m: [-0.9, 0.5, 0.9, 3.0]
+  lane_spacing_m: 0.6
+  speed_m_s: 0.04
 
 session:
   run_name: bridge-pier

@@ -21,10 +21,11 @@ sim:
     size_m: [2.0, 3.0]
     origin_m: [-1.0, -0.5]
     resolution_m: 0.001
-  mission:
-    kind: waypoints
-    speed_m_s: 0.05
-    waypoints_m: [[0.0, 0.4], [0.0, 1.9]]
+
+mission:                                # the route the robot drives (map frame, m)
+  kind: waypoints
+  speed_m_s: 0.05
+  waypoints_m: [[0.0, 0.4], [0.0, 1.9]]
 
 model:
   path: data/models/default.skops

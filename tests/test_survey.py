@@ -58,7 +58,7 @@ def test_a_path_off_the_wall_is_named():
     cfg = config_from_dict(
         {**SMALL, "sim": {**SMALL["sim"], "mission": {"waypoints_m": [[0.0, 0.3], [2.0, 0.3]]}}}
     )
-    with pytest.raises(TravmapError, match="sim.mission: the path leaves the wall"):
+    with pytest.raises(TravmapError, match="mission: the path leaves the wall"):
         run_survey(cfg)
 
 

@@ -91,7 +91,7 @@ def run(
         if serve:
             servers.append(_serve_in_background(session.publisher, cfg))
 
-    limit = cfg.sim.mission.duration_limit_s
+    limit = cfg.mission.duration_limit_s
     with _progress("simulating", quiet or as_json) as progress:
         task = progress.add_task("simulated s", total=None)
         try:
@@ -267,13 +267,14 @@ def simulate(
     """
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from travmap.sim.mission import mission_path, path_length, run_mission
+    from travmap.route import mission_path, path_length
+    from travmap.sim.mission import run_mission
 
     cfg = load_config(config)
     if out.parent and not out.parent.exists():
         raise TravmapError(f"{out}: the folder {out.parent} does not exist")
-    planned = path_length(mission_path(cfg.sim.mission))
-    expected_s = planned / cfg.sim.mission.speed_m_s
+    planned = path_length(mission_path(cfg.mission))
+    expected_s = planned / cfg.mission.speed_m_s
     progress = Progress(
         TextColumn("[bold]simulating[/bold]"),
         BarColumn(),

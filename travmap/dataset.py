@@ -170,7 +170,7 @@ def run_config(config: Config, spec: RunSpec) -> Config:
         origin_m=list(origin),
         file=None,
     )
-    sim["mission"].update(kind="waypoints", waypoints_m=[start, end], speed_m_s=d.speed_m_s)
+    data["mission"].update(kind="waypoints", waypoints_m=[start, end], speed_m_s=d.speed_m_s)
     sim["texture_seed"] = spec.texture_seed
     sim["record_stereo"] = False
     sim["tethered"] = d.tethered
@@ -240,7 +240,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     config = run_config(base, spec)
     d = base.dataset
     wall = run_wall(config, spec)
-    start, end = (np.asarray(p, float) for p in config.sim.mission.waypoints_m)
+    start, end = (np.asarray(p, float) for p in config.mission.waypoints_m)
     direction = (end - start) / np.linalg.norm(end - start)
     normal = np.array([-direction[1], direction[0]])
     rng = np.random.default_rng(spec.sample_seed)

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap import __version__, polyline
+from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.adhesion.score import AdhesionClass
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config import Config, config_to_yaml
@@ -35,7 +36,7 @@ from travmap.frames import Georeference, angle_difference_rad
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.mapping.mapper import Mapper
 from travmap.mapping.tiles import TiledElevationMap
-from travmap.sim.mission import Advisory, AdvisoryKind, mission_path
+from travmap.route import mission_path
 from travmap.surface.features import feature_grid
 from travmap.surface.masks import kernel_from_config
 from travmap.traversability import GridPublisher, TraversabilityGrid
@@ -144,7 +145,7 @@ class Session:
         self.predictor = predictor
         self.geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(self.geo.inclination_rad)
-        self.path = mission_path(config.sim.mission)
+        self.path = mission_path(config.mission)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
         self._pending_detour: Advisory | None = None
         self._look: LookAround | None = None

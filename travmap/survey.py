@@ -25,7 +25,7 @@ from travmap.config import Config, config_to_yaml
 from travmap.errors import TravmapError
 from travmap.frames import Georeference
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
-from travmap.sim.mission import mission_path
+from travmap.route import mission_path
 from travmap.sim.surfaces import Wall, downsample_mean, wall_from_config
 from travmap.surface.features import feature_grid
 from travmap.surface.masks import kernel_from_config
@@ -35,9 +35,9 @@ def path_poses(waypoints_m, spacing_m: float) -> np.ndarray:
     """Poses (x, y, yaw) every ``spacing_m`` along a polyline; yaw = the segment heading (rad)."""
     pts = np.asarray(waypoints_m, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
-        raise TravmapError("sim.mission: need at least two (x, y) waypoints")
+        raise TravmapError("mission: need at least two (x, y) waypoints")
     if polyline.length(pts) == 0:
-        raise TravmapError("sim.mission: the waypoints are all the same point")
+        raise TravmapError("mission: the waypoints are all the same point")
     points, yaw = polyline.densify(pts, spacing_m)
     return np.column_stack([points, yaw])
 
@@ -63,13 +63,13 @@ def run_survey(config: Config, wall: Wall | None = None, spacing_m: float = 0.02
     t0 = time.perf_counter()
     wall = wall if wall is not None else wall_from_config(config.sim.wall)
     timings["wall"] = time.perf_counter() - t0
-    poses = path_poses(mission_path(config.sim.mission), spacing_m)
+    poses = path_poses(mission_path(config.mission), spacing_m)
     margin = config.robot.outer_seal_outer_radius_m + 2 * wall.resolution_m
     inside = wall.contains(poses[:, 0], poses[:, 1], margin)
     if not inside.all():
         x, y = poses[np.argmax(~inside), :2]
         raise TravmapError(
-            f"sim.mission: the path leaves the wall (the seal at ({x:.3f}, {y:.3f}) m needs "
+            f"mission: the path leaves the wall (the seal at ({x:.3f}, {y:.3f}) m needs "
             f"{margin:.3f} m inside the wall of size {wall.size_m} at {wall.origin_m})"
         )
     geo = Georeference.from_config(config.georeference)

@@ -5,8 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.config import config_from_dict
-from travmap.sim.mission import Advisory, AdvisoryKind, PathController, mission_path, run_mission
+from travmap.route import mission_path
+from travmap.sim.controller import PathController
+from travmap.sim.mission import run_mission
 from travmap.sim.surfaces import LinearDefects, Wall, add_step
 from travmap.sim.world import World
 
@@ -120,7 +123,7 @@ def test_lawnmower_path():
             }
         }
     )
-    path = mission_path(cfg.sim.mission)
+    path = mission_path(cfg.mission)
     np.testing.assert_allclose(
         path, [[-0.4, 0.5], [-0.4, 1.5], [0.0, 1.5], [0.0, 0.5], [0.4, 0.5], [0.4, 1.5]]
     )

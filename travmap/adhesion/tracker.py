@@ -37,6 +37,8 @@ from filterpy.discrete_bayes import update as bayes_update
 from filterpy.kalman import KalmanFilter
 from scipy.stats import norm
 
+from travmap.adhesion.advisory import AdvisoryKind
+
 
 @dataclass(frozen=True)
 class TrackerState:
@@ -48,7 +50,7 @@ class TrackerState:
     p_classes: tuple[float, float, float]
     measured_s_a: float | None
     prior_s_a: float | None
-    advisory: str
+    advisory: AdvisoryKind
     reason: str
 
     def as_dict(self) -> dict:
@@ -88,7 +90,7 @@ class AdhesionTracker:
         self.time_s: float | None = None
         self.last_measured: float | None = None
         self.last_prior: float | None = None
-        self.advisory = "none"
+        self.advisory = AdvisoryKind.NONE
         self.reason = ""
 
     # --------------------------------------------------------------- filter
@@ -142,23 +144,32 @@ class AdhesionTracker:
 
     def advise(
         self, p_dropoff_ahead: float, s_a_ahead: float, known_ahead: bool
-    ) -> tuple[str, str]:
+    ) -> tuple[AdvisoryKind, str]:
         """Pick the advisory from the grid ahead (largest P(drop-off) and S_A along the lookahead,
         whether all of it is mapped) and the tracked state; returns (kind, reason)."""
         c = self.config
         s_here = float(self.kf.x[0, 0])
         if math.isfinite(p_dropoff_ahead) and p_dropoff_ahead > c.stop_p_dropoff:
-            kind, reason = "evade", f"P(drop-off) ahead {p_dropoff_ahead:.2f} > {c.stop_p_dropoff}"
+            kind, reason = (
+                AdvisoryKind.EVADE,
+                f"P(drop-off) ahead {p_dropoff_ahead:.2f} > {c.stop_p_dropoff}",
+            )
         elif self.belief[2] > c.stop_p_dropoff and s_here > self.dropoff_above:
-            kind, reason = "stop", f"drop-off state under the seal (P {self.belief[2]:.2f})"
+            kind, reason = (
+                AdvisoryKind.STOP,
+                f"drop-off state under the seal (P {self.belief[2]:.2f})",
+            )
         elif not known_ahead:
-            kind, reason = "slow_down", "the path ahead is not mapped yet"
+            kind, reason = AdvisoryKind.SLOW_DOWN, "the path ahead is not mapped yet"
         elif math.isfinite(s_a_ahead) and s_a_ahead > c.slow_down_s_a:
-            kind, reason = "slow_down", f"predicted S_A ahead {s_a_ahead:.2f} > {c.slow_down_s_a}"
+            kind, reason = (
+                AdvisoryKind.SLOW_DOWN,
+                f"predicted S_A ahead {s_a_ahead:.2f} > {c.slow_down_s_a}",
+            )
         elif s_here > c.slow_down_s_a and self.belief[1] + self.belief[2] > c.slow_down_p_risky:
-            kind, reason = "slow_down", f"tracked S_A {s_here:.2f} under the seal"
+            kind, reason = AdvisoryKind.SLOW_DOWN, f"tracked S_A {s_here:.2f} under the seal"
         else:
-            kind, reason = "none", ""
+            kind, reason = AdvisoryKind.NONE, ""
         self.advisory, self.reason = kind, reason
         return kind, reason
 

@@ -59,15 +59,17 @@ class SmootherParams:
 
     @classmethod
     def from_config(cls, config) -> SmootherParams:
-        noise = config.sim.sensors
+        """The smoother of a config's ``localization`` (sensor noise), ``robot`` (the prism) and
+        ``map`` (window) sections."""
+        noise = config.localization
         return cls(
             odometry_fraction=max(
                 noise.odometry_noise_fraction + noise.odometry_slip_fraction, 1e-3
             ),
             odometry_yaw_rad_per_m=max(math.radians(noise.odometry_heading_noise_deg_per_m), 1e-4),
             inclinometer_sigma_rad=max(math.radians(noise.inclinometer_noise_deg), 1e-4),
-            fix_sigma_m=max(noise.fix_noise_m * 1.5, 1e-4),
-            prism_offset_m=tuple(noise.prism_offset_m),
+            fix_sigma_m=max(noise.fix_noise_m, 1e-4),
+            prism_offset_m=tuple(config.robot.prism_offset_m),
             window_keyframes=config.map.smoother_window_keyframes,
         )
 

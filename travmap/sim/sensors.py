@@ -88,10 +88,15 @@ def inclinometer(
 
 
 def prism_fix(
-    T_map_body: np.ndarray, georef: Georeference, noise, rng: np.random.Generator
+    T_map_body: np.ndarray,
+    georef: Georeference,
+    prism_offset_m,
+    noise,
+    rng: np.random.Generator,
 ) -> np.ndarray:
-    """Measured prism position in the global CRS (easting, northing, height) (m)."""
-    prism_map = transform_points(T_map_body, np.asarray(noise.prism_offset_m, dtype=float)[None, :])
+    """Measured prism position in the global CRS (easting, northing, height) (m); the prism sits at
+    ``prism_offset_m`` (x, y, z) in the body frame B."""
+    prism_map = transform_points(T_map_body, np.asarray(prism_offset_m, dtype=float)[None, :])
     return georef.map_to_global(prism_map)[0] + rng.normal(0.0, noise.fix_noise_m, 3)
 
 

@@ -1,0 +1,62 @@
+"""The whole configuration: one section per concern, composed into :class:`Config`."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+from pydantic import model_validator
+
+from travmap.config.base import _Section
+from travmap.config.dataset import DatasetConfig
+from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
+from travmap.config.prediction import FeatureConfig, ModelConfig, TrackerConfig
+from travmap.config.robot import AdhesionParams, RobotGeometry
+from travmap.config.sensing import CameraConfig
+from travmap.config.session import MissionConfig, ServerConfig, SessionConfig
+from travmap.config.sim import SimConfig
+
+# Keys that moved: (old path, new path). An old key still works, with a warning naming the new one.
+MOVED_KEYS = ((("sim", "mission"), ("mission",)),)
+
+
+class Config(_Section):
+    """The whole travmap configuration, one section per concern."""
+
+    robot: RobotGeometry = RobotGeometry()
+    adhesion: AdhesionParams = AdhesionParams()
+    camera: CameraConfig = CameraConfig()
+    map: MapConfig = MapConfig()
+    localization: LocalizationConfig = LocalizationConfig()
+    georeference: GeoreferenceConfig = GeoreferenceConfig()
+    features: FeatureConfig = FeatureConfig()
+    model: ModelConfig = ModelConfig()
+    tracker: TrackerConfig = TrackerConfig()
+    mission: MissionConfig = MissionConfig()
+    sim: SimConfig = SimConfig()
+    session: SessionConfig = SessionConfig()
+    server: ServerConfig = ServerConfig()
+    dataset: DatasetConfig = DatasetConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _moved_keys(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        for old, new in MOVED_KEYS:
+            parent = data
+            for key in old[:-1]:
+                parent = parent.get(key) if isinstance(parent, dict) else None
+            if not isinstance(parent, dict) or old[-1] not in parent:
+                continue
+            old_name, new_name = ".".join(old), ".".join(new)
+            if new[0] in data:
+                raise ValueError(f"{old_name} moved to {new_name}: give only {new_name}")
+            warnings.warn(
+                f"config: {old_name} is now {new_name} (read as {new_name})",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            data = {**data, old[0]: {k: v for k, v in data[old[0]].items() if k != old[-1]}}
+            data[new[0]] = parent[old[-1]]
+        return data

@@ -1,0 +1,224 @@
+"""The elevation map, its fusion, and the georeference of the map frame M."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from travmap.config.base import NonNegativeFloat, PositiveFloat, _Section
+
+
+class MapConfig(_Section):
+    """The elevation map in the wall frame M and its fusion parameters (specs/mapping.md).
+
+    Grids are indexed [row, col] = [iy, ix]; cell (iy, ix) has its centre at
+    origin + ((ix + 0.5) res, (iy + 0.5) res) in M.
+    """
+
+    resolution_m: PositiveFloat = Field(0.005, description="Cell size (m).")
+    size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (4.0, 4.0), description="Map extent (x along the wall, y up the wall) (m)."
+    )
+    origin_m: tuple[float, float] = Field(
+        (-2.0, -0.5), description="Map-frame (x, y) of the lower-left corner of cell (0, 0) (m)."
+    )
+    gate_sigma: PositiveFloat = Field(
+        3.0, description="Mahalanobis gate on |h_f - h| / sqrt(var + var_f) (dimensionless)."
+    )
+    gate_reset_frames: int = Field(
+        3, ge=1, description="Consecutive gated frames after which a cell is re-initialised."
+    )
+    gate_inflation: NonNegativeFloat = Field(
+        0.1, description="Variance inflation of a gated cell: factor x squared residual."
+    )
+    process_noise_m2_per_s: NonNegativeFloat = Field(
+        0.0, description="Height process noise q added as q * dt to observed cells (m^2/s)."
+    )
+    interpolation_max_gap_m: NonNegativeFloat = Field(
+        0.05, description="Largest occluded gap filled by linear interpolation (m); 0 disables."
+    )
+    interpolation_variance_gain: NonNegativeFloat = Field(
+        1.0, description="g in var = var_neighbours + (g Sdq_local d)^2 for interpolated cells."
+    )
+    cell_sigma_floor_m: NonNegativeFloat = Field(
+        0.0006,
+        description="Floor of a cell's height sigma (m): the irreducible error of a cell's mean height (the "
+        "points of every frame sample the same detail of the cell, so it does not average out). 0.6 mm "
+        "calibrates the map on simulated C1 walls (68 % / 95 % of true heights within 1 / 2 sigma).",
+    )
+    subcell_variance_gain: NonNegativeFloat = Field(
+        1.0,
+        description="Adds this times the spread of a frame's points within a cell, beyond their noise, to "
+        "the cell's frame variance: a cell across a step or an edge mixes heights.",
+    )
+    pose_floor_gain: NonNegativeFloat = Field(
+        0.1,
+        description="A cell's variance stays above this share of its latest frame's pose variance: the pose "
+        "errors of consecutive frames are correlated and do not average down (0 = treat them as independent).",
+    )
+    icp: bool = Field(
+        True,
+        description="Register each keyframe's cloud to the previous keyframe's (open3d point-to-plane ICP).",
+    )
+    icp_voxel_m: PositiveFloat = Field(
+        0.02, description="Voxel size the ICP clouds are thinned to (m)."
+    )
+    keyframe_distance_m: PositiveFloat = Field(
+        0.05, description="Keyframe spacing by distance (m)."
+    )
+    keyframe_angle_deg: PositiveFloat = Field(
+        5.0, description="Keyframe spacing by rotation (deg)."
+    )
+    refuse_translation_m: PositiveFloat = Field(
+        0.002, description="Re-fuse a keyframe's cells when the smoother moves it further (m)."
+    )
+    refuse_rotation_deg: PositiveFloat = Field(
+        0.1, description="Re-fuse a keyframe's cells when the smoother rotates it further (deg)."
+    )
+    tile_cells: int = Field(
+        0,
+        ge=0,
+        description="0: the map is one array per layer. N >= 8: the map is kept in N x N-cell tiles, "
+        "the latest-used tiles_in_memory in memory and the rest on disk in tile_dir (large walls).",
+    )
+    tiles_in_memory: int = Field(
+        64, ge=4, description="Tiles held in memory by a tiled map (each N x N x 24 bytes)."
+    )
+    tile_dir: Path | None = Field(
+        None, description="Folder for the tiles of a tiled map (default: a temporary folder)."
+    )
+    refuse_max_frames: int = Field(
+        40,
+        ge=1,
+        description="A re-fusion re-fuses at most this many stored frames (the latest); older "
+        "contributions to the cleared cells are dropped (their variance grows, never shrinks), "
+        "which bounds the cost when the robot revisits a place.",
+    )
+    smoother_window_keyframes: int = Field(
+        300,
+        ge=2,
+        description="The smoother reads back and watches for re-fusion only the latest keyframes; "
+        "older ones keep their estimate (bounded work per update on long missions).",
+    )
+    odometry_max_speed_m_s: PositiveFloat = Field(
+        0.5,
+        description="An odometry step faster than this is a glitch (a jump the robot cannot make): it is "
+        "counted and left out, the odometry is re-based on the last good reading (m/s).",
+    )
+    odometry_max_turn_rate_deg_s: PositiveFloat = Field(
+        90.0, description="The same guard on the heading rate of the odometry (deg/s)."
+    )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (n_rows = ny, n_cols = nx)."""
+        return (
+            int(round(self.size_m[1] / self.resolution_m)),
+            int(round(self.size_m[0] / self.resolution_m)),
+        )
+
+
+class LocalizationConfig(_Section):
+    """The noise the pose smoother assumes for the robot's own sensors (specs/mapping.md 4).
+
+    A property of the robot's odometry, inclinometer and georeference fixes, so a replay of a real
+    recording carries its own; the simulator's noise (``sim.sensors``) is the truth it is tested
+    against and is configured apart.
+    """
+
+    odometry_noise_fraction: PositiveFloat = Field(
+        0.01, description="Wheel odometry: translation noise per metre driven, as a fraction."
+    )
+    odometry_slip_fraction: NonNegativeFloat = Field(
+        0.02,
+        description="Wheel odometry: systematic under-reading from slip, as a fraction; the "
+        "smoother adds it to the noise.",
+    )
+    odometry_heading_noise_deg_per_m: PositiveFloat = Field(
+        0.5, description="Wheel odometry: heading random walk (deg per sqrt(m))."
+    )
+    inclinometer_noise_deg: PositiveFloat = Field(
+        0.05, description="Inclinometer noise, standard deviation per axis (deg)."
+    )
+    fix_noise_m: PositiveFloat = Field(
+        0.003, description="Georeference fix noise per axis, as the smoother weighs it (m)."
+    )
+
+
+class GeoreferenceConfig(_Section):
+    """Pose of the wall frame M in a named CRS: the transform T_geo_map.
+
+    Give either ``T_geo_map`` (a 4x4 rigid transform, rows of the matrix) or the
+    wall description ``origin_m`` + ``wall_normal_azimuth_deg`` +
+    ``wall_inclination_deg``, from which T_geo_map is built: M z is the wall
+    normal, M y the up-slope direction in the wall plane, M x = y cross z. The
+    CRS axes are taken as (east, north, up), as for a projected CRS with heights.
+    """
+
+    crs: str = Field("EPSG:32632", description="CRS of the global frame (anything pyproj reads).")
+    origin_m: tuple[float, float, float] = Field(
+        (410000.0, 5478000.0, 240.0),
+        description="Map origin in the CRS: easting, northing, height (m).",
+    )
+    wall_normal_azimuth_deg: float = Field(
+        180.0,
+        description="Horizontal direction the wall faces (its normal), clockwise from north (deg).",
+    )
+    wall_inclination_deg: float = Field(
+        90.0,
+        ge=0,
+        le=180,
+        description="Angle between the wall normal and the upward vertical: floor 0, wall 90, ceiling 180 (deg).",
+    )
+    T_geo_map: (
+        tuple[
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+            tuple[float, float, float, float],
+        ]
+        | None
+    ) = Field(None, description="Explicit 4x4 T_geo_map; overrides the wall description.")
+
+    @field_validator("crs")
+    @classmethod
+    def _known_crs(cls, v: str) -> str:
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            CRS.from_user_input(v)
+        except CRSError as exc:
+            raise ValueError(f"unknown CRS {v!r} ({exc})") from None
+        return v
+
+    @model_validator(mode="after")
+    def _check_transform(self) -> GeoreferenceConfig:
+        if self.T_geo_map is not None:
+            wall_fields = {"origin_m", "wall_normal_azimuth_deg", "wall_inclination_deg"}
+            both = wall_fields & self.model_fields_set
+            if both:
+                raise ValueError(
+                    "give either T_geo_map or the wall description, not both "
+                    f"(also set: {', '.join(sorted(both))})"
+                )
+            from travmap.frames import check_rigid
+
+            check_rigid(np.asarray(self.T_geo_map, dtype=float), "T_geo_map")
+        return self
+
+    @property
+    def transform(self) -> np.ndarray:
+        """T_geo_map as a 4x4 array."""
+        if self.T_geo_map is not None:
+            return np.asarray(self.T_geo_map, dtype=float)
+        from travmap.frames import wall_transform
+
+        return wall_transform(
+            self.origin_m,
+            math.radians(self.wall_normal_azimuth_deg),
+            math.radians(self.wall_inclination_deg),
+        )

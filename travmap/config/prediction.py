@@ -1,0 +1,107 @@
+"""Ring features, the learned model, and the live tracker: what turns a map into advice."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+
+from travmap.config.base import Fraction, NonNegativeFloat, PositiveFloat, _Section
+
+
+class FeatureConfig(_Section):
+    """Surface-texture features per candidate cell (specs/iso25178.md).
+
+    The ring mask's radii are the outer seal's, from :class:`RobotGeometry`.
+    """
+
+    mask_kind: Literal["ring", "disc", "rectangle", "pie", "spokes"] = Field(
+        "ring", description="Region around each cell the 13 parameters are computed on."
+    )
+    rectangle_size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (0.8, 0.8), description="Rectangle mask (x width, y height) (m)."
+    )
+    pie_sectors: tuple[int, ...] = Field(
+        (0,), description="Pie mask: which of the outer chamber sectors (0-based) to include."
+    )
+    spoke_width_m: PositiveFloat = Field(0.02, description="Spoke mask: width of each spoke (m).")
+    stride_cells: int = Field(4, ge=1, description="Candidate cells every this many map cells.")
+    min_coverage: Fraction = Field(
+        0.8, description="Parameters are NaN when fewer than this fraction of mask cells are valid."
+    )
+    level: Literal["plane", "none"] = Field(
+        "plane", description="Form removal before the parameters: least-squares plane, or none."
+    )
+    propagate_variance: bool = Field(
+        False, description="Also give a standard deviation per feature from the map variance."
+    )
+    chunk_centers: int = Field(
+        256, ge=1, description="Centres processed per vectorized chunk (bounds memory)."
+    )
+    threads: int = Field(
+        0,
+        ge=0,
+        description="Threads the chunks run on (0: one per CPU core); the features do not "
+        "depend on it.",
+    )
+
+
+class ModelConfig(_Section):
+    """The learned adhesion model and its calibrated prediction."""
+
+    path: Path = Field(
+        Path("data/models/default.skops"),
+        description="Model file (skops); a relative path is looked up in the working directory, "
+        "then in the travmap source tree (where the shipped model lives).",
+    )
+    confidence_level: float = Field(
+        0.9, gt=0, lt=1, description="Coverage of the conformal interval [lo, hi]."
+    )
+    dropoff_probability: Fraction = Field(
+        0.05,
+        description="A cell is classed drop-off when P(S_A > score_dropoff_above) reaches this.",
+    )
+    predict_chunk_rows: int = Field(4000, ge=1, description="Rows per prediction chunk.")
+    cv_folds: int = Field(5, ge=2, description="Training: folds of the grouped cross-validation.")
+    n_jobs: int | None = Field(
+        -1, description="Training: parallel grid-search fits (joblib; None = one, -1 = all cores)."
+    )
+    calibration_fraction: float = Field(
+        0.2,
+        gt=0,
+        lt=1,
+        description="Training: share of the training runs held out for calibration.",
+    )
+    seed: int = Field(
+        0, ge=0, description="Training: seed of the calibration split and the fast SVR."
+    )
+
+
+class TrackerConfig(_Section):
+    """The live adhesion-state filter and its advisories."""
+
+    process_noise_per_s: NonNegativeFloat = Field(
+        0.05, description="Random-walk process noise of S_A (1/s, variance rate)."
+    )
+    measurement_noise: PositiveFloat = Field(
+        0.05, description="Standard deviation of the on-board S_A measurement."
+    )
+    slow_down_s_a: Fraction = Field(
+        0.6,
+        description="Advise slow-down when the predicted S_A ahead or the tracked S_A exceeds this.",
+    )
+    slow_down_p_risky: Fraction = Field(
+        0.5,
+        description="... and, for the tracked S_A, P(risky or worse) under the seal exceeds this.",
+    )
+    stop_p_dropoff: Fraction = Field(
+        0.05, description="Advise stop-and-evade when P(drop-off) ahead exceeds this."
+    )
+    lookahead_m: PositiveFloat = Field(
+        0.6, description="Distance ahead that advisories look at (m)."
+    )
+    stop_distance_m: PositiveFloat = Field(
+        0.15,
+        description="With no safe detour mapped, slow down until the hazard is this close, then stop (m).",
+    )

@@ -1,0 +1,91 @@
+"""The robot's camera: pinhole intrinsics (OpenCV frame C), mount on the body, stereo noise model."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from travmap.config.base import NonNegativeFloat, PositiveFloat, _Section
+
+
+class CameraConfig(_Section):
+    """Stereo camera: pinhole intrinsics (OpenCV frame C), mount on the body, noise model.
+
+    Camera frame C: x right, y down, z along the optical axis. The mount is given
+    in the body frame B; the optical axis looks along B +x, pitched down toward
+    the wall by ``pitch_deg``.
+    """
+
+    width_px: int = Field(480, ge=16, description="Image width (px).")
+    height_px: int = Field(360, ge=16, description="Image height (px).")
+    vertical_fov_deg: float = Field(
+        60.0, gt=1, lt=170, description="Vertical field of view; sets fy = (H/2)/tan(fov/2) (deg)."
+    )
+    fx_px: float | None = Field(None, gt=0, description="Focal length x (px); default fy_px.")
+    fy_px: float | None = Field(
+        None, gt=0, description="Focal length y (px); default from vertical_fov_deg."
+    )
+    cx_px: float | None = Field(None, description="Principal point x (px); default (W - 1)/2.")
+    cy_px: float | None = Field(None, description="Principal point y (px); default (H - 1)/2.")
+    baseline_m: PositiveFloat = Field(0.12, description="Stereo baseline b (m).")
+    mount_position_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.50), description="Left camera centre in the body frame B (m)."
+    )
+    pitch_deg: float = Field(
+        35.0, ge=0, le=90, description="Optical axis pitched down from the B x-y plane (deg)."
+    )
+    disparity_noise_px: PositiveFloat = Field(
+        0.2, description="Disparity noise sigma_d of the stereo matcher (px)."
+    )
+    pixel_noise_px: PositiveFloat = Field(
+        0.3, description="Lateral pixel quantisation noise sigma_px (px)."
+    )
+    min_depth_m: PositiveFloat = Field(0.2, description="Depths below this are invalid (m).")
+    max_depth_m: PositiveFloat = Field(3.0, description="Depths beyond this are invalid (m).")
+    frame_rate_hz: PositiveFloat = Field(
+        2.0,
+        description="Camera frame rate (Hz); at 0.05 m/s, 2 Hz is a frame every 2.5 cm of travel.",
+    )
+    depth_quantum_m: NonNegativeFloat = Field(
+        1e-4,
+        description="Depth output resolution (m); 0 = unquantised. Far below the stereo noise.",
+    )
+    sgbm_num_disparities: int = Field(
+        96, ge=16, description="SGBM disparity range (px), multiple of 16."
+    )
+    sgbm_block_size: int = Field(5, ge=1, description="SGBM block size (px), odd.")
+
+    @field_validator("sgbm_num_disparities")
+    @classmethod
+    def _multiple_of_16(cls, v: int) -> int:
+        if v % 16:
+            raise ValueError(f"must be a multiple of 16 (got {v})")
+        return v
+
+    @field_validator("sgbm_block_size")
+    @classmethod
+    def _odd(cls, v: int) -> int:
+        if v % 2 == 0:
+            raise ValueError(f"must be odd (got {v})")
+        return v
+
+    @model_validator(mode="after")
+    def _depth_range(self) -> CameraConfig:
+        if self.min_depth_m >= self.max_depth_m:
+            raise ValueError(
+                f"min_depth_m must be below max_depth_m (got {self.min_depth_m} >= {self.max_depth_m})"
+            )
+        return self
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """The 3x3 pinhole matrix K (px)."""
+        fy = self.fy_px or (self.height_px / 2.0) / math.tan(
+            math.radians(self.vertical_fov_deg) / 2
+        )
+        fx = self.fx_px or fy
+        cx = self.cx_px if self.cx_px is not None else (self.width_px - 1) / 2.0
+        cy = self.cy_px if self.cy_px is not None else (self.height_px - 1) / 2.0
+        return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])

@@ -1,0 +1,81 @@
+"""The session: the mission it drives, where its outputs go, and the HTTP API that serves its grid."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+
+from travmap.config.base import PositiveFloat, _Section
+
+
+class MissionConfig(_Section):
+    """The scripted mission: a path (waypoints, or a lawnmower over a region) and its speed."""
+
+    kind: Literal["waypoints", "lawnmower"] = Field(
+        "waypoints", description="How the path is given."
+    )
+    waypoints_m: tuple[tuple[float, float], ...] = Field(
+        ((0.0, 0.4), (0.0, 2.4)),
+        description="Waypoints (x, y) in the map frame (m), for kind 'waypoints'.",
+    )
+    region_m: tuple[float, float, float, float] = Field(
+        (-0.5, 0.5, 0.5, 2.0),
+        description="Lawnmower region (x_min, y_min, x_max, y_max) of the robot centre (m).",
+    )
+    lane_spacing_m: PositiveFloat = Field(0.4, description="Lawnmower lane spacing (m).")
+    speed_m_s: PositiveFloat = Field(0.05, description="Nominal driving speed (m/s).")
+    slow_speed_m_s: PositiveFloat = Field(
+        0.02, description="Speed under a slow-down advisory (m/s)."
+    )
+    goal_tolerance_m: PositiveFloat = Field(
+        0.02, description="A waypoint counts as reached within this (m)."
+    )
+    duration_limit_s: PositiveFloat = Field(1200.0, description="Mission time limit (simulated s).")
+
+
+class SessionConfig(_Section):
+    """A mapping session: where its data come from and where its outputs go."""
+
+    source: Literal["sim", "log"] = Field("sim", description="Live simulator or a recorded log.")
+    log_path: Path | None = Field(None, description="MCAP log to replay when source is 'log'.")
+    output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
+    run_name: str = Field(
+        "default",
+        min_length=1,
+        pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
+        description="Name of the run folder inside output_dir (letters, digits, '_', '-', '.'; "
+        "no path separators).",
+    )
+    corridor_width_m: PositiveFloat = Field(
+        1.0,
+        description="Width of the corridor along the route that gets predictions (m); wide enough "
+        "to find a detour beside a defect.",
+    )
+    predict_ahead_m: PositiveFloat = Field(
+        1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
+    )
+    snapshot_every_s: PositiveFloat = Field(
+        5.0, description="Map and grid snapshots go to the log this often (s)."
+    )
+    advisories: bool = Field(
+        True,
+        description="The simulated mission obeys the tracker's advisories (false: drive blind).",
+    )
+
+
+class ServerConfig(_Section):
+    """The HTTP API for planners."""
+
+    host: str = Field("127.0.0.1", description="Address to bind.")
+    port: int = Field(8765, ge=1, le=65535, description="TCP port.")
+    token_env: str = Field(
+        "TRAVMAP_TOKEN", description="Environment variable holding an optional bearer token."
+    )
+    max_request_bytes: int = Field(
+        4_000_000, ge=1024, description="Largest accepted request body (bytes)."
+    )
+    max_points_per_request: int = Field(
+        200_000, ge=1, description="Largest point batch per request."
+    )

@@ -1,0 +1,65 @@
+"""The log's topics and their message shapes, once: producers (the simulator, the session) and
+consumers (the mapper, the sources, the session) all import them from here.
+
+JSON topics carry plain dicts (the same dict a live consumer gets and a replay reads back);
+``SCHEMAS`` names each one's schema in the MCAP log. Times are seconds of simulated or recorded
+time; positions in the map frame M unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+# --- inputs (what a robot records)
+TF = "/tf"  # T_map_base_link, foxglove.FrameTransform
+TF_STATIC = "/tf_static"  # T_base_link_camera, foxglove.FrameTransform
+ODOMETRY = "/odometry"  # {"time_s", "x_m", "y_m", "yaw_rad"}: wheel odometry, odometry frame
+INCLINOMETER = "/inclinometer"  # {"gravity_body": [x, y, z]}: gravity direction in B
+GEO_FIX = "/georeference/fix"  # {"position_geo_m": [e, n, u], "sigma_m", "crs"}: the prism
+ADHESION_MEASURED = "/adhesion/measured"  # what the robot's adhesion sensors say (s_a, ...)
+CAMERA_CALIBRATION = "/camera/calibration"  # foxglove.CameraCalibration
+CAMERA_DEPTH = "/camera/depth"  # foxglove.RawImage, 32FC1 metres
+CAMERA_LEFT = "/camera/left"  # foxglove.RawImage, mono8
+CAMERA_RIGHT = "/camera/right"  # foxglove.RawImage, mono8
+# --- simulator ground truth and events
+TRUTH_POSE = "/truth/pose"  # foxglove.PoseInFrame
+TRUTH_ADHESION = "/truth/adhesion"  # the physics at the robot's pose, see adhesion_truth_message
+DROP_OFF = "/events/drop_off"  # {"symptom", "causes", "pose", ...}: sim.world.DropOffEvent
+MISSION_ADVISORY = "/mission/advisory"  # {"kind", "reason"}: what the controller obeyed
+# --- travmap's own outputs (a session ignores these when it replays a log that has them)
+OWN_PREFIX = "/travmap/"
+TRACKER = "/travmap/tracker"
+PREDICTION = "/travmap/prediction"
+ADVISORY = "/travmap/advisory"
+GRID = "/travmap/grid"
+ELEVATION = "/travmap/elevation"
+
+# Topics that make up a camera frame (images, calibration, mount, true pose), not JSON messages.
+FRAME_TOPICS = frozenset(
+    {CAMERA_DEPTH, CAMERA_LEFT, CAMERA_RIGHT, CAMERA_CALIBRATION, TF_STATIC, TRUTH_POSE}
+)
+
+SCHEMAS = {
+    ODOMETRY: "travmap.Odometry",
+    INCLINOMETER: "travmap.Inclinometer",
+    GEO_FIX: "travmap.GeoFix",
+    ADHESION_MEASURED: "travmap.AdhesionMeasurement",
+    TRUTH_ADHESION: "travmap.AdhesionTruth",
+    DROP_OFF: "travmap.DropOff",
+    MISSION_ADVISORY: "travmap.Advisory",
+    ADVISORY: "travmap.Advisory",
+    TRACKER: "travmap.Json",
+    PREDICTION: "travmap.Json",
+}
+
+
+def adhesion_truth_message(result, i: int = 0) -> dict:
+    """The TRUTH_ADHESION message of pose ``i`` of a physics result (adhesion.physics.AdhesionResult)."""
+    return {
+        "s_a": float(result.s_a[i]),
+        "fz_n": float(result.fz[i]),
+        "x_f_m": float(result.x_f[i]),
+        "y_f_m": float(result.y_f[i]),
+        "drop_off": bool(result.drop_off[i]),
+        "causes": result.cause_names(i),
+        "u_chamber_pa": result.u_chamber[i].tolist(),
+        "flags": {k: bool(v[i]) for k, v in result.flags.items()},
+    }

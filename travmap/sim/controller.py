@@ -1,0 +1,134 @@
+"""The simulated robot's path controller: follows the route and obeys the session's advisories.
+
+All positions are in the map frame M (x along the wall, y up the wall), in m;
+headings are angles from M +x toward +y, in rad. The robot is omnidirectional
+(three steerable driven wheels), so the controller commands a body velocity
+(v_x, v_y, omega) and keeps the body x axis along the path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from travmap import polyline
+from travmap.adhesion.advisory import NO_ADVISORY, Advisory, AdvisoryKind
+from travmap.frames import angle_difference_rad
+from travmap.route import path_length
+
+MAX_TURN_RATE_RAD_S = 0.5  # the controller's yaw-rate limit
+
+
+@dataclass
+class ControllerState:
+    """What the controller knows: where it is on the path and how far it got."""
+
+    target_index: int = 1
+    distance_m: float = 0.0
+    finished: bool = False
+    skipped_m: float = 0.0
+    stopped_s: float = 0.0
+    blocked: bool = False
+    detours: int = 0
+    best_progress_m: float = 0.0
+
+
+class PathController:
+    """Follows a waypoint path at constant speed, with a callback that may issue advisories.
+
+    ``advise(t_s, pose_xyyaw) -> Advisory`` is called every control step. SLOW_DOWN
+    drives at ``slow_speed``; STOP holds position (wheels braked); EVADE abandons
+    the rest of the current segment and heads for the next waypoint (a planner
+    would route around; the scripted mission just skips ahead).
+    """
+
+    def __init__(
+        self,
+        waypoints: np.ndarray,
+        speed_m_s: float,
+        slow_speed_m_s: float,
+        goal_tolerance_m: float = 0.02,
+        advise: Callable[[float, np.ndarray], Advisory] | None = None,
+        heading_gain: float = 1.5,
+    ):
+        self.waypoints = np.asarray(waypoints, dtype=float)
+        self.planned = self.waypoints.copy()
+        self.speed = speed_m_s
+        self.slow_speed = slow_speed_m_s
+        self.tolerance = goal_tolerance_m
+        self.advise = advise
+        self.heading_gain = heading_gain
+        self.state = ControllerState()
+        self.last_advisory = NO_ADVISORY
+
+    @property
+    def planned_length_m(self) -> float:
+        return path_length(self.planned)
+
+    def progress_m(self, pose: np.ndarray) -> float:
+        """How far along the ORIGINAL planned path the robot has come (m): the furthest arc length
+        of its nearest path point within 0.6 m, so a detour around a defect still counts."""
+        st = self.state
+        along, distance = polyline.project(self.planned, pose[:2])
+        reach = np.where(distance <= 0.6, along, 0.0)
+        if st.finished and not st.blocked:
+            st.best_progress_m = self.planned_length_m - st.skipped_m
+        elif reach.size:
+            st.best_progress_m = max(st.best_progress_m, float(reach.max()))
+        return st.best_progress_m
+
+    def command(self, t_s: float, pose: np.ndarray, dt_s: float) -> tuple[float, float, float]:
+        """Body-frame velocity command (v_x m/s, v_y m/s, omega rad/s) at the current pose (x, y, yaw)."""
+        st = self.state
+        if st.finished:
+            return 0.0, 0.0, 0.0
+        advisory = self.advise(t_s, pose) if self.advise is not None else NO_ADVISORY
+        self.last_advisory = advisory
+        self.progress_m(pose)
+        if advisory.kind == AdvisoryKind.EVADE:
+            if advisory.detour_m:
+                detour = np.asarray(advisory.detour_m, dtype=float).reshape(-1, 2)
+                self.waypoints = np.vstack([pose[:2], detour, self.waypoints[st.target_index :]])
+                st.target_index = 1
+                st.detours += 1
+            elif st.target_index < len(self.waypoints) - 1:
+                remaining = float(np.hypot(*(self.waypoints[st.target_index] - pose[:2])))
+                st.skipped_m += remaining
+                st.target_index += 1
+            else:
+                st.blocked = True
+                st.finished = True
+                return 0.0, 0.0, 0.0
+        target = self.waypoints[st.target_index]
+        delta = target - pose[:2]
+        dist = float(np.hypot(*delta))
+        if dist < self.tolerance:
+            if st.target_index == len(self.waypoints) - 1:
+                st.finished = True
+                return 0.0, 0.0, 0.0
+            st.target_index += 1
+            target = self.waypoints[st.target_index]
+            delta = target - pose[:2]
+            dist = float(np.hypot(*delta))
+        if advisory.kind == AdvisoryKind.STOP:
+            st.stopped_s += dt_s
+            return 0.0, 0.0, 0.0
+        if advisory.kind == AdvisoryKind.LOOK and advisory.look_yaw_rad is not None:
+            st.stopped_s += dt_s
+            return 0.0, 0.0, self._turn_rate(advisory.look_yaw_rad, pose[2])
+        speed = self.slow_speed if advisory.kind == AdvisoryKind.SLOW_DOWN else self.speed
+        speed = min(speed, dist / max(dt_s, 1e-6))
+        heading = math.atan2(delta[1], delta[0])
+        # World-frame velocity toward the target, expressed in the body frame.
+        yaw = pose[2]
+        vx_w, vy_w = speed * math.cos(heading), speed * math.sin(heading)
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, self._turn_rate(heading, yaw)
+
+    def _turn_rate(self, target_yaw_rad: float, yaw_rad: float) -> float:
+        """Yaw rate toward a heading (rad/s): proportional, limited to MAX_TURN_RATE_RAD_S."""
+        err = angle_difference_rad(target_yaw_rad, yaw_rad)
+        return float(np.clip(self.heading_gain * err, -MAX_TURN_RATE_RAD_S, MAX_TURN_RATE_RAD_S))
