@@ -48,7 +48,7 @@ def tiny_dataset_dict():
 def tiny_dataset():
     """A five-run dataset (four normed training runs, one realistic test run), made in-process."""
     from travmap.config import config_from_dict
-    from travmap.dataset import generate_dataset
+    from travmap.learning.dataset import generate_dataset
 
     config = config_from_dict(TINY_DATASET)
     return config, *generate_dataset(config, workers=0)

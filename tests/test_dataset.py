@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from travmap.config import config_from_dict
-from travmap.dataset import (
-    FEATURE_COLUMNS,
+from travmap.errors import TravmapError
+from travmap.learning.dataset import (
     REQUIRED_COLUMNS,
     generate_dataset,
     plan_runs,
@@ -15,7 +15,7 @@ from travmap.dataset import (
     run_config,
     write_dataset,
 )
-from travmap.errors import TravmapError
+from travmap.surface.matrix import FEATURE_COLUMNS
 
 
 def test_runs_are_planned_from_the_seed_alone(tiny_dataset_dict):
@@ -96,7 +96,7 @@ def test_one_and_two_dask_workers_give_the_same_rows(tiny_dataset):
 
 
 def test_a_run_whose_robot_cannot_move_ends_at_the_stall_timeout(tiny_dataset_dict):
-    from travmap.dataset import simulate_run
+    from travmap.learning.dataset import simulate_run
 
     stuck = {
         **tiny_dataset_dict,
@@ -115,7 +115,7 @@ def test_a_run_whose_robot_cannot_move_ends_at_the_stall_timeout(tiny_dataset_di
 def test_runs_are_tethered_so_a_wall_that_throws_the_robot_off_is_still_sampled(
     tiny_dataset_dict,
 ):
-    from travmap.dataset import simulate_run
+    from travmap.learning.dataset import simulate_run
 
     config = config_from_dict(tiny_dataset_dict)
     spec = next(s for s in plan_runs(config) if s.inclination_deg == 90.0)

@@ -91,7 +91,7 @@ def test_a_perfect_map_without_carving_fills_the_linear_defects(label_ceiling):
 def test_learned_ceiling_trains_on_the_replaced_features_row_for_row(label_ceiling, tiny_dataset):
     config, table, _ = tiny_dataset
     groups = list(table.groupby(["split", "run"], sort=False))
-    from travmap.dataset import SAMPLE_FEATURE_COLUMNS as columns
+    from travmap.surface.matrix import SAMPLE_FEATURE_COLUMNS as columns
 
     # "perfect" features that are the dataset's own: any misplaced row would change the scores
     results = [{"features": {5.0: {c: rows[c].to_numpy() for c in columns}}} for _, rows in groups]

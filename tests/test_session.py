@@ -141,6 +141,7 @@ def test_the_server_answers_from_a_live_session(repo_root):
     """`travmap run --serve` hands the session's publisher to the app: each new grid is served."""
     from fastapi.testclient import TestClient
 
+    from travmap.adhesion.models import AdhesionPrediction
     from travmap.server import create_app
     from travmap.session import Session
 
@@ -150,8 +151,12 @@ def test_the_server_answers_from_a_live_session(repo_root):
     first = client.get("/v1/meta").json()
     answer = client.post("/v1/points", json={"points": [[0.0, 1.0]]}).json()
     assert answer["known"] == [False] and answer["traversable"] == [False]  # nothing mapped yet
-    for name, value in (("s_a", 0.3), ("s_a_lo", 0.2), ("s_a_hi", 0.4), ("p_dropoff", 0.01)):
-        session.layers[name][:] = value
+    rows, cols = np.indices(session.grid_shape).reshape(2, -1)
+    n = len(rows)
+    session.layers.write(
+        np.column_stack([rows, cols]),
+        AdhesionPrediction(*(np.full(n, v) for v in (0.3, 0.2, 0.4, 0.01)), None, None),
+    )
     session.publish_grid(1.0)
     second = client.get("/v1/meta").json()
     assert second["version"] == first["version"] + 1
@@ -176,7 +181,7 @@ def test_a_look_around_faces_left_right_and_back_holding_each_for_its_frames():
     import math
 
     from travmap.frames import angle_difference_rad
-    from travmap.session import LOOK_FRAMES, LOOK_TOLERANCE_RAD, LookAround
+    from travmap.session.advice import LOOK_FRAMES, LOOK_TOLERANCE_RAD, LookAround
 
     headings = [math.pi, 0.0, math.pi / 2]  # left of, right of and back along a path going +y
     look = LookAround(list(headings))

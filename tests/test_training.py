@@ -9,7 +9,8 @@ import yaml
 
 from travmap.adhesion.models import load_model
 from travmap.cli import main
-from travmap.dataset import FEATURE_COLUMNS, write_dataset
+from travmap.learning.dataset import write_dataset
+from travmap.surface.matrix import FEATURE_COLUMNS
 
 
 def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsys):

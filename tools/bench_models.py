@@ -20,7 +20,8 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from travmap.adhesion.models import load_model  # noqa: E402
-from travmap.dataset import FEATURE_COLUMNS, read_dataset  # noqa: E402
+from travmap.learning.dataset import read_dataset  # noqa: E402
+from travmap.surface.matrix import table_matrix  # noqa: E402
 
 
 def best_of(fn, repeats=5) -> float:
@@ -43,7 +44,7 @@ def main() -> None:
     bundle, _ = load_model(args.model)
     table, _, _ = read_dataset(args.data)
     test = table[table["split"] == "test"]
-    X_test = test[list(FEATURE_COLUMNS)].to_numpy(float)
+    X_test = table_matrix(test)
     ok = np.isfinite(X_test).all(axis=1)
     X_test, y_test = X_test[ok], test["s_a"].to_numpy(float)[ok]
     X = np.resize(X_test, (args.cells, X_test.shape[1]))

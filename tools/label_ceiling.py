@@ -47,15 +47,10 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
-from travmap.dataset import (  # noqa: E402
-    RunSpec,
-    feature_columns_at,
-    read_dataset,
-    run_config,
-    run_wall,
-)
-from travmap.mapping.elevation import cells_of  # noqa: E402
+from travmap.frames import cells_of  # noqa: E402
+from travmap.learning.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
 from travmap.sim.surfaces import downsample_mean  # noqa: E402
+from travmap.surface.matrix import feature_columns_at  # noqa: E402
 
 LEARNED_MODELS = ("deployed", "svr", "svr_T", "svc")
 
@@ -154,7 +149,7 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
 
 def learned_ceiling(table, groups, results, config, feature_cells_mm) -> dict[str, dict]:
     """Test metrics of the protocol's models trained on the dataset and on each perfect map."""
-    from travmap.training import evaluate_models, train_models
+    from travmap.learning.training import evaluate_models, train_models
 
     variants = {"perceived map (the dataset)": table}
     for mm in feature_cells_mm:

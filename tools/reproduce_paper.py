@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from travmap.cli import main as travmap_main
-from travmap.training import PAPER
+from travmap.learning.training import PAPER
 
 
 def run(args: list[str]) -> None:

@@ -44,7 +44,7 @@ def lap_config(repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_
     from travmap.config import load_config
 
     base = load_config(repo / "configs" / "default.yaml").model_dump(mode="json")
-    base["sim"]["mission"] = {**base["sim"]["mission"], "waypoints_m": LAP}
+    base["mission"] = {**base["mission"], "waypoints_m": LAP}
     if camera_px is not None:
         base["camera"]["width_px"], base["camera"]["height_px"] = camera_px
     if corridor_width_m is not None:
@@ -171,7 +171,7 @@ def main() -> None:
         "odometry_jumps": stats.odometry_jumps,
         "refusions": stats.refusions,
         "fixes_rejected": session.mapper.smoother.stats.fixes_rejected,
-        "timeline_entries": len(session.timeline),
+        "timeline_entries": len(session.record.timeline),
     }
     print()
     for k, v in summary.items():

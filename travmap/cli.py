@@ -401,7 +401,7 @@ def dataset(
 
     The same config and seed give the same rows whatever the worker count.
     """
-    from travmap.dataset import generate_dataset, write_dataset
+    from travmap.learning.dataset import generate_dataset, write_dataset
 
     cfg = load_config(config)
     if workers is not None and workers < 0:
@@ -461,8 +461,8 @@ def train(
     """Train the paper's models and the deployed calibrated SVR; save them with skops."""
     from travmap.adhesion.models import save_model
     from travmap.cluster import joblib_on_dask
-    from travmap.dataset import read_dataset
-    from travmap.training import evaluate_models, model_metadata, train_models
+    from travmap.learning.dataset import read_dataset
+    from travmap.learning.training import evaluate_models, model_metadata, train_models
 
     cfg = load_config(config)
     table, meta, digest = read_dataset(data)
@@ -481,7 +481,7 @@ def train(
 def _print_metrics(metrics: dict) -> None:
     from rich.table import Table
 
-    from travmap.training import TABLE_HEADER, metrics_table
+    from travmap.learning.training import TABLE_HEADER, metrics_table
 
     t = Table(
         title="adhesion models (paper protocol: train = normed walls, test = realistic walls)"
@@ -509,8 +509,9 @@ def evaluate_cmd(
     """Print the paper's comparison (per model, train and test: MSE, R2, class precision and
     recall, drop-off recall, interval coverage and width) and write the figures."""
     from travmap.adhesion.models import check_features, load_model
-    from travmap.dataset import FEATURE_COLUMNS, read_dataset
-    from travmap.training import evaluate_models, write_figures
+    from travmap.learning.dataset import read_dataset
+    from travmap.learning.training import evaluate_models, write_figures
+    from travmap.surface.matrix import FEATURE_COLUMNS
 
     cfg = load_config(config)
     bundle, meta = load_model(model)

@@ -211,6 +211,20 @@ class Georeference:
         return g / n if n > 1e-12 else np.zeros(2)
 
 
+def cells_of(xy_m: np.ndarray, origin_m: Sequence[float], resolution_m: float) -> np.ndarray:
+    """[row, col] (N, 2) int64 of the grid cells holding map points (N, 2) as (x, y) (m), for a grid
+    whose cell (row, col) = (iy, ix) spans origin + ([ix, ix + 1), [iy, iy + 1)) * resolution_m.
+    Cells may lie outside the grid; points must be finite."""
+    xy_m = np.asarray(xy_m, dtype=float)
+    return np.stack(
+        [
+            np.floor((xy_m[:, 1] - origin_m[1]) / resolution_m),
+            np.floor((xy_m[:, 0] - origin_m[0]) / resolution_m),
+        ],
+        axis=1,
+    ).astype(np.int64)
+
+
 def _as_points(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if points.ndim == 1 and points.shape[0] == 3:

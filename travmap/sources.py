@@ -11,17 +11,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from travmap.io import topics
 from travmap.io.mcap_log import LogReader
 from travmap.sensing.frame import Frame
-
-FRAME_TOPICS = {
-    "/camera/depth",
-    "/camera/left",
-    "/camera/right",
-    "/camera/calibration",
-    "/tf_static",
-    "/truth/pose",
-}
 
 
 def _matrix_from_transform(msg) -> np.ndarray:
@@ -63,18 +55,18 @@ def replay_log(
     pending_stereo: dict[str, np.ndarray] = {}
     for msg in reader.messages():
         topic = msg.topic
-        if topic == "/camera/calibration":
+        if topic == topics.CAMERA_CALIBRATION:
             K = np.asarray(msg.data.K, dtype=float).reshape(3, 3)
             P = np.asarray(msg.data.P, dtype=float).reshape(3, 4)
             if P[0, 0] != 0 and P[0, 3] != 0:
                 baseline_m = -P[0, 3] / P[0, 0]
-        elif topic == "/tf_static":
+        elif topic == topics.TF_STATIC:
             T_body_cam = _matrix_from_transform(msg.data)
-        elif topic == "/truth/pose":
+        elif topic == topics.TRUTH_POSE:
             T_true = _matrix_from_pose(msg.data)
-        elif topic in ("/camera/left", "/camera/right"):
+        elif topic in (topics.CAMERA_LEFT, topics.CAMERA_RIGHT):
             pending_stereo[topic] = msg.image()
-        elif topic == "/camera/depth":
+        elif topic == topics.CAMERA_DEPTH:
             if K is None:
                 continue
             frames += 1
@@ -83,8 +75,8 @@ def replay_log(
                     Frame(
                         msg.time_s,
                         msg.image().copy(),
-                        pending_stereo.get("/camera/left"),
-                        pending_stereo.get("/camera/right"),
+                        pending_stereo.get(topics.CAMERA_LEFT),
+                        pending_stereo.get(topics.CAMERA_RIGHT),
                         K,
                         baseline_m,
                         T_body_cam,

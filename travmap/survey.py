@@ -23,12 +23,13 @@ from travmap.adhesion.physics import AdhesionResult, evaluate, prepare_wall
 from travmap.adhesion.score import AdhesionClass, classify
 from travmap.config import Config, config_to_yaml
 from travmap.errors import TravmapError
-from travmap.frames import Georeference
+from travmap.frames import Georeference, cells_of
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.route import mission_path
 from travmap.sim.surfaces import Wall, downsample_mean, wall_from_config
-from travmap.surface.features import feature_grid
+from travmap.surface.iso25178 import PARAMETER_NAMES
 from travmap.surface.masks import kernel_from_config
+from travmap.surface.matrix import feature_columns_at
 
 
 def path_poses(waypoints_m, spacing_m: float) -> np.ndarray:
@@ -89,22 +90,13 @@ def run_survey(config: Config, wall: Wall | None = None, spacing_m: float = 0.02
     factor = max(int(round(config.map.resolution_m / wall.resolution_m)), 1)
     coarse = downsample_mean(wall.heights_m, factor)
     res = wall.resolution_m * factor
-    cols = np.floor((poses[:, 0] - wall.origin_m[0]) / res).astype(np.int64)
-    rows = np.floor((poses[:, 1] - wall.origin_m[1]) / res).astype(np.int64)
-    centers = np.column_stack(
-        [np.clip(rows, 0, coarse.shape[0] - 1), np.clip(cols, 0, coarse.shape[1] - 1)]
-    )
     kernel = kernel_from_config(config.features, config.robot, res)
-    grid = feature_grid(
-        coarse,
-        res,
-        kernel,
-        centers,
-        level=config.features.level,
-        min_coverage=config.features.min_coverage,
+    columns = feature_columns_at(
+        coarse, res, kernel, cells_of(poses[:, :2], wall.origin_m, res), config.features
     )
     timings["features"] = time.perf_counter() - t0
-    return SurveyResult(wall, poses, physics, grid.values, grid.names, grid.coverage, timings)
+    values = np.column_stack([columns[name] for name in PARAMETER_NAMES])
+    return SurveyResult(wall, poses, physics, values, PARAMETER_NAMES, columns["coverage"], timings)
 
 
 def write_survey(result: SurveyResult, config: Config, out_dir: Path) -> list[Path]:

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from travmap.adhesion.score import AdhesionClass
+from travmap.frames import cells_of
 
 LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "cls", "known")
 
@@ -162,13 +163,14 @@ class TraversabilityGrid:
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"points must have shape (N, 2) as (x, y), got {xy.shape}")
         finite = np.isfinite(xy).all(axis=1)
-        # Clip before the cast: a far-away point stays outside instead of overflowing int64
-        # (one beyond float range becomes +-inf on the way, which the clip handles too).
-        with np.errstate(over="ignore"):
-            fc = np.floor((np.where(finite, xy[:, 0], 0.0) - self.origin_m[0]) / self.resolution_m)
-            fr = np.floor((np.where(finite, xy[:, 1], 0.0) - self.origin_m[1]) / self.resolution_m)
-        cols = np.clip(fc, -1, self.shape[1]).astype(np.int64)
-        rows = np.clip(fr, -1, self.shape[0]).astype(np.int64)
+        # Clip into a margin of two cells first: a far-away point stays outside instead of
+        # overflowing int64 (one beyond float range becomes +-inf on the way, which the clip handles).
+        res, origin = self.resolution_m, np.asarray(self.origin_m, dtype=float)
+        lo, hi = origin - 2 * res, origin + (np.asarray(self.shape[::-1]) + 2) * res
+        with np.errstate(over="ignore", invalid="ignore"):
+            near = np.clip(np.where(finite[:, None], xy, 0.0), lo, hi)
+        rows, cols = cells_of(near, origin, res).T
+        rows, cols = np.clip(rows, -1, self.shape[0]), np.clip(cols, -1, self.shape[1])
         inside = (
             finite & (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
         )

@@ -113,11 +113,11 @@ def test_a_dead_camera_leaves_the_wall_unknown_and_never_gives_the_all_clear(
     out = replay_with(frames=lambda f: [])  # odometry, fixes, adhesion measurements, but no camera
     assert not out.mapper.map.known.any()
     cls = out.publisher.snapshot().layers["cls"]
-    assert np.all(cls == AdhesionClass.UNKNOWN) and np.all(np.isnan(out.layers["s_a"]))
+    assert np.all(cls == AdhesionClass.UNKNOWN) and np.all(np.isnan(out.layers.arrays["s_a"]))
     assert out.stats.measurements > 10
-    kinds = {a["kind"] for a in out.advisories}
+    kinds = {a["kind"] for a in out.record.advisories}
     assert kinds == {"slow_down"}, (
-        out.advisories
+        out.record.advisories
     )  # "the path ahead is not mapped yet", never "none"
     assert clean_replay.publisher.snapshot().layers["known"].any()
 

@@ -9,10 +9,13 @@ the ones older than STALE_TEMPORARY_S (no live writer holds one that long).
 from __future__ import annotations
 
 import glob
+import math
 import os
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from travmap.errors import TravmapError
 
@@ -141,3 +144,17 @@ def load_npz(path: str | Path, kind: str, version: int, what: str):
         raise
     except (OSError, ValueError, KeyError) as exc:
         raise TravmapError(f"{path}: cannot read {what} ({exc})") from None
+
+
+def json_safe(value):
+    """A JSON-able copy of nested dicts/lists/tuples: non-finite floats become None, numpy scalars
+    plain Python numbers (for files and log messages that standard JSON readers must read)."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, np.generic):
+        return json_safe(value.item())
+    return value

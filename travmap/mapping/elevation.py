@@ -44,6 +44,7 @@ import numba
 import numpy as np
 
 from travmap.errors import TravmapError
+from travmap.frames import cells_of
 
 LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
 # Every stored layer (the public ones and the gate's counter) with its dtype and its "unknown" value.
@@ -440,19 +441,6 @@ def geotiff_layers(layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     for name in ("count", "last_update", "interpolated"):
         out[name][~known] = np.nan
     return out
-
-
-def cells_of(xy_m: np.ndarray, origin_m: tuple[float, float], resolution_m: float) -> np.ndarray:
-    """[row, col] (N, 2) int64 of the cells of a grid (origin, cell size in m) holding map points
-    (N, 2) as (x, y) (m); cells may lie outside the grid."""
-    xy_m = np.asarray(xy_m, dtype=float)
-    return np.stack(
-        [
-            np.floor((xy_m[:, 1] - origin_m[1]) / resolution_m),
-            np.floor((xy_m[:, 0] - origin_m[0]) / resolution_m),
-        ],
-        axis=1,
-    ).astype(np.int64)
 
 
 def _attribute(layer: str) -> str:

@@ -20,15 +20,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from travmap.frames import Georeference, invert
+from travmap.io import topics
 from travmap.mapping.elevation import ElevationMap, FuseStats
 from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
 from travmap.mapping.tiles import map_from_config
 from travmap.sensing.camera import CameraModel, project_depth
 from travmap.sensing.frame import Frame
 
-TOPIC_ODOMETRY = "/odometry"
-TOPIC_INCLINOMETER = "/inclinometer"
-TOPIC_FIX = "/georeference/fix"
 # An odometry step may exceed max speed x dt by this much before it counts as a jump (timing jitter).
 ODOMETRY_JUMP_SLACK_M = 0.01
 ODOMETRY_JUMP_SLACK_RAD = math.radians(2.0)
@@ -103,7 +101,7 @@ class Mapper:
         values, a time before the previous one) is left out and counted in
         ``stats.rejected_messages`` (with a warning); the state stays unchanged.
         """
-        if topic not in (TOPIC_ODOMETRY, TOPIC_INCLINOMETER, TOPIC_FIX):
+        if topic not in (topics.ODOMETRY, topics.INCLINOMETER, topics.GEO_FIX):
             return
         try:
             time_s = float(time_s)
@@ -113,9 +111,9 @@ class Mapper:
             self._reject(topic, "time not finite")
             return
         try:
-            if topic == TOPIC_ODOMETRY:
+            if topic == topics.ODOMETRY:
                 values = [float(data[k]) for k in ("x_m", "y_m", "yaw_rad")]
-            elif topic == TOPIC_INCLINOMETER:
+            elif topic == topics.INCLINOMETER:
                 values = _vector3(data["gravity_body"])
             else:
                 values = _vector3(data["position_geo_m"])
@@ -126,9 +124,9 @@ class Mapper:
         if not np.all(np.isfinite(values)):
             self._reject(topic, "not finite")
             return
-        if topic == TOPIC_ODOMETRY:
+        if topic == topics.ODOMETRY:
             self.on_odometry(time_s, *values)
-        elif topic == TOPIC_INCLINOMETER:
+        elif topic == topics.INCLINOMETER:
             if np.linalg.norm(values) == 0:
                 self._reject(topic, "zero gravity vector")
                 return
@@ -145,13 +143,13 @@ class Mapper:
         """A wheel-odometry reading; an implausible step (a glitch) is left out and the odometry re-based."""
         raw = planar_pose(x_m, y_m, yaw_rad)
         if not np.all(np.isfinite(raw)):
-            self._reject(TOPIC_ODOMETRY, "not finite")
+            self._reject(topics.ODOMETRY, "not finite")
             return
         pose = self._odometry_offset @ raw
         if self._odometry is not None:
             dt = time_s - self._odometry_time
             if dt < 0:
-                self._reject(TOPIC_ODOMETRY, "out of order")
+                self._reject(topics.ODOMETRY, "out of order")
                 return
             step = invert(self._odometry) @ pose
             moved = float(np.hypot(*step[:2, 3]))
@@ -164,7 +162,7 @@ class Mapper:
                 self._odometry_offset = self._odometry @ invert(raw)
                 self._odometry_time = time_s
                 self.stats.odometry_jumps += 1
-                self._reject(TOPIC_ODOMETRY, "jump")
+                self._reject(topics.ODOMETRY, "jump")
                 return
         self._odometry, self._odometry_time = pose, time_s
         if not self.smoother.keyframes:

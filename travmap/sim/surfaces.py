@@ -29,6 +29,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from travmap.frames import cells_of
+
 Family = Literal["normed", "realistic"]
 ROUGHNESS_CLASSES = ("C0", "C1", "C2", "C3")
 DEFECT_KINDS = ("bug_holes", "crack", "joint", "spall", "step", "tie_holes")
@@ -350,8 +352,7 @@ def carve_linear_defect(
     d = np.interp(t, s, depth_m)
     half = np.maximum(0.5 * w, 0.5 * res)  # sub-cell cracks occupy the cell they cross
     reach = int(math.ceil(half.max() / res)) + 1
-    ix = np.floor((px - origin[0]) / res).astype(int)
-    iy = np.floor((py - origin[1]) / res).astype(int)
+    iy, ix = cells_of(np.column_stack([px, py]), origin, res).T
     carve = np.zeros_like(wall_heights)
     for oy in range(-reach, reach + 1):
         for ox in range(-reach, reach + 1):

@@ -21,7 +21,7 @@ not depend on how many workers made them. They run on Dask: a local cluster of
 spawned worker processes by default, or an existing cluster by address.
 
 The dataset module wires sim, mapping, surface and adhesion, like a session,
-so it lives beside ``session.py`` rather than in ``sim/``.
+so it lives in ``learning/`` beside the training, not in ``sim/``.
 """
 
 from __future__ import annotations
@@ -43,24 +43,15 @@ from travmap.adhesion.score import AdhesionClass, classify
 from travmap.config import Config, config_from_dict, config_to_yaml
 from travmap.errors import TravmapError
 from travmap.surface.iso25178 import PARAMETER_NAMES
+from travmap.surface.matrix import (
+    FEATURE_COLUMNS,
+    FEATURE_UNITS,
+    SAMPLE_FEATURE_COLUMNS,
+    feature_columns_at,
+)
 
-DATASET_FORMAT = "travmap.dataset"
+DATASET_FORMAT = "travmap.learning.dataset"
 DATASET_VERSION = 1
-CONTEXT_FEATURES = ("slope_deg", "inclination_deg")
-FEATURE_COLUMNS = (*PARAMETER_NAMES, *CONTEXT_FEATURES)
-FEATURE_UNITS = {
-    **{name: "m" for name in PARAMETER_NAMES},
-    "Ssk": "1",
-    "Sku": "1",
-    "Sdq": "1",
-    "Sdr": "%",
-    "Vmp": "m^3/m^2",
-    "Vmc": "m^3/m^2",
-    "Vvc": "m^3/m^2",
-    "Vvv": "m^3/m^2",
-    "slope_deg": "deg",
-    "inclination_deg": "deg",
-}
 LABEL_COLUMN = "s_a"
 STALL_PROGRESS_M = 0.01  # advancing less than this along the path is not progress
 METADATA_COLUMNS = (
@@ -194,34 +185,6 @@ def run_wall(config: Config, spec: RunSpec):
             defect_density=spec.defect_density,
         )
     )
-
-
-SAMPLE_FEATURE_COLUMNS = (*PARAMETER_NAMES, "slope_deg", "coverage")
-
-
-def feature_columns_at(
-    heights: np.ndarray, resolution_m: float, kernel: np.ndarray, cells: np.ndarray, features
-) -> dict[str, np.ndarray]:
-    """A sample's feature columns (:data:`SAMPLE_FEATURE_COLUMNS`: the 13 ring parameters,
-    slope_deg, coverage) of ``kernel`` at ``cells`` on a height grid, as ``features`` (the
-    ``features`` config section: levelling, minimum coverage) asks.
-
-    heights: (ny, nx) m, [row = y, col = x], NaN = unknown; cells: (N, 2) [row, col], clipped
-    into the grid. Returns {column: (N,) values}.
-    """
-    from travmap.surface.features import feature_grid
-
-    grid = feature_grid(
-        heights,
-        resolution_m,
-        kernel,
-        np.clip(cells, 0, np.array(heights.shape) - 1),
-        level=features.level,
-        min_coverage=features.min_coverage,
-    )
-    out = {name: grid.values[:, j] for j, name in enumerate(grid.names)}
-    out.update(slope_deg=np.degrees(grid.slope_rad), coverage=grid.coverage)
-    return out
 
 
 def simulate_run(config_data: dict, spec: RunSpec) -> dict:

@@ -26,8 +26,9 @@ from travmap.adhesion.models import (
     make_regressor,
 )
 from travmap.adhesion.score import AdhesionClass, classify, scale_score
-from travmap.dataset import FEATURE_COLUMNS, FEATURE_UNITS, LABEL_COLUMN
 from travmap.errors import TravmapError
+from travmap.learning.dataset import LABEL_COLUMN
+from travmap.surface.matrix import FEATURE_COLUMNS, FEATURE_UNITS, table_matrix
 
 CLASS_NAMES = ("safe", "risky", "drop_off")
 PAPER = {
@@ -40,9 +41,8 @@ PAPER = {
 
 def _split(table, names: tuple[str, ...]):
     sub = table[table["split"].isin(names)]
-    finite = np.isfinite(sub[list(FEATURE_COLUMNS)].to_numpy(float)).all(axis=1)
-    sub = sub[finite]
-    X = sub[list(FEATURE_COLUMNS)].to_numpy(float)
+    sub = sub[np.isfinite(table_matrix(sub)).all(axis=1)]
+    X = table_matrix(sub)
     y = sub[LABEL_COLUMN].to_numpy(float)
     groups = (sub["split"].astype(str) + "/" + sub["run"].astype(str)).to_numpy()
     return sub, X, y, groups

@@ -1,0 +1,200 @@
+"""The advisory policy: from the grid ahead and the tracker, what the robot should do next.
+
+Evade around drop-off cells ahead on the route through mapped, traversable cells (a detour), look
+beside the path first when no detour is mapped yet, slow down while the hazard is still far, stop
+when nothing else works. The policy returns an :class:`Advice`; it never logs and never touches
+the map. Positions are in the map frame M (m), headings from M +x toward +y (rad).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from travmap import polyline
+from travmap.adhesion.advisory import Advisory, AdvisoryKind
+from travmap.frames import angle_difference_rad
+from travmap.traversability import TraversabilityGrid
+
+# Detour geometry along the route (m): the longest hazard stretch one detour passes, how far
+# before its first flagged cell the detour leaves the route, how far past its last one it
+# turns back, and where it rejoins the route after that.
+DETOUR_HAZARD_SPAN_M = 0.8
+DETOUR_RUN_IN_M = 0.1
+DETOUR_RUN_OUT_M = 0.35
+DETOUR_REJOIN_M = 0.25
+DETOUR_OFFSET_STEP_M = 0.1  # lateral offsets tried, nearest first
+DETOUR_WALL_MARGIN_M = 0.05  # beyond the seal's radius, between a detour and the map's edge
+# Looking around before giving up at a hazard: turn this far left and right of the path (the camera
+# looks along the body x axis), hold each heading for LOOK_FRAMES camera frames.
+LOOK_ANGLE_RAD = math.radians(90.0)  # sideways: the wall beside the robot, where a detour starts
+LOOK_TOLERANCE_RAD = math.radians(3.0)
+LOOK_FRAMES = 2
+LOOK_AGAIN_AFTER_M = 0.1
+
+
+@dataclass
+class LookAround:
+    """A look-around in progress: the headings still to face (rad, map frame, in order) and the
+    frame count at which the robot began facing the first of them (None while it still turns)."""
+
+    headings_rad: list[float]
+    facing_since_frame: int | None = None
+
+    def heading(self, yaw_rad: float, frame: int) -> float | None:
+        """The heading to turn to at ``frame`` with the robot at ``yaw_rad``; each is held for
+        LOOK_FRAMES frames once faced (within LOOK_TOLERANCE_RAD); None when all have been."""
+        if abs(angle_difference_rad(yaw_rad, self.headings_rad[0])) <= LOOK_TOLERANCE_RAD:
+            if self.facing_since_frame is None:
+                self.facing_since_frame = frame
+            elif frame - self.facing_since_frame >= LOOK_FRAMES:
+                self.headings_rad.pop(0)
+                self.facing_since_frame = None
+                if not self.headings_rad:
+                    return None
+        return self.headings_rad[0]
+
+
+@dataclass(frozen=True)
+class Advice:
+    """One decision of the policy: the advisory in force and, when a detour was planned, the
+    detour for the controller (handed over once) and the route with it."""
+
+    advisory: Advisory
+    detour: Advisory | None = None
+    route: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Ahead:
+    """The grid along the route within the lookahead: largest P(drop-off) and S_A (NaN when
+    nothing there is known) and whether all of it is known."""
+
+    p_dropoff: float
+    s_a: float
+    known: bool
+
+
+class AdvicePolicy:
+    """Decides the advisory from the grid and the tracker; keeps the look-around state.
+
+    tracker: the ``tracker`` config section (lookahead, thresholds, stop distance);
+    corridor_width_m: the width of the predicted corridor (detours stay inside it);
+    seal_radius_m: the outer seal's radius; map_bounds_m: ((x0, y0), (x1, y1)) of the map.
+    """
+
+    def __init__(self, tracker, corridor_width_m: float, seal_radius_m: float, map_bounds_m):
+        self.tracker = tracker
+        self.corridor_width_m = corridor_width_m
+        margin = seal_radius_m + DETOUR_WALL_MARGIN_M
+        (x0, y0), (x1, y1) = map_bounds_m
+        self.detour_lo = np.array([x0, y0]) + margin
+        self.detour_hi = np.array([x1, y1]) - margin
+        self.look: LookAround | None = None
+        self.looked_at_m: float | None = None  # where on the route the robot last looked around
+
+    def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
+        """The grid on the route from the robot's progress to ``lookahead_m`` ahead."""
+        s0 = polyline.progress(route, pose[:2])
+        points, _ = polyline.points_between(
+            route, s0, s0 + self.tracker.lookahead_m, grid.resolution_m
+        )
+        answers = grid.query_points(points)
+        known = bool(answers.known.all())
+        if not answers.known.any():
+            return Ahead(float("nan"), float("nan"), known)
+        return Ahead(float(np.nanmax(answers.p_dropoff)), float(np.nanmax(answers.s_a)), known)
+
+    def decide(
+        self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int
+    ) -> Advice:
+        """The advice at ``pose`` (x, y, yaw) on ``route`` (K, 2), from the grid and the tracker
+        (an :class:`travmap.adhesion.tracker.AdhesionTracker`); ``frame``: camera frames so far."""
+        ahead = self.ahead(route, pose, grid)
+        kind, reason = tracker.advise(ahead.p_dropoff, ahead.s_a, ahead.known)
+        if kind != AdvisoryKind.EVADE:
+            return Advice(Advisory(kind, reason))
+        detour, distance = self.plan_detour(route, pose, grid)
+        if detour is not None:
+            self.look = None
+            reason += f"; detour {len(detour)} waypoints, {detour[0][2]:+.2f} m aside"
+            points = tuple(d[:2] for d in detour)
+            s_resume = polyline.progress(route, np.asarray(points[-1]))
+            new_route = np.vstack(
+                [pose[None, :2], np.asarray(points), polyline.after(route, s_resume)]
+            )
+            return Advice(
+                Advisory(kind, reason),
+                detour=Advisory(AdvisoryKind.EVADE, reason, points),
+                route=new_route,
+            )
+        if distance > self.tracker.stop_distance_m and self.look is None:
+            # a look-around once begun is finished
+            reason += f"; no safe detour mapped yet, the hazard is {distance:.2f} m ahead"
+            return Advice(Advisory(AdvisoryKind.SLOW_DOWN, reason))
+        look_yaw = self.look_around(route, pose, frame)
+        if look_yaw is not None:
+            reason += "; no safe detour mapped yet: turning to map beside the path"
+            return Advice(Advisory(AdvisoryKind.LOOK, reason, look_yaw_rad=look_yaw))
+        reason += "; no safe detour in the mapped corridor: stopping here"
+        return Advice(Advisory(kind, reason))
+
+    def look_around(self, route: np.ndarray, pose: np.ndarray, frame: int) -> float | None:
+        """Before giving up at a hazard with no mapped detour: the heading to turn to next (left of
+        the path, right of it, back along it, each held for LOOK_FRAMES frames), or None once the
+        robot has looked from here (then it stops)."""
+        s0 = polyline.progress(route, pose[:2])
+        if self.look is None:
+            if self.looked_at_m is not None and abs(s0 - self.looked_at_m) < LOOK_AGAIN_AFTER_M:
+                return None
+            _, heading = polyline.points_at(route, [s0])
+            h = float(heading[0])
+            self.look = LookAround([h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h])
+        target = self.look.heading(float(pose[2]), frame)
+        if target is None:
+            self.look, self.looked_at_m = None, s0
+        return target
+
+    def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
+        """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
+        traversable cells at the smallest lateral offset that works, or None; and the distance
+        along the route to the first drop-off cell (m, inf when there is none))."""
+        res = grid.resolution_m
+        thr = self.tracker.stop_p_dropoff
+        lookahead = self.tracker.lookahead_m
+        s0 = polyline.progress(route, pose[:2])
+        pts, _ = polyline.points_between(route, s0, s0 + lookahead + DETOUR_HAZARD_SPAN_M, res)
+        answers = grid.query_points(pts)
+        bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
+        if len(bad) == 0:
+            return None, math.inf
+        distance = float(bad[0] * res)
+        s_bad0 = s0 + bad[0] * res
+        s_bad1 = s0 + bad[bad * res <= bad[0] * res + DETOUR_HAZARD_SPAN_M].max() * res
+        total = polyline.length(route)
+        s_a = max(s0 + 0.05, s_bad0 - DETOUR_RUN_IN_M)
+        s_b = min(s_bad1 + DETOUR_RUN_OUT_M, total)
+        s_r = min(s_b + DETOUR_REJOIN_M, total)
+        (pa, pb, pr), heading = polyline.points_at(route, [s_a, s_b, s_r])
+        na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
+        nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
+        # Offsets nearest first, within the corridor (nothing beyond it is predicted).
+        steps = np.arange(
+            DETOUR_OFFSET_STEP_M, self.corridor_width_m / 2 + 1e-9, DETOUR_OFFSET_STEP_M
+        )
+        for d in np.column_stack([steps, -steps]).ravel():
+            a, b = pa + d * na, pb + d * nb
+            legs = np.array([pose[:2], a, b, pr])
+            if np.any(legs[1:] < self.detour_lo) or np.any(legs[1:] > self.detour_hi):
+                continue
+            samples, _ = polyline.points_between(legs, 0.0, polyline.length(legs), res)
+            q = grid.query_points(samples[1:])
+            # Mapped and safe within the lookahead; beyond it, nothing known to be unsafe (the rest
+            # is checked as the robot gets there, as on the planned path: unknown slows it down).
+            near = np.arange(1, len(samples)) * res <= lookahead
+            safe = q.known & (q.p_dropoff <= thr)
+            if np.all(safe[near]) and not np.any(q.known[~near] & (q.p_dropoff[~near] > thr)):
+                return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
+        return None, distance

@@ -1,0 +1,104 @@
+"""The session's parts, each built from its own config section by a small factory, so a test (or
+another front end) can build a session from parts of its own."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from travmap.adhesion.tracker import AdhesionTracker
+from travmap.errors import TravmapError
+from travmap.mapping.mapper import Mapper
+from travmap.session.advice import AdvicePolicy
+from travmap.surface.masks import kernel_from_config
+from travmap.surface.matrix import FEATURE_COLUMNS
+from travmap.traversability import GridPublisher
+
+
+def resolve_model_path(path: Path) -> Path:
+    """A relative model path: the working directory first, then the travmap source tree."""
+    if path.is_absolute() or path.exists():
+        return path
+    in_tree = Path(__file__).resolve().parents[2] / path
+    return in_tree if in_tree.exists() else path
+
+
+def load_predictor(config):
+    """The deployed predictor of ``config.model.path``, checked against this travmap's features and
+    set to the configured confidence level and thresholds; returns (predictor, metadata, path)."""
+    from travmap.adhesion.models import check_features, load_model
+
+    path = resolve_model_path(Path(config.model.path))
+    bundle, meta = load_model(path)
+    check_features(meta, FEATURE_COLUMNS)
+    if "deployed" not in bundle:
+        raise TravmapError(f"{path}: the model file has no deployed predictor")
+    predictor = bundle["deployed"]
+    level = config.model.confidence_level
+    if not np.isclose(predictor.levels_, level).any():
+        levels = ", ".join(f"{c:g}" for c in predictor.levels_)
+        raise TravmapError(
+            f"model.confidence_level: {level:g} is not calibrated in {path} (it has {levels})"
+        )
+    predictor.set_params(
+        confidence_level=level,
+        dropoff_probability=config.model.dropoff_probability,
+        safe_max=config.adhesion.score_safe_max,
+        dropoff_above=config.adhesion.score_dropoff_above,
+    )
+    return predictor, meta, path
+
+
+@dataclass
+class SessionParts:
+    """What a session is made of: the mapper, the deployed predictor (and where it came from), the
+    ring mask of the features, the tracker, the advisory policy and the grid's publisher."""
+
+    mapper: Mapper
+    predictor: object
+    kernel: np.ndarray
+    tracker: AdhesionTracker
+    advice: AdvicePolicy
+    publisher: GridPublisher
+    model_meta: dict
+    model_path: Path | None
+
+
+def build_parts(config, predictor=None) -> SessionParts:
+    """Every part from its section: ``map``/``camera``/``localization``/``georeference`` (the
+    mapper), ``model`` (the predictor, unless one is handed in), ``features`` + ``robot`` (the
+    ring mask), ``tracker`` + ``adhesion`` (the tracker), ``tracker`` + ``session`` (the advice)."""
+    mapper = Mapper(config)
+    if predictor is None:
+        predictor, meta, path = load_predictor(config)
+    else:
+        meta, path = {}, None
+    m = mapper.map
+    origin = np.asarray(m.origin_m, dtype=float)
+    return SessionParts(
+        mapper=mapper,
+        predictor=predictor,
+        kernel=kernel_from_config(config.features, config.robot, config.map.resolution_m),
+        tracker=AdhesionTracker(
+            config.tracker, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above
+        ),
+        advice=AdvicePolicy(
+            config.tracker,
+            config.session.corridor_width_m,
+            config.robot.outer_seal_outer_radius_m,
+            (origin, origin + np.asarray(m.size_m, dtype=float)),
+        ),
+        publisher=GridPublisher(),
+        model_meta=meta,
+        model_path=path,
+    )
+
+
+def cpu_cores() -> int:
+    """CPU cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1

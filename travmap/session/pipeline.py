@@ -1,0 +1,263 @@
+"""A mapping session: source -> mapping -> features ahead -> calibrated S_A -> grid -> advice.
+
+One :class:`Session` is built from one :class:`travmap.config.Config` (its parts by
+:func:`travmap.session.build.build_parts`, or handed in). The live simulator and a recorded
+log feed it through the same two entry points, :meth:`Session.on_message` and
+:meth:`Session.on_frame`, in the same order, so a replay reproduces a run bit for bit.
+Per camera frame the pipeline is a row of small steps::
+
+    fuse the frame -> pick the corridor cells ahead -> ring features -> predict S_A
+      -> publish the grid -> advise -> log
+
+and per adhesion measurement: predict the tracker, fuse the map's prior for the region under
+the seal, fuse the measurement, advise, record.
+
+Grids are indexed [row, col] = [iy, ix]; cell (iy, ix) of the prediction grid has its centre at
+origin + ((ix + 0.5) res, (iy + 0.5) res) in the map frame M, res = map resolution x stride.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from travmap import polyline
+from travmap.adhesion.advisory import Advisory, AdvisoryKind
+from travmap.frames import Georeference, cells_of
+from travmap.io import topics
+from travmap.route import mission_path
+from travmap.session.build import SessionParts, build_parts, cpu_cores
+from travmap.session.record import SessionChannels, SessionRecord
+from travmap.surface.matrix import feature_columns_at, feature_matrix
+from travmap.traversability import TraversabilityGrid
+
+PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff")
+
+
+@dataclass
+class SessionStats:
+    frames: int = 0
+    predictions: int = 0
+    cells_predicted: int = 0
+    measurements: int = 0
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    def add_time(self, stage: str, seconds: float) -> None:
+        self.timings_s[stage] = self.timings_s.get(stage, 0.0) + seconds
+
+
+class PredictionLayers:
+    """The latest prediction per grid cell (NaN = never predicted), float32 [row, col]."""
+
+    def __init__(self, shape: tuple[int, int]):
+        self.arrays = {name: np.full(shape, np.nan, dtype=np.float32) for name in PREDICTION_LAYERS}
+
+    def write(self, cells: np.ndarray, prediction) -> None:
+        """The prediction (s_a, lo, hi, p_dropoff per row) of cells (N, 2) [row, col]."""
+        r, c = cells[:, 0], cells[:, 1]
+        self.arrays["s_a"][r, c] = prediction.s_a
+        self.arrays["s_a_lo"][r, c] = prediction.lo
+        self.arrays["s_a_hi"][r, c] = prediction.hi
+        self.arrays["p_dropoff"][r, c] = prediction.p_dropoff
+
+
+class Session:
+    """The pipeline of one config; feed it with :meth:`on_message` and :meth:`on_frame`."""
+
+    def __init__(self, config, predictor=None, parts: SessionParts | None = None):
+        self.config = config
+        parts = parts if parts is not None else build_parts(config, predictor)
+        self.parts = parts
+        self.mapper, self.predictor, self.kernel = parts.mapper, parts.predictor, parts.kernel
+        self.tracker, self.advice, self.publisher = parts.tracker, parts.advice, parts.publisher
+        self.model_meta, self.model_path = parts.model_meta, parts.model_path
+        geo = Georeference.from_config(config.georeference)
+        self.inclination_deg = math.degrees(geo.inclination_rad)
+        self.path = mission_path(config.mission)
+        self.route = self.path.copy()  # the path being driven: the plan with its detours
+        self.stride = config.features.stride_cells
+        m = config.map
+        self.grid_resolution_m = m.resolution_m * self.stride
+        ny, nx = m.shape
+        self.grid_shape = (ny // self.stride, nx // self.stride)
+        self.grid_origin_m = tuple(m.origin_m)
+        self.layers = PredictionLayers(self.grid_shape)
+        self._feature_threads = config.features.threads or cpu_cores()
+        self.stats = SessionStats()
+        self.record = SessionRecord()
+        self.channels = SessionChannels(config.session.snapshot_every_s)
+        self._advisory = Advisory()
+        self._pending_detour: Advisory | None = None
+        self._truth: dict | None = None
+        from scipy.stats import norm
+
+        self._z = float(norm.ppf(0.5 + config.model.confidence_level / 2))
+        self.publish_grid(0.0)
+
+    # ----------------------------------------------------------------- inputs
+
+    def on_message(self, topic: str, time_s: float, data: dict) -> None:
+        """A JSON message of the source (the same dicts a log holds); the session's own are ignored."""
+        if topic.startswith(topics.OWN_PREFIX):
+            return
+        self.mapper.handle(topic, time_s, data)
+        if topic == topics.TRUTH_ADHESION:
+            self._truth = data
+        elif topic == topics.ADHESION_MEASURED:
+            self.on_measurement(time_s, float(data.get("s_a", float("nan"))))
+        elif topic == topics.DROP_OFF:
+            self.record.drop_offs.append({"time_s": time_s, **data})
+
+    def on_frame(self, frame) -> None:
+        """A camera frame: the per-frame row of steps."""
+        t0 = time.perf_counter()
+        self.mapper.on_frame(frame)
+        self.stats.add_time("mapping", time.perf_counter() - t0)
+        self.stats.frames += 1
+        pose = self.estimated_pose()
+        if pose is None:
+            return
+        self.predict_cells(self.corridor_cells(pose))
+        grid = self.publish_grid(frame.time_s)
+        self.update_advisory(frame.time_s, pose, grid)
+        self.channels.snapshot(frame.time_s, grid, self.mapper.map)
+
+    def on_measurement(self, time_s: float, s_a_measured: float) -> None:
+        """An on-board adhesion measurement: tracker predict, map prior, measurement, advisory."""
+        self.stats.measurements += 1
+        pose = self.estimated_pose()
+        grid = self.publisher.snapshot()
+        self.tracker.predict(time_s)
+        prior = float("nan")
+        if pose is not None:
+            here = grid.query_points(pose[None, :2])
+            if here.known[0]:
+                prior = float(here.s_a[0])
+                sigma = float(here.s_a_hi[0] - here.s_a_lo[0]) / (2 * self._z)
+                self.tracker.apply_prior(prior, sigma)
+        self.tracker.apply_measurement(s_a_measured)
+        if pose is not None:
+            self.update_advisory(time_s, pose, grid)
+        truth = self._truth or {}
+        entry = {
+            **self.tracker.state().as_dict(),
+            "predicted_s_a": prior,
+            "true_s_a": truth.get("s_a"),
+            "x_m": None if pose is None else float(pose[0]),
+            "y_m": None if pose is None else float(pose[1]),
+        }
+        self.record.add_timeline(entry)
+        self.record.along_path.add(prior, truth.get("s_a"))
+        self.channels.json(topics.TRACKER, time_s, entry)
+
+    # ----------------------------------------------------------------- steps
+
+    def estimated_pose(self) -> np.ndarray | None:
+        """(x, y, yaw) of the smoothed body pose in the map frame, or None before the first pose."""
+        current = self.mapper.current_pose()
+        if current is None:
+            return None
+        T = current[0]
+        return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+
+    def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
+        """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the route, from the robot's
+        progress to predict_ahead_m ahead."""
+        s0 = polyline.progress(self.route, pose[:2])
+        res = self.grid_resolution_m
+        centre, heading = polyline.points_between(
+            self.route, s0, s0 + self.config.session.predict_ahead_m, res
+        )
+        half = self.config.session.corridor_width_m / 2
+        offsets = np.arange(-half, half + 1e-9, res)
+        normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+        points = (centre[:, None, :] + offsets[None, :, None] * normal[:, None, :]).reshape(-1, 2)
+        rows, cols = cells_of(points, self.grid_origin_m, res).T
+        inside = (
+            (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
+        )
+        return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
+
+    def predict_cells(self, cells: np.ndarray) -> None:
+        """Ring features on the current map at the cells' centres, then S_A, interval, P(drop-off)."""
+        if len(cells) == 0 or self.mapper.stats.frames == 0:
+            return
+        t0 = time.perf_counter()
+        m = self.mapper.map
+        map_cells = cells * self.stride + self.stride // 2
+        map_cells = np.minimum(map_cells, np.array(m.shape) - 1)
+        # only the part of the map the masks reach (a tiled map reads it from its tiles)
+        reach = np.array(self.kernel.shape) // 2 + 1
+        (r0, c0), (r1, c1) = map_cells.min(axis=0) - reach, map_cells.max(axis=0) + reach + 1
+        r0, c0 = max(int(r0), 0), max(int(c0), 0)
+        r1, c1 = min(int(r1), m.shape[0]), min(int(c1), m.shape[1])
+        columns = feature_columns_at(
+            m.read("elevation", r0, r1, c0, c1),
+            self.config.map.resolution_m,
+            self.kernel,
+            map_cells - np.array([r0, c0]),
+            self.config.features,
+            threads=self._feature_threads,
+        )
+        X = feature_matrix(columns, self.inclination_deg)
+        t1 = time.perf_counter()
+        self.stats.add_time("features", t1 - t0)
+        prediction = self.predictor.predict_full(X, self.config.model.predict_chunk_rows)
+        self.stats.add_time("prediction", time.perf_counter() - t1)
+        self.layers.write(cells, prediction)
+        self.stats.predictions += 1
+        self.stats.cells_predicted += len(cells)
+
+    def publish_grid(self, time_s: float) -> TraversabilityGrid:
+        """The current layers as a new immutable grid snapshot."""
+        a, layers = self.config.adhesion, self.layers.arrays
+        grid = TraversabilityGrid.from_layers(
+            self.grid_resolution_m,
+            self.grid_origin_m,
+            layers["s_a"],
+            layers["s_a_lo"],
+            layers["s_a_hi"],
+            layers["p_dropoff"],
+            time_s=time_s,
+            crs=self.config.georeference.crs,
+            T_geo_map=self.config.georeference.transform,
+            p_dropoff_max=self.config.model.dropoff_probability,
+            safe_max=a.score_safe_max,
+            dropoff_above=a.score_dropoff_above,
+        )
+        return self.publisher.publish(grid)
+
+    def update_advisory(self, time_s: float, pose: np.ndarray, grid: TraversabilityGrid) -> None:
+        """Ask the advisory policy; take over a detour's route; record and log a change."""
+        advice = self.advice.decide(self.route, pose, grid, self.tracker, self.stats.frames)
+        if advice.detour is not None:
+            self._pending_detour, self.route = advice.detour, advice.route
+        advisory = advice.advisory
+        if advisory.kind != self._advisory.kind:
+            entry = {
+                "time_s": time_s,
+                "kind": advisory.kind.value,
+                "reason": advisory.reason,
+                "x_m": float(pose[0]),
+                "y_m": float(pose[1]),
+            }
+            self.record.add_advisory(entry)
+            self.channels.json(topics.ADVISORY, time_s, entry)
+        self._advisory = advisory
+
+    # ----------------------------------------------------------------- the controller's hook
+
+    def advise(self, t_s: float, pose: np.ndarray) -> Advisory:
+        """The mission controller's hook: the current advisory (a detour is handed over once)."""
+        if self._pending_detour is not None:
+            detour, self._pending_detour = self._pending_detour, None
+            self._advisory = Advisory(AdvisoryKind.SLOW_DOWN, "following a detour")
+            return detour
+        return self._advisory
+
+    def attach_writer(self, writer) -> None:
+        """Log the session's own channels to this log writer."""
+        self.channels.attach(writer)
