@@ -13,10 +13,9 @@ from travmap.adhesion.physics import (
     duct_flow,
     evaluate,
     evaluate_uniform_gaps,
-    level1_leakage,
     prepare_wall,
-    reynolds_leakage,
 )
+from travmap.adhesion.physics.validation import level1_leakage, reynolds_leakage
 from travmap.config import AdhesionParams, RobotGeometry
 from travmap.sim.surfaces import LinearDefects, Wall, add_spall, add_step, carve_linear_defect
 
