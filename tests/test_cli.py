@@ -68,7 +68,7 @@ def test_simulate_command_writes_a_log(tmp_path, capsys):
     cfg = tmp_path / "sim.yaml"
     cfg.write_text(
         "sim:\n  wall: {family: normed, size_m: [1.2, 1.4], origin_m: [-0.6, -0.2], resolution_m: 0.002}\n"
-        "  render_resolution_m: 0.006\n  mission: {waypoints_m: [[0.0, 0.3], [0.0, 0.5]], speed_m_s: 0.1}\n"
+        "  render_resolution_m: 0.006\nmission: {waypoints_m: [[0.0, 0.3], [0.0, 0.5]], speed_m_s: 0.1}\n"
     )
     out = tmp_path / "m.mcap"
     assert main(["simulate", str(cfg), "--out", str(out), "--json"]) == 0

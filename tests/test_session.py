@@ -22,8 +22,8 @@ SHORT = {
             "size_m": [1.6, 2.2],
             "origin_m": [-0.8, -0.5],
         },
-        "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 1.1]], "speed_m_s": 0.1},
     },
+    "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 1.1]], "speed_m_s": 0.1},
 }
 
 
@@ -111,7 +111,7 @@ def test_advisories_prevent_the_drop_off_a_blind_run_suffers_and_still_cover_the
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
     data["session"] = {"output_dir": str(tmp_path)}
     data["map"]["size_m"] = data["sim"]["wall"]["size_m"] = [2.0, 4.0]
-    data["sim"]["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 3.0]]
+    data["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 3.0]]
     base = config_from_dict(data).model_dump(mode="json")
     wall = wall_from_config(config_from_dict(base).sim.wall)
     add_pits(

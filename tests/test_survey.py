@@ -20,8 +20,8 @@ SMALL = {
             "origin_m": [-0.5, -0.2],
             "resolution_m": 0.002,
         },
-        "mission": {"waypoints_m": [[0.0, 0.25], [0.0, 0.75]]},
     },
+    "mission": {"waypoints_m": [[0.0, 0.25], [0.0, 0.75]]},
     "map": {"resolution_m": 0.01},
 }
 
@@ -55,9 +55,7 @@ def test_survey_on_a_small_wall(tmp_path):
 
 
 def test_a_path_off_the_wall_is_named():
-    cfg = config_from_dict(
-        {**SMALL, "sim": {**SMALL["sim"], "mission": {"waypoints_m": [[0.0, 0.3], [2.0, 0.3]]}}}
-    )
+    cfg = config_from_dict({**SMALL, "mission": {"waypoints_m": [[0.0, 0.3], [2.0, 0.3]]}})
     with pytest.raises(TravmapError, match="mission: the path leaves the wall"):
         run_survey(cfg)
 

@@ -108,8 +108,7 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
     """
     import yaml
 
-    from travmap.adhesion.physics import evaluate, prepare_wall
-    from travmap.frames import Georeference
+    from travmap.sim.truth import TrueAdhesion
 
     config_yaml, spec_fields, poses, cells_mm, feature_cells_mm = task
     base = config_from_dict(yaml.safe_load(config_yaml), "dataset metadata")
@@ -117,26 +116,19 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
     config = run_config(base, spec)
     wall = run_wall(config, spec)
     factor_of_mm = 1e-3 / wall.resolution_m
-    geo = Georeference.from_config(config.georeference)
-    args = (
-        config.robot,
-        config.adhesion,
-        geo.inclination_rad,
-        tuple(geo.downhill_direction_map),
-    )
-    prepared = prepare_wall(wall, config.adhesion)
+    truth = TrueAdhesion(wall, config)
     heights_only = perfect_map(wall, 1)  # the same heights, without the linear-defect ducts
     out = {
-        "truth": evaluate(prepared, poses, *args).s_a,
-        "heights only": evaluate(heights_only, poses, *args).s_a,
+        "truth": truth.at(poses).s_a,
+        "heights only": TrueAdhesion(heights_only, config).at(poses).s_a,
     }
     for mm in cells_mm:
         factor = int(round(mm * factor_of_mm))
-        out[f"perfect map {mm:g} mm"] = evaluate(perfect_map(wall, factor), poses, *args).s_a
+        out[f"perfect map {mm:g} mm"] = (
+            TrueAdhesion(perfect_map(wall, factor), config).at(poses).s_a
+        )
     sideways = np.column_stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])]) * 0.005
-    out["pose + 5 mm"] = evaluate(
-        prepared, poses + np.column_stack([sideways, np.zeros(len(poses))]), *args
-    ).s_a
+    out["pose + 5 mm"] = truth.at(poses + np.column_stack([sideways, np.zeros(len(poses))])).s_a
     if feature_cells_mm:
         out["features"] = {
             mm: map_features(

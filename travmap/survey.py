@@ -19,14 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from travmap import __version__, polyline
-from travmap.adhesion.physics import AdhesionResult, evaluate, prepare_wall
+from travmap.adhesion.physics import AdhesionResult, seal_margin_m
 from travmap.adhesion.score import AdhesionClass, classify
 from travmap.config import Config, config_to_yaml
 from travmap.errors import TravmapError
-from travmap.frames import Georeference, cells_of
+from travmap.frames import cells_of
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.route import mission_path
 from travmap.sim.surfaces import Wall, downsample_mean, wall_from_config
+from travmap.sim.truth import TrueAdhesion
 from travmap.surface.iso25178 import PARAMETER_NAMES
 from travmap.surface.masks import kernel_from_config
 from travmap.surface.matrix import feature_columns_at
@@ -65,25 +66,17 @@ def run_survey(config: Config, wall: Wall | None = None, spacing_m: float = 0.02
     wall = wall if wall is not None else wall_from_config(config.sim.wall)
     timings["wall"] = time.perf_counter() - t0
     poses = path_poses(mission_path(config.mission), spacing_m)
-    margin = config.robot.outer_seal_outer_radius_m + 2 * wall.resolution_m
-    inside = wall.contains(poses[:, 0], poses[:, 1], margin)
+    t0 = time.perf_counter()
+    truth = TrueAdhesion(wall, config)
+    inside = truth.seal_on_wall(poses[:, :2])
     if not inside.all():
         x, y = poses[np.argmax(~inside), :2]
+        margin = seal_margin_m(config.robot.outer_seal_outer_radius_m, wall.resolution_m)
         raise TravmapError(
             f"mission: the path leaves the wall (the seal at ({x:.3f}, {y:.3f}) m needs "
             f"{margin:.3f} m inside the wall of size {wall.size_m} at {wall.origin_m})"
         )
-    geo = Georeference.from_config(config.georeference)
-    t0 = time.perf_counter()
-    prepared = prepare_wall(wall, config.adhesion)
-    physics = evaluate(
-        prepared,
-        poses,
-        config.robot,
-        config.adhesion,
-        geo.inclination_rad,
-        tuple(geo.downhill_direction_map),
-    )
+    physics = truth.at(poses)
     timings["physics"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

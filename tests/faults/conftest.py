@@ -26,8 +26,8 @@ MISSION = {
             "size_m": [1.6, 2.0],
             "origin_m": [-0.8, -0.5],
         },
-        "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 0.8]], "speed_m_s": 0.1},
     },
+    "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 0.8]], "speed_m_s": 0.1},
 }
 
 

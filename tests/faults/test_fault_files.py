@@ -34,7 +34,7 @@ def _fails(capsys, argv, *expected):
         ("map: {resolution_m: -1}\n", "map.resolution_m"),
         ("map: {resolutoin_m: 0.005}\n", "map.resolutoin_m: unknown key"),
         ("tracker: {stop_p_dropoff: high}\n", "tracker.stop_p_dropoff"),
-        ("sim: {mission: {waypoints_m: [[0, 0]]}}\n", "mission.waypoints_m"),
+        ("mission: {waypoints_m: [[0, 0]]}\n", "mission.waypoints_m"),
         ("map: [1, 2\n", "c.yaml:2:1: invalid YAML"),
         ("- just\n- a list\n", "mapping"),
         ("\x00\x01\x02binary", "c.yaml"),

@@ -17,7 +17,7 @@ def _same_map(a, b) -> None:
     for name in LAYERS:
         np.testing.assert_array_equal(a.mapper.map.layer(name), b.mapper.map.layer(name), name)
     for name in ("s_a", "p_dropoff"):
-        np.testing.assert_array_equal(a.layers[name], b.layers[name], name)
+        np.testing.assert_array_equal(a.layers.arrays[name], b.layers.arrays[name], name)
 
 
 def test_the_clean_replay_is_the_reference(

@@ -28,7 +28,9 @@ def test_a_session_on_a_tiled_map_gives_the_same_grid(
     tiled = replay_with(config=config)
     assert tiled.mapper.map.tile_stats.evictions > 0  # 20 tiles on the wall, 8 held
     for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff"):
-        np.testing.assert_array_equal(tiled.layers[name], clean_replay.layers[name], name)
+        np.testing.assert_array_equal(
+            tiled.layers.arrays[name], clean_replay.layers.arrays[name], name
+        )
     report = write_outputs(tiled, tmp_path / "out", {"source": "log"})
     index = json.loads((tmp_path / "out" / "map_tiles" / "index.json").read_text())
     assert len(index["tiles"]) == tiled.mapper.map.tiles_stored

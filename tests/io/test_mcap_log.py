@@ -23,8 +23,8 @@ CFG = config_from_dict(
             },
             "render_resolution_m": 0.006,
             "record_stereo": True,
-            "mission": {"waypoints_m": [[0.0, 0.3], [0.0, 0.6]], "speed_m_s": 0.1},
         },
+        "mission": {"waypoints_m": [[0.0, 0.3], [0.0, 0.6]], "speed_m_s": 0.1},
     }
 )
 

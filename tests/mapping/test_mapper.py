@@ -28,8 +28,8 @@ def config(slips=(), **map_settings):
                 "wall": WALL,
                 "render_resolution_m": 0.003,
                 "sensors": {"injected_slips": [list(s) for s in slips]},
-                "mission": {"waypoints_m": [[0.0, 0.4], [0.0, 1.4]], "speed_m_s": 0.05},
             },
+            "mission": {"waypoints_m": [[0.0, 0.4], [0.0, 1.4]], "speed_m_s": 0.05},
         }
     )
 
@@ -99,7 +99,7 @@ def test_a_10cm_odometry_slip_the_guard_misses_is_corrected_by_the_fixes(clean, 
 def test_stereo_only_frames_are_matched_with_sgbm(wall):
     base = config().model_dump(mode="json")
     base["sim"].update({"record_depth": False, "record_stereo": True})
-    base["sim"]["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 0.7]]
+    base["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 0.7]]
     cfg = config_from_dict(base)
     mapper, acc = run(cfg, wall)
     assert mapper.stats.frames >= 5 and acc["measured_cells"] > 20_000

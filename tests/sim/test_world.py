@@ -34,8 +34,8 @@ CFG = config_from_dict(
             "wall": {"size_m": [1.4, 2.2], "origin_m": [-0.7, -0.2]},
             "renderer": "open3d",
             "render_resolution_m": 0.01,
-            "mission": {"waypoints_m": [[0.0, 0.5], [0.0, 1.55]], "speed_m_s": 0.1},
         },
+        "mission": {"waypoints_m": [[0.0, 0.5], [0.0, 1.55]], "speed_m_s": 0.1},
     }
 )
 
@@ -114,12 +114,10 @@ def test_controller_turns_on_the_spot_for_a_look():
 def test_lawnmower_path():
     cfg = config_from_dict(
         {
-            "sim": {
-                "mission": {
-                    "kind": "lawnmower",
-                    "region_m": [-0.4, 0.5, 0.4, 1.5],
-                    "lane_spacing_m": 0.4,
-                }
+            "mission": {
+                "kind": "lawnmower",
+                "region_m": [-0.4, 0.5, 0.4, 1.5],
+                "lane_spacing_m": 0.4,
             }
         }
     )

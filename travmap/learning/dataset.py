@@ -193,10 +193,9 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     ``config_data`` is the base config as a JSON-able dict (it crosses process
     boundaries to Dask workers).
     """
-    from travmap.adhesion.physics import evaluate, prepare_wall
-    from travmap.frames import Georeference
     from travmap.mapping.mapper import Mapper
     from travmap.sim.mission import run_mission
+    from travmap.sim.truth import true_adhesion
     from travmap.surface.masks import kernel_from_config
 
     base = config_from_dict(config_data, "dataset config")
@@ -253,15 +252,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
             on_tick=lambda t, frames: bool(taken.all()) or stalled(t),
             wall=wall,
         )
-        geo = Georeference.from_config(config.georeference)
-        physics = evaluate(
-            prepare_wall(wall, config.adhesion),
-            np.column_stack([xy, yaw]),
-            config.robot,
-            config.adhesion,
-            geo.inclination_rad,
-            tuple(geo.downhill_direction_map),
-        )
+        physics = true_adhesion(wall, np.column_stack([xy, yaw]), config)
     keep = np.flatnonzero(taken)
     s_a = physics.s_a[keep]
     classes = classify(s_a, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above)

@@ -102,13 +102,15 @@ def log_metadata(config, wall) -> dict[str, str]:
 
 def check_route_on_wall(path: np.ndarray, wall, seal_radius_m: float, what: str) -> None:
     """Raise a TravmapError naming ``what`` when a waypoint (x, y) puts the seal off the wall."""
-    margin = seal_radius_m + 2 * wall.resolution_m
-    inside = wall.contains(path[:, 0], path[:, 1], margin)
+    from travmap.adhesion.physics import seal_margin_m, seal_on_wall
+
+    inside = seal_on_wall(path, wall.origin_m, wall.size_m, wall.resolution_m, seal_radius_m)
     if not inside.all():
         x, y = path[np.argmax(~inside)]
         raise TravmapError(
             f"{what}: waypoint ({x:.3f}, {y:.3f}) m puts the seal off the wall (it needs "
-            f"{margin:.3f} m inside the wall of size {wall.size_m} m at {wall.origin_m})"
+            f"{seal_margin_m(seal_radius_m, wall.resolution_m):.3f} m inside the wall of size "
+            f"{wall.size_m} m at {wall.origin_m})"
         )
 
 

@@ -51,12 +51,11 @@ from travmap.adhesion.physics import (
     GRAVITY_M_S2,
     AdhesionResult,
     PreparedWall,
-    evaluate,
     evaluate_uniform_gaps,
-    prepare_wall,
 )
 from travmap.frames import Georeference, angle_difference_rad
 from travmap.sim.surfaces import Wall, downsample_mean
+from travmap.sim.truth import TrueAdhesion
 
 SLIDE_THRESHOLD_M = 0.03
 TIP_THRESHOLD_RAD = math.radians(20.0)
@@ -97,10 +96,11 @@ class World:
         self.sim = config.sim
         self.geometry = config.robot
         self.wall = wall
-        self.prepared = prepared if prepared is not None else prepare_wall(wall, config.adhesion)
+        self.truth = TrueAdhesion(wall, config, prepared)
+        self.prepared = self.truth.prepared
         geo = Georeference.from_config(config.georeference)
         self.inclination_rad = geo.inclination_rad
-        self.downhill = tuple(geo.downhill_direction_map)
+        self.downhill = self.truth.downhill_map
         self.gravity_map = GRAVITY_M_S2 * geo.gravity_direction_map
         self.client = pybullet.connect(pybullet.DIRECT)
         p, cid = pybullet, self.client
@@ -412,20 +412,12 @@ class World:
 
     def _update_adhesion(self) -> None:
         pose = self.planar_pose()
-        margin = self.geometry.outer_seal_outer_radius_m + 2 * self.wall.resolution_m
-        if not self.wall.contains(np.array([pose[0]]), np.array([pose[1]]), margin)[0]:
+        if not self.truth.seal_on_wall(pose[None, :2])[0]:
             # Off the wall: no seal, no suction.
             self.adhesion = None
             self._suction = (0.0, np.zeros(2), 0.0)
             return
-        result = evaluate(
-            self.prepared,
-            pose[None, :],
-            self.geometry,
-            self.config.adhesion,
-            self.inclination_rad,
-            self.downhill,
-        )
+        result = self.truth.at(pose[None, :])
         self.n_adhesion_evaluations += 1
         self.adhesion = result
         if self._rope_suction is not None:

@@ -31,7 +31,7 @@ references for tests).
 
 from travmap.adhesion.physics.envelope import PreparedWall, conformed_envelope, prepare_wall
 from travmap.adhesion.physics.flow import duct_flow, gap_flow, slit_coefficients
-from travmap.adhesion.physics.layout import SealLayout
+from travmap.adhesion.physics.layout import SealLayout, seal_margin_m, seal_on_wall
 from travmap.adhesion.physics.model import (
     CAUSE_DETACH,
     CAUSE_LIFTOFF_CLIMB,
@@ -64,5 +64,7 @@ __all__ = [
     "gravity_components",
     "nominal_downforce",
     "prepare_wall",
+    "seal_margin_m",
+    "seal_on_wall",
     "slit_coefficients",
 ]

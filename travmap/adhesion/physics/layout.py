@@ -116,3 +116,22 @@ class SealLayout:
 @functools.lru_cache(maxsize=32)
 def _build_layout(geometry: RobotGeometry, params: AdhesionParams) -> SealLayout:
     return SealLayout._build(geometry, params)
+
+
+def seal_margin_m(seal_radius_m: float, resolution_m: float) -> float:
+    """How far a robot centre must stay inside a wall's edges for its whole outer seal (radius
+    ``seal_radius_m``) to lie on the wall's height grid (cell ``resolution_m``), in m: the radius
+    and two cells (the bilinear samples of the seal's outer edge)."""
+    return seal_radius_m + 2 * resolution_m
+
+
+def seal_on_wall(
+    xy_m: np.ndarray, origin_m, size_m, resolution_m: float, seal_radius_m: float
+) -> np.ndarray:
+    """True where a robot centred at (x, y) (N, 2) (m, map frame) keeps its seal on a wall with
+    lower-left corner ``origin_m`` and extent ``size_m`` (x, y) (m)."""
+    xy = np.atleast_2d(np.asarray(xy_m, dtype=float))
+    margin = seal_margin_m(seal_radius_m, resolution_m)
+    lo = np.asarray(origin_m, dtype=float) + margin
+    hi = np.asarray(origin_m, dtype=float) + np.asarray(size_m, dtype=float) - margin
+    return np.all((xy >= lo) & (xy <= hi), axis=1)

@@ -24,7 +24,7 @@ from travmap.adhesion.physics.kernel import (
     pose_kernel,
     seal_sampling,
 )
-from travmap.adhesion.physics.layout import SealLayout
+from travmap.adhesion.physics.layout import SealLayout, seal_margin_m, seal_on_wall
 from travmap.adhesion.physics.network import (
     _solve_network,
     inner_seals,
@@ -117,15 +117,11 @@ def evaluate(
         raise ValueError(f"poses must have shape (N, 3) as (x_m, y_m, yaw_rad), got {poses.shape}")
     if not np.all(np.isfinite(poses)):
         raise ValueError("poses contains NaN or inf")
-    margin = geometry.outer_seal_outer_radius_m + 2 * prepared.resolution_m
+    radius, res = geometry.outer_seal_outer_radius_m, prepared.resolution_m
+    margin = seal_margin_m(radius, res)
     x0, y0 = prepared.origin_m
     w, h = prepared.size_m
-    off = (
-        (poses[:, 0] < x0 + margin)
-        | (poses[:, 0] > x0 + w - margin)
-        | (poses[:, 1] < y0 + margin)
-        | (poses[:, 1] > y0 + h - margin)
-    )
+    off = ~seal_on_wall(poses[:, :2], prepared.origin_m, prepared.size_m, res, radius)
     if off.any():
         i = int(np.argmax(off))
         raise ValueError(
