@@ -550,7 +550,7 @@ def config_schema() -> None:
 @config_app.command("reference")
 def config_reference() -> None:
     """Print the config reference (Markdown), generated from the schema."""
-    from travmap.config_docs import config_reference_markdown
+    from travmap.config.reference import config_reference_markdown
 
     typer.echo(config_reference_markdown(), nl=False)
 
