@@ -85,13 +85,17 @@ JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     },
     "travmap.DropOff": {
         "type": "object",
-        "description": "A drop-off event: symptom and causes.",
+        "description": "A drop-off event: symptom, causes, and the adhesion margins and the command "
+        "at the time (locomotion: every adhesion margin was positive).",
         "properties": {
             "time_s": {"type": "number"},
             "pose": {"type": "array"},
             "symptom": {"type": "string"},
             "causes": {"type": "array", "items": {"type": "string"}},
             "s_a": {"type": "number"},
+            "margins_n": {"type": "object"},
+            "fz_n": {"type": "number"},
+            "command": {"type": "array", "items": {"type": "number"}},
         },
     },
     "travmap.Advisory": {

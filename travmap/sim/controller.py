@@ -20,6 +20,11 @@ from travmap.frames import angle_difference_rad
 from travmap.route import path_length
 
 MAX_TURN_RATE_RAD_S = 0.5  # the controller's yaw-rate limit
+# At a corner of the route the direction of travel turns at most this fast, at CORNER_SPEED_FRACTION
+# of the speed: a swerve drive that re-steers its wheels at full speed scrubs them sideways, and on
+# a wall that shoves the robot downhill (a slide with every adhesion margin positive).
+TRAVEL_TURN_RATE_RAD_S = 0.5
+CORNER_SPEED_FRACTION = 0.1
 
 
 @dataclass
@@ -63,6 +68,7 @@ class PathController:
         self.heading_gain = heading_gain
         self.state = ControllerState()
         self.last_advisory = NO_ADVISORY
+        self.travel_heading_rad: float | None = None  # direction of travel commanded last (M)
 
     @property
     def planned_length_m(self) -> float:
@@ -121,12 +127,26 @@ class PathController:
             return 0.0, 0.0, self._turn_rate(advisory.look_yaw_rad, pose[2])
         speed = self.slow_speed if advisory.kind == AdvisoryKind.SLOW_DOWN else self.speed
         speed = min(speed, dist / max(dt_s, 1e-6))
-        heading = math.atan2(delta[1], delta[0])
+        heading, cornering = self._travel_heading(math.atan2(delta[1], delta[0]), dt_s)
+        if cornering:
+            speed *= CORNER_SPEED_FRACTION
         # World-frame velocity toward the target, expressed in the body frame.
         yaw = pose[2]
         vx_w, vy_w = speed * math.cos(heading), speed * math.sin(heading)
         c, s = math.cos(yaw), math.sin(yaw)
         return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, self._turn_rate(heading, yaw)
+
+    def _travel_heading(self, target_rad: float, dt_s: float) -> tuple[float, bool]:
+        """The direction of travel toward ``target_rad`` (M, rad), turned at most
+        TRAVEL_TURN_RATE_RAD_S x dt_s from the last one; and whether that limit holds it back."""
+        last = self.travel_heading_rad
+        step = TRAVEL_TURN_RATE_RAD_S * dt_s
+        error = 0.0 if last is None else angle_difference_rad(target_rad, last)
+        if abs(error) <= step:
+            self.travel_heading_rad = target_rad
+            return target_rad, False
+        self.travel_heading_rad = last + math.copysign(step, error)
+        return self.travel_heading_rad, True
 
     def _turn_rate(self, target_yaw_rad: float, yaw_rad: float) -> float:
         """Yaw rate toward a heading (rad/s): proportional, limited to MAX_TURN_RATE_RAD_S."""

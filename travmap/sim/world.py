@@ -65,15 +65,23 @@ SOUND_WALL_GAP_M = 50e-6  # the "smooth" reference scenario of specs/adhesion_mo
 
 @dataclass
 class DropOffEvent:
-    """A drop-off: when, where, what the dynamics showed, and the model's causes."""
+    """A drop-off: when, where, what the dynamics showed, and why.
+
+    causes: the adhesion model's failure causes (slip, detach, liftoff+climb), the margins that
+    were negative, or, when every adhesion margin was positive, "locomotion" (the robot moved
+    without the adhesion failing: wheel traction or steering); margins_n: the adhesion margins
+    then (N; pump in Pa), fz_n: the downforce (N), command: the body-velocity command
+    (v_x m/s, v_y m/s, omega rad/s).
+    """
 
     time_s: float
     pose: tuple[float, float, float]
-    symptom: (
-        str  # "slid", "detached", "tipped" or "adhesion lost" (the model's condition persisted)
-    )
+    symptom: str  # "slid", "detached", "tipped", "adhesion lost" (the model's condition persisted)
     causes: list[str] = field(default_factory=list)
     s_a: float = float("nan")
+    margins_n: dict[str, float] = field(default_factory=dict)
+    fz_n: float = float("nan")
+    command: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def as_dict(self) -> dict:
         return {
@@ -82,6 +90,9 @@ class DropOffEvent:
             "symptom": self.symptom,
             "causes": self.causes,
             "s_a": self.s_a,
+            "margins_n": self.margins_n,
+            "fz_n": self.fz_n,
+            "command": list(self.command),
         }
 
 
@@ -564,8 +575,18 @@ class World:
             self._unexpected_downhill_m = 0.0
             return
         if symptom is not None:
+            margins = {} if result is None else {k: float(v[0]) for k, v in result.margins.items()}
+            if not causes:
+                causes = ["locomotion"]  # every adhesion margin positive: traction or steering
             self.drop_off = DropOffEvent(
-                self.time_s, tuple(float(v) for v in pose), symptom, causes, s_a
+                self.time_s,
+                tuple(float(v) for v in pose),
+                symptom,
+                causes,
+                s_a,
+                margins,
+                float(result.fz[0]) if result is not None else float("nan"),
+                tuple(float(c) for c in self._command),
             )
 
     def _world_velocity_command(self, R: np.ndarray) -> np.ndarray:
