@@ -57,7 +57,7 @@ class GridClient:
 
     def points(self, xy_m: np.ndarray) -> dict[str, np.ndarray]:
         """Layers at (N, 2) map points, as arrays (one packed float32 request)."""
-        from travmap.server import BINARY_ANSWER
+        from travmap.traversability import BINARY_ANSWER
 
         body = np.ascontiguousarray(np.asarray(xy_m, dtype="<f4").reshape(-1, 2)).tobytes()
         r = self._check(

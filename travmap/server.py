@@ -32,21 +32,7 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from travmap.adhesion.score import AdhesionClass
-from travmap.traversability import GridPublisher, ring_offsets
-
-# One record per point of the binary batch answer (little-endian, 20 bytes).
-BINARY_ANSWER = np.dtype(
-    [
-        ("s_a", "<f4"),
-        ("s_a_lo", "<f4"),
-        ("s_a_hi", "<f4"),
-        ("p_dropoff", "<f4"),
-        ("cls", "i1"),
-        ("known", "u1"),
-        ("traversable", "u1"),
-        ("pad", "u1"),
-    ]
-)
+from travmap.traversability import BINARY_ANSWER, GridPublisher, ring_offsets
 
 
 def _json(values) -> list:

@@ -28,6 +28,22 @@ from travmap.frames import cells_of
 LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "cls", "known")
 
 
+# The wire record of one point of the server's binary batch answer (little-endian, 20 bytes): the
+# server writes it, travmap.client reads it.
+BINARY_ANSWER = np.dtype(
+    [
+        ("s_a", "<f4"),
+        ("s_a_lo", "<f4"),
+        ("s_a_hi", "<f4"),
+        ("p_dropoff", "<f4"),
+        ("cls", "i1"),
+        ("known", "u1"),
+        ("traversable", "u1"),
+        ("pad", "u1"),
+    ]
+)
+
+
 @dataclass(frozen=True)
 class PointAnswers:
     """Per point (N,): the layers at the point's cell, and whether it is traversable."""

@@ -141,13 +141,25 @@ def test_chunking_and_threads_do_not_change_results():
     )
 
 
+def test_a_ring_larger_than_the_map_is_unknown_not_an_error():
+    """A window clipped at the map's edge can be smaller than the ring: the cells it misses are
+    unknown, so the ring falls below coverage (NaN), or keeps what it sees when allowed to."""
+    heights = rough_map((30, 30))
+    big = np.ones((41, 41), bool)
+    grid = feature_grid(heights, 0.01, big, np.array([[10, 10], [15, 15]]))
+    assert np.isnan(grid.values).all()
+    assert np.allclose(grid.coverage, 900 / 41**2)  # the map's 30 x 30 cells of the 41 x 41
+    seen = feature_grid(heights, 0.01, big, np.array([[15, 15]]), min_coverage=0.5)
+    assert np.isfinite(seen.values).all()
+    assert seen.values[0, 1] > 0  # Sq of what the ring sees
+
+
 @pytest.mark.parametrize(
     "kwargs,match",
     [
         ({"heights": np.zeros(10)}, "heights must be a 2-D"),
         ({"resolution_m": -0.01}, "dx_m must be a positive"),
         ({"kernel": np.ones((4, 5), bool)}, "kernel must have odd sizes"),
-        ({"kernel": np.ones((41, 41), bool)}, "kernel .* is larger than the map"),
         ({"centers": np.array([[1, 2, 3]])}, "centers must have shape"),
         ({"centers": np.array([[1, 99]])}, "centers: 1 centre"),
         ({"heights": np.full((30, 30), np.nan)}, "heights has no finite value"),

@@ -40,11 +40,12 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba
 import numpy as np
 
 from travmap.errors import TravmapError
 from travmap.frames import cells_of
+from travmap.mapping import fusion
+from travmap.mapping.fusion import pose_height_variance
 
 LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
 # Every stored layer (the public ones and the gate's counter) with its dtype and its "unknown" value.
@@ -77,6 +78,21 @@ class FuseStats:
         0,
         0,
     )  # rows [r0, r1) x cols [c0, c1) the frame touched
+
+
+@dataclass
+class _FrameCells:
+    """One frame's cells on the map: the window's first row and column, its shape, the cells' flat
+    window indices, map rows and columns, heights h_f (m) and sensor variances (m^2)."""
+
+    r0: int
+    c0: int
+    window_shape: tuple[int, int]
+    cells: np.ndarray
+    rows: np.ndarray
+    cols: np.ndarray
+    h_f: np.ndarray
+    var_f: np.ndarray
 
 
 @dataclass
@@ -276,94 +292,115 @@ class ElevationMap:
                 f"sensor_variance_m2 must have shape ({points.shape[0]},), got {var.shape}"
             )
         stats = FuseStats(points_in=points.shape[0])
+        stats.ignored = self._frame_fault(points, var, T_map_body, pose_covariance, time_s)
+        if stats.ignored is not None:
+            return stats
+        frame = self._frame_cells(points, var, stats)  # 1. per cell, inverse-variance combination
+        if frame is None:
+            return stats
+        var_f, floor = self._with_pose_variance(frame, T_map_body, pose_covariance)  # 2.
+        w = self.window(*stats.window)
+        self._update_cells(w, frame, var_f, floor, float(time_s), stats)  # 3.-4. gated update
+        if interpolate and self.params.interpolation_max_gap_m > 0:
+            stats.cells_interpolated = self._interpolate(w, frame)
+        self.store_window(stats.window[0], stats.window[2], w)
+        return stats
+
+    def _frame_fault(self, points, var, T_map_body, pose_covariance, time_s) -> str | None:
+        """Why a frame cannot be fused (counted, with a warning), or None."""
         if not math.isfinite(time_s):
             self._warn("bad_time", f"frame at time {time_s} ignored: time is not finite")
-            stats.ignored = "time"
-            return stats
-        if not _any_valid(points, var):
+            return "time"
+        if not fusion.any_valid(points, var):
             self._warn(
                 "empty_frame", "frame ignored: no finite point (empty, all-NaN or inf frame)"
             )
-            stats.ignored = "empty"
-            return stats
+            return "empty"
         if not (
             np.all(np.isfinite(T_map_body))
             and (pose_covariance is None or np.all(np.isfinite(pose_covariance)))
         ):
             self._warn("bad_pose", "frame ignored: its pose or pose covariance is not finite")
-            stats.ignored = "pose"
-            return stats
-        # 1. per cell: inverse-variance combination of the frame's points (one compiled pass)
-        res = self.resolution_m
-        r0, c0, sum_w, sum_wh, sum_wh2, n_pts, used = _accumulate(
-            points, var, self.origin_m[0], self.origin_m[1], res, self.shape[0], self.shape[1]
+            return "pose"
+        return None
+
+    def _frame_cells(self, points, var, stats: FuseStats) -> _FrameCells | None:
+        """Step 1: the frame's per-cell heights h_f and sensor variances (one compiled pass); sets
+        the stats' window and points used; None when no point falls on the map."""
+        r0, c0, sum_w, sum_wh, sum_wh2, n_pts, used = fusion.accumulate(
+            points, var, self.origin_m[0], self.origin_m[1], self.resolution_m, *self.shape
         )
         if used == 0:
             stats.ignored = "outside"
-            return stats
+            return None
         stats.points_used = int(used)
-        wshape = sum_w.shape
-        stats.window = (int(r0), int(r0) + wshape[0], int(c0), int(c0) + wshape[1])
-        cells, rows_c, cols_c, h_f, var_f = _frame_cells(
+        r0, c0 = int(r0), int(c0)
+        stats.window = (r0, r0 + sum_w.shape[0], c0, c0 + sum_w.shape[1])
+        cells, rows, cols, h_f, var_f = fusion.frame_cells(
             sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain
         )
-        # 2. the pose part, once per cell, at the cell centre and its frame height
-        floor = np.full(h_f.shape, self.params.cell_sigma_floor_m**2)
-        if pose_covariance is not None:
-            centres = np.column_stack(
-                [
-                    self.origin_m[0] + (cols_c + 0.5) * res,
-                    self.origin_m[1] + (rows_c + 0.5) * res,
-                    h_f,
-                ]
-            )
-            pose_var = pose_height_variance(centres, T_map_body, pose_covariance)
-            var_f = var_f + pose_var
-            # Consecutive frames share nearly the same pose error, so its part must not average
-            # down with the number of frames: the cell keeps at least this share of it.
-            floor = np.maximum(floor, self.params.pose_floor_gain * pose_var)
-        # 3.-4. the cell update with the gate, on the frame's window of the layers
-        r1, c1 = stats.window[1], stats.window[3]
-        w = self.window(int(r0), r1, int(c0), c1)
-        gated, reset = _kalman_update(
+        return _FrameCells(r0, c0, sum_w.shape, cells, rows, cols, h_f, var_f)
+
+    def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance):
+        """Step 2: the pose part, once per cell at its centre and frame height; returns the cells'
+        measurement variances and the variance floor each cell keeps (m^2)."""
+        floor = np.full(frame.h_f.shape, self.params.cell_sigma_floor_m**2)
+        if pose_covariance is None:
+            return frame.var_f, floor
+        res = self.resolution_m
+        centres = np.column_stack(
+            [
+                self.origin_m[0] + (frame.cols + 0.5) * res,
+                self.origin_m[1] + (frame.rows + 0.5) * res,
+                frame.h_f,
+            ]
+        )
+        pose_var = pose_height_variance(centres, T_map_body, pose_covariance)
+        # Consecutive frames share nearly the same pose error, so its part must not average
+        # down with the number of frames: the cell keeps at least this share of it.
+        return frame.var_f + pose_var, np.maximum(floor, self.params.pose_floor_gain * pose_var)
+
+    def _update_cells(self, w, frame: _FrameCells, var_f, floor, time_s, stats) -> None:
+        """Steps 3-4: the gated Kalman update of the frame's cells on the window's layers."""
+        p = self.params
+        gated, reset = fusion.kalman_update(
             w["elevation"],
             w["variance"],
             w["count"],
             w["last_update"],
             w["interpolated"],
             w["disagree"],
-            rows_c - r0,
-            cols_c - c0,
-            h_f,
+            frame.rows - frame.r0,
+            frame.cols - frame.c0,
+            frame.h_f,
             var_f,
-            float(time_s),
-            self.params.gate_sigma,
-            self.params.gate_reset_frames,
-            self.params.gate_inflation,
-            self.params.process_noise_m2_per_s,
+            time_s,
+            p.gate_sigma,
+            p.gate_reset_frames,
+            p.gate_inflation,
+            p.process_noise_m2_per_s,
             floor,
         )
-        stats.cells_updated = int(cells.size)
+        stats.cells_updated = int(frame.cells.size)
         stats.cells_gated, stats.cells_reset = int(gated), int(reset)
-        if interpolate and self.params.interpolation_max_gap_m > 0:
-            seen = np.zeros(wshape, dtype=bool)
-            seen.ravel()[cells] = True
-            max_gap = int(self.params.interpolation_max_gap_m / res)
-            stats.cells_interpolated = int(
-                _interpolate_window(
-                    w["elevation"],
-                    w["variance"],
-                    w["interpolated"],
-                    seen,
-                    0,
-                    0,
-                    max_gap,
-                    res,
-                    self.params.interpolation_variance_gain,
-                )
+
+    def _interpolate(self, w, frame: _FrameCells) -> int:
+        """Occluded cells between the frame's measured cells, on the window; returns their count."""
+        seen = np.zeros(frame.window_shape, dtype=bool)
+        seen.ravel()[frame.cells] = True
+        return int(
+            fusion.interpolate_window(
+                w["elevation"],
+                w["variance"],
+                w["interpolated"],
+                seen,
+                0,
+                0,
+                int(self.params.interpolation_max_gap_m / self.resolution_m),
+                self.resolution_m,
+                self.params.interpolation_variance_gain,
             )
-        self.store_window(int(r0), int(c0), w)
-        return stats
+        )
 
     # ------------------------------------------------------------------ files
 
@@ -445,273 +482,3 @@ def geotiff_layers(layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _attribute(layer: str) -> str:
     return "_disagree" if layer == "disagree" else layer
-
-
-def pose_height_variance(
-    points_map: np.ndarray, T_map_body: np.ndarray, covariance: np.ndarray
-) -> np.ndarray:
-    """Height variance J S J^T of map points (N, 3) due to pose covariance S (6x6, (omega, rho), right).
-
-    For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
-    so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
-    """
-    return _pose_variance(
-        np.ascontiguousarray(points_map, dtype=np.float64),
-        np.ascontiguousarray(T_map_body, dtype=np.float64),
-        np.ascontiguousarray(covariance, dtype=np.float64),
-    )
-
-
-@numba.njit(cache=True, nogil=True)
-def _pose_variance(
-    points, T, S
-):  # pragma: no cover - compiled; tested through pose_height_variance
-    n = points.shape[0]
-    out = np.empty(n)
-    r = T[2, :3]  # R^T e_z, i.e. the third row of R
-    J = np.empty(6)
-    for k in range(n):
-        d0 = points[k, 0] - T[0, 3]
-        d1 = points[k, 1] - T[1, 3]
-        d2 = points[k, 2] - T[2, 3]
-        # p_B = R^T (p - t)
-        p0 = T[0, 0] * d0 + T[1, 0] * d1 + T[2, 0] * d2
-        p1 = T[0, 1] * d0 + T[1, 1] * d1 + T[2, 1] * d2
-        p2 = T[0, 2] * d0 + T[1, 2] * d1 + T[2, 2] * d2
-        # J_omega = -(r x p_B), J_rho = r
-        J[0] = -(r[1] * p2 - r[2] * p1)
-        J[1] = -(r[2] * p0 - r[0] * p2)
-        J[2] = -(r[0] * p1 - r[1] * p0)
-        J[3] = r[0]
-        J[4] = r[1]
-        J[5] = r[2]
-        acc = 0.0
-        for i in range(6):
-            row = 0.0
-            for j in range(6):
-                row += S[i, j] * J[j]
-            acc += J[i] * row
-        out[k] = acc
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _any_valid(points, var):  # pragma: no cover - compiled
-    for k in range(points.shape[0]):
-        if (
-            np.isfinite(points[k, 0])
-            and np.isfinite(points[k, 1])
-            and np.isfinite(points[k, 2])
-            and var[k] > 0
-            and np.isfinite(var[k])
-        ):
-            return True
-    return False
-
-
-@numba.njit(cache=True, nogil=True)
-def _frame_cells(
-    sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain
-):  # pragma: no cover - compiled
-    """The frame's cells: flat window index, map row and column, h_f and its variance.
-
-    var_f = 1 / sum(1/var) plus subcell_gain times the points' spread beyond their noise.
-    """
-    ny, nx = sum_w.shape
-    m = 0
-    for i in range(ny):
-        for j in range(nx):
-            if sum_w[i, j] > 0:
-                m += 1
-    cells = np.empty(m, dtype=np.int64)
-    rows = np.empty(m, dtype=np.int64)
-    cols = np.empty(m, dtype=np.int64)
-    h_f = np.empty(m)
-    var_f = np.empty(m)
-    k = 0
-    for i in range(ny):
-        for j in range(nx):
-            w = sum_w[i, j]
-            if w <= 0:
-                continue
-            h = sum_wh[i, j] / w
-            v = 1.0 / w
-            if subcell_gain > 0:
-                spread = sum_wh2[i, j] / w - h * h
-                v += subcell_gain * max(spread - n_pts[i, j] * v, 0.0)
-            cells[k] = i * nx + j
-            rows[k] = r0 + i
-            cols[k] = c0 + j
-            h_f[k] = h
-            var_f[k] = v
-            k += 1
-    return cells, rows, cols, h_f, var_f
-
-
-@numba.njit(cache=True, nogil=True)
-def _accumulate(
-    points, var, x0, y0, res, ny, nx
-):  # pragma: no cover - compiled; tested through fuse_points
-    """Sums of 1/var, h/var, h^2/var and counts per cell over the frame's bounding window of cells.
-
-    Returns (r0, c0, sum_w, sum_wh, sum_wh2, n, used): the window's first row and
-    column, the (rows, cols) sums, and the number of finite in-map points used.
-    """
-    n = points.shape[0]
-    rows = np.empty(n, dtype=np.int64)
-    cols = np.empty(n, dtype=np.int64)
-    r_min, r_max, c_min, c_max = ny, -1, nx, -1
-    inv = 1.0 / res
-    for k in range(n):
-        rows[k] = -1
-        if not (
-            np.isfinite(points[k, 0])
-            and np.isfinite(points[k, 1])
-            and np.isfinite(points[k, 2])
-            and np.isfinite(var[k])
-            and var[k] > 0
-        ):
-            continue
-        c = int(math.floor((points[k, 0] - x0) * inv))
-        r = int(math.floor((points[k, 1] - y0) * inv))
-        if 0 <= r < ny and 0 <= c < nx:
-            rows[k] = r
-            cols[k] = c
-            r_min = min(r_min, r)
-            r_max = max(r_max, r)
-            c_min = min(c_min, c)
-            c_max = max(c_max, c)
-    if r_max < 0:
-        return 0, 0, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), 0
-    shape = (r_max - r_min + 1, c_max - c_min + 1)
-    sum_w = np.zeros(shape)
-    sum_wh = np.zeros(shape)
-    sum_wh2 = np.zeros(shape)
-    n_pts = np.zeros(shape)
-    used = 0
-    for k in range(n):
-        r = rows[k]
-        if r < 0:
-            continue
-        c = cols[k] - c_min
-        r -= r_min
-        w = 1.0 / var[k]
-        h = points[k, 2]
-        sum_w[r, c] += w
-        sum_wh[r, c] += w * h
-        sum_wh2[r, c] += w * h * h
-        n_pts[r, c] += 1.0
-        used += 1
-    return r_min, c_min, sum_w, sum_wh, sum_wh2, n_pts, used
-
-
-@numba.njit(cache=True, nogil=True)
-def _kalman_update(
-    elev,
-    var,
-    count,
-    last,
-    interp,
-    disagree,
-    rows,
-    cols,
-    h_f,
-    var_f,
-    t,
-    gate,
-    reset_after,
-    inflation,
-    q,
-    floor,
-):  # pragma: no cover - compiled; tested through fuse_points
-    gated = 0
-    reset = 0
-    for k in range(rows.shape[0]):
-        r = rows[k]
-        c = cols[k]
-        h = elev[r, c]
-        if not np.isfinite(h) or interp[r, c]:
-            elev[r, c] = h_f[k]
-            var[r, c] = var_f[k]
-            interp[r, c] = False
-            disagree[r, c] = 0
-        else:
-            s2 = var[r, c]
-            if q > 0.0 and np.isfinite(last[r, c]):
-                s2 += q * max(t - last[r, c], 0.0)
-            d = abs(h_f[k] - h) / math.sqrt(s2 + var_f[k])
-            if d <= gate:
-                elev[r, c] = (var_f[k] * h + s2 * h_f[k]) / (s2 + var_f[k])
-                var[r, c] = s2 * var_f[k] / (s2 + var_f[k])
-                disagree[r, c] = 0
-            else:
-                gated += 1
-                disagree[r, c] = min(disagree[r, c] + 1, 255)
-                if disagree[r, c] >= reset_after:
-                    elev[r, c] = h_f[k]
-                    var[r, c] = var_f[k]
-                    disagree[r, c] = 0
-                    reset += 1
-                else:
-                    var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
-        var[r, c] = max(var[r, c], floor[k])
-        count[r, c] = min(count[r, c] + 1, 65535)
-        last[r, c] = t
-    return gated, reset
-
-
-@numba.njit(cache=True, nogil=True)
-def _interpolate_window(
-    elev, var, interp, seen, r0, c0, max_gap, res, gain
-):  # pragma: no cover - compiled
-    """Fill unmeasured cells between this frame's measured cells along rows and columns.
-
-    A cell gets the mean of its row and column interpolants where both exist;
-    variance = mean neighbour variance + (gain * slope * distance)^2.
-    """
-    ny, nx = seen.shape
-    acc_h = np.zeros((ny, nx))
-    acc_v = np.zeros((ny, nx))
-    acc_n = np.zeros((ny, nx), dtype=np.int64)
-    for axis in range(2):
-        n_lines = ny if axis == 0 else nx
-        n_along = nx if axis == 0 else ny
-        for line in range(n_lines):
-            prev = -1
-            for i in range(n_along):
-                rr = line if axis == 0 else i
-                cc = i if axis == 0 else line
-                if not seen[rr, cc]:
-                    continue
-                if prev >= 0 and 1 < i - prev <= max_gap + 1:
-                    ra = line if axis == 0 else prev
-                    ca = prev if axis == 0 else line
-                    ha = elev[r0 + ra, c0 + ca]
-                    hb = elev[r0 + rr, c0 + cc]
-                    va = var[r0 + ra, c0 + ca]
-                    vb = var[r0 + rr, c0 + cc]
-                    slope = abs(hb - ha) / ((i - prev) * res)
-                    for j in range(prev + 1, i):
-                        rj = line if axis == 0 else j
-                        cj = j if axis == 0 else line
-                        t = (j - prev) / (i - prev)
-                        dist = min(j - prev, i - j) * res
-                        acc_h[rj, cj] += (1 - t) * ha + t * hb
-                        acc_v[rj, cj] += 0.5 * (va + vb) + (gain * slope * dist) ** 2
-                        acc_n[rj, cj] += 1
-                prev = i
-    filled = 0
-    for rr in range(ny):
-        for cc in range(nx):
-            n = acc_n[rr, cc]
-            if n == 0:
-                continue
-            R = r0 + rr
-            C = c0 + cc
-            if np.isfinite(elev[R, C]) and not interp[R, C]:
-                continue  # never overwrite a measured cell
-            elev[R, C] = acc_h[rr, cc] / n
-            var[R, C] = acc_v[rr, cc] / n
-            interp[R, C] = True
-            filled += 1
-    return filled

@@ -15,7 +15,7 @@ A 50 m x 20 m wall at 5 mm is 40 million cells, about 1 GB as dense layers; tile
 
 from __future__ import annotations
 
-import os
+import io
 import tempfile
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.errors import TravmapError
-from travmap.io.files import remove_stale_temporaries
+from travmap.io.files import atomic_write_bytes, remove_stale_temporaries
 from travmap.mapping.elevation import (
     GEOTIFF_BANDS,
     LAYER_NAMES,
@@ -134,17 +134,9 @@ class TiledElevationMap(ElevationMap):
             self.tile_stats.evictions += 1
 
     def _write(self, key: tuple[int, int], tile: dict[str, np.ndarray]) -> None:
-        path = self._path(key)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **tile)
-            os.replace(tmp, path)
-        except OSError as exc:
-            Path(tmp).unlink(missing_ok=True)
-            raise TravmapError(
-                f"{path}: cannot write the map tile ({exc.strerror or exc})"
-            ) from None
+        buffer = io.BytesIO()
+        np.savez(buffer, **tile)
+        atomic_write_bytes(self._path(key), buffer.getvalue())  # fsync'ed, then renamed
         self._on_disk.add(key)
         self.tile_stats.writes += 1
 

@@ -42,16 +42,17 @@ def replay_into(session: Session, reader, on_frame_done=None) -> int:
 
 
 def run_session(
-    config: Config, out_dir: Path, on_tick=None, predictor=None, on_session=None
+    config: Config, out_dir: Path, on_tick=None, predictor=None, on_session=None, wall=None
 ) -> dict:
-    """``travmap run``: the live simulator through a session; writes out_dir and returns the report."""
+    """``travmap run``: the live simulator through a session; writes out_dir and returns the report.
+    ``wall``: the true wall (default: the one ``sim.wall`` describes)."""
     from travmap.sim.surfaces import wall_from_config
 
     make_output_dir(out_dir)
     session = Session(config, predictor)
     if on_session is not None:
         on_session(session)
-    wall = wall_from_config(config.sim.wall)
+    wall = wall if wall is not None else wall_from_config(config.sim.wall)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

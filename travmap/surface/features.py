@@ -152,71 +152,60 @@ def feature_grid(
         raise ValueError(
             f"heights must be a 2-D array [row = y, col = x], got {heights.ndim} dimensions"
         )
-    if np.isscalar(resolution_m):
-        dx, dy = check_steps(resolution_m, None)
-    else:
-        dx, dy = check_steps(*resolution_m)
+    dx, dy = (
+        check_steps(resolution_m, None) if np.isscalar(resolution_m) else check_steps(*resolution_m)
+    )
     level = check_level(level)
     if not 0.0 <= min_coverage <= 1.0:
         raise ValueError(f"min_coverage must be in [0, 1], got {min_coverage}")
     kernel = check_kernel(kernel)
-    if kernel.shape[0] > heights.shape[0] or kernel.shape[1] > heights.shape[1]:
-        raise ValueError(f"kernel {kernel.shape} is larger than the map (heights {heights.shape})")
     centers = _check_centers(centers, heights.shape)
     if not np.isfinite(heights).any():
         raise ValueError("heights has no finite value (an all-NaN map)")
     if chunk_centers < 1:
         raise ValueError(f"chunk_centers must be >= 1, got {chunk_centers}")
-    index = KernelIndex.from_kernel(kernel)
-    heights = np.ascontiguousarray(heights)
-
     if threads < 1:
         raise ValueError(f"threads must be >= 1, got {threads}")
+    index = KernelIndex.from_kernel(kernel)
+    options = (level == "plane", float(min_coverage), MATERIAL_RATIO_PEAK, MATERIAL_RATIO_CORE,
+               PLANE_DEGENERATE)  # fmt: skip
 
     def run(h: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = centers.shape[0]
-        values = np.empty((n, N_PARAMETERS))
-        coverage = np.empty(n)
-        gradient = np.empty((n, 2))
+        return _run_chunks(h, centers, index, (dx, dy), options, chunk_centers, threads)
 
-        def chunk(start: int) -> None:
-            stop = min(start + chunk_centers, n)
-            _features_kernel(
-                h,
-                centers[start:stop],
-                index.row_offsets,
-                index.col_offsets,
-                index.x_pairs,
-                index.y_pairs,
-                index.cells,
-                dx,
-                dy,
-                level == "plane",
-                float(min_coverage),
-                MATERIAL_RATIO_PEAK,
-                MATERIAL_RATIO_CORE,
-                PLANE_DEGENERATE,
-                values[start:stop],
-                coverage[start:stop],
-                gradient[start:stop],
-            )
-
-        starts = range(0, n, chunk_centers)
-        if threads == 1 or len(starts) == 1:
-            for start in starts:
-                chunk(start)
-        else:
-            from concurrent.futures import ThreadPoolExecutor
-
-            with ThreadPoolExecutor(min(threads, len(starts))) as pool:
-                list(pool.map(chunk, starts))
-        return values, coverage, gradient
-
+    # A ring reaching past the map's edge sees unknown cells there (it may fall below coverage).
+    heights = np.ascontiguousarray(heights)
     values, coverage, gradient = run(heights)
     std = None
     if variance is not None:
         std = _monte_carlo_std(heights, variance, run, n_samples, seed)
     return FeatureGrid(PARAMETER_NAMES, centers, values, coverage, gradient, std)
+
+
+def _run_chunks(h, centers, index: KernelIndex, steps, options, chunk_centers: int, threads: int):
+    """The compiled kernel over the centres, ``chunk_centers`` at a time on ``threads`` threads
+    (each chunk writes its own rows); returns (values (N, 13), coverage (N,), gradient (N, 2))."""
+    n = centers.shape[0]
+    values = np.empty((n, N_PARAMETERS))
+    coverage = np.empty(n)
+    gradient = np.empty((n, 2))
+    offsets = (index.row_offsets, index.col_offsets, index.x_pairs, index.y_pairs, index.cells)
+
+    def chunk(start: int) -> None:
+        stop = min(start + chunk_centers, n)
+        _features_kernel(h, centers[start:stop], offsets, steps, options, values[start:stop],
+                         coverage[start:stop], gradient[start:stop])  # fmt: skip
+
+    starts = range(0, n, chunk_centers)
+    if threads == 1 or len(starts) == 1:
+        for start in starts:
+            chunk(start)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(threads, len(starts))) as pool:
+            list(pool.map(chunk, starts))
+    return values, coverage, gradient
 
 
 def grid_centers(shape: tuple[int, int], stride: int, margin: int = 0) -> np.ndarray:
@@ -277,25 +266,15 @@ def _monte_carlo_std(heights, variance, run, n_samples: int, seed: int) -> np.nd
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _features_kernel(
-    h,
-    centers,
-    row_off,
-    col_off,
-    x_pairs,
-    y_pairs,
-    cells,
-    dx,
-    dy,
-    do_level,
-    min_coverage,
-    ratio_peak,
-    ratio_core,
-    plane_degenerate,
-    out_values,
-    out_coverage,
-    out_gradient,
+    h, centers, offsets, steps, options, out_values, out_coverage, out_gradient
 ):  # pragma: no cover - compiled; tested through feature_grid against the reference
-    ny, nx = h.shape
+    """The 13 parameters, coverage and plane gradient of the kernel at each centre [row, col].
+
+    offsets: (row offsets, col offsets, x pairs, y pairs, triangulation cells) of the kernel;
+    steps: (dx, dy) (m); options: (level, min_coverage, Smr of the peak and core, the plane's
+    degeneracy threshold)."""
+    row_off = offsets[0]
+    do_level, min_coverage = options[0], options[1]
     n_kernel = row_off.shape[0]
     z = np.empty(n_kernel)
     valid = np.empty(n_kernel, dtype=np.bool_)
@@ -303,169 +282,210 @@ def _features_kernel(
     small = np.empty(n_kernel)
     bins = np.empty(_N_BINS + 1, dtype=np.int64)
     for n in range(centers.shape[0]):
-        r0 = centers[n, 0]
-        c0 = centers[n, 1]
-        n_valid = 0
-        sum_x = 0.0
-        sum_y = 0.0
-        sum_z = 0.0
-        z_min = np.inf
-        z_max = -np.inf
-        for k in range(n_kernel):
-            rr = r0 + row_off[k]
-            cc = c0 + col_off[k]
-            ok = False
-            if 0 <= rr < ny and 0 <= cc < nx:
-                value = h[rr, cc]
-                if np.isfinite(value):
-                    ok = True
-                    z[k] = value
-                    n_valid += 1
-                    sum_x += col_off[k] * dx
-                    sum_y += row_off[k] * dy
-                    sum_z += value
-                    z_min = min(z_min, value)
-                    z_max = max(z_max, value)
-            valid[k] = ok
-        coverage = n_valid / n_kernel
-        out_coverage[n] = coverage
+        n_valid, mean_x, mean_y, mean_z, z_min, z_max = _gather(
+            h, centers[n, 0], centers[n, 1], offsets, steps, z, valid
+        )
+        out_coverage[n] = n_valid / n_kernel
         out_gradient[n, 0] = np.nan
         out_gradient[n, 1] = np.nan
-        if coverage < min_coverage or n_valid < 3:
+        if n_valid / n_kernel < min_coverage or n_valid < 3:
             out_values[n, :] = np.nan
             continue
-
-        mean_x = sum_x / n_valid
-        mean_y = sum_y / n_valid
-        mean_z = sum_z / n_valid
         a = 0.0
         b = 0.0
         if do_level:
-            sxx = 0.0
-            sxy = 0.0
-            syy = 0.0
-            sxz = 0.0
-            syz = 0.0
-            for k in range(n_kernel):
-                if valid[k]:
-                    xc = col_off[k] * dx - mean_x
-                    yc = row_off[k] * dy - mean_y
-                    zc = z[k] - mean_z
-                    sxx += xc * xc
-                    sxy += xc * yc
-                    syy += yc * yc
-                    sxz += xc * zc
-                    syz += yc * zc
-            det = sxx * syy - sxy * sxy
-            if det > plane_degenerate * (sxx + syy) ** 2:
-                a = (sxz * syy - syz * sxy) / det
-                b = (syz * sxx - sxz * sxy) / det
+            a, b, fitted = _plane(offsets, steps, z, valid, mean_x, mean_y, mean_z, options[4])
+            if fitted:
                 out_gradient[n, 0] = a
                 out_gradient[n, 1] = b
-
-        # Residuals from the plane (or the raw heights), then centred on their mean.
-        sum_r = 0.0
-        for k in range(n_kernel):
-            if valid[k]:
-                r = z[k] - mean_z
-                if do_level:
-                    r -= a * (col_off[k] * dx - mean_x) + b * (row_off[k] * dy - mean_y)
-                z[k] = r
-                sum_r += r
-        mean_r = sum_r / n_valid
-        s1 = 0.0
-        s2 = 0.0
-        s3 = 0.0
-        s4 = 0.0
-        peak = -np.inf
-        pit = np.inf
-        m = 0
-        for k in range(n_kernel):
-            if valid[k]:
-                zc = z[k] - mean_r
-                z[k] = zc
-                scratch[m] = zc
-                m += 1
-                zc2 = zc * zc
-                s1 += abs(zc)
-                s2 += zc2
-                s3 += zc2 * zc
-                s4 += zc2 * zc2
-                peak = max(peak, zc)
-                pit = min(pit, zc)
-        sq = math.sqrt(s2 / n_valid)
-        out_values[n, 0] = s1 / n_valid
-        out_values[n, 1] = sq
-        if sq <= 1e-10 * (z_max - z_min) or sq == 0.0:
-            out_values[n, 2] = 0.0
-            out_values[n, 3] = 0.0
-        else:
-            out_values[n, 2] = (s3 / n_valid) / sq**3
-            out_values[n, 3] = (s4 / n_valid) / sq**4
-        out_values[n, 4] = peak
-        out_values[n, 5] = -pit
-        out_values[n, 6] = peak - pit
-
-        # Sdq: forward differences over valid pairs, each direction its own mean.
-        gx2, n_x = _squared_slopes(x_pairs, valid, z, dx)
-        gy2, n_y = _squared_slopes(y_pairs, valid, z, dy)
-        if n_x > 0 and n_y > 0:
-            out_values[n, 7] = math.sqrt(gx2 / n_x + gy2 / n_y)
-        else:
-            out_values[n, 7] = np.nan
-
-        # Sdr: two-diagonal triangulation over cells with four valid corners.
-        flat = (dx * dy) ** 2
-        area = 0.0
-        n_cells = 0
-        for q in range(cells.shape[0]):
-            i00 = cells[q, 0]
-            i01 = cells[q, 1]
-            i10 = cells[q, 2]
-            i11 = cells[q, 3]
-            if valid[i00] and valid[i01] and valid[i10] and valid[i11]:
-                bottom = (dy * (z[i01] - z[i00])) ** 2
-                top = (dy * (z[i11] - z[i10])) ** 2
-                left = (dx * (z[i10] - z[i00])) ** 2
-                right = (dx * (z[i11] - z[i01])) ** 2
-                area += 0.25 * (
-                    math.sqrt(bottom + left + flat)
-                    + math.sqrt(bottom + right + flat)
-                    + math.sqrt(top + right + flat)
-                    + math.sqrt(top + left + flat)
-                )
-                n_cells += 1
-        if n_cells > 0:
-            out_values[n, 8] = (area / (n_cells * dx * dy) - 1.0) * 100.0
-        else:
-            out_values[n, 8] = np.nan
-
-        # Volume parameters: c = Smc(mr) = the ceil(mr N)-th largest height.
+        peak, pit = _height_parameters(
+            offsets, steps, z, valid, n_valid, mean_x, mean_y, mean_z, a, b, do_level,
+            z_max - z_min, scratch, out_values[n],
+        )  # fmt: skip
+        _hybrid_parameters(offsets, steps, z, valid, out_values[n])
         c_peak, c_core = _two_largest_ranks(
             scratch,
             n_valid,
-            _smc_rank(ratio_peak, n_valid),
-            _smc_rank(ratio_core, n_valid),
+            _smc_rank(options[2], n_valid),
+            _smc_rank(options[3], n_valid),
             pit,
             peak,
             bins,
             small,
         )
-        vm_p = 0.0
-        vv_p = 0.0
-        vm_q = 0.0
-        vv_q = 0.0
-        for k in range(n_kernel):
-            if valid[k]:
-                zc = z[k]
-                vm_p += max(zc - c_peak, 0.0)
-                vv_p += max(c_peak - zc, 0.0)
-                vm_q += max(zc - c_core, 0.0)
-                vv_q += max(c_core - zc, 0.0)
-        out_values[n, 9] = vm_p / n_valid
-        out_values[n, 10] = (vm_q - vm_p) / n_valid
-        out_values[n, 11] = (vv_p - vv_q) / n_valid
-        out_values[n, 12] = vv_q / n_valid
+        _volume_parameters(z, valid, n_valid, c_peak, c_core, out_values[n])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _gather(h, r0, c0, offsets, steps, z, valid):  # pragma: no cover - compiled
+    """The kernel's finite heights at centre (r0, c0) into z, valid; their count, the mean
+    position (x, y) (m, from the centre) and height, and the height range."""
+    ny, nx = h.shape
+    row_off, col_off = offsets[0], offsets[1]
+    dx, dy = steps
+    n_valid = 0
+    sum_x = 0.0
+    sum_y = 0.0
+    sum_z = 0.0
+    z_min = np.inf
+    z_max = -np.inf
+    for k in range(row_off.shape[0]):
+        rr = r0 + row_off[k]
+        cc = c0 + col_off[k]
+        ok = False
+        if 0 <= rr < ny and 0 <= cc < nx:
+            value = h[rr, cc]
+            if np.isfinite(value):
+                ok = True
+                z[k] = value
+                n_valid += 1
+                sum_x += col_off[k] * dx
+                sum_y += row_off[k] * dy
+                sum_z += value
+                z_min = min(z_min, value)
+                z_max = max(z_max, value)
+        valid[k] = ok
+    if n_valid == 0:
+        return 0, 0.0, 0.0, 0.0, z_min, z_max
+    return n_valid, sum_x / n_valid, sum_y / n_valid, sum_z / n_valid, z_min, z_max
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _plane(offsets, steps, z, valid, mean_x, mean_y, mean_z, degenerate):  # pragma: no cover
+    """Least-squares plane z = a x + b y through the valid heights: (a, b, whether it is
+    determined) ((0, 0, False) when the valid cells lie on a line)."""
+    row_off, col_off = offsets[0], offsets[1]
+    dx, dy = steps
+    sxx = 0.0
+    sxy = 0.0
+    syy = 0.0
+    sxz = 0.0
+    syz = 0.0
+    for k in range(row_off.shape[0]):
+        if valid[k]:
+            xc = col_off[k] * dx - mean_x
+            yc = row_off[k] * dy - mean_y
+            zc = z[k] - mean_z
+            sxx += xc * xc
+            sxy += xc * yc
+            syy += yc * yc
+            sxz += xc * zc
+            syz += yc * zc
+    det = sxx * syy - sxy * sxy
+    if det > degenerate * (sxx + syy) ** 2:
+        return (sxz * syy - syz * sxy) / det, (syz * sxx - sxz * sxy) / det, True
+    return 0.0, 0.0, False
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _height_parameters(
+    offsets, steps, z, valid, n_valid, mean_x, mean_y, mean_z, a, b, do_level, z_range, scratch, out
+):  # pragma: no cover - compiled
+    """Residuals from the plane (or the raw heights) centred on their mean, in place in z (and
+    packed into scratch); Sa, Sq, Ssk, Sku, Sp, Sv, Sz into out[0:7]; returns (peak, pit)."""
+    row_off, col_off = offsets[0], offsets[1]
+    dx, dy = steps
+    n_kernel = row_off.shape[0]
+    sum_r = 0.0
+    for k in range(n_kernel):
+        if valid[k]:
+            r = z[k] - mean_z
+            if do_level:
+                r -= a * (col_off[k] * dx - mean_x) + b * (row_off[k] * dy - mean_y)
+            z[k] = r
+            sum_r += r
+    mean_r = sum_r / n_valid
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    s4 = 0.0
+    peak = -np.inf
+    pit = np.inf
+    m = 0
+    for k in range(n_kernel):
+        if valid[k]:
+            zc = z[k] - mean_r
+            z[k] = zc
+            scratch[m] = zc
+            m += 1
+            zc2 = zc * zc
+            s1 += abs(zc)
+            s2 += zc2
+            s3 += zc2 * zc
+            s4 += zc2 * zc2
+            peak = max(peak, zc)
+            pit = min(pit, zc)
+    sq = math.sqrt(s2 / n_valid)
+    out[0] = s1 / n_valid
+    out[1] = sq
+    if sq <= 1e-10 * z_range or sq == 0.0:
+        out[2] = 0.0
+        out[3] = 0.0
+    else:
+        out[2] = (s3 / n_valid) / sq**3
+        out[3] = (s4 / n_valid) / sq**4
+    out[4] = peak
+    out[5] = -pit
+    out[6] = peak - pit
+    return peak, pit
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _hybrid_parameters(offsets, steps, z, valid, out):  # pragma: no cover - compiled
+    """Sdq (forward differences over valid pairs, each direction its own mean) into out[7] and
+    Sdr (two-diagonal triangulation over cells with four valid corners) into out[8]."""
+    x_pairs, y_pairs, cells = offsets[2], offsets[3], offsets[4]
+    dx, dy = steps
+    gx2, n_x = _squared_slopes(x_pairs, valid, z, dx)
+    gy2, n_y = _squared_slopes(y_pairs, valid, z, dy)
+    if n_x > 0 and n_y > 0:
+        out[7] = math.sqrt(gx2 / n_x + gy2 / n_y)
+    else:
+        out[7] = np.nan
+    flat = (dx * dy) ** 2
+    area = 0.0
+    n_cells = 0
+    for q in range(cells.shape[0]):
+        i00 = cells[q, 0]
+        i01 = cells[q, 1]
+        i10 = cells[q, 2]
+        i11 = cells[q, 3]
+        if valid[i00] and valid[i01] and valid[i10] and valid[i11]:
+            bottom = (dy * (z[i01] - z[i00])) ** 2
+            top = (dy * (z[i11] - z[i10])) ** 2
+            left = (dx * (z[i10] - z[i00])) ** 2
+            right = (dx * (z[i11] - z[i01])) ** 2
+            area += 0.25 * (
+                math.sqrt(bottom + left + flat)
+                + math.sqrt(bottom + right + flat)
+                + math.sqrt(top + right + flat)
+                + math.sqrt(top + left + flat)
+            )
+            n_cells += 1
+    if n_cells > 0:
+        out[8] = (area / (n_cells * dx * dy) - 1.0) * 100.0
+    else:
+        out[8] = np.nan
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _volume_parameters(z, valid, n_valid, c_peak, c_core, out):  # pragma: no cover - compiled
+    """Vmp, Vmc, Vvc, Vvv into out[9:13], from the heights c = Smc(mr) of the peak and core."""
+    vm_p = 0.0
+    vv_p = 0.0
+    vm_q = 0.0
+    vv_q = 0.0
+    for k in range(z.shape[0]):
+        if valid[k]:
+            zc = z[k]
+            vm_p += max(zc - c_peak, 0.0)
+            vv_p += max(c_peak - zc, 0.0)
+            vm_q += max(zc - c_core, 0.0)
+            vv_q += max(c_core - zc, 0.0)
+    out[9] = vm_p / n_valid
+    out[10] = (vm_q - vm_p) / n_valid
+    out[11] = (vv_p - vv_q) / n_valid
+    out[12] = vv_q / n_valid
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

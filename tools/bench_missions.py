@@ -1,0 +1,116 @@
+"""Benchmark: drop-offs prevented, over many seeded hazard missions, each run blind and advised.
+
+Each mission (``travmap.sim.hazards.hazard_mission``) is a realistic wall of its own seed (the
+classes C0-C3 and the inclinations 0-135 deg cycle with the seed), a 2.6 m route up it, and one
+hazard from the generator's families (lump, pit, ledge, spall, joint, C3 patch, bug-hole field)
+placed by the seed 40-70 % along the route, up to 0.25 m beside it. Every mission runs twice
+through a session of the default config: blind (the robot ignores the advice) and advised.
+
+Printed per mission and in total: drop-offs blind and advised (and whether one came after a
+detour), path coverage, detours, stops / detours / look-arounds where the route within the
+lookahead was truly safe (false alarms, judged by the physics on the true wall), time.
+
+    python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def base_config() -> dict:
+    import yaml
+
+    data = yaml.safe_load((REPO / "configs" / "default.yaml").read_text())
+    data["model"]["path"] = str(REPO / "data" / "models" / "default.skops")
+    data.setdefault("features", {})["threads"] = 1  # one core per mission process
+    return data
+
+
+def run_one(task: tuple[int, bool, str]) -> dict:
+    seed, advised, out_root = task
+    warnings.simplefilter("ignore")
+    from travmap.session.missions import run_hazard_mission
+    from travmap.sim.hazards import hazard_mission
+
+    name = f"m{seed:03d}_{'advised' if advised else 'blind'}"
+    outcome = run_hazard_mission(
+        hazard_mission(seed), base_config(), advised, Path(out_root) / name
+    )
+    return outcome.as_dict()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--missions", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
+    parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
+    args = parser.parse_args()
+    from travmap.session.missions import median
+
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.out or Path(tmp)
+        seeds = range(args.first_seed, args.first_seed + args.missions)
+        tasks = [(s, advised, str(root)) for s in seeds for advised in (False, True)]
+        with ProcessPoolExecutor(args.workers) as pool:
+            outcomes = list(pool.map(run_one, tasks))
+    wall_s = time.perf_counter() - started
+    by = {(o["seed"], o["advised"]): o for o in outcomes}
+    header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
+              "/ coverage / detours / alarms (false) / time s")  # fmt: skip
+    print(f"| {header} |")
+    print("|" + "---|" * 6)
+    for s in seeds:
+        b, a = by[(s, False)], by[(s, True)]
+
+        def drop(o):
+            d = o["drop_off"]
+            return "-" if d is None else f"{d['symptom']} ({', '.join(d['causes'])})"
+
+        print(
+            f"| {s} | {a['roughness_class']} | {a['inclination_deg']:.0f} | {a['hazard']} | "
+            f"{drop(b)} / {b['coverage']:.2f} | {drop(a)}{' after a detour' if a['drop_off_after_detour'] else ''}"
+            f" / {a['coverage']:.2f} / {a['detours']} / {a['alarms']} ({a['false_alarms']}) / "
+            f"{a['wall_time_s']:.0f} |"
+        )
+    blind = [by[(s, False)] for s in seeds]
+    advised = [by[(s, True)] for s in seeds]
+    alarms = sum(o["alarms"] for o in advised)
+    false = sum(o["false_alarms"] for o in advised)
+    totals = {
+        "missions": len(blind),
+        "blind_drop_offs": sum(o["drop_off"] is not None for o in blind),
+        "advised_drop_offs": sum(o["drop_off"] is not None for o in advised),
+        "advised_drop_offs_after_a_detour": sum(o["drop_off_after_detour"] for o in advised),
+        "median_coverage_blind": round(median([o["coverage"] for o in blind]), 3),
+        "median_coverage_advised": round(median([o["coverage"] for o in advised]), 3),
+        "advised_blocked": sum(o["blocked"] for o in advised),
+        "advised_detours": sum(o["detours"] for o in advised),
+        "alarms": alarms,
+        "false_alarms": false,
+        "false_alarm_share": round(false / alarms, 3) if alarms else 0.0,
+        "wall_time_s": round(wall_s, 1),
+    }
+    print()
+    for k, v in totals.items():
+        print(f"{k:>34}: {v}")
+    if args.json:
+        args.json.write_text(json.dumps({"outcomes": outcomes, "totals": totals}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

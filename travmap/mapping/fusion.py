@@ -1,0 +1,279 @@
+"""The compiled per-frame fusion kernels of the elevation map (specs/mapping.md section 2): the
+pose part of a height's variance, the frame's per-cell aggregates, the gated Kalman update and the
+bounded interpolation of occluded cells. Grids are [row = y, col = x], heights in m, variances
+in m^2; :class:`travmap.mapping.elevation.ElevationMap` calls them in order."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+def pose_height_variance(
+    points_map: np.ndarray, T_map_body: np.ndarray, covariance: np.ndarray
+) -> np.ndarray:
+    """Height variance J S J^T of map points (N, 3) due to pose covariance S (6x6, (omega, rho), right).
+
+    For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
+    so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
+    """
+    return _pose_variance(
+        np.ascontiguousarray(points_map, dtype=np.float64),
+        np.ascontiguousarray(T_map_body, dtype=np.float64),
+        np.ascontiguousarray(covariance, dtype=np.float64),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _pose_variance(
+    points, T, S
+):  # pragma: no cover - compiled; tested through pose_height_variance
+    n = points.shape[0]
+    out = np.empty(n)
+    r = T[2, :3]  # R^T e_z, i.e. the third row of R
+    J = np.empty(6)
+    for k in range(n):
+        d0 = points[k, 0] - T[0, 3]
+        d1 = points[k, 1] - T[1, 3]
+        d2 = points[k, 2] - T[2, 3]
+        # p_B = R^T (p - t)
+        p0 = T[0, 0] * d0 + T[1, 0] * d1 + T[2, 0] * d2
+        p1 = T[0, 1] * d0 + T[1, 1] * d1 + T[2, 1] * d2
+        p2 = T[0, 2] * d0 + T[1, 2] * d1 + T[2, 2] * d2
+        # J_omega = -(r x p_B), J_rho = r
+        J[0] = -(r[1] * p2 - r[2] * p1)
+        J[1] = -(r[2] * p0 - r[0] * p2)
+        J[2] = -(r[0] * p1 - r[1] * p0)
+        J[3] = r[0]
+        J[4] = r[1]
+        J[5] = r[2]
+        acc = 0.0
+        for i in range(6):
+            row = 0.0
+            for j in range(6):
+                row += S[i, j] * J[j]
+            acc += J[i] * row
+        out[k] = acc
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def any_valid(points, var):  # pragma: no cover - compiled
+    for k in range(points.shape[0]):
+        if (
+            np.isfinite(points[k, 0])
+            and np.isfinite(points[k, 1])
+            and np.isfinite(points[k, 2])
+            and var[k] > 0
+            and np.isfinite(var[k])
+        ):
+            return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def frame_cells(sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain):  # pragma: no cover - compiled
+    """The frame's cells: flat window index, map row and column, h_f and its variance.
+
+    var_f = 1 / sum(1/var) plus subcell_gain times the points' spread beyond their noise.
+    """
+    ny, nx = sum_w.shape
+    m = 0
+    for i in range(ny):
+        for j in range(nx):
+            if sum_w[i, j] > 0:
+                m += 1
+    cells = np.empty(m, dtype=np.int64)
+    rows = np.empty(m, dtype=np.int64)
+    cols = np.empty(m, dtype=np.int64)
+    h_f = np.empty(m)
+    var_f = np.empty(m)
+    k = 0
+    for i in range(ny):
+        for j in range(nx):
+            w = sum_w[i, j]
+            if w <= 0:
+                continue
+            h = sum_wh[i, j] / w
+            v = 1.0 / w
+            if subcell_gain > 0:
+                spread = sum_wh2[i, j] / w - h * h
+                v += subcell_gain * max(spread - n_pts[i, j] * v, 0.0)
+            cells[k] = i * nx + j
+            rows[k] = r0 + i
+            cols[k] = c0 + j
+            h_f[k] = h
+            var_f[k] = v
+            k += 1
+    return cells, rows, cols, h_f, var_f
+
+
+@numba.njit(cache=True, nogil=True)
+def accumulate(
+    points, var, x0, y0, res, ny, nx
+):  # pragma: no cover - compiled; tested through fuse_points
+    """Sums of 1/var, h/var, h^2/var and counts per cell over the frame's bounding window of cells.
+
+    Returns (r0, c0, sum_w, sum_wh, sum_wh2, n, used): the window's first row and
+    column, the (rows, cols) sums, and the number of finite in-map points used.
+    """
+    n = points.shape[0]
+    rows = np.empty(n, dtype=np.int64)
+    cols = np.empty(n, dtype=np.int64)
+    r_min, r_max, c_min, c_max = ny, -1, nx, -1
+    inv = 1.0 / res
+    for k in range(n):
+        rows[k] = -1
+        if not (
+            np.isfinite(points[k, 0])
+            and np.isfinite(points[k, 1])
+            and np.isfinite(points[k, 2])
+            and np.isfinite(var[k])
+            and var[k] > 0
+        ):
+            continue
+        c = int(math.floor((points[k, 0] - x0) * inv))
+        r = int(math.floor((points[k, 1] - y0) * inv))
+        if 0 <= r < ny and 0 <= c < nx:
+            rows[k] = r
+            cols[k] = c
+            r_min = min(r_min, r)
+            r_max = max(r_max, r)
+            c_min = min(c_min, c)
+            c_max = max(c_max, c)
+    if r_max < 0:
+        return 0, 0, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)), 0
+    shape = (r_max - r_min + 1, c_max - c_min + 1)
+    sum_w = np.zeros(shape)
+    sum_wh = np.zeros(shape)
+    sum_wh2 = np.zeros(shape)
+    n_pts = np.zeros(shape)
+    used = 0
+    for k in range(n):
+        r = rows[k]
+        if r < 0:
+            continue
+        c = cols[k] - c_min
+        r -= r_min
+        w = 1.0 / var[k]
+        h = points[k, 2]
+        sum_w[r, c] += w
+        sum_wh[r, c] += w * h
+        sum_wh2[r, c] += w * h * h
+        n_pts[r, c] += 1.0
+        used += 1
+    return r_min, c_min, sum_w, sum_wh, sum_wh2, n_pts, used
+
+
+@numba.njit(cache=True, nogil=True)
+def kalman_update(
+    elev,
+    var,
+    count,
+    last,
+    interp,
+    disagree,
+    rows,
+    cols,
+    h_f,
+    var_f,
+    t,
+    gate,
+    reset_after,
+    inflation,
+    q,
+    floor,
+):  # pragma: no cover - compiled; tested through fuse_points
+    gated = 0
+    reset = 0
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        c = cols[k]
+        h = elev[r, c]
+        if not np.isfinite(h) or interp[r, c]:
+            elev[r, c] = h_f[k]
+            var[r, c] = var_f[k]
+            interp[r, c] = False
+            disagree[r, c] = 0
+        else:
+            s2 = var[r, c]
+            if q > 0.0 and np.isfinite(last[r, c]):
+                s2 += q * max(t - last[r, c], 0.0)
+            d = abs(h_f[k] - h) / math.sqrt(s2 + var_f[k])
+            if d <= gate:
+                elev[r, c] = (var_f[k] * h + s2 * h_f[k]) / (s2 + var_f[k])
+                var[r, c] = s2 * var_f[k] / (s2 + var_f[k])
+                disagree[r, c] = 0
+            else:
+                gated += 1
+                disagree[r, c] = min(disagree[r, c] + 1, 255)
+                if disagree[r, c] >= reset_after:
+                    elev[r, c] = h_f[k]
+                    var[r, c] = var_f[k]
+                    disagree[r, c] = 0
+                    reset += 1
+                else:
+                    var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
+        var[r, c] = max(var[r, c], floor[k])
+        count[r, c] = min(count[r, c] + 1, 65535)
+        last[r, c] = t
+    return gated, reset
+
+
+@numba.njit(cache=True, nogil=True)
+def interpolate_window(
+    elev, var, interp, seen, r0, c0, max_gap, res, gain
+):  # pragma: no cover - compiled
+    """Fill unmeasured cells between this frame's measured cells along rows and columns.
+
+    A cell gets the mean of its row and column interpolants where both exist;
+    variance = mean neighbour variance + (gain * slope * distance)^2.
+    """
+    ny, nx = seen.shape
+    acc_h = np.zeros((ny, nx))
+    acc_v = np.zeros((ny, nx))
+    acc_n = np.zeros((ny, nx), dtype=np.int64)
+    for axis in range(2):
+        n_lines = ny if axis == 0 else nx
+        n_along = nx if axis == 0 else ny
+        for line in range(n_lines):
+            prev = -1
+            for i in range(n_along):
+                rr = line if axis == 0 else i
+                cc = i if axis == 0 else line
+                if not seen[rr, cc]:
+                    continue
+                if prev >= 0 and 1 < i - prev <= max_gap + 1:
+                    ra = line if axis == 0 else prev
+                    ca = prev if axis == 0 else line
+                    ha = elev[r0 + ra, c0 + ca]
+                    hb = elev[r0 + rr, c0 + cc]
+                    va = var[r0 + ra, c0 + ca]
+                    vb = var[r0 + rr, c0 + cc]
+                    slope = abs(hb - ha) / ((i - prev) * res)
+                    for j in range(prev + 1, i):
+                        rj = line if axis == 0 else j
+                        cj = j if axis == 0 else line
+                        t = (j - prev) / (i - prev)
+                        dist = min(j - prev, i - j) * res
+                        acc_h[rj, cj] += (1 - t) * ha + t * hb
+                        acc_v[rj, cj] += 0.5 * (va + vb) + (gain * slope * dist) ** 2
+                        acc_n[rj, cj] += 1
+                prev = i
+    filled = 0
+    for rr in range(ny):
+        for cc in range(nx):
+            n = acc_n[rr, cc]
+            if n == 0:
+                continue
+            R = r0 + rr
+            C = c0 + cc
+            if np.isfinite(elev[R, C]) and not interp[R, C]:
+                continue  # never overwrite a measured cell
+            elev[R, C] = acc_h[rr, cc] / n
+            var[R, C] = acc_v[rr, cc] / n
+            interp[R, C] = True
+            filled += 1
+    return filled

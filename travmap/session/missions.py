@@ -1,0 +1,111 @@
+"""Hazard missions run through a session, blind and advised, and what they did: the mission
+benchmark (``tools/bench_missions.py``) and the value tests use this.
+
+A false alarm is a stop, detour or look-around advisory where the planned route within the
+lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
+finds no drop-off at any pose along it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from travmap import polyline
+from travmap.config import config_from_dict
+from travmap.session.commands import run_session
+from travmap.sim.hazards import HazardMission
+from travmap.sim.truth import TrueAdhesion
+
+ALARM_KINDS = ("stop", "evade", "look")
+ROUTE_SAMPLE_M = 0.02
+
+
+@dataclass
+class MissionOutcome:
+    """What one run of a hazard mission did (distances in m, times in s)."""
+
+    seed: int
+    advised: bool
+    roughness_class: str
+    inclination_deg: float
+    hazard: str
+    drop_off: dict | None
+    drop_off_after_detour: bool
+    coverage: float
+    finished: bool
+    blocked: bool
+    detours: int
+    alarms: int
+    false_alarms: int
+    sim_time_s: float
+    wall_time_s: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float) -> bool:
+    """No drop-off in the physics at any pose on ``route`` from the point nearest ``xy_m`` to
+    ``lookahead_m`` ahead (robot heading along the route)."""
+    s0 = polyline.progress(route, np.asarray(xy_m, dtype=float))
+    points, heading = polyline.points_between(route, s0, s0 + lookahead_m, ROUTE_SAMPLE_M)
+    on = truth.seal_on_wall(points)
+    if not on.any():
+        return True
+    result = truth.at(np.column_stack([points[on], heading[on]]))
+    return not bool(result.drop_off.any())
+
+
+def run_hazard_mission(
+    mission: HazardMission, base_config: dict, advised: bool, out_dir: Path, predictor=None
+) -> MissionOutcome:
+    """Run a hazard mission through a session (``advised``: the robot obeys the advice), writing
+    the run's outputs into ``out_dir``; returns its outcome."""
+    data = mission.config_data(base_config)
+    data["session"] = {**data.get("session", {}), "advisories": advised,
+                       "output_dir": str(out_dir.parent), "run_name": out_dir.name}  # fmt: skip
+    config = config_from_dict(data, f"hazard mission {mission.seed}")
+    wall = mission.wall()
+    started = time.perf_counter()
+    report = run_session(config, out_dir, predictor=predictor, wall=wall)
+    summary = report["mission"]
+    truth = TrueAdhesion(wall, config)
+    route = np.asarray(mission.route_m, dtype=float)
+    lookahead = config.tracker.lookahead_m
+    alarms = [a for a in report["advisories"] if a["kind"] in ALARM_KINDS]
+    false = sum(route_is_truly_safe(truth, route, (a["x_m"], a["y_m"]), lookahead) for a in alarms)
+    drop = summary["drop_off"]
+    detour_times = [a["time_s"] for a in report["advisories"] if a["kind"] == "evade"]
+    after_detour = (
+        bool(drop) and summary["detours"] > 0 and any(t <= drop["time_s"] for t in detour_times)
+    )
+    return MissionOutcome(
+        seed=mission.seed,
+        advised=advised,
+        roughness_class=mission.roughness_class,
+        inclination_deg=mission.inclination_deg,
+        hazard=mission.hazard.kind,
+        drop_off=drop,
+        drop_off_after_detour=after_detour,
+        coverage=float(summary["coverage"]),
+        finished=bool(summary["finished"]),
+        blocked=bool(summary["blocked"]),
+        detours=int(summary["detours"]),
+        alarms=len(alarms),
+        false_alarms=int(false),
+        sim_time_s=float(summary["sim_time_s"]),
+        wall_time_s=time.perf_counter() - started,
+    )
+
+
+def median(values) -> float:
+    values = sorted(values)
+    if not values:
+        return math.nan
+    mid = len(values) // 2
+    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])
