@@ -106,7 +106,8 @@ def test_advisories_prevent_the_drop_off_a_blind_run_suffers_and_still_cover_the
     stops short of it, turns to map the wall beside the path, drives a detour around the lump and
     covers the planned path (at least 80 %) without a drop-off."""
     from travmap.session import run_session
-    from travmap.sim.surfaces import add_pits, wall_from_config
+    from travmap.sim.defects import add_pits
+    from travmap.sim.surfaces import wall_from_config
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
     data["session"] = {"output_dir": str(tmp_path)}

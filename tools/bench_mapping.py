@@ -31,8 +31,9 @@ from travmap.mapping.elevation import ElevationMap  # noqa: E402
 from travmap.mapping.mapper import map_accuracy  # noqa: E402
 from travmap.sensing.camera import project_depth  # noqa: E402
 from travmap.sim.camera import CameraModel, Open3DRenderer  # noqa: E402
+from travmap.sim.fields import downsample_mean
 from travmap.sim.sensors import noisy_depth  # noqa: E402
-from travmap.sim.surfaces import WallSpec, downsample_mean, generate_wall  # noqa: E402
+from travmap.sim.surfaces import WallSpec, generate_wall  # noqa: E402
 
 
 def per_point_loop(m: ElevationMap, points: np.ndarray, variance: np.ndarray) -> None:

@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.frames import cells_of  # noqa: E402
 from travmap.learning.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
-from travmap.sim.surfaces import downsample_mean  # noqa: E402
+from travmap.sim.fields import downsample_mean  # noqa: E402
 from travmap.surface.matrix import feature_columns_at  # noqa: E402
 
 LEARNED_MODELS = ("deployed", "svr", "svr_T", "svc")

@@ -22,7 +22,8 @@ import yaml
 from travmap.config import config_from_dict
 from travmap.io.mcap_log import LogReader
 from travmap.mapping.mapper import Mapper, map_accuracy
-from travmap.sim.surfaces import downsample_mean, wall_from_config
+from travmap.sim.fields import downsample_mean
+from travmap.sim.surfaces import wall_from_config
 from travmap.sources import replay_log
 
 

@@ -26,7 +26,8 @@ from travmap.errors import TravmapError
 from travmap.frames import cells_of
 from travmap.io.files import atomic_write_bytes, atomic_write_text, make_output_dir
 from travmap.route import mission_path
-from travmap.sim.surfaces import Wall, downsample_mean, wall_from_config
+from travmap.sim.fields import downsample_mean
+from travmap.sim.surfaces import Wall, wall_from_config
 from travmap.sim.truth import TrueAdhesion
 from travmap.surface.iso25178 import PARAMETER_NAMES
 from travmap.surface.masks import kernel_from_config

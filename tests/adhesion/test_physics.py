@@ -17,7 +17,8 @@ from travmap.adhesion.physics import (
 )
 from travmap.adhesion.physics.validation import level1_leakage, reynolds_leakage
 from travmap.config import AdhesionParams, RobotGeometry
-from travmap.sim.surfaces import LinearDefects, Wall, add_spall, add_step, carve_linear_defect
+from travmap.sim.defects import add_spall, add_step, carve_linear_defect
+from travmap.sim.surfaces import LinearDefects, Wall
 
 GEO, PAR = RobotGeometry(), AdhesionParams()
 UM = 1e-6

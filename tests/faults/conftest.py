@@ -13,7 +13,8 @@ import pytest
 from travmap.config import Config, config_from_dict
 from travmap.io.mcap_log import LogReader
 from travmap.session import Session, load_predictor, run_session
-from travmap.sim.surfaces import downsample_mean, wall_from_config
+from travmap.sim.fields import downsample_mean
+from travmap.sim.surfaces import wall_from_config
 from travmap.sources import replay_log
 
 MISSION = {

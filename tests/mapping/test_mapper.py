@@ -6,8 +6,9 @@ import pytest
 from travmap.config import config_from_dict
 from travmap.io.mcap_log import LogReader
 from travmap.mapping.mapper import Mapper, map_accuracy
+from travmap.sim.fields import downsample_mean
 from travmap.sim.mission import run_mission
-from travmap.sim.surfaces import WallSpec, downsample_mean, generate_wall
+from travmap.sim.surfaces import WallSpec, generate_wall
 from travmap.sources import replay_log
 
 # The default config's wall. (On walls with joints the calibration falls short: see the closing note.)

@@ -7,14 +7,13 @@ import pytest
 
 from travmap.config import WallConfig
 from travmap.errors import TravmapError
+from travmap.sim.defects import crack_widths
+from travmap.sim.fields import correlation_length, gaussian_random_field
 from travmap.sim.surfaces import (
     CLASSES,
     ROUGHNESS_CLASSES,
     Wall,
     WallSpec,
-    correlation_length,
-    crack_widths,
-    gaussian_random_field,
     generate_wall,
     wall_from_config,
 )

@@ -9,8 +9,9 @@ from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.config import config_from_dict
 from travmap.route import mission_path
 from travmap.sim.controller import PathController
+from travmap.sim.defects import add_step
 from travmap.sim.mission import run_mission
-from travmap.sim.surfaces import LinearDefects, Wall, add_step
+from travmap.sim.surfaces import LinearDefects, Wall
 from travmap.sim.world import World
 
 

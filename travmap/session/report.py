@@ -39,7 +39,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     written.append(atomic_write_text(out_dir / "config.yaml", config_to_yaml(session.config)))
     accuracy = None
     if truth_wall is not None and not tiled:
-        from travmap.sim.surfaces import downsample_mean
+        from travmap.sim.fields import downsample_mean
 
         factor = max(int(round(m.resolution_m / truth_wall.resolution_m)), 1)
         truth = downsample_mean(truth_wall.heights_m, factor)

@@ -30,7 +30,7 @@ from travmap.sensing.camera import CameraModel  # noqa: F401 - re-exported for t
 
 def wall_texture(shape: tuple[int, int], resolution_m: float, seed: int) -> np.ndarray:
     """A procedural concrete albedo in [0.15, 0.95], shape [row = y, col = x] (unitless)."""
-    from travmap.sim.surfaces import gaussian_random_field
+    from travmap.sim.fields import gaussian_random_field
 
     rng = np.random.default_rng([seed, 7])
     coarse = gaussian_random_field(shape, resolution_m, 1.0, 0.006, rng)
@@ -59,7 +59,7 @@ class Open3DRenderer:
     ):
         import open3d as o3d
 
-        from travmap.sim.surfaces import downsample_mean
+        from travmap.sim.fields import downsample_mean
 
         self._o3d = o3d
         self.camera = camera

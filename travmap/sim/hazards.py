@@ -12,20 +12,16 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from travmap.sim.surfaces import (
-    CLASSES,
-    GAUSSIAN_SA_OVER_SQ,
-    Wall,
-    WallSpec,
+from travmap.sim.defects import (
     _centres,
     _window,
     add_pits,
     add_spall,
     carve_linear_defect,
     crack_polyline,
-    gaussian_random_field,
-    generate_wall,
 )
+from travmap.sim.fields import gaussian_random_field
+from travmap.sim.surfaces import CLASSES, GAUSSIAN_SA_OVER_SQ, Wall, WallSpec, generate_wall
 
 HAZARD_KINDS = ("lump", "pit", "ledge", "spall", "joint", "rough_patch", "bug_holes")
 

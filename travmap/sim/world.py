@@ -54,7 +54,8 @@ from travmap.adhesion.physics import (
     evaluate_uniform_gaps,
 )
 from travmap.frames import Georeference, angle_difference_rad
-from travmap.sim.surfaces import Wall, downsample_mean
+from travmap.sim.fields import downsample_mean
+from travmap.sim.surfaces import Wall
 from travmap.sim.truth import TrueAdhesion
 
 SLIDE_THRESHOLD_M = 0.03
