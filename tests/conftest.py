@@ -52,3 +52,11 @@ def tiny_dataset():
 
     config = config_from_dict(TINY_DATASET)
     return config, *generate_dataset(config, workers=0)
+
+
+@pytest.fixture()
+def client(monkeypatch):
+    """(test client of the planners' app, its publisher) over the demo grid of server_app."""
+    from server_app import app_client
+
+    return app_client(monkeypatch)

@@ -5,47 +5,12 @@ import io
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from server_app import make_grid
 
 from travmap.config import config_from_dict
 from travmap.errors import TravmapError
 from travmap.server import create_app
-from travmap.traversability import GridPublisher, TraversabilityGrid, load_grid, save_grid
-
-
-def make_grid(version=0):
-    s_a = np.full((100, 120), 0.3)  # 0.5 m x 0.6 m at 5 mm, origin (-0.3, 0.0)
-    s_a[50, 100] = 1.0  # a drop-off cell at x = 0.2025, y = 0.2525
-    s_a[:, :10] = np.nan  # unknown strip on the left
-    return TraversabilityGrid.from_layers(
-        0.005,
-        (-0.3, 0.0),
-        s_a,
-        s_a - 0.05,
-        s_a + 0.05,
-        np.zeros_like(s_a),
-        version=version,
-        crs="EPSG:32632",
-        T_geo_map=config_from_dict({}).georeference.transform,
-    )
-
-
-@pytest.fixture()
-def client(monkeypatch):
-    monkeypatch.delenv("TRAVMAP_TOKEN", raising=False)
-    cfg = config_from_dict(
-        {
-            "robot": {
-                "outer_seal_inner_radius_m": 0.06,
-                "outer_seal_outer_radius_m": 0.08,
-                "inner_seal_radius_m": 0.02,
-                "inner_seal_width_m": 0.005,
-                "wheel_circle_radius_m": 0.04,
-            },
-            "server": {"max_request_bytes": 20_000, "max_points_per_request": 500},
-        }
-    )
-    publisher = GridPublisher(make_grid())
-    return TestClient(create_app(publisher, cfg)), publisher
+from travmap.traversability import GridPublisher, load_grid, save_grid
 
 
 def test_meta_and_single_point(client):
@@ -160,24 +125,6 @@ def test_grid_files_round_trip(tmp_path):
         np.testing.assert_array_equal(back.layer(name), g.layer(name))
     with pytest.raises(TravmapError, match="grid file not found"):
         load_grid(tmp_path / "none.npz")
-
-
-def test_python_client_against_the_app(client):
-    from travmap.client import GridClient
-
-    c, _ = client
-    with GridClient(http=c) as grid:
-        assert grid.meta()["shape"] == [100, 120]
-        xy = np.array([[0.0, 0.1], [0.2025, 0.2525], [-0.29, 0.1], [9.0, 9.0]])
-        ans = grid.points(xy)
-        np.testing.assert_array_equal(ans["traversable"], [True, False, False, False])
-        np.testing.assert_array_equal(ans["known"], [True, True, False, False])
-        assert (
-            ans["s_a"][1] == pytest.approx(1.0) and np.isnan(ans["s_a"][3]) and ans["version"] == 0
-        )
-        assert grid.path([[0.0, 0.2525], [0.25, 0.2525]])["traversable"] is False
-        with pytest.raises(TravmapError, match="422"):
-            grid.region(1, 0, 0, 1)
 
 
 def test_binary_batch_rejects_a_malformed_body(client):

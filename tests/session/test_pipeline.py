@@ -176,29 +176,3 @@ def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
     data["model"]["confidence_level"] = 0.77
     with pytest.raises(TravmapError, match="model.confidence_level: 0.77 is not calibrated"):
         load_predictor(config_from_dict(data))
-
-
-def test_a_look_around_faces_left_right_and_back_holding_each_for_its_frames():
-    import math
-
-    from travmap.frames import angle_difference_rad
-    from travmap.session.advice import LOOK_FRAMES, LOOK_TOLERANCE_RAD, LookAround
-
-    headings = [math.pi, 0.0, math.pi / 2]  # left of, right of and back along a path going +y
-    look = LookAround(list(headings))
-    asked, facing = [], []
-    yaw, frame = math.pi / 2, 0
-    while (target := look.heading(yaw, frame)) is not None:
-        error = angle_difference_rad(target, yaw)
-        asked.append(target)
-        facing.append(abs(error))
-        yaw += max(-0.3, min(0.3, error))  # the controller turns 0.3 rad per frame toward it
-        frame += 1
-        assert frame < 100
-    assert list(dict.fromkeys(asked)) == headings  # in order, each once
-    for target in headings:
-        held = [f <= LOOK_TOLERANCE_RAD for a, f in zip(asked, facing, strict=True) if a == target]
-        assert sum(held) == LOOK_FRAMES, target  # faced for LOOK_FRAMES frames, then the next
-        assert not any(held[:-LOOK_FRAMES])  # before: turning
-    assert abs(yaw - math.pi / 2) <= LOOK_TOLERANCE_RAD
-    assert LookAround([0.0]).heading(0.99 * LOOK_TOLERANCE_RAD, 5) == 0.0

@@ -1,0 +1,78 @@
+"""The path controller: advisories, look-arounds, and corners taken at a bounded turn rate."""
+
+import math
+
+import numpy as np
+import pytest
+
+from travmap.adhesion.advisory import Advisory, AdvisoryKind
+from travmap.sim.controller import (
+    CORNER_SPEED_FRACTION,
+    TRAVEL_TURN_RATE_RAD_S,
+    PathController,
+)
+
+
+def test_controller_obeys_stop_and_slow_down_advisories():
+    path = np.array([[0.0, 0.0], [0.0, 1.0]])
+    kind = {"now": AdvisoryKind.NONE}
+    ctrl = PathController(path, 0.05, 0.02, advise=lambda t, pose: Advisory(kind["now"]))
+    pose = np.array([0.0, 0.2, math.pi / 2])
+    assert ctrl.command(0.0, pose, 0.05)[0] == pytest.approx(0.05)
+    kind["now"] = AdvisoryKind.SLOW_DOWN
+    assert ctrl.command(0.0, pose, 0.05)[0] == pytest.approx(0.02)
+    kind["now"] = AdvisoryKind.STOP
+    assert ctrl.command(0.0, pose, 0.05) == (0.0, 0.0, 0.0)
+
+
+def test_controller_turns_on_the_spot_for_a_look():
+    path = np.array([[0.0, 0.0], [0.0, 1.0]])
+    look = Advisory(AdvisoryKind.LOOK, "look left", look_yaw_rad=math.pi)
+    ctrl = PathController(path, 0.05, 0.02, advise=lambda t, pose: look, heading_gain=1.5)
+    vx, vy, omega = ctrl.command(0.0, np.array([0.0, 0.2, math.pi / 2]), 0.05)
+    assert (vx, vy) == (0.0, 0.0) and omega == pytest.approx(0.5)  # gain x 90 deg, clipped
+    vx, vy, omega = ctrl.command(0.0, np.array([0.0, 0.2, math.pi - 0.1]), 0.05)
+    assert (vx, vy) == (0.0, 0.0) and omega == pytest.approx(0.15)
+
+
+def _drive(ctrl: PathController, pose: np.ndarray, dt: float, steps: int) -> list[np.ndarray]:
+    """Integrate the commands kinematically (the body follows them exactly); the poses visited."""
+    poses = []
+    for _ in range(steps):
+        vx, vy, omega = ctrl.command(0.0, pose, dt)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + dt * np.array([c * vx - s * vy, s * vx + c * vy, omega])
+        poses.append(pose)
+        if ctrl.state.finished:
+            break
+    return poses
+
+
+def test_a_straight_route_is_driven_at_full_speed_along_it():
+    ctrl = PathController(np.array([[0.0, 0.0], [0.0, 1.0]]), 0.05, 0.02)
+    vx, vy, omega = ctrl.command(0.0, np.array([0.0, 0.1, math.pi / 2]), 0.05)
+    assert (vx, vy, omega) == (pytest.approx(0.05), pytest.approx(0.0, abs=1e-12), 0.0)
+
+
+@pytest.mark.parametrize("turn_deg", [30.0, 60.0, 90.0, 150.0])
+def test_at_a_corner_the_direction_of_travel_turns_at_the_bounded_rate(turn_deg):
+    """A corner of ``turn_deg``: the commanded direction of travel never changes faster than
+    TRAVEL_TURN_RATE_RAD_S, the robot slows to CORNER_SPEED_FRACTION while it turns, and it
+    still reaches the end of the route."""
+    a = math.radians(90.0 - turn_deg)
+    route = np.array([[0.0, 0.0], [0.0, 0.3], [0.3 * math.cos(a), 0.3 + 0.3 * math.sin(a)]])
+    ctrl = PathController(route, 0.05, 0.02, goal_tolerance_m=0.01)
+    dt = 0.05
+    poses = _drive(ctrl, np.array([0.0, 0.0, math.pi / 2]), dt, 4000)
+    assert ctrl.state.finished
+    steps = np.diff(np.array(poses)[:, :2], axis=0)
+    moving = np.linalg.norm(steps, axis=1) > 1e-9
+    heading = np.unwrap(np.arctan2(steps[moving, 1], steps[moving, 0]))
+    assert np.max(np.abs(np.diff(heading))) <= TRAVEL_TURN_RATE_RAD_S * dt * 1.01
+    speeds = np.linalg.norm(steps, axis=1) / dt
+    turning = np.abs(np.diff(np.unwrap(np.arctan2(steps[:, 1], steps[:, 0])))) > 1e-6
+    creeping = speeds[1:][turning] <= 0.05 * CORNER_SPEED_FRACTION * 1.01
+    assert creeping.sum() >= turn_deg / math.degrees(TRAVEL_TURN_RATE_RAD_S * dt) - 2
+    assert (~creeping).sum() <= 1  # only the last, partial step of the turn at full speed
+    # the corner is rounded by no more than the creep's turning radius
+    assert np.min(np.linalg.norm(np.array(poses)[:, :2] - route[1], axis=1)) < 0.02

@@ -1,0 +1,62 @@
+"""The ground truth of a simulated wall, and hazard missions built from the generator's families."""
+
+import math
+
+import numpy as np
+import pytest
+from sim_walls import smooth_wall
+
+from travmap.adhesion.physics import evaluate
+from travmap.config import config_from_dict
+from travmap.frames import Georeference
+from travmap.sim.hazards import HAZARD_KINDS, add_hazard, draw_hazard, hazard_mission
+from travmap.sim.truth import TrueAdhesion
+
+
+def test_true_adhesion_is_the_physics_at_the_configured_inclination():
+    config = config_from_dict({"georeference": {"wall_inclination_deg": 45.0}})
+    wall = smooth_wall()
+    poses = np.array([[0.0, 0.8, math.pi / 2], [0.1, 1.0, 0.0]])
+    geo = Georeference.from_config(config.georeference)
+    expected = evaluate(wall, poses, config.robot, config.adhesion, geo.inclination_rad,
+                        tuple(geo.downhill_direction_map))  # fmt: skip
+    got = TrueAdhesion(wall, config).at(poses)
+    np.testing.assert_array_equal(got.s_a, expected.s_a)
+    np.testing.assert_array_equal(got.fz, expected.fz)
+
+
+def test_the_seal_is_on_the_wall_only_with_its_radius_and_two_cells_inside():
+    wall = smooth_wall()  # x -0.7..0.7, y -0.2..2.0 at 2 mm
+    truth = TrueAdhesion(wall, config_from_dict({}))
+    inside = truth.seal_on_wall(np.array([[0.0, 1.0], [-0.7 + 0.404, 1.0], [-0.7 + 0.403, 1.0]]))
+    assert inside.tolist() == [True, True, False]
+    with pytest.raises(ValueError, match="off the wall"):
+        truth.at(np.array([[0.6, 1.0, 0.0]]))
+
+
+@pytest.mark.parametrize("kind", HAZARD_KINDS)
+def test_every_hazard_changes_the_wall_at_its_place_and_nowhere_far(kind):
+    wall = smooth_wall()
+    before = wall.heights_m.copy(), wall.sq_sub_m.copy()
+    hazard = draw_hazard(np.random.default_rng(3), kind, (0.0, 1.0))
+    add_hazard(wall, hazard)
+    changed = (wall.heights_m != before[0]) | (wall.sq_sub_m != before[1])
+    rows, cols = np.nonzero(changed)
+    assert rows.size > 0, kind
+    x = wall.origin_m[0] + (cols + 0.5) * wall.resolution_m
+    y = wall.origin_m[1] + (rows + 0.5) * wall.resolution_m
+    assert np.hypot(x - 0.0, y - 1.0).max() <= 1.5 * math.sqrt(2) * hazard.size_m + 0.01
+    assert wall.metadata["hazards"] == [hazard.as_dict()]
+
+
+def test_hazard_missions_are_seeded_and_cycle_the_classes_inclinations_and_kinds():
+    a, b = hazard_mission(11), hazard_mission(11)
+    assert a == b
+    missions = [hazard_mission(s) for s in range(20)]
+    assert {m.roughness_class for m in missions} == {"C0", "C1", "C2", "C3"}
+    assert {m.hazard.kind for m in missions} == set(HAZARD_KINDS)
+    assert {m.inclination_deg for m in missions} == {0.0, 45.0, 90.0, 135.0}
+    for m in missions:  # 40-70 % along the route, within 0.25 m of it
+        (x0, y0), (_, y1) = m.route_m
+        assert 0.4 <= (m.hazard.centre_m[1] - y0) / (y1 - y0) <= 0.7
+        assert abs(m.hazard.centre_m[0] - x0) <= 0.25
