@@ -123,3 +123,41 @@ def test_camera_intrinsics_from_fov():
     K = Config().camera.intrinsics
     assert K[1, 1] == pytest.approx(180.0 / math.tan(math.radians(30.0)))
     assert K[0, 2] == pytest.approx(239.5) and K[1, 2] == pytest.approx(179.5)
+
+
+def test_a_moved_key_is_still_read_with_a_warning_naming_its_new_place():
+    route = {"waypoints_m": [[0.0, 0.5], [0.0, 1.5]], "speed_m_s": 0.08}
+    with pytest.warns(DeprecationWarning, match="sim.mission is now mission"):
+        old = config_from_dict({"sim": {"mission": route, "renderer": "pybullet"}})
+    assert old == config_from_dict({"mission": route, "sim": {"renderer": "pybullet"}})
+    with pytest.raises(ConfigError, match="sim.mission moved to mission: give only mission"):
+        config_from_dict({"sim": {"mission": route}, "mission": route})
+
+
+def test_the_smoother_takes_its_noise_from_localization_not_from_the_simulator():
+    """A replay of a real recording has no simulator: the pose smoother's noise model comes from
+    the localization section (and the prism from the robot), whatever sim.sensors says."""
+    from travmap.mapping.poses import SmootherParams
+
+    base = SmootherParams.from_config(config_from_dict({}))
+    noisy_sim = config_from_dict(
+        {"sim": {"sensors": {"odometry_noise_fraction": 0.5, "fix_noise_m": 0.5}}}
+    )
+    assert SmootherParams.from_config(noisy_sim) == base
+    tuned = config_from_dict(
+        {
+            "localization": {"odometry_noise_fraction": 0.02, "fix_noise_m": 0.01},
+            "robot": {"prism_offset_m": [0.0, 0.1, 0.7]},
+        }  # fmt: skip
+    )
+    params = SmootherParams.from_config(tuned)
+    assert params.odometry_fraction == pytest.approx(0.04)  # noise + slip
+    assert params.fix_sigma_m == 0.01 and params.prism_offset_m == (0.0, 0.1, 0.7)
+
+
+def test_every_section_is_its_own_model_and_unknown_keys_are_refused_everywhere():
+    for name, field in Config.model_fields.items():
+        section = field.annotation
+        assert section.model_config["extra"] == "forbid", name
+        with pytest.raises(ConfigError, match=rf"{name}\.not_a_key: unknown key"):
+            config_from_dict({name: {"not_a_key": 1}})
