@@ -43,7 +43,6 @@ lasts) is counted in :attr:`World.rope_holds` instead of ending the mission, and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -54,6 +53,7 @@ from travmap.adhesion.physics import (
     evaluate_uniform_gaps,
 )
 from travmap.frames import Georeference, angle_difference_rad
+from travmap.sim.events import DropOffEvent
 from travmap.sim.fields import downsample_mean
 from travmap.sim.surfaces import Wall
 from travmap.sim.truth import TrueAdhesion
@@ -62,39 +62,6 @@ SLIDE_THRESHOLD_M = 0.03
 TIP_THRESHOLD_RAD = math.radians(20.0)
 LIFT_THRESHOLD_M = 0.05
 SOUND_WALL_GAP_M = 50e-6  # the "smooth" reference scenario of specs/adhesion_model.md 5.12
-
-
-@dataclass
-class DropOffEvent:
-    """A drop-off: when, where, what the dynamics showed, and why.
-
-    causes: the adhesion model's failure causes (slip, detach, liftoff+climb), the margins that
-    were negative, or, when every adhesion margin was positive, "locomotion" (the robot moved
-    without the adhesion failing: wheel traction or steering); margins_n: the adhesion margins
-    then (N; pump in Pa), fz_n: the downforce (N), command: the body-velocity command
-    (v_x m/s, v_y m/s, omega rad/s).
-    """
-
-    time_s: float
-    pose: tuple[float, float, float]
-    symptom: str  # "slid", "detached", "tipped", "adhesion lost" (the model's condition persisted)
-    causes: list[str] = field(default_factory=list)
-    s_a: float = float("nan")
-    margins_n: dict[str, float] = field(default_factory=dict)
-    fz_n: float = float("nan")
-    command: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def as_dict(self) -> dict:
-        return {
-            "time_s": self.time_s,
-            "pose": list(self.pose),
-            "symptom": self.symptom,
-            "causes": self.causes,
-            "s_a": self.s_a,
-            "margins_n": self.margins_n,
-            "fz_n": self.fz_n,
-            "command": list(self.command),
-        }
 
 
 class World:
