@@ -99,6 +99,19 @@ def _inflow(i, ui, u, table, levels, edges):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _illinois_update(a, fa, b, fb, side, m, fm):  # pragma: no cover - compiled
+    """One bracket update of the Illinois (modified regula falsi) root of a decreasing function
+    with f(a) > 0 >= f(b): the new (a, fa, b, fb, side) after evaluating f(m) = fm."""
+    if fm > 0.0:
+        if side == -1:
+            fb *= 0.5
+        return m, fm, b, fb, -1
+    if side == 1:
+        fa *= 0.5
+    return a, fa, m, fm, 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _chamber_pressures(u_r, u, table, levels, edges, pump):  # pragma: no cover - compiled
     """Gauss-Seidel over the chambers at a given reservoir underpressure u_r (u updated in place).
 
@@ -134,16 +147,7 @@ def _chamber_pressures(u_r, u, table, levels, edges, pump):  # pragma: no cover 
                 fm = valve_cda * math.sqrt(2.0 * max(u_r - m, 0.0) / rho) - _inflow(
                     i, m, u, table, levels, edges
                 )
-                if fm > 0.0:
-                    a, fa = m, fm
-                    if side == -1:
-                        fb *= 0.5
-                    side = -1
-                else:
-                    b, fb = m, fm
-                    if side == 1:
-                        fa *= 0.5
-                    side = 1
+                a, fa, b, fb, side = _illinois_update(a, fa, b, fb, side, m, fm)
             u[i] = 0.5 * (a + b)
 
 
@@ -260,16 +264,7 @@ def _solve_network(
             edges,
             pump,
         )
-        if f_m > 0.0:
-            lo, f_lo = m, f_m
-            if side == -1:
-                f_hi *= 0.5
-            side = -1
-        else:
-            hi, f_hi = m, f_m
-            if side == 1:
-                f_lo *= 0.5
-            side = 1
+        lo, f_lo, hi, f_hi, side = _illinois_update(lo, f_lo, hi, f_hi, side, m, f_m)
     _network_residual(
         0.5 * (lo + hi),
         u,
