@@ -49,6 +49,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
         "report.json",
         "elevation.png",
         "s_a_map.png",
+        "mission.png",
         "timeline.png",
         "config.yaml",
     ):
