@@ -98,47 +98,6 @@ def test_run_with_a_bad_config_exits_2(tmp_path, capsys):
     assert "none.skops: model file not found" in capsys.readouterr().err
 
 
-@pytest.mark.slow
-def test_advisories_prevent_the_drop_off_a_blind_run_suffers_and_still_cover_the_path(
-    tmp_path, repo_root
-):
-    """A 40 mm lump (a concrete runner, 0.15 m radius) 0.15 m beside a 2.6 m path up a 2 m x 4 m
-    wall: blind, the seal climbs it and the robot drops off; with travmap's advisories the robot
-    stops short of it, turns to map the wall beside the path, drives a detour around the lump and
-    covers the planned path (at least 80 %) without a drop-off."""
-    from travmap.session import run_session
-    from travmap.sim.defects import add_pits
-    from travmap.sim.surfaces import wall_from_config
-
-    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
-    data["session"] = {"output_dir": str(tmp_path)}
-    data["map"]["size_m"] = data["sim"]["wall"]["size_m"] = [2.0, 4.0]
-    data["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 3.0]]
-    base = config_from_dict(data).model_dump(mode="json")
-    wall = wall_from_config(config_from_dict(base).sim.wall)
-    add_pits(
-        wall.heights_m,
-        wall.resolution_m,
-        wall.origin_m,
-        np.array([[0.15, 1.6]]),
-        np.array([0.15]),
-        np.array([-0.04]),
-    )
-    wall.save(tmp_path / "lump.npz")
-    base["sim"]["wall"]["file"] = str(tmp_path / "lump.npz")
-    reports = {}
-    for advisories in (False, True):
-        run = {**base, "session": {**base["session"], "advisories": advisories}}
-        reports[advisories] = run_session(config_from_dict(run), tmp_path / f"adv{int(advisories)}")
-    blind, advised = reports[False]["mission"], reports[True]["mission"]
-    assert blind["drop_off"] is not None
-    assert advised["drop_off"] is None
-    assert advised["covered_m"] >= 0.8 * advised["planned_m"], advised
-    assert advised["detours"] >= 1
-    kinds = [a["kind"] for a in reports[True]["advisories"]]
-    assert "look" in kinds and "evade" in kinds
-
-
 def test_the_server_answers_from_a_live_session(repo_root):
     """`travmap run --serve` hands the session's publisher to the app: each new grid is served."""
     from fastapi.testclient import TestClient

@@ -47,6 +47,21 @@ def adhesion_score_from_params(fz_n, x_f_m, y_f_m, params) -> np.ndarray:
     return adhesion_score(fz_n, x_f_m, y_f_m, params.d_max_m, params.fz_min_n, params.fz_max_n)
 
 
+def slide_margin_lower_bound_n(
+    s_a_hi: np.ndarray, params, mass_kg: float, inclination_rad: float
+) -> np.ndarray:
+    """A lower bound (N) on the friction margin against sliding down the wall, slip_hold =
+    mu_w,s F_z + mu_s,s N_seal - m g sin(beta) (adhesion spec 5.10), from an upper bound of S_A:
+    eq. 1 gives S_A >= (F_z,max - F_z) / (F_z,max - F_z,min), so F_z >= F_z,max - S_A,hi
+    (F_z,max - F_z,min). The seal's friction, which only helps, is left out and the wheels' static
+    friction taken as the sliding one. -inf where S_A,hi is 1 or unknown (eq. 1 clips: F_z may
+    then be anything below F_z,min)."""
+    s = np.asarray(s_a_hi, dtype=float)
+    fz = params.fz_max_n - s * (params.fz_max_n - params.fz_min_n)
+    margin = params.wheel_friction * fz - mass_kg * 9.81 * np.sin(inclination_rad)
+    return np.where(np.isfinite(s) & (s < 1.0), margin, -np.inf)
+
+
 def scale_score(s_a: np.ndarray) -> np.ndarray:
     """The paper's eq. 4: T(S_A) = clip(4 S_A - 1.5, 0, 1)."""
     return np.clip(4.0 * np.asarray(s_a, dtype=float) - 1.5, 0.0, 1.0)

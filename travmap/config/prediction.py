@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from travmap.config.base import Fraction, NonNegativeFloat, PositiveFloat, _Section
 
@@ -105,3 +105,34 @@ class TrackerConfig(_Section):
         0.15,
         description="With no safe detour mapped, slow down until the hazard is this close, then stop (m).",
     )
+    detour_p_dropoff_max: Fraction = Field(
+        0.05,
+        description="A detour is accepted only where P(drop-off) is at most this within the "
+        "lookahead; below stop_p_dropoff it leaves room to spare (the default leaves none: "
+        "today's predictor flags half the known cells of a hazard mission above 0.02).",
+    )
+    detour_s_a_hi_max: Fraction = Field(
+        1.0,
+        description="... and the upper bound of the S_A interval at most this (1: not checked; "
+        "today's 90 % intervals are about 0.6 wide).",
+    )
+    detour_slide_margin_n: NonNegativeFloat = Field(
+        0.0,
+        description="... and, when positive, the friction margin against sliding down the wall, "
+        "bounded from that upper S_A (F_z >= F_z,max - S_A,hi (F_z,max - F_z,min)), at least "
+        "this (N).",
+    )
+    detour_clearance_m: NonNegativeFloat = Field(
+        0.0,
+        description="The cells this far either side of a detour's path must pass too (the robot "
+        "does not drive its path exactly; corners are rounded) (m).",
+    )
+
+    @model_validator(mode="after")
+    def _detour_margin(self) -> TrackerConfig:
+        if self.detour_p_dropoff_max > self.stop_p_dropoff:
+            raise ValueError(
+                f"detour_p_dropoff_max ({self.detour_p_dropoff_max}) must not exceed "
+                f"stop_p_dropoff ({self.stop_p_dropoff}): a detour needs room to spare"
+            )
+        return self

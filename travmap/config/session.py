@@ -33,6 +33,15 @@ class MissionConfig(_Section):
         0.02, description="A waypoint counts as reached within this (m)."
     )
     duration_limit_s: PositiveFloat = Field(1200.0, description="Mission time limit (simulated s).")
+    start_offset_m: tuple[float, float] = Field(
+        (0.0, 0.0),
+        description="Simulation: the robot is placed this far (x, y) from the route's first "
+        "waypoint (a placement error the controller corrects) (m).",
+    )
+    start_yaw_offset_deg: float = Field(
+        0.0,
+        description="Simulation: ... and turned this far from the route's first heading (deg).",
+    )
 
 
 class SessionConfig(_Section):

@@ -82,11 +82,26 @@ class AdvicePolicy:
 
     tracker: the ``tracker`` config section (lookahead, thresholds, stop distance);
     corridor_width_m: the width of the predicted corridor (detours stay inside it);
-    seal_radius_m: the outer seal's radius; map_bounds_m: ((x0, y0), (x1, y1)) of the map.
+    seal_radius_m: the outer seal's radius; map_bounds_m: ((x0, y0), (x1, y1)) of the map;
+    slide_margin_n: s_a_hi -> a lower bound of the friction margin against sliding (N), or None.
+    A detour is accepted only with room to spare: within the lookahead every cell on its path and
+    ``detour_clearance_m`` either side is known, its P(drop-off) at most detour_p_dropoff_max, its
+    upper S_A at most detour_s_a_hi_max and (when that is positive) its slide margin at least
+    detour_slide_margin_n; beyond the lookahead nothing known there is unsafe (it is checked as the
+    robot gets there). The defaults add no margin to the stop threshold (see the config fields).
     """
 
-    def __init__(self, tracker, corridor_width_m: float, seal_radius_m: float, map_bounds_m):
+    def __init__(
+        self,
+        tracker,
+        corridor_width_m: float,
+        seal_radius_m: float,
+        map_bounds_m,
+        slide_margin_n=None,
+    ):
         self.tracker = tracker
+        # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
+        self.slide_margin_n = slide_margin_n
         self.corridor_width_m = corridor_width_m
         margin = seal_radius_m + DETOUR_WALL_MARGIN_M
         (x0, y0), (x1, y1) = map_bounds_m
@@ -157,6 +172,27 @@ class AdvicePolicy:
             self.look, self.looked_at_m = None, s0
         return target
 
+    def detour_holds(self, grid, points, heading, near) -> bool:
+        """Whether a detour through ``points`` (N, 2) with headings (N,) is safe with room to spare
+        (see the class docstring); ``near``: (N,) the points within the lookahead."""
+        tr = self.tracker
+        normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+        offsets = (0.0, tr.detour_clearance_m, -tr.detour_clearance_m)
+        for offset in offsets if tr.detour_clearance_m > 0 else (0.0,):
+            q = grid.query_points(points + offset * normal)
+            holds = (
+                q.known
+                & (q.p_dropoff <= tr.detour_p_dropoff_max)
+                & (q.s_a_hi <= tr.detour_s_a_hi_max)
+            )
+            if self.slide_margin_n is not None and tr.detour_slide_margin_n > 0:
+                holds &= self.slide_margin_n(q.s_a_hi) >= tr.detour_slide_margin_n
+            if not np.all(holds[near]):
+                return False
+            if np.any(q.known[~near] & (q.p_dropoff[~near] > tr.stop_p_dropoff)):
+                return False
+        return True
+
     def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
         """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
         traversable cells at the smallest lateral offset that works, or None; and the distance
@@ -189,12 +225,8 @@ class AdvicePolicy:
             legs = np.array([pose[:2], a, b, pr])
             if np.any(legs[1:] < self.detour_lo) or np.any(legs[1:] > self.detour_hi):
                 continue
-            samples, _ = polyline.points_between(legs, 0.0, polyline.length(legs), res)
-            q = grid.query_points(samples[1:])
-            # Mapped and safe within the lookahead; beyond it, nothing known to be unsafe (the rest
-            # is checked as the robot gets there, as on the planned path: unknown slows it down).
+            samples, heading = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             near = np.arange(1, len(samples)) * res <= lookahead
-            safe = q.known & (q.p_dropoff <= thr)
-            if np.all(safe[near]) and not np.any(q.known[~near] & (q.p_dropoff[~near] > thr)):
+            if self.detour_holds(grid, samples[1:], heading[1:], near):
                 return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
         return None, distance

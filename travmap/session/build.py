@@ -3,14 +3,17 @@ another front end) can build a session from parts of its own."""
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.errors import TravmapError
+from travmap.frames import Georeference
 from travmap.mapping.mapper import Mapper
 from travmap.session.advice import AdvicePolicy
 from travmap.surface.masks import kernel_from_config
@@ -90,6 +93,12 @@ def build_parts(config, predictor=None) -> SessionParts:
             config.session.corridor_width_m,
             config.robot.outer_seal_outer_radius_m,
             (origin, origin + np.asarray(m.size_m, dtype=float)),
+            slide_margin_n=functools.partial(
+                slide_margin_lower_bound_n,
+                params=config.adhesion,
+                mass_kg=config.robot.mass_kg,
+                inclination_rad=Georeference.from_config(config.georeference).inclination_rad,
+            ),
         ),
         publisher=GridPublisher(),
         model_meta=meta,

@@ -165,9 +165,10 @@ class MissionRun:
                 if self.sim.renderer == "open3d"
                 else PyBulletRenderer(self.world.client, self.camera)
             )
-            yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
-            self.world.reset(path[0, 0], path[0, 1], yaw0)
             m = config.mission
+            yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
+            x0, y0 = path[0] + np.asarray(m.start_offset_m, dtype=float)
+            self.world.reset(x0, y0, yaw0 + math.radians(m.start_yaw_offset_deg))
             self.controller = PathController(
                 path, m.speed_m_s, m.slow_speed_m_s, m.goal_tolerance_m, hooks.advise
             )
