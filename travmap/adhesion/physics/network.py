@@ -99,6 +99,16 @@ def _inflow(i, ui, u, table, levels, edges):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
+def _illinois_point(a, fa, b, fb):  # pragma: no cover - compiled
+    """The next point of the Illinois root in the bracket [a, b]: the secant's zero, or the
+    middle where the secant leaves the bracket."""
+    m = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
+    if not (a < m < b):
+        m = 0.5 * (a + b)
+    return m
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _illinois_update(a, fa, b, fb, side, m, fm):  # pragma: no cover - compiled
     """One bracket update of the Illinois (modified regula falsi) root of a decreasing function
     with f(a) > 0 >= f(b): the new (a, fa, b, fb, side) after evaluating f(m) = fm."""
@@ -141,9 +151,7 @@ def _chamber_pressures(u_r, u, table, levels, edges, pump):  # pragma: no cover 
             for _it in range(60):
                 if b - a < 0.01:
                     break
-                m = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-                if not (a < m < b):
-                    m = 0.5 * (a + b)
+                m = _illinois_point(a, fa, b, fb)
                 fm = valve_cda * math.sqrt(2.0 * max(u_r - m, 0.0) / rho) - _inflow(
                     i, m, u, table, levels, edges
                 )
@@ -253,9 +261,7 @@ def _solve_network(
     for _ in range(60):
         if hi - lo < 0.01:
             break
-        m = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-        if not (lo < m < hi):
-            m = 0.5 * (lo + hi)
+        m = _illinois_point(lo, f_lo, hi, f_hi)
         f_m = _network_residual(
             m,
             u,
