@@ -136,3 +136,54 @@ def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
     data["model"]["confidence_level"] = 0.77
     with pytest.raises(TravmapError, match="model.confidence_level: 0.77 is not calibrated"):
         load_predictor(config_from_dict(data))
+
+
+def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
+    """The session runs its row of steps on whatever parts it is given: here a mapper whose map
+    is a flat, fully known wall at a fixed pose, and a predictor that answers S_A 0.4 with the
+    features it was handed; the grid then holds that answer on the corridor ahead, and only there."""
+    import dataclasses
+    import math
+    from types import SimpleNamespace
+
+    from travmap.adhesion.models import AdhesionPrediction
+    from travmap.mapping.elevation import ElevationMap
+    from travmap.mapping.mapper import MapperStats
+    from travmap.session import Session, build_parts
+    from travmap.surface.matrix import FEATURE_COLUMNS
+
+    config = load_config(repo_root / "configs" / "default.yaml")
+    flat = ElevationMap.from_config(config)
+    flat.elevation[:] = 0.0
+    flat.variance[:] = 1e-6
+    pose = np.eye(4)
+    pose[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # facing +y (up the wall)
+    pose[:2, 3] = (0.0, 0.6)
+    mapper = SimpleNamespace(
+        map=flat,
+        stats=MapperStats(frames=1),
+        current_pose=lambda: (pose, np.eye(6) * 1e-8),
+        on_frame=lambda frame: None,
+        handle=lambda topic, time_s, data: None,
+    )
+    seen = []
+
+    class Constant:
+        def predict_full(self, X, chunk_rows=4000):
+            seen.append(X)
+            n = len(X)
+            return AdhesionPrediction(np.full(n, 0.4), np.full(n, 0.3), np.full(n, 0.5),
+                                      np.full(n, 0.01), np.zeros(n, np.int8), np.zeros(n, bool))  # fmt: skip
+
+    parts = dataclasses.replace(build_parts(config, predictor=Constant()), mapper=mapper)
+    session = Session(config, parts=parts)
+    session.on_frame(SimpleNamespace(time_s=1.0))
+    assert seen and seen[0].shape[1] == len(FEATURE_COLUMNS)
+    np.testing.assert_allclose(seen[0][:, FEATURE_COLUMNS.index("Sq")], 0.0, atol=1e-12)
+    np.testing.assert_allclose(seen[0][:, -1], 90.0)  # the wall's inclination, deg
+    grid = session.publisher.snapshot()
+    s_a = grid.layers["s_a"][grid.layers["known"]]
+    assert s_a.size == session.stats.cells_predicted > 0 and np.allclose(s_a, 0.4)
+    ahead = grid.query_points(np.array([[0.0, 1.2], [0.0, 0.2]]))
+    assert ahead.known.tolist() == [True, False]  # the corridor ahead, not behind the robot
+    assert math.isclose(session.estimated_pose()[2], math.pi / 2)

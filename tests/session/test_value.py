@@ -6,7 +6,7 @@ route up it and one 40 mm lump or pit, 0.15 m in radius, 0.12-0.15 m beside the 
 is also run with the start pose moved by 1 mm and 1 deg and with the lump 1 cm elsewhere, so that
 no single trajectory decides the outcome. Every assertion holds with margin: drop-off or not is
 decided far from the edge (the advised robot's true S_A stays below 0.9; the blind robot's
-reaches 1), and coverage is 1.0 against a 0.8 threshold.
+reaches 1, or it slides on the hazard), and coverage is 1.0 against a 0.8 threshold.
 """
 
 from __future__ import annotations
@@ -65,8 +65,11 @@ def _run(repo_root, tmp_path_factory, scenario: str, variant: str, advised: bool
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_a_blind_run_drops_off(repo_root, tmp_path_factory, scenario):
     blind = _run(repo_root, tmp_path_factory, scenario, "as planned", advised=False)
-    assert blind["mission"]["drop_off"] is not None, scenario
-    assert blind["true_s_a_max"] >= 0.99  # the hazard is real: the physics says drop-off
+    drop = blind["mission"]["drop_off"]
+    assert drop is not None, scenario
+    # the hazard is real: the seal's adhesion fails there, or the robot slides on it (a wheel
+    # climbing a 40 mm lump: every adhesion margin positive, the cause named "locomotion")
+    assert blind["true_s_a_max"] >= 0.99 or drop["causes"] == ["locomotion"], drop
 
 
 @pytest.mark.slow
