@@ -96,16 +96,34 @@ def _class_image(ax, session, grid):
 
 
 def _s_a_figure(session, grid):
+    """S_A in steps of 0.05 (m), greens where safe, oranges where risky, red above the drop-off
+    threshold, so the class bounds read at a glance and the value inside a class too."""
     import matplotlib.pyplot as plt
-    from matplotlib.colors import BoundaryNorm
+    from matplotlib import colormaps
+    from matplotlib.colors import BoundaryNorm, ListedColormap
 
     a = session.config.adhesion
+    safe = np.arange(0.0, a.score_safe_max + 1e-9, 0.05)
+    risky = np.arange(safe[-1], a.score_dropoff_above, 0.05)[1:]
+    bounds = np.concatenate([safe, risky, [a.score_dropoff_above, 1.0]])
+    colours = [
+        colormaps["Greens_r"](0.2 + 0.5 * i / max(len(safe) - 2, 1)) for i in range(len(safe) - 1)
+    ]
+    colours += [
+        colormaps["YlOrBr"](0.25 + 0.6 * i / max(len(risky), 1)) for i in range(len(risky) + 1)
+    ]
+    colours += [CLASS_COLOURS[AdhesionClass.DROP_OFF]]
     fig, ax = plt.subplots(figsize=(5.5, 6))
-    bounds = [0.0, a.score_safe_max, a.score_dropoff_above, 1.0]
-    norm = BoundaryNorm(bounds, 256)
     im = ax.imshow(grid.layers["s_a"], origin="lower", extent=_extent(session.mapper.map),
-                   cmap="RdYlGn_r", norm=norm)  # fmt: skip
-    fig.colorbar(im, ax=ax, label="predicted S_A (white: unknown)", ticks=bounds)
+                   cmap=ListedColormap(colours), norm=BoundaryNorm(bounds, len(colours)),
+                   interpolation="nearest")  # fmt: skip
+    fig.colorbar(
+        im,
+        ax=ax,
+        ticks=[0.0, a.score_safe_max, 0.5, a.score_dropoff_above],
+        label=f"predicted S_A: safe <= {a.score_safe_max:g} < risky <= "
+        f"{a.score_dropoff_above:g} < drop-off (white: unknown)",
+    )
     ax.set_title("predicted S_A, the latest per cell over the session")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
