@@ -127,7 +127,7 @@ def test_camera_intrinsics_from_fov():
 
 def test_a_moved_key_is_still_read_with_a_warning_naming_its_new_place():
     route = {"waypoints_m": [[0.0, 0.5], [0.0, 1.5]], "speed_m_s": 0.08}
-    with pytest.warns(DeprecationWarning, match="sim.mission is now mission"):
+    with pytest.warns(FutureWarning, match="sim.mission is now mission"):
         old = config_from_dict({"sim": {"mission": route, "renderer": "pybullet"}})
     assert old == config_from_dict({"mission": route, "sim": {"renderer": "pybullet"}})
     with pytest.raises(ConfigError, match="sim.mission moved to mission: give only mission"):

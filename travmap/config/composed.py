@@ -53,8 +53,8 @@ class Config(_Section):
             if new[0] in data:
                 raise ValueError(f"{old_name} moved to {new_name}: give only {new_name}")
             warnings.warn(
-                f"config: {old_name} is now {new_name} (read as {new_name})",
-                DeprecationWarning,
+                f"{old_name} is now {new_name} (read as {new_name}); move it there",
+                FutureWarning,  # shown to a user of the CLI by default, unlike DeprecationWarning
                 stacklevel=2,
             )
             data = {**data, old[0]: {k: v for k, v in data[old[0]].items() if k != old[-1]}}

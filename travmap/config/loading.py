@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -35,9 +36,14 @@ def config_from_dict(data: dict[str, Any], source: str = "<config>") -> Config:
             f"{source}: the top level must be a mapping of sections, got {type(data).__name__}"
         )
     try:
-        return Config.model_validate(data)
+        with warnings.catch_warnings(record=True) as notices:
+            warnings.simplefilter("always", FutureWarning)
+            config = Config.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format_errors(source, exc)) from None
+    for notice in notices:  # a moved key: say so with the file's name, from the caller's line
+        warnings.warn(f"{source}: {notice.message}", notice.category, stacklevel=2)
+    return config
 
 
 def load_config(path: str | Path | None = None) -> Config:
