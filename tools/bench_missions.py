@@ -58,7 +58,7 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
     parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
     args = parser.parse_args()
-    from travmap.session.missions import median
+    import numpy as np
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -95,8 +95,8 @@ def main() -> int:
         "blind_drop_offs": sum(o["drop_off"] is not None for o in blind),
         "advised_drop_offs": sum(o["drop_off"] is not None for o in advised),
         "advised_drop_offs_after_a_detour": sum(o["drop_off_after_detour"] for o in advised),
-        "median_coverage_blind": round(median([o["coverage"] for o in blind]), 3),
-        "median_coverage_advised": round(median([o["coverage"] for o in advised]), 3),
+        "median_coverage_blind": round(float(np.median([o["coverage"] for o in blind])), 3),
+        "median_coverage_advised": round(float(np.median([o["coverage"] for o in advised])), 3),
         "advised_blocked": sum(o["blocked"] for o in advised),
         "advised_detours": sum(o["detours"] for o in advised),
         "alarms": alarms,

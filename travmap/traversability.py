@@ -183,8 +183,7 @@ class TraversabilityGrid:
         # overflowing int64 (one beyond float range becomes +-inf on the way, which the clip handles).
         res, origin = self.resolution_m, np.asarray(self.origin_m, dtype=float)
         lo, hi = origin - 2 * res, origin + (np.asarray(self.shape[::-1]) + 2) * res
-        with np.errstate(over="ignore", invalid="ignore"):
-            near = np.clip(np.where(finite[:, None], xy, 0.0), lo, hi)
+        near = np.clip(np.where(finite[:, None], xy, 0.0), lo, hi)
         rows, cols = cells_of(near, origin, res).T
         rows, cols = np.clip(rows, -1, self.shape[0]), np.clip(cols, -1, self.shape[1])
         inside = (

@@ -8,7 +8,6 @@ finds no drop-off at any pose along it.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -101,11 +100,3 @@ def run_hazard_mission(
         sim_time_s=float(summary["sim_time_s"]),
         wall_time_s=time.perf_counter() - started,
     )
-
-
-def median(values) -> float:
-    values = sorted(values)
-    if not values:
-        return math.nan
-    mid = len(values) // 2
-    return values[mid] if len(values) % 2 else 0.5 * (values[mid - 1] + values[mid])

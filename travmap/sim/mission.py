@@ -24,6 +24,8 @@ from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.errors import TravmapError
 from travmap.io import topics
 from travmap.route import mission_path
+from travmap.sensing.frame import Frame
+from travmap.sim import sensors
 from travmap.sim.controller import PathController
 
 
@@ -144,7 +146,6 @@ class MissionRun:
     def __init__(self, config, wall, log_path: Path | None, hooks: MissionHooks):
         from travmap.frames import Georeference
         from travmap.io.mcap_log import LogWriter
-        from travmap.sim import sensors
         from travmap.sim.camera import CameraModel, Open3DRenderer, PyBulletRenderer
         from travmap.sim.world import World
 
@@ -235,8 +236,6 @@ class MissionRun:
 
     def emit_sensors(self, t: float, T_mb: np.ndarray, advisory: Advisory) -> None:
         """Odometry, inclinometer, the advisory obeyed, adhesion (measured and true), a fix."""
-        from travmap.sim import sensors
-
         noise = self.sim.sensors
         reading = self.odometry.update(t, self.world.planar_pose())
         self.emit(topics.ODOMETRY, reading.__dict__, t)
@@ -272,9 +271,6 @@ class MissionRun:
 
     def camera_frame(self, t: float, T_mb: np.ndarray) -> None:
         """Render the camera at the true pose, add the sensor noise, log it and hand it over."""
-        from travmap.sensing.frame import Frame
-        from travmap.sim import sensors
-
         sim, camera, renderer = self.sim, self.camera, self.renderer
         r0 = time.perf_counter()
         T_mc = T_mb @ camera.T_body_cam
