@@ -198,10 +198,31 @@ def test_geotiff_export_reads_back_with_rasterio(tmp_path):
         assert elevation[0, 0] == pytest.approx(0.003)  # row 0 = top of the wall (y 0.025)
         assert elevation[2, 4] == pytest.approx(-0.002)
         assert np.isnan(elevation[1, 1])  # unknown stays unknown
-        gcps, gcp_crs = src.gcps
-        assert len(gcps) == 25 and gcp_crs.to_epsg() == 32632
-        # The top-left cell centre, 0.025 m up the vertical south wall: 240.025 m high.
-        assert gcps[0].z == pytest.approx(240.025) and gcps[0].x == pytest.approx(410000.005)
+        # in the wall plane: the top-left pixel's centre is the map cell (0.005, 0.025)
+        assert src.xy(0, 0) == pytest.approx((0.005, 0.025))
+        assert "travmap wall frame M" in src.crs.to_wkt()
+
+
+def test_las_export_places_the_map_in_the_configured_crs_within_a_millimetre(tmp_path):
+    import laspy
+    from pyproj import CRS
+
+    from travmap.frames import Georeference
+
+    m = _geotiff_map(90.0)
+    las = laspy.read(m.export_las(tmp_path / "map.laz"))
+    assert las.header.parse_crs() == CRS.from_user_input("EPSG:32632")
+    assert len(las.points) == 2 and las.header.version.minor == 4
+    georef = Georeference(m.crs, m.T_geo_map)
+    # the two known corner cells: (row 2, col 0) at z 3 mm and (row 0, col 4) at z -2 mm
+    cells = np.array([[0.005, 0.025, 0.003], [0.045, 0.005, -0.002]])
+    expected = georef.map_to_global(cells)
+    got = np.stack([las.x, las.y, las.z], axis=1)
+    order = np.argsort(got[:, 2])[::-1]  # the higher cell (y 0.025) first
+    np.testing.assert_allclose(got[order], expected, atol=1e-3)
+    # and back through T_geo_map to the map frame
+    np.testing.assert_allclose(georef.global_to_map(got[order]), cells, atol=1e-3)
+    assert np.all(np.asarray(las.sigma_m) > 0) and np.all(np.asarray(las.count) == 1)
 
 
 def test_geotiff_of_a_floor_has_an_affine_geotransform(tmp_path):

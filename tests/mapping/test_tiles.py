@@ -144,11 +144,16 @@ def test_a_tiled_map_exports_the_dense_maps_geotiff_block_by_block(tmp_path):
         assert b.descriptions == a.descriptions and b.shape == a.shape == SHAPE
         assert b.block_shapes[0] == (16, 16) and b.crs == a.crs
         np.testing.assert_array_equal(b.read(), a.read())  # NaN where unknown in both
-        assert [(g.row, g.col, g.x, g.y, g.z) for g in b.gcps[0]] == [
-            (g.row, g.col, g.x, g.y, g.z) for g in a.gcps[0]
-        ]
+        assert b.transform == a.transform
         assert b.tags() == a.tags()
     assert np.isfinite(dense.elevation).sum() > 1000  # the frames did map something
+    import laspy
+
+    la = laspy.read(dense.export_las(tmp_path / "dense.las"))
+    lb = laspy.read(tiled.export_las(tmp_path / "tiled.las"))
+    key = lambda las: np.lexsort((np.asarray(las.X), np.asarray(las.Y)))  # noqa: E731
+    for dim in ("X", "Y", "Z", "sigma_m", "count"):
+        np.testing.assert_array_equal(np.asarray(la[dim])[key(la)], np.asarray(lb[dim])[key(lb)])
 
 
 def test_a_tiled_maps_geotiff_stores_only_the_mapped_blocks(tmp_path):

@@ -445,16 +445,25 @@ class ElevationMap:
     def export_geotiff(self, path: str | Path) -> Path:
         """A GeoTIFF that GDAL reads: one band per layer (named), the CRS, NaN nodata for unknown cells.
 
-        A wall is not a map-view raster: for a horizontal map frame (floor or
-        ceiling) the geotransform is an affine one; otherwise the raster carries
-        ground control points with heights (E, N, H of the corner and edge cell
-        centres). T_geo_map and the resolution are in the tags either way.
+        A floor or ceiling is a map-view raster in the configured CRS; a wall is
+        a raster in its own plane, in the local engineering CRS of the map frame
+        (see :mod:`travmap.io.raster`). T_geo_map and the resolution are in the
+        tags either way; :meth:`export_las` places the map in 3-D.
         """
         from travmap.io.raster import write_layers_geotiff
 
         layers = geotiff_layers({name: self.layer(name) for name in LAYER_NAMES})
         return write_layers_geotiff(
             path, layers, self.resolution_m, self.origin_m, self.crs, self.T_geo_map
+        )
+
+    def export_las(self, path: str | Path) -> Path:
+        """The known cells as a LAS/LAZ point cloud in the configured CRS (:mod:`travmap.io.pointcloud`)."""
+        from travmap.io.pointcloud import write_map_las
+
+        layers = {name: self.layer(name) for name in LAYER_NAMES}
+        return write_map_las(
+            path, [(0, 0, layers)], self.resolution_m, self.origin_m, self.crs, self.T_geo_map
         )
 
 

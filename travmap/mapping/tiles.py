@@ -269,6 +269,28 @@ class TiledElevationMap(ElevationMap):
             block_cells=block,
         )
 
+    def export_las(self, path: str | Path) -> Path:
+        """The known cells as a LAS/LAZ point cloud in the configured CRS, read tile by tile."""
+        from travmap.io.pointcloud import write_map_las
+
+        return write_map_las(
+            path,
+            self._known_windows(self.tile_cells),
+            self.resolution_m,
+            self.origin_m,
+            self.crs,
+            self.T_geo_map,
+        )
+
+    def _known_windows(self, block: int):
+        """(row0, col0, layers) of every block of ``block`` cells holding a known cell."""
+        ny, nx = self.shape
+        for r0 in range(0, ny, block):
+            for c0 in range(0, nx, block):
+                window = self.window(r0, min(r0 + block, ny), c0, min(c0 + block, nx))
+                if np.isfinite(window["elevation"]).any():
+                    yield r0, c0, window
+
     def _geotiff_blocks(self, block: int):
         """(row0, col0, bands) of every raster block holding a known cell, in raster order.
 

@@ -32,6 +32,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     else:
         written.append(m.save(out_dir / "map.npz"))
     written.append(m.export_geotiff(out_dir / "map.tif"))
+    written.append(m.export_las(out_dir / "map.laz"))
     written.append(save_grid(grid, out_dir / "grid.npz"))
     written.append(export_grid_geotiff(grid, out_dir / "grid.tif"))
     written.append(atomic_write_text(out_dir / "config.yaml", config_to_yaml(session.config)))
