@@ -55,13 +55,15 @@ def replay_log(
     pending_stereo: dict[str, np.ndarray] = {}
     for msg in reader.messages():
         topic = msg.topic
-        if topic == topics.CAMERA_CALIBRATION:
-            K = np.asarray(msg.data.K, dtype=float).reshape(3, 3)
+        if topic in (topics.CAMERA_CALIBRATION, topics.CAMERA_RIGHT_CALIBRATION):
+            if topic == topics.CAMERA_CALIBRATION:
+                K = np.asarray(msg.data.K, dtype=float).reshape(3, 3)
             P = np.asarray(msg.data.P, dtype=float).reshape(3, 4)
-            if P[0, 0] != 0 and P[0, 3] != 0:
+            if P[0, 0] != 0 and P[0, 3] != 0:  # the right camera (older logs: on the left's topic)
                 baseline_m = -P[0, 3] / P[0, 0]
         elif topic == topics.TF_STATIC:
-            T_body_cam = _matrix_from_transform(msg.data)
+            if msg.data.child_frame_id == topics.CAMERA_FRAME:
+                T_body_cam = _matrix_from_transform(msg.data)
         elif topic == topics.TRUTH_POSE:
             T_true = _matrix_from_pose(msg.data)
         elif topic in (topics.CAMERA_LEFT, topics.CAMERA_RIGHT):

@@ -63,10 +63,73 @@ def test_log_metadata_carries_config_and_wall(recorded):
     assert config_from_dict(__import__("yaml").safe_load(reader.config_yaml())) == CFG
     first = {m.topic: m for m in reader}
     assert first["/camera/calibration"].schema_name == "foxglove.CameraCalibration"
-    assert first["/tf"].schema_name == "foxglove.FrameTransform"
     assert first["/truth/pose"].schema_name == "foxglove.PoseInFrame"
     assert first["/odometry"].schema_name == "travmap.Odometry"
     assert set(first["/truth/adhesion"].data) >= {"s_a", "drop_off", "causes"}
+    assert "/tf" not in first  # the true pose is /truth/pose; /tf is the session's estimate
+
+
+def test_the_left_cameras_calibration_has_no_baseline_and_the_right_ones_does(recorded):
+    path, _, frames = recorded
+    reader = LogReader(path)
+    left = next(iter(reader.messages({"/camera/calibration"}))).data
+    right = next(iter(reader.messages({"/camera/right/calibration"}))).data
+    fx = left.K[0]
+    assert list(left.P) == [fx, 0, left.K[2], 0, 0, left.K[4], left.K[5], 0, 0, 0, 1, 0]
+    assert right.P[3] == pytest.approx(-fx * CFG.camera.baseline_m)
+    assert right.frame_id == left.frame_id == "camera" and list(left.D) == [0.0] * 5
+    assert frames[0].baseline_m == pytest.approx(CFG.camera.baseline_m)  # what replay reads
+
+
+def test_static_transforms_are_the_mount_and_the_georeference(recorded):
+    from travmap.sources import _matrix_from_transform
+
+    reader = LogReader(path := recorded[0])
+    static = {m.data.child_frame_id: m.data for m in reader.messages({"/tf_static"})}
+    assert static["camera"].parent_frame_id == "base_link"
+    assert static["map"].parent_frame_id == "geo"
+    np.testing.assert_allclose(
+        _matrix_from_transform(static["map"]), CFG.georeference.transform, atol=1e-9
+    )
+    assert path.exists()
+
+
+def test_stamps_are_of_the_configured_epoch_and_times_from_the_mission_start(recorded, tmp_path):
+    from datetime import UTC, datetime
+
+    from mcap.reader import make_reader
+
+    path = recorded[0]
+    epoch_ns = round(datetime(2026, 1, 1, tzinfo=UTC).timestamp() * 1e9)
+    with open(path, "rb") as fh:
+        stamps = [m.log_time for _, _, m in make_reader(fh).iter_messages()]
+    assert min(stamps) >= epoch_ns and max(stamps) < epoch_ns + 60 * 10**9
+    reader = LogReader(path)
+    assert reader.epoch_ns == epoch_ns
+    pose = next(iter(reader.messages({"/truth/pose"})))
+    assert 0 <= pose.time_s < 1.0  # back to seconds since the start
+    stamp = pose.data.timestamp
+    assert stamp.seconds * 10**9 + stamp.nanos == epoch_ns + pose.log_time_ns
+
+
+def test_every_json_message_is_strict_json_of_its_generated_schema(recorded):
+    import json
+
+    from mcap.reader import make_reader
+
+    from travmap.io.messages import MESSAGE_MODELS
+
+    seen = set()
+    with open(recorded[0], "rb") as fh:
+        for schema, channel, message in make_reader(fh).iter_messages():
+            if channel.message_encoding != "json":
+                continue
+            assert schema.encoding == "jsonschema"
+            assert json.loads(schema.data)["title"] == schema.name
+            data = json.loads(message.data, parse_constant=lambda c: pytest.fail(c))
+            MESSAGE_MODELS[schema.name].model_validate(data)
+            seen.add(schema.name)
+    assert seen >= {"travmap.Odometry", "travmap.AdhesionMeasurement", "travmap.AdhesionTruth"}
 
 
 def test_truncated_log_reads_up_to_the_cut_with_a_warning(recorded, tmp_path):
@@ -95,7 +158,9 @@ def test_bad_log_files_are_named(tmp_path):
         LogReader(junk)
     other = tmp_path / "other.mcap"
     with LogWriter(other, {}) as w:
-        w.write_json("/x", 0, {"a": 1})
+        w.write_json("/x", 0, {"x_m": 1, "y_m": 0, "yaw_rad": 0, "distance_m": 1}, "travmap.Odometry")
+        with pytest.raises(ValueError, match="unknown message schema 'travmap.Nothing'"):
+            w.write_json("/y", 0, {}, "travmap.Nothing")
     import mcap.writer
 
     foreign = tmp_path / "foreign.mcap"

@@ -27,6 +27,38 @@ SHORT = {
 }
 
 
+def _check_session_channels(log_path, frames: int) -> None:
+    """What Foxglove shows of the session: the smoothed pose on /tf with its covariance, the
+    trajectory, one advisory channel, and strict JSON of the generated schemas."""
+    from mcap.reader import make_reader
+
+    from travmap.io.mcap_log import LogReader
+    from travmap.io.messages import MESSAGE_MODELS
+
+    reader = LogReader(log_path)
+    tf = [m.data for m in reader.messages({"/tf"})]
+    assert len(tf) == frames - 1 or len(tf) == frames  # every fused frame after the first pose
+    assert {(t.parent_frame_id, t.child_frame_id) for t in tf} == {("map", "base_link")}
+    poses = list(reader.messages({"/travmap/pose"}))
+    covariances = [m.data["covariance"] for m in reader.messages({"/travmap/pose_covariance"})]
+    assert len(poses) == len(covariances) == len(tf)
+    last = np.reshape(covariances[-1], (6, 6))
+    np.testing.assert_allclose(last, last.T, atol=1e-15)
+    assert np.linalg.eigvalsh(last).min() > -1e-12 and 0 < last[0, 0] < 0.01  # x sigma < 10 cm
+    truth = list(reader.messages({"/truth/pose"}))[-1].data.pose.position
+    estimate = poses[-1].data.pose.position
+    assert abs(estimate.x - truth.x) < 0.05 and abs(estimate.y - truth.y) < 0.05
+    trajectory = list(reader.messages({"/travmap/trajectory"}))
+    assert trajectory and len(trajectory[-1].data.poses) > 1
+    topics_seen = set()
+    with open(log_path, "rb") as fh:
+        for schema, channel, message in make_reader(fh).iter_messages():
+            topics_seen.add(channel.topic)
+            if channel.message_encoding == "json":
+                MESSAGE_MODELS[schema.name].model_validate(json.loads(message.data))
+    assert "/mission/advisory" not in topics_seen
+
+
 def _config_file(tmp_path, data, name="c.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
@@ -44,6 +76,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
         "mission.mcap",
         "map.npz",
         "map.tif",
+        "map.laz",
         "grid.npz",
         "grid.tif",
         "report.json",
@@ -58,6 +91,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
     assert report["map"]["accuracy_vs_truth"]["rmse_measured_m"] < 0.003
     assert report["predicted_vs_actual"]["samples"] > 0
     assert report["mission"]["message_counts"]["/travmap/tracker"] > 0
+    _check_session_channels(run_dir / "mission.mcap", report["frames"])
 
     assert (
         main(
@@ -163,6 +197,7 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
         map=flat,
         stats=MapperStats(frames=1),
         current_pose=lambda: (pose, np.eye(6) * 1e-8),
+        trajectory=lambda: np.zeros((1, 3)),
         on_frame=lambda frame: None,
         handle=lambda topic, time_s, data: None,
     )

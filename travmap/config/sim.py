@@ -3,10 +3,11 @@ source; a replay of a real recording has no simulator)."""
 
 from __future__ import annotations
 
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import AwareDatetime, Field
 
 from travmap.config.base import NonNegativeFloat, PositiveFloat, _Section
 
@@ -82,6 +83,12 @@ class SimConfig(_Section):
         0.003,
         description="Cell size of the wall mesh the camera renders (m); 3 mm renders 10 % faster than 2 mm "
         "and differs from it by 0.07 mm median, 0.8 mm p99 in depth (the stereo noise is >= 1 mm).",
+    )
+    log_start_utc: AwareDatetime = Field(
+        datetime(2026, 1, 1, tzinfo=UTC),
+        description="Wall-clock time of the mission's start in the log's stamps (ISO 8601 with a "
+        "time zone, e.g. 2026-05-04T09:30:00Z); fixed by default so a seeded run's log is "
+        "reproducible.",
     )
     record_depth: bool = Field(True, description="Record the (noisy) depth image of each frame.")
     record_stereo: bool = Field(

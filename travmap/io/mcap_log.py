@@ -2,13 +2,16 @@
 
 Channels use Foxglove's well-known protobuf schemas where one fits
 (``foxglove.RawImage`` for depth and grey images, ``foxglove.CameraCalibration``,
-``foxglove.FrameTransform`` for the TF tree, ``foxglove.PoseInFrame`` for the
-true pose) and JSON with a JSON schema for the rest (odometry, inclinometer,
-fixes, adhesion measurements, truth, events). The file's metadata record
-``travmap`` holds the format version, the travmap version, the full config
-(YAML) and the wall's family, class and seed.
+``foxglove.FrameTransform`` for the TF tree, ``foxglove.PoseInFrame`` for poses,
+``foxglove.PosesInFrame`` for the trajectory, ``foxglove.Grid`` for maps) and
+JSON for the rest, each with the JSON schema generated from its typed model in
+:mod:`travmap.io.messages` (strict JSON: a non-finite number is ``null``). The
+file's metadata record ``travmap`` holds the format version, the travmap
+version, the epoch, the full config (YAML) and the wall's family, class and seed.
 
-Times are nanoseconds since the start of the mission (log_time = publish_time).
+Stamps (log_time = publish_time = the protobuf timestamps) are nanoseconds of a
+real epoch: ``epoch_ns`` (the metadata's ``epoch_ns``, UTC) plus the time since
+the mission start; :class:`LogMessage` gives the time since the start back.
 Messages are written in time order into zstd chunks of at most ``chunk_size``
 bytes; an image is larger than a chunk, so it is flushed as soon as it is
 written. A log cut off in the middle (a killed run) reads up to the last
@@ -27,90 +30,17 @@ from typing import Any
 import numpy as np
 
 from travmap.errors import TravmapError
+from travmap.io.files import json_safe
+from travmap.io.messages import MESSAGE_MODELS, json_schema
 
 LOG_FORMAT_VERSION = "1"
 METADATA_NAME = "travmap"
 DEFAULT_CHUNK_BYTES = 64 * 1024
 
-JSON_SCHEMAS: dict[str, dict[str, Any]] = {
-    "travmap.Odometry": {
-        "type": "object",
-        "description": "Wheel odometry: dead-reckoned planar pose in the map frame.",
-        "properties": {
-            "x_m": {"type": "number"},
-            "y_m": {"type": "number"},
-            "yaw_rad": {"type": "number"},
-            "distance_m": {"type": "number"},
-        },
-    },
-    "travmap.Inclinometer": {
-        "type": "object",
-        "description": "Unit gravity direction in the body frame.",
-        "properties": {"gravity_body": {"type": "array", "items": {"type": "number"}}},
-    },
-    "travmap.GeoFix": {
-        "type": "object",
-        "description": "A prism fix in the global CRS (easting, northing, height).",
-        "properties": {
-            "position_geo_m": {"type": "array", "items": {"type": "number"}},
-            "sigma_m": {"type": "number"},
-            "crs": {"type": "string"},
-        },
-    },
-    "travmap.AdhesionMeasurement": {
-        "type": "object",
-        "description": "On-board adhesion sensors and the measured S_A.",
-        "properties": {
-            "u_chamber_pa": {"type": "array"},
-            "wheel_loads_n": {"type": "array"},
-            "fz_n": {"type": "number"},
-            "x_f_m": {"type": "number"},
-            "y_f_m": {"type": "number"},
-            "s_a": {"type": "number"},
-        },
-    },
-    "travmap.AdhesionTruth": {
-        "type": "object",
-        "description": "The physics model on the true wall at the true pose.",
-        "properties": {
-            "s_a": {"type": "number"},
-            "fz_n": {"type": "number"},
-            "x_f_m": {"type": "number"},
-            "y_f_m": {"type": "number"},
-            "drop_off": {"type": "boolean"},
-            "causes": {"type": "array", "items": {"type": "string"}},
-            "u_chamber_pa": {"type": "array"},
-            "flags": {"type": "object"},
-        },
-    },
-    "travmap.DropOff": {
-        "type": "object",
-        "description": "A drop-off event: symptom, causes, and the adhesion margins and the command "
-        "at the time (locomotion: every adhesion margin was positive).",
-        "properties": {
-            "time_s": {"type": "number"},
-            "pose": {"type": "array"},
-            "symptom": {"type": "string"},
-            "causes": {"type": "array", "items": {"type": "string"}},
-            "s_a": {"type": "number"},
-            "margins_n": {"type": "object"},
-            "fz_n": {"type": "number"},
-            "command": {"type": "array", "items": {"type": "number"}},
-        },
-    },
-    "travmap.Advisory": {
-        "type": "object",
-        "description": "An advisory to the robot (slow_down, stop, evade).",
-        "properties": {"kind": {"type": "string"}, "reason": {"type": "string"}},
-    },
-    "travmap.Json": {"type": "object", "description": "Free-form JSON."},
-}
-
-
-def _timestamp(t_ns: int):
+def _timestamp(stamp_ns: int):
     from google.protobuf.timestamp_pb2 import Timestamp
 
-    return Timestamp(seconds=t_ns // 1_000_000_000, nanos=t_ns % 1_000_000_000)
+    return Timestamp(seconds=stamp_ns // 1_000_000_000, nanos=stamp_ns % 1_000_000_000)
 
 
 def _quaternion_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
@@ -122,10 +52,18 @@ def _quaternion_xyzw(R: np.ndarray) -> tuple[float, float, float, float]:
 
 
 class LogWriter:
-    """Writes one mission to an MCAP file. Use as a context manager, or call :meth:`close`."""
+    """Writes one mission to an MCAP file. Use as a context manager, or call :meth:`close`.
+
+    Every ``t_ns`` argument is the time since the mission start (ns); ``epoch_ns``
+    (ns since 1970-01-01 UTC) is added to make the stamps.
+    """
 
     def __init__(
-        self, path: str | Path, metadata: dict[str, str], chunk_bytes: int = DEFAULT_CHUNK_BYTES
+        self,
+        path: str | Path,
+        metadata: dict[str, str],
+        chunk_bytes: int = DEFAULT_CHUNK_BYTES,
+        epoch_ns: int = 0,
     ):
         from mcap.writer import CompressionType, Writer
 
@@ -140,7 +78,13 @@ class LogWriter:
             ) from None
         self._writer = Writer(self._file, chunk_size=chunk_bytes, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"travmap {__version__}")
-        meta = {"format_version": LOG_FORMAT_VERSION, "travmap_version": __version__, **metadata}
+        self.epoch_ns = int(epoch_ns)
+        meta = {
+            "format_version": LOG_FORMAT_VERSION,
+            "travmap_version": __version__,
+            "epoch_ns": str(self.epoch_ns),
+            **metadata,
+        }
         self._writer.add_metadata(METADATA_NAME, {k: str(v) for k, v in meta.items()})
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -160,13 +104,13 @@ class LogWriter:
             )
         return self._channels[topic]
 
-    def write_json(
-        self, topic: str, t_ns: int, data: dict[str, Any], schema_name: str = "travmap.Json"
-    ) -> None:
-        """A JSON message with one of the :data:`JSON_SCHEMAS`."""
-        schema = json.dumps(JSON_SCHEMAS[schema_name]).encode()
+    def write_json(self, topic: str, t_ns: int, data: dict[str, Any], schema_name: str) -> None:
+        """A JSON message of a :mod:`travmap.io.messages` model (by schema name); strict JSON."""
+        if schema_name not in MESSAGE_MODELS:
+            raise ValueError(f"{topic}: unknown message schema {schema_name!r}")
+        schema = json.dumps(json_schema(schema_name)).encode()
         channel = self._channel(topic, schema_name, "json", schema, "jsonschema")
-        self._add(topic, channel, t_ns, json.dumps(data, allow_nan=True).encode())
+        self._add(topic, channel, t_ns, json.dumps(json_safe(data), allow_nan=False).encode())
 
     def write_proto(self, topic: str, t_ns: int, message) -> None:
         """A protobuf message (a Foxglove schema)."""
@@ -182,7 +126,8 @@ class LogWriter:
 
     def _add(self, topic: str, channel: int, t_ns: int, data: bytes) -> None:
         try:
-            self._writer.add_message(channel, log_time=t_ns, data=data, publish_time=t_ns)
+            stamp = self.epoch_ns + t_ns
+            self._writer.add_message(channel, log_time=stamp, data=data, publish_time=stamp)
         except OSError as exc:
             self._failed(exc)
         self.counts[topic] = self.counts.get(topic, 0) + 1
@@ -216,7 +161,7 @@ class LogWriter:
         else:
             raise ValueError(f"image: float32 depth or uint8 grey expected, got {image.dtype}")
         msg = RawImage(
-            timestamp=_timestamp(t_ns),
+            timestamp=_timestamp(self.epoch_ns + t_ns),
             frame_id=frame_id,
             width=image.shape[1],
             height=image.shape[0],
@@ -236,18 +181,24 @@ class LogWriter:
         baseline_m: float = 0.0,
         frame_id: str = "camera",
     ) -> None:
+        """The calibration of a rectified camera: intrinsics K (3x3, px), no distortion.
+
+        ``baseline_m`` = 0 is the left (reference) camera of a pair, P = [K | 0]; the
+        right camera of a rectified pair has its projection P[0, 3] = -fx b (the ROS
+        convention), in the left camera's ``frame_id``.
+        """
         from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 
         P = np.zeros((3, 4))
         P[:, :3] = K
         P[0, 3] = -K[0, 0] * baseline_m
         msg = CameraCalibration(
-            timestamp=_timestamp(t_ns),
+            timestamp=_timestamp(self.epoch_ns + t_ns),
             frame_id=frame_id,
             width=width,
             height=height,
             distortion_model="plumb_bob",
-            D=[],
+            D=[0.0] * 5,
             K=K.ravel().tolist(),
             R=np.eye(3).ravel().tolist(),
             P=P.ravel().tolist(),
@@ -263,7 +214,7 @@ class LogWriter:
 
         x, y, z, w = _quaternion_xyzw(T[:3, :3])
         msg = FrameTransform(
-            timestamp=_timestamp(t_ns),
+            timestamp=_timestamp(self.epoch_ns + t_ns),
             parent_frame_id=parent,
             child_frame_id=child,
             translation=Vector3(x=T[0, 3], y=T[1, 3], z=T[2, 3]),
@@ -284,8 +235,23 @@ class LogWriter:
             orientation=Quaternion(x=x, y=y, z=z, w=w),
         )
         self.write_proto(
-            topic, t_ns, PoseInFrame(timestamp=_timestamp(t_ns), frame_id=frame_id, pose=pose)
+            topic, t_ns, PoseInFrame(timestamp=_timestamp(self.epoch_ns + t_ns), frame_id=frame_id, pose=pose)
         )
+
+    def write_trajectory(
+        self, topic: str, t_ns: int, poses: np.ndarray, frame_id: str = "map"
+    ) -> None:
+        """A foxglove.PosesInFrame of planar poses (N, 3) = (x, y, yaw) in ``frame_id``."""
+        from foxglove_schemas_protobuf.Pose_pb2 import Pose
+        from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+
+        msg = PosesInFrame(timestamp=_timestamp(self.epoch_ns + t_ns), frame_id=frame_id)
+        for x, y, yaw in np.asarray(poses, dtype=float).reshape(-1, 3):
+            pose = Pose()
+            pose.position.x, pose.position.y = x, y
+            pose.orientation.z, pose.orientation.w = np.sin(yaw / 2), np.cos(yaw / 2)
+            msg.poses.append(pose)
+        self.write_proto(topic, t_ns, msg)
 
     def write_grid(
         self,
@@ -305,7 +271,7 @@ class LogWriter:
         stack = np.stack([np.asarray(layers[n], dtype="<f4") for n in names], axis=-1)
         ny, nx, k = stack.shape
         msg = Grid(
-            timestamp=_timestamp(t_ns),
+            timestamp=_timestamp(self.epoch_ns + t_ns),
             frame_id=frame_id,
             pose=Pose(),
             column_count=nx,
@@ -344,7 +310,7 @@ class LogWriter:
 
 @dataclass
 class LogMessage:
-    """One message: topic, log time (ns since the mission start), schema name, decoded data.
+    """One message: topic, time since the mission start (ns), schema name, decoded data.
 
     data: a dict for JSON channels, a protobuf message for Foxglove channels
     (:meth:`image` turns a RawImage into a numpy array).
@@ -389,6 +355,12 @@ class LogReader:
             raise TravmapError(f"{self.path}: not an MCAP file")
         for _ in self._records(collect_metadata_only=True):
             pass
+        try:
+            self.epoch_ns = int(self.metadata.get("epoch_ns", "0"))
+        except ValueError:
+            raise TravmapError(
+                f"{self.path}: metadata epoch_ns {self.metadata['epoch_ns']!r} is not an integer"
+            ) from None
         if check_version:
             version = self.metadata.get("format_version")
             if version is None:
@@ -460,7 +432,7 @@ class LogReader:
                         f"{channel.topic}: undecodable message ({type(exc).__name__})"
                     )
                     continue
-                yield LogMessage(channel.topic, record.log_time, name, data)
+                yield LogMessage(channel.topic, record.log_time - self.epoch_ns, name, data)
 
     def _bad_message(self, why: str) -> None:
         self.corrupt_messages[why] = self.corrupt_messages.get(why, 0) + 1

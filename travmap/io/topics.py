@@ -9,13 +9,17 @@ time; positions in the map frame M unless a name says otherwise.
 from __future__ import annotations
 
 # --- inputs (what a robot records)
-TF = "/tf"  # T_map_base_link, foxglove.FrameTransform
-TF_STATIC = "/tf_static"  # T_base_link_camera, foxglove.FrameTransform
+# T_base_link_camera (the mount) and T_geo_map (frame "geo": the configured CRS, E N H),
+# foxglove.FrameTransform
+TF_STATIC = "/tf_static"
+CAMERA_FRAME, BODY_FRAME, MAP_FRAME, GEO_FRAME = "camera", "base_link", "map", "geo"
 ODOMETRY = "/odometry"  # {"time_s", "x_m", "y_m", "yaw_rad"}: wheel odometry, odometry frame
 INCLINOMETER = "/inclinometer"  # {"gravity_body": [x, y, z]}: gravity direction in B
 GEO_FIX = "/georeference/fix"  # {"position_geo_m": [e, n, u], "sigma_m", "crs"}: the prism
 ADHESION_MEASURED = "/adhesion/measured"  # what the robot's adhesion sensors say (s_a, ...)
-CAMERA_CALIBRATION = "/camera/calibration"  # foxglove.CameraCalibration
+CAMERA_CALIBRATION = "/camera/calibration"  # foxglove.CameraCalibration of the left camera
+# the right camera of the pair: P[0, 3] = -fx * baseline (ROS convention), in the left's frame
+CAMERA_RIGHT_CALIBRATION = "/camera/right/calibration"
 CAMERA_DEPTH = "/camera/depth"  # foxglove.RawImage, 32FC1 metres
 CAMERA_LEFT = "/camera/left"  # foxglove.RawImage, mono8
 CAMERA_RIGHT = "/camera/right"  # foxglove.RawImage, mono8
@@ -23,18 +27,29 @@ CAMERA_RIGHT = "/camera/right"  # foxglove.RawImage, mono8
 TRUTH_POSE = "/truth/pose"  # foxglove.PoseInFrame
 TRUTH_ADHESION = "/truth/adhesion"  # the physics at the robot's pose, see adhesion_truth_message
 DROP_OFF = "/events/drop_off"  # {"symptom", "causes", "pose", ...}: sim.world.DropOffEvent
-MISSION_ADVISORY = "/mission/advisory"  # {"kind", "reason"}: what the controller obeyed
 # --- travmap's own outputs (a session ignores these when it replays a log that has them)
 OWN_PREFIX = "/travmap/"
+TF = "/tf"  # T_map_base_link of the smoothed pose (what the map is fused with), FrameTransform
+POSE = "/travmap/pose"  # the smoothed body pose, foxglove.PoseInFrame
+POSE_COVARIANCE = "/travmap/pose_covariance"  # its 6x6 covariance (messages.PoseCovariance)
+TRAJECTORY = "/travmap/trajectory"  # the smoothed trajectory, foxglove.PosesInFrame
 TRACKER = "/travmap/tracker"
 PREDICTION = "/travmap/prediction"
-ADVISORY = "/travmap/advisory"
+ADVISORY = "/travmap/advisory"  # the one advisory channel: what the session told the robot
 GRID = "/travmap/grid"
 ELEVATION = "/travmap/elevation"
 
 # Topics that make up a camera frame (images, calibration, mount, true pose), not JSON messages.
 FRAME_TOPICS = frozenset(
-    {CAMERA_DEPTH, CAMERA_LEFT, CAMERA_RIGHT, CAMERA_CALIBRATION, TF_STATIC, TRUTH_POSE}
+    {
+        CAMERA_DEPTH,
+        CAMERA_LEFT,
+        CAMERA_RIGHT,
+        CAMERA_CALIBRATION,
+        CAMERA_RIGHT_CALIBRATION,
+        TF_STATIC,
+        TRUTH_POSE,
+    }
 )
 
 SCHEMAS = {
@@ -44,10 +59,10 @@ SCHEMAS = {
     ADHESION_MEASURED: "travmap.AdhesionMeasurement",
     TRUTH_ADHESION: "travmap.AdhesionTruth",
     DROP_OFF: "travmap.DropOff",
-    MISSION_ADVISORY: "travmap.Advisory",
     ADVISORY: "travmap.Advisory",
-    TRACKER: "travmap.Json",
-    PREDICTION: "travmap.Json",
+    TRACKER: "travmap.TrackerState",
+    PREDICTION: "travmap.PredictionStatus",
+    POSE_COVARIANCE: "travmap.PoseCovariance",
 }
 
 

@@ -338,9 +338,18 @@ class Mapper:
     # --------------------------------------------------------------- outputs
 
     def current_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(T_map_body 4x4, its 6x6 covariance in gtsam's order: rotation, translation, in B)."""
         if self._odometry is None or not self.smoother.keyframes:
             return None
         return self.smoother.pose_at(self._odometry)
+
+    def trajectory(self) -> np.ndarray:
+        """The smoothed keyframe poses as (N, 3) planar (x_m, y_m, yaw_rad) in M, oldest first."""
+        poses = [self.smoother.estimate[kf.key] for kf in self.smoother.keyframes]
+        if not poses:
+            return np.zeros((0, 3))
+        T = np.stack(poses)
+        return np.stack([T[:, 0, 3], T[:, 1, 3], np.arctan2(T[:, 1, 0], T[:, 0, 0])], axis=1)
 
 
 def _vector3(values) -> list[float]:

@@ -107,7 +107,8 @@ class Session:
         if topic == topics.TRUTH_ADHESION:
             self._truth = data
         elif topic == topics.ADHESION_MEASURED:
-            self.on_measurement(time_s, float(data.get("s_a", float("nan"))))
+            s_a = data.get("s_a")  # null in the log where the live message had NaN
+            self.on_measurement(time_s, float("nan") if s_a is None else float(s_a))
         elif topic == topics.DROP_OFF:
             self.record.drop_offs.append({"time_s": time_s, **data})
 
@@ -117,13 +118,15 @@ class Session:
         self.mapper.on_frame(frame)
         self.stats.add_time("mapping", time.perf_counter() - t0)
         self.stats.frames += 1
-        pose = self.estimated_pose()
-        if pose is None:
+        current = self.mapper.current_pose()
+        if current is None:
             return
+        self.channels.pose(frame.time_s, *current)
+        pose = self.estimated_pose()
         self.predict_cells(self.corridor_cells(pose))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
-        self.channels.snapshot(frame.time_s, grid, self.mapper.map)
+        self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory())
 
     def on_measurement(self, time_s: float, s_a_measured: float) -> None:
         """An on-board adhesion measurement: tracker predict, map prior, measurement, advisory."""

@@ -97,19 +97,41 @@ class SessionChannels:
                 topic, int(round(time_s * 1e9)), json_safe(data), topics.SCHEMAS[topic]
             )
 
-    def snapshot(self, time_s: float, grid, elevation_map) -> None:
+    def pose(self, time_s: float, T_map_body: np.ndarray, covariance_gtsam: np.ndarray) -> None:
+        """The smoothed pose the frame was fused at: /tf, /travmap/pose and its covariance.
+
+        covariance_gtsam: 6x6 over (rotation, translation) in the body frame B (gtsam's
+        Pose3 order); logged over (x, y, z, roll, pitch, yaw) in M (ROS's order).
+        """
+        if self.writer is None:
+            return
+        t_ns = int(round(time_s * 1e9))
+        self.writer.write_transform(
+            topics.TF, t_ns, T_map_body, topics.MAP_FRAME, topics.BODY_FRAME
+        )
+        self.writer.write_pose(topics.POSE, t_ns, T_map_body, topics.MAP_FRAME)
+        R = T_map_body[:3, :3]
+        to_map = np.zeros((6, 6))
+        to_map[:3, 3:] = R  # translation (gtsam rows 3-5) first, in M
+        to_map[3:, :3] = R
+        covariance = to_map @ covariance_gtsam @ to_map.T
+        self.json(topics.POSE_COVARIANCE, time_s, {"covariance": covariance.ravel().tolist()})
+
+    def snapshot(self, time_s: float, grid, elevation_map, trajectory=None) -> None:
         """The grid's version every frame; the grid and the map (decimated) every snapshot_every_s."""
         if self.writer is None:
             return
         t_ns = int(round(time_s * 1e9))
-        self.writer.write_json(
+        self.json(
             topics.PREDICTION,
-            t_ns,
+            time_s,
             {"grid_version": grid.version, "cells_known": int(grid.layers["known"].sum())},
         )
         if time_s - self._last_snapshot_s < self.snapshot_every_s:
             return
         self._last_snapshot_s = time_s
+        if trajectory is not None and len(trajectory):
+            self.writer.write_trajectory(topics.TRAJECTORY, t_ns, trajectory, topics.MAP_FRAME)
         self.writer.write_grid(
             topics.GRID,
             t_ns,

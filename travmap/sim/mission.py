@@ -177,11 +177,26 @@ class MissionRun:
                 self.sim.sensors, self.world.planar_pose(), self.rng
             )
             if log_path is not None:
-                self.writer = LogWriter(Path(log_path), log_metadata(config, wall))
+                self.writer = LogWriter(
+                    Path(log_path),
+                    log_metadata(config, wall),
+                    epoch_ns=round(self.sim.log_start_utc.timestamp() * 1e9),
+                )
                 if hooks.on_writer is not None:
                     hooks.on_writer(self.writer)
                 self.writer.write_transform(
-                    topics.TF_STATIC, 0, self.camera.T_body_cam, "base_link", "camera"
+                    topics.TF_STATIC,
+                    0,
+                    self.camera.T_body_cam,
+                    topics.BODY_FRAME,
+                    topics.CAMERA_FRAME,
+                )
+                self.writer.write_transform(
+                    topics.TF_STATIC,
+                    0,
+                    config.georeference.transform,
+                    topics.GEO_FRAME,
+                    topics.MAP_FRAME,
                 )
         except BaseException:
             self.close()
@@ -193,7 +208,6 @@ class MissionRun:
         self.fix_every = max(int(round(self.tick_hz / fix_hz)), 1) if fix_hz > 0 else 0
         self.frames, self.render_time_s, self.ticks = 0, 0.0, 0
         self.advisories: dict[str, int] = {}
-        self.last_advisory = AdvisoryKind.NONE
 
     # ------------------------------------------------------------------ one tick
 
@@ -231,11 +245,10 @@ class MissionRun:
     def log_pose(self, t: float, T_mb: np.ndarray) -> None:
         if self.writer is not None:
             t_ns = int(round(t * 1e9))
-            self.writer.write_transform(topics.TF, t_ns, T_mb, "map", "base_link")
-            self.writer.write_pose(topics.TRUTH_POSE, t_ns, T_mb)
+            self.writer.write_pose(topics.TRUTH_POSE, t_ns, T_mb, topics.MAP_FRAME)
 
     def emit_sensors(self, t: float, T_mb: np.ndarray, advisory: Advisory) -> None:
-        """Odometry, inclinometer, the advisory obeyed, adhesion (measured and true), a fix."""
+        """Odometry, inclinometer, adhesion (measured and true), a fix; counts the advisories obeyed."""
         noise = self.sim.sensors
         reading = self.odometry.update(t, self.world.planar_pose())
         self.emit(topics.ODOMETRY, reading.__dict__, t)
@@ -243,11 +256,6 @@ class MissionRun:
             T_mb[:3, :3], self.world.gravity_map, noise.inclinometer_noise_deg, self.rng
         )
         self.emit(topics.INCLINOMETER, {"gravity_body": g.tolist()}, t)
-        if advisory.kind != self.last_advisory:
-            self.emit(
-                topics.MISSION_ADVISORY, {"kind": advisory.kind.value, "reason": advisory.reason}, t
-            )
-        self.last_advisory = advisory.kind
         if self.world.adhesion is not None:
             res = self.world.adhesion
             measured = sensors.measure_adhesion(
@@ -287,13 +295,10 @@ class MissionRun:
         self.frames += 1
         if self.writer is not None:
             t_ns = int(round(t * 1e9))
+            K, w, h = renderer.intrinsics, camera.width, camera.height
+            self.writer.write_calibration(topics.CAMERA_CALIBRATION, t_ns, K, w, h)
             self.writer.write_calibration(
-                topics.CAMERA_CALIBRATION,
-                t_ns,
-                renderer.intrinsics,
-                camera.width,
-                camera.height,
-                camera.baseline_m,
+                topics.CAMERA_RIGHT_CALIBRATION, t_ns, K, w, h, camera.baseline_m
             )
             if sim.record_depth:
                 self.writer.write_image(topics.CAMERA_DEPTH, t_ns, noisy)
