@@ -133,3 +133,78 @@ def test_binary_batch_rejects_a_malformed_body(client):
         "/v1/points/binary", content=b"123", headers={"content-type": "application/octet-stream"}
     )
     assert r.status_code == 422 and "8 bytes per point" in r.json()["detail"]
+
+
+def test_the_api_page_renders_offline_from_the_packaged_swagger_ui(client):
+    import re
+
+    c, _ = client
+    page = c.get("/docs")
+    assert page.status_code == 200 and "swagger-ui-bundle.js" in page.text
+    assert not re.findall(r"https?://", page.text)  # nothing a browser with no network must fetch
+    for asset in re.findall(r'(?:src|href)="([^"]+)"', page.text):
+        served = c.get(asset)
+        assert served.status_code == 200 and len(served.content) > 1000, asset
+    assert c.get("/redoc").status_code == 404  # ReDoc would need a CDN font: not served
+
+
+def test_the_openapi_documents_answers_errors_classes_and_the_bearer_scheme(client):
+    c, _ = client
+    spec = c.get("/openapi.json").json()
+    assert spec["components"]["securitySchemes"]["HTTPBearer"]["scheme"] == "bearer"
+    for path, ops in spec["paths"].items():
+        for method, op in ops.items():
+            responses = op["responses"]
+            assert {"401", "413", "422"} <= set(responses), (method, path)
+            error = responses["422"]["content"]["application/json"]["schema"]["$ref"]
+            assert error.endswith("/ErrorAnswer"), (method, path)
+            assert op["security"] == [{"HTTPBearer": []}], (method, path)
+            if path not in ("/v1/points/binary", "/v1/grid.tif"):
+                assert "$ref" in responses["200"]["content"]["application/json"]["schema"]
+    assert "0 = safe, 1 = risky, 2 = drop_off, 3 = unknown" in spec["info"]["description"]
+    assert "Unknown is never traversable" in spec["info"]["description"]
+
+
+def test_real_answers_match_their_documented_models(client):
+    from travmap import server_schema as s
+
+    c, _ = client
+    s.MetaAnswer.model_validate(c.get("/v1/meta").json())
+    s.PointAnswer.model_validate(c.get("/v1/point", params={"x_m": 0.0, "y_m": 0.1}).json())
+    s.PointAnswer.model_validate(c.get("/v1/point", params={"x_m": 9.0, "y_m": 9.0}).json())
+    s.PointsAnswer.model_validate(c.post("/v1/points", json={"points": [[0.0, 0.1]]}).json())
+    s.FootprintAnswer.model_validate(c.post("/v1/footprint", json={"x_m": 0, "y_m": 0.2}).json())
+    s.PathAnswer.model_validate(
+        c.post("/v1/path", json={"polyline": [[0, 0.1], [0.1, 0.1]]}).json()
+    )
+    region = c.get(
+        "/v1/region", params={"x_min_m": -0.05, "y_min_m": 0, "x_max_m": 0, "y_max_m": 0.05}
+    )
+    s.RegionAnswer.model_validate(region.json())
+    # a region's traversable layer is the point query's, cell for cell
+    body = region.json()
+    assert (
+        body["traversable"][0][-1]
+        == c.get("/v1/point", params={"x_m": -0.0025, "y_m": 0.0025}).json()["traversable"]
+    )
+
+
+@pytest.mark.parametrize(
+    "request_args",
+    [
+        ("get", "/v1/point", {"params": {"x_m": "abc", "y_m": 0}}),  # FastAPI's validation
+        ("get", "/v1/point", {"params": {"y_m": 0}}),  # a missing field
+        ("post", "/v1/points", {"json": {"points": [[0.0]]}}),  # travmap's own check
+        ("post", "/v1/footprint", {"json": {"x_m": 0, "y_m": 0, "yaw": 1}}),  # an unknown field
+    ],
+)
+def test_every_error_has_one_shape_naming_the_field(client, request_args):
+    c, _ = client
+    method, path, kwargs = request_args
+    r = getattr(c, method)(path, **kwargs)
+    assert r.status_code == 422 and set(r.json()) == {"detail"}
+    detail = r.json()["detail"]
+    assert isinstance(detail, str)
+    named = {"abc": "x_m", "/v1/points": "points", "/v1/footprint": "yaw"}
+    field = "x_m" if "x_m" in kwargs.get("params", {}) else named.get(path, "x_m")
+    assert detail.startswith(field), detail

@@ -14,9 +14,12 @@ Endpoints under /v1/ (JSON; OpenAPI docs at /docs and /openapi.json):
 
 Unknown cells answer ``known: false`` and ``traversable: false``; NaN values are
 JSON ``null``. An optional bearer token (``server.token_env`` names the
-environment variable) guards every endpoint. Bodies over ``max_request_bytes``
-get 413; batches over ``max_points_per_request`` get 422 naming ``points``;
-malformed requests get 422 naming the bad field. The grid is read from a
+environment variable) guards every endpoint (the OpenAPI's ``bearer`` scheme).
+Every error has one shape, ``{"detail": "<field>: <what>"}``: bodies over
+``max_request_bytes`` get 413; batches over ``max_points_per_request`` get 422
+naming ``points``; malformed requests get 422 naming the bad field. The API page
+at /docs is served with its Swagger UI assets from the ``fastapi-offline``
+package: it renders with no network. The bodies are :mod:`travmap.server_schema`. The grid is read from a
 :class:`travmap.traversability.GridPublisher`, so a live session can replace it
 while the server answers; each answer carries the version it was computed on.
 """
@@ -24,14 +27,27 @@ while the server answers; each answer carries the version it was computed on.
 import json
 import math
 import os
-from typing import Literal
 
 import numpy as np
 from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import BaseModel, ConfigDict, Field
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from travmap.adhesion.score import AdhesionClass
+from travmap.server_schema import (
+    API_DESCRIPTION,
+    FootprintAnswer,
+    FootprintRequest,
+    MetaAnswer,
+    PathAnswer,
+    PathRequest,
+    PointAnswer,
+    PointsAnswer,
+    PointsRequest,
+    RegionAnswer,
+    documented,
+)
 from travmap.traversability import BINARY_ANSWER, GridPublisher, ring_offsets
 
 
@@ -51,26 +67,13 @@ def _num(v: float):
     return None if v is None or not math.isfinite(v) else float(v)
 
 
-class _Request(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class PointsRequest(_Request):
-    points: list[list[float]] = Field(
-        ..., description="(x, y) in the map frame, or (E, N, H) with frame 'global'."
-    )
-    frame: Literal["map", "global"] = "map"
-
-
-class FootprintRequest(_Request):
-    x_m: float
-    y_m: float
-
-
-class PathRequest(_Request):
-    polyline: list[list[float]] = Field(
-        ..., min_length=1, description="(x, y) vertices in the map frame (m)."
-    )
+def validation_detail(exc: RequestValidationError) -> str:
+    """FastAPI's list of validation errors as the one error shape's text: field first."""
+    parts = []
+    for error in exc.errors():
+        loc = [str(p) for p in error.get("loc", ()) if p not in ("body", "query", "path")]
+        parts.append(f"{'.'.join(loc) or 'body'}: {error.get('msg', 'invalid')}")
+    return "; ".join(parts) or "invalid request"
 
 
 def create_app(publisher: GridPublisher, config) -> FastAPI:
@@ -82,11 +85,19 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         config.robot.outer_seal_outer_radius_m,
         publisher.snapshot().resolution_m,
     )
-    app = FastAPI(
+    from fastapi_offline import FastAPIOffline
+
+    app = FastAPIOffline(
         title="travmap traversability API",
         version="1",
-        description="Adhesion-aware traversability of the wall for planners. Unknown is never traversable.",
+        description=API_DESCRIPTION,
+        redoc_url=None,
+        swagger_ui_parameters={"validatorUrl": None},  # no call to validator.swagger.io
     )
+
+    @app.exception_handler(RequestValidationError)
+    async def one_error_shape(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return JSONResponse({"detail": validation_detail(exc)}, status_code=422)
 
     limit = server.max_request_bytes
 
@@ -143,11 +154,15 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
 
     app.add_middleware(SizeLimit)
 
-    def authorised(request: Request) -> None:
+    bearer = HTTPBearer(
+        auto_error=False,
+        description=f"The token in the server's ${server.token_env} (when it is set).",
+    )
+
+    def authorised(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)) -> None:
         if token is None:
             return
-        header = request.headers.get("authorization", "")
-        if header != f"Bearer {token}":
+        if credentials is None or credentials.credentials != token:
             raise HTTPException(
                 status_code=401,
                 detail="missing or wrong bearer token",
@@ -175,7 +190,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             raise HTTPException(status_code=422, detail="points: coordinates must be finite")
         return a
 
-    @app.get("/v1/meta", dependencies=[Depends(authorised)])
+    @app.get(
+        "/v1/meta",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(MetaAnswer),
+    )
     def meta() -> dict:
         g = publisher.snapshot()
         return {
@@ -202,7 +222,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             "traversable": ans.traversable.tolist(),
         }
 
-    @app.get("/v1/point", dependencies=[Depends(authorised)])
+    @app.get(
+        "/v1/point",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(PointAnswer),
+    )
     async def point(x_m: float, y_m: float) -> Response:
         # The hot path of planners: no threadpool hop, no response-model pass, plain indexing.
         g = publisher.snapshot()
@@ -239,7 +264,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             }
         return Response(json.dumps(body), media_type="application/json")
 
-    @app.post("/v1/points", dependencies=[Depends(authorised)])
+    @app.post(
+        "/v1/points",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(PointsAnswer),
+    )
     def points(body: PointsRequest) -> dict:
         g = publisher.snapshot()
         a = check_points(body.points, 2 if body.frame == "map" else 3)
@@ -252,7 +282,7 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
     @app.post(
         "/v1/points/binary",
         dependencies=[Depends(authorised)],
-        responses={200: {"content": {"application/octet-stream": {}}}},
+        responses={200: {"content": {"application/octet-stream": {}}}, **documented(None)},
     )
     async def points_binary(request: Request) -> Response:
         g = publisher.snapshot()
@@ -279,7 +309,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             headers={"X-Grid-Version": str(g.version)},
         )
 
-    @app.post("/v1/footprint", dependencies=[Depends(authorised)])
+    @app.post(
+        "/v1/footprint",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(FootprintAnswer),
+    )
     def footprint(body: FootprintRequest) -> dict:
         g = publisher.snapshot()
         if not (math.isfinite(body.x_m) and math.isfinite(body.y_m)):
@@ -295,7 +330,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             "cells": f.cells,
         }
 
-    @app.post("/v1/path", dependencies=[Depends(authorised)])
+    @app.post(
+        "/v1/path",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(PathAnswer),
+    )
     def path(body: PathRequest) -> dict:
         g = publisher.snapshot()
         a = check_points(body.polyline, 2)
@@ -319,7 +359,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             "length_m": p.length_m,
         }
 
-    @app.get("/v1/region", dependencies=[Depends(authorised)])
+    @app.get(
+        "/v1/region",
+        dependencies=[Depends(authorised)],
+        response_model=None,
+        responses=documented(RegionAnswer),
+    )
     def region(x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float) -> dict:
         g = publisher.snapshot()
         if not all(math.isfinite(v) for v in (x_min_m, y_min_m, x_max_m, y_max_m)):
@@ -345,7 +390,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         out.update({name: _json(a) if a.dtype.kind == "f" else a.tolist() for name, a in w.items()})
         return out
 
-    @app.get("/v1/grid.tif", dependencies=[Depends(authorised)], response_class=Response)
+    @app.get(
+        "/v1/grid.tif",
+        dependencies=[Depends(authorised)],
+        response_class=Response,
+        responses={200: {"content": {"image/tiff": {}}}, **documented(None)},
+    )
     def geotiff() -> Response:
         import tempfile
         from pathlib import Path

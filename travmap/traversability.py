@@ -264,7 +264,8 @@ class TraversabilityGrid:
     def region(
         self, x_min_m: float, y_min_m: float, x_max_m: float, y_max_m: float
     ) -> dict[str, np.ndarray]:
-        """A window of every layer covering the map box, clipped to the grid, with its own origin."""
+        """A window of every layer and of ``traversable`` covering the map box, clipped to the
+        grid, with its own origin."""
         if not (x_max_m > x_min_m and y_max_m > y_min_m):
             raise ValueError("region needs x_min < x_max and y_min < y_max")
         res, (x0, y0) = self.resolution_m, self.origin_m
@@ -282,6 +283,7 @@ class TraversabilityGrid:
         r0 = index(y_min_m, y0, ny, lambda v: math.floor(v + eps))
         r1 = index(y_max_m, y0, ny, lambda v: math.ceil(v - eps))
         window = {name: a[r0:r1, c0:c1] for name, a in self.layers.items()}
+        window["traversable"] = self._traversable[r0:r1, c0:c1]
         window["origin_m"] = np.array([x0 + c0 * res, y0 + r0 * res])
         return window
 

@@ -158,7 +158,9 @@ def test_bad_log_files_are_named(tmp_path):
         LogReader(junk)
     other = tmp_path / "other.mcap"
     with LogWriter(other, {}) as w:
-        w.write_json("/x", 0, {"x_m": 1, "y_m": 0, "yaw_rad": 0, "distance_m": 1}, "travmap.Odometry")
+        w.write_json(
+            "/x", 0, {"x_m": 1, "y_m": 0, "yaw_rad": 0, "distance_m": 1}, "travmap.Odometry"
+        )
         with pytest.raises(ValueError, match="unknown message schema 'travmap.Nothing'"):
             w.write_json("/y", 0, {}, "travmap.Nothing")
     import mcap.writer

@@ -37,6 +37,7 @@ LOG_FORMAT_VERSION = "1"
 METADATA_NAME = "travmap"
 DEFAULT_CHUNK_BYTES = 64 * 1024
 
+
 def _timestamp(stamp_ns: int):
     from google.protobuf.timestamp_pb2 import Timestamp
 
@@ -235,7 +236,9 @@ class LogWriter:
             orientation=Quaternion(x=x, y=y, z=z, w=w),
         )
         self.write_proto(
-            topic, t_ns, PoseInFrame(timestamp=_timestamp(self.epoch_ns + t_ns), frame_id=frame_id, pose=pose)
+            topic,
+            t_ns,
+            PoseInFrame(timestamp=_timestamp(self.epoch_ns + t_ns), frame_id=frame_id, pose=pose),
         )
 
     def write_trajectory(
