@@ -32,6 +32,5 @@ model:
   confidence_level: 0.9
 
 session:
-  source: sim
   output_dir: runs
   run_name: default

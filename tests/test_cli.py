@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 import yaml
 
 from travmap.cli import main
@@ -80,3 +81,76 @@ def test_simulate_command_writes_a_log(tmp_path, capsys):
 def test_simulate_into_a_missing_folder_fails_clearly(tmp_path):
     out = run_cli("simulate", "/dev/null", "--out", str(tmp_path / "no" / "m.mcap"))
     assert out.returncode == 2 and "does not exist" in out.stderr and "Traceback" not in out.stderr
+
+
+def _check(tmp_path, capsys, text: str) -> tuple[int, str]:
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    code = main(["config", "check", str(path)])
+    return code, capsys.readouterr().err
+
+
+def test_config_check_suggests_the_key_a_typo_meant(tmp_path, capsys):
+    code, err = _check(tmp_path, capsys, "map:\n  resolutoin_m: 0.01\n")
+    assert code == 2 and "map.resolutoin_m: unknown key" in err
+    assert "did you mean 'resolution_m'?" in err
+    code, err = _check(tmp_path, capsys, "trakcer: {}\n")
+    assert code == 2 and "did you mean 'tracker'?" in err
+
+
+def test_config_check_refuses_a_key_given_twice(tmp_path, capsys):
+    code, err = _check(tmp_path, capsys, "map:\n  resolution_m: 0.005\n  resolution_m: 0.01\n")
+    assert (
+        code == 2 and "c.yaml:3:3" in err and "'resolution_m' given twice (first at line 2)" in err
+    )
+
+
+def test_config_check_refuses_files_that_do_not_exist(tmp_path, capsys):
+    code, err = _check(tmp_path, capsys, "model:\n  path: no/such/model.skops\n")
+    assert code == 2 and "model.path: no/such/model.skops: model file not found" in err
+    code, err = _check(tmp_path, capsys, "sim:\n  wall:\n    file: nowall.npz\n")
+    assert code == 2 and "sim.wall.file: nowall.npz: wall file not found" in err
+    code, _ = _check(tmp_path, capsys, "model:\n  path: data/models/default.skops\n")
+    assert code == 0  # the shipped model, found in the source tree
+
+
+def test_removed_keys_are_refused_or_dropped_with_a_warning(tmp_path, capsys):
+    code, err = _check(tmp_path, capsys, "session:\n  source: log\n  log_path: x.mcap\n")
+    assert code == 2 and "session.source was removed" in err and "travmap replay" in err
+    with pytest.warns(FutureWarning, match="session.source was removed"):
+        code, _ = _check(tmp_path, capsys, "session:\n  source: sim\n")  # an older log's config
+    assert code == 0
+
+
+def test_wrong_file_types_get_a_message_not_numpys_pickle_advice(tmp_path, capsys):
+    from travmap.errors import TravmapError
+    from travmap.traversability import load_grid
+
+    text = tmp_path / "grid.npz"
+    text.write_text("hello\n")
+    tif = tmp_path / "grid.tif"
+    tif.write_bytes(b"II*\x00" + bytes(100))
+    for path, kind in ((text, "a text file"), (tif, "a TIFF")):
+        with pytest.raises(TravmapError, match=f"not a grid file .*; it is {kind}") as info:
+            load_grid(path)
+        assert "pickle" not in str(info.value)
+        assert main(["serve", str(path)]) == 2
+        assert "pickle" not in capsys.readouterr().err
+
+
+def test_run_out_and_name_are_one_or_the_other(tmp_path, capsys):
+    code = main(["run", "configs/default.yaml", "--out", str(tmp_path), "--name", "x"])
+    assert code == 2 and "--out and --name" in capsys.readouterr().err
+
+
+def test_quiet_means_the_same_in_every_command():
+    from typer.main import get_command
+
+    from travmap.cli import QUIET_HELP, app
+
+    helps = {
+        name: next(p.help for p in cmd.params if p.name == "quiet")
+        for name, cmd in get_command(app).commands.items()
+        if any(p.name == "quiet" for p in cmd.params)
+    }
+    assert len(helps) >= 5 and set(helps.values()) == {QUIET_HELP}

@@ -29,7 +29,16 @@ app = typer.Typer(
 config_app = typer.Typer(help="Show, check and document configurations.", no_args_is_help=True)
 app.add_typer(config_app, name="config")
 
-console = Console()
+
+def _console() -> Console:
+    """Rich output; piped (not a terminal) it is never cut to 80 columns: tables keep their
+    natural width, so every number comes through in full."""
+    probe = Console()
+    return probe if probe.is_terminal else Console(width=10_000, soft_wrap=True)
+
+
+console = _console()
+QUIET_HELP = "No progress and no tables: print only the path written (for scripts)."
 ConfigArg = Annotated[
     Path | None,
     typer.Argument(help="YAML config file; omitted: the built-in defaults.", show_default=False),
@@ -57,9 +66,7 @@ def _root(
 @app.command("run")
 def run(
     config: Annotated[Path, typer.Argument(help="YAML config of the session.")],
-    quiet: Annotated[
-        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
-    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
     serve: Annotated[
         bool,
@@ -67,6 +74,14 @@ def run(
             "--serve", help="Serve the live grid to planners over HTTP while the run goes on."
         ),
     ] = False,
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output folder (default: session.output_dir/run_name)."),
+    ] = None,
+    name: Annotated[
+        str | None,
+        typer.Option("--name", "-n", help="Run name: the folder session.output_dir/NAME."),
+    ] = None,
 ) -> None:
     """Run a mapping session on the live simulator; outputs go to [bold]session.output_dir/run_name[/bold].
 
@@ -78,13 +93,14 @@ def run(
     """
     from travmap.session import run_session
 
+    if out is not None and name is not None:
+        raise TravmapError("--out and --name: give one (--name is a folder in session.output_dir)")
     cfg = load_config(config)
-    if cfg.session.source != "sim":
-        raise TravmapError(
-            f"{config}: session.source is {cfg.session.source!r}; `travmap run` drives the simulator, "
-            "use `travmap replay LOG.mcap` for a log"
-        )
-    out_dir = Path(cfg.session.output_dir) / cfg.session.run_name
+    out_dir = (
+        out
+        if out is not None
+        else Path(cfg.session.output_dir) / (name if name is not None else cfg.session.run_name)
+    )
     servers = []
 
     def start_server(session) -> None:
@@ -195,9 +211,7 @@ def replay(
         Path | None,
         typer.Option("--out", "-o", help="Output folder (default: output_dir/run_name-replay)."),
     ] = None,
-    quiet: Annotated[
-        bool, typer.Option("--quiet", "-q", help="Print only the output folder.")
-    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
     """Replay a recorded log through the same session pipeline as `travmap run`.
@@ -216,7 +230,7 @@ def replay(
         cfg = load_config(config)
     else:
         cfg = config_from_dict(
-            yaml.safe_load(reader.config_yaml()) or {}, f"{log} (recorded config)"
+            yaml.safe_load(reader.config_yaml()) or {}, f"{log} (recorded config)", recorded=True
         )
     out_dir = (
         out if out is not None else Path(cfg.session.output_dir) / f"{cfg.session.run_name}-replay"
@@ -256,7 +270,7 @@ def survey(
 def simulate(
     config: Annotated[Path, typer.Argument(help="YAML config of the mission.")],
     out: Annotated[Path, typer.Option("--out", "-o", help="The MCAP log to write.")],
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Simulate the configured mission in pybullet and record it to an MCAP log (opens in Foxglove).
@@ -393,7 +407,7 @@ def dataset(
     scheduler: Annotated[
         str | None, typer.Option(help="Address of an existing Dask scheduler (tcp://host:8786).")
     ] = None,
-    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Simulate the configured runs and write a training dataset (features on the PERCEIVED map,
@@ -446,9 +460,7 @@ def train(
         Path, typer.Option("--data", "-d", help="Dataset (Parquet) from `travmap dataset`.")
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="The model file (.skops) to write.")],
-    quiet: Annotated[
-        bool, typer.Option("--quiet", "-q", help="Print only the model path.")
-    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
     scheduler: Annotated[
         str | None,
@@ -536,8 +548,13 @@ def config_show(config: ConfigArg = None) -> None:
 
 @config_app.command("check")
 def config_check(config: Annotated[Path, typer.Argument(help="YAML config file.")]) -> None:
-    """Validate a config file; exit 0 when it is valid, 2 with every problem listed otherwise."""
-    load_config(config)
+    """Validate a config file and the files it names (model, wall); exit 0 when it is valid, 2
+    with every problem listed otherwise (unknown and duplicate keys, bad values, missing files)."""
+    from travmap.config import missing_files
+
+    problems = missing_files(load_config(config))
+    if problems:
+        raise TravmapError("\n".join(f"{config}: {p}" for p in problems))
     typer.echo(f"{config}: valid")
 
 
@@ -555,8 +572,16 @@ def config_reference() -> None:
     typer.echo(config_reference_markdown(), nl=False)
 
 
+def _warning_line(message, category, filename, lineno, line=None) -> str:
+    """A warning as the CLI prints it: one line, no source location."""
+    return f"travmap: warning: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``travmap`` script."""
+    import warnings
+
+    warnings.formatwarning = _warning_line
     command = typer.main.get_command(app)
     try:
         command.main(args=argv, prog_name="travmap", standalone_mode=True)

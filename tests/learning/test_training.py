@@ -47,6 +47,16 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     assert (figures / "fig5_regressors.png").stat().st_size > 10_000
     assert (figures / "fig6_svr_scaled.png").stat().st_size > 5_000
 
+    # piped (not a terminal), the table is printed whole: every cell, no ellipsis
+    from travmap.learning.training import metrics_table
+
+    assert main(["evaluate", str(model), "--data", str(data), "--figures", str(figures)]) == 0
+    printed = capsys.readouterr().out
+    assert "…" not in printed
+    lines = printed.splitlines()
+    for row in metrics_table(result["metrics"]):
+        assert any(all(cell in line for cell in row) for line in lines), row
+
 
 def test_train_on_a_dataset_without_a_test_split_fails_clearly(tiny_dataset, tmp_path, capsys):
     _, table, meta = tiny_dataset

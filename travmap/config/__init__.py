@@ -23,6 +23,7 @@ from travmap.config.loading import (
     config_json_schema,
     config_to_yaml,
     load_config,
+    missing_files,
 )
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
 from travmap.config.prediction import FeatureConfig, ModelConfig, TrackerConfig
@@ -59,4 +60,5 @@ __all__ = [
     "config_json_schema",
     "config_to_yaml",
     "load_config",
+    "missing_files",
 ]

@@ -18,6 +18,13 @@ from travmap.config.sim import SimConfig
 
 # Keys that moved: (old path, new path). An old key still works, with a warning naming the new one.
 MOVED_KEYS = ((("sim", "mission"), ("mission",)),)
+# Keys that did nothing and were removed, with the one value they ever had an effect with: that
+# value (as in the configs older logs record) is dropped with a warning; any other is refused.
+REMOVED_KEYS = {
+    ("session", "source"): ("sim", "a session runs the simulator; replay a log with "
+                            "`travmap replay LOG.mcap`"),
+    ("session", "log_path"): (None, "replay a log with `travmap replay LOG.mcap`"),
+}  # fmt: skip
 
 
 class Config(_Section):
@@ -59,4 +66,16 @@ class Config(_Section):
             )
             data = {**data, old[0]: {k: v for k, v in data[old[0]].items() if k != old[-1]}}
             data[new[0]] = parent[old[-1]]
+        for (section, key), (harmless, hint) in REMOVED_KEYS.items():
+            part = data.get(section)
+            if not isinstance(part, dict) or key not in part:
+                continue
+            if part[key] != harmless:
+                raise ValueError(f"{section}.{key} was removed: {hint}")
+            warnings.warn(
+                f"{section}.{key} was removed (it did nothing); delete it: {hint}",
+                FutureWarning,
+                stacklevel=2,
+            )
+            data = {**data, section: {k: v for k, v in part.items() if k != key}}
         return data

@@ -2,15 +2,43 @@
 
 from __future__ import annotations
 
+import difflib
+import typing
 import warnings
 from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from travmap.config.composed import Config
 from travmap.errors import ConfigError
+
+
+def _section_at(loc: tuple) -> type[BaseModel] | None:
+    """The config model that holds the key at ``loc[-1]`` (None when ``loc`` leaves the models)."""
+    model: type[BaseModel] = Config
+    for part in loc[:-1]:
+        field = model.model_fields.get(str(part))
+        if field is None:
+            return None
+        inner = [
+            t
+            for t in (field.annotation, *typing.get_args(field.annotation))
+            if isinstance(t, type) and issubclass(t, BaseModel)
+        ]
+        if not inner:
+            return None
+        model = inner[0]
+    return model
+
+
+def _did_you_mean(loc: tuple) -> str:
+    model = _section_at(loc)
+    if model is None or not loc:
+        return ""
+    close = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def _format_errors(source: str, exc: ValidationError) -> str:
@@ -18,8 +46,13 @@ def _format_errors(source: str, exc: ValidationError) -> str:
     for err in exc.errors(include_url=False):
         path = ".".join(str(p) for p in err["loc"]) or "(top level)"
         msg = err["msg"]
+        if err["type"] == "value_error" and not err["loc"]:  # a whole-config rule: its own text
+            lines.append(f"{source}: {err.get('ctx', {}).get('error', msg)}")
+            continue
         if err["type"] == "extra_forbidden":
-            msg = "unknown key (not in the schema; see `travmap config schema`)"
+            msg = "unknown key (not in the schema; see `travmap config schema`)" + _did_you_mean(
+                err["loc"]
+            )
         elif "input" in err and err["type"] not in ("missing",):
             shown = repr(err["input"])
             if len(shown) > 60:
@@ -29,8 +62,14 @@ def _format_errors(source: str, exc: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def config_from_dict(data: dict[str, Any], source: str = "<config>") -> Config:
-    """Validate a plain mapping into a :class:`Config`; errors name ``source`` and the key path."""
+def config_from_dict(
+    data: dict[str, Any], source: str = "<config>", recorded: bool = False
+) -> Config:
+    """Validate a plain mapping into a :class:`Config`; errors name ``source`` and the key path.
+
+    ``recorded``: the config of a log or dataset (nobody edits it), so a removed key at its one
+    harmless value is dropped without the "delete it" warning.
+    """
     if not isinstance(data, dict):
         raise ConfigError(
             f"{source}: the top level must be a mapping of sections, got {type(data).__name__}"
@@ -42,6 +81,8 @@ def config_from_dict(data: dict[str, Any], source: str = "<config>") -> Config:
     except ValidationError as exc:
         raise ConfigError(_format_errors(source, exc)) from None
     for notice in notices:  # a moved key: say so with the file's name, from the caller's line
+        if recorded and "was removed (it did nothing)" in str(notice.message):
+            continue
         warnings.warn(f"{source}: {notice.message}", notice.category, stacklevel=2)
     return config
 
@@ -62,7 +103,7 @@ def load_config(path: str | Path | None = None) -> Config:
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
@@ -71,6 +112,38 @@ def load_config(path: str | Path | None = None) -> Config:
     if data is None:
         data = {}
     return config_from_dict(data, str(path))
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (YAML keeps the last one
+    silently, so the first would be ignored)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None,
+                    None,
+                    f"key {key!r} given twice (first at line {seen[key].start_mark.line + 1})",
+                    key_node.start_mark,
+                )
+            seen[key] = key_node
+        return super().construct_mapping(node, deep=deep)
+
+
+def missing_files(config: Config) -> list[str]:
+    """The files a config names that do not exist, as ``key: path: problem`` lines."""
+    problems = []
+    from travmap.config.prediction import resolve_model_path
+
+    if not resolve_model_path(Path(config.model.path)).is_file():
+        problems.append(f"model.path: {config.model.path}: model file not found")
+    wall_file = config.sim.wall.file
+    if wall_file is not None and not Path(wall_file).is_file():
+        problems.append(f"sim.wall.file: {wall_file}: wall file not found")
+    return problems
 
 
 class _ConfigDumper(yaml.SafeDumper):

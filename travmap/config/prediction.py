@@ -136,3 +136,11 @@ class TrackerConfig(_Section):
                 f"stop_p_dropoff ({self.stop_p_dropoff}): a detour needs room to spare"
             )
         return self
+
+
+def resolve_model_path(path: Path) -> Path:
+    """A relative model path: the working directory first, then the travmap source tree."""
+    if path.is_absolute() or path.exists():
+        return path
+    in_tree = Path(__file__).resolve().parents[2] / path
+    return in_tree if in_tree.exists() else path

@@ -47,8 +47,6 @@ class MissionConfig(_Section):
 class SessionConfig(_Section):
     """A mapping session: where its data come from and where its outputs go."""
 
-    source: Literal["sim", "log"] = Field("sim", description="Live simulator or a recorded log.")
-    log_path: Path | None = Field(None, description="MCAP log to replay when source is 'log'.")
     output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
     run_name: str = Field(
         "default",

@@ -131,6 +131,13 @@ def load_npz(path: str | Path, kind: str, version: int, what: str):
     if not path.is_file():
         raise TravmapError(f"{path}: {what} not found")
     try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError as exc:
+        raise TravmapError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    if head != b"PK\x03\x04":  # an .npz is a zip archive; anything else is the wrong file
+        raise TravmapError(f"{path}: not a {what} (travmap's .npz){_looks_like(head)}")
+    try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(bytes(data["meta"]).decode())
             if meta.get("format") != kind:
@@ -144,6 +151,23 @@ def load_npz(path: str | Path, kind: str, version: int, what: str):
         raise
     except (OSError, ValueError, KeyError) as exc:
         raise TravmapError(f"{path}: cannot read {what} ({exc})") from None
+
+
+def _looks_like(head: bytes) -> str:
+    """What a file that is not an .npz seems to be, for the error message."""
+    kinds = {
+        b"II*\x00": "a TIFF",
+        b"MM\x00*": "a TIFF",
+        b"\x89MCA": "an MCAP log",
+        b"\x89PNG": "a PNG image",
+        b"PAR1": "a Parquet file",
+    }
+    for magic, kind in kinds.items():
+        if head.startswith(magic):
+            return f"; it is {kind}"
+    if head and all(32 <= b < 127 or b in (9, 10, 13) for b in head):
+        return "; it is a text file"
+    return ""
 
 
 def json_safe(value):

@@ -12,6 +12,7 @@ import numpy as np
 
 from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
+from travmap.config.prediction import resolve_model_path
 from travmap.errors import TravmapError
 from travmap.frames import Georeference
 from travmap.mapping.mapper import Mapper
@@ -19,14 +20,6 @@ from travmap.session.advice import AdvicePolicy
 from travmap.surface.masks import kernel_from_config
 from travmap.surface.matrix import FEATURE_COLUMNS
 from travmap.traversability import GridPublisher
-
-
-def resolve_model_path(path: Path) -> Path:
-    """A relative model path: the working directory first, then the travmap source tree."""
-    if path.is_absolute() or path.exists():
-        return path
-    in_tree = Path(__file__).resolve().parents[2] / path
-    return in_tree if in_tree.exists() else path
 
 
 def load_predictor(config):
