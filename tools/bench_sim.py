@@ -39,6 +39,9 @@ def timed(fn, n):  # fn is called right away, so late binding of loop variables 
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     print("Simulator benchmark, one core")
     print(f"{'what':<52}{'value':>12}  unit")
     for size in ((2.0, 3.0), (4.0, 4.0)):

@@ -47,6 +47,15 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     assert (figures / "fig5_regressors.png").stat().st_size > 10_000
     assert (figures / "fig6_svr_scaled.png").stat().st_size > 5_000
 
+    # every Fig. 5 panel shows the samples of its table row (n and MSE in its title equal the table's)
+    from travmap.learning.training import _figure_splits, _split
+
+    present = set(table["split"])
+    for name in ("linear_poly3", "tree", "svr", "deployed"):
+        for set_name in ("train", "test"):
+            _, _, y, _ = _split(table, _figure_splits(name, set_name, present))
+            assert len(y) == result["metrics"][name][set_name]["samples"], (name, set_name)
+
     # piped (not a terminal), the table is printed whole: every cell, no ellipsis
     from travmap.learning.training import metrics_table
 

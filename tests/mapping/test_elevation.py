@@ -210,7 +210,10 @@ def test_las_export_places_the_map_in_the_configured_crs_within_a_millimetre(tmp
     from travmap.frames import Georeference
 
     m = _geotiff_map(90.0)
-    las = laspy.read(m.export_las(tmp_path / "map.laz"))
+    path = m.export_las(tmp_path / "map.laz")
+    with laspy.open(path) as reader:
+        assert reader.header.are_points_compressed  # .laz: compressed (lazrs)
+    las = laspy.read(path)
     assert las.header.parse_crs() == CRS.from_user_input("EPSG:32632")
     assert len(las.points) == 2 and las.header.version.minor == 4
     georef = Georeference(m.crs, m.T_geo_map)

@@ -83,11 +83,11 @@ def write_map_las(
         setattr(las, name, np.concatenate([p[name] for p in parts]))
     try:
         fd, tmp = temporary_beside(path)
-        os.close(fd)
     except OSError as exc:
         raise TravmapError(f"{path}: cannot write point cloud ({exc.strerror or exc})") from None
     try:
-        las.write(tmp, do_compress=path.suffix.lower() == ".laz")
+        with os.fdopen(fd, "wb") as fh:  # a path ending in .tmp would not be compressed
+            las.write(fh, do_compress=path.suffix.lower() == ".laz")
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)

@@ -269,8 +269,19 @@ TABLE_HEADER = [
 ]
 
 
+def _figure_splits(name: str, set_name: str, present: set) -> tuple[str, ...]:
+    """The dataset splits a figure panel shows: the same as the metrics table's row."""
+    splits = TRAINED_ON.get(name, ("train",)) if set_name == "train" else ("test",)
+    return tuple(sp for sp in splits if sp in present)
+
+
 def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
-    """Fig. 5 (predicted dots over the sorted true curve, per regressor, train and test) and Fig. 6."""
+    """Fig. 5 (predicted dots over the sorted true curve, per regressor, train and test) and Fig. 6.
+
+    Each panel shows the samples of its row of the metrics table (the deployed model's "train"
+    includes the calibration split it learned from), so n and MSE in a title equal the table's.
+    The class thresholds of S_A are drawn as dotted lines.
+    """
     import io
 
     import matplotlib
@@ -283,13 +294,15 @@ def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     models = [m for m in ("linear_poly3", "tree", "svr", "deployed") if m in bundle]
+    present = set(table["split"])
     sets = [s for s in ("train", "test") if (table["split"] == s).any()]
     fig, axes = plt.subplots(
         len(models), len(sets), figsize=(5 * len(sets), 2.4 * len(models)), squeeze=False
     )
+    adhesion = config.adhesion
     for i, name in enumerate(models):
         for j, set_name in enumerate(sets):
-            _, X, y, _ = _split(table, (set_name,))
+            _, X, y, _ = _split(table, _figure_splits(name, set_name, present))
             ax = axes[i, j]
             order = np.argsort(y, kind="stable")
             if name == "deployed":
@@ -309,10 +322,17 @@ def write_figures(bundle: dict, table, config, out_dir: Path) -> list[Path]:
             mse = float(np.mean((pred - y) ** 2))
             ax.plot(np.arange(len(y)), y[order], color="0.5", lw=2, label="true S_A")
             ax.plot(np.arange(len(y)), pred[order], ".", ms=2, color="tab:blue", label="predicted")
+            for level, label in (
+                (adhesion.score_safe_max, "safe | risky"),
+                (adhesion.score_dropoff_above, "risky | drop-off"),
+            ):
+                ax.axhline(level, color="tab:red", lw=0.7, ls=":", label=label)
             ax.set_title(f"{name}, {set_name} (n={len(y)}, MSE {mse:.4f})", fontsize=9)
             ax.set_ylim(-0.05, 1.05)
             if j == 0:
                 ax.set_ylabel("S_A")
+            if i == 0 and j == 0 or name == "deployed" and j == 0:
+                ax.legend(fontsize=6, loc="upper left", ncols=2, framealpha=0.85)
     axes[-1, 0].set_xlabel("samples, sorted by true S_A")
     fig.tight_layout()
     buf = io.BytesIO()
