@@ -19,7 +19,23 @@ BIN = Path(sys.executable).parent
 
 
 def _blocks(language: str) -> list[str]:
-    return re.findall(rf"^```{language}\n(.*?)^```", README.read_text(), flags=re.M | re.S)
+    """The code blocks of a language, also those indented in a list item (dedented)."""
+    import textwrap
+
+    found = re.findall(rf"^( *)```{language}\n(.*?)^\1```", README.read_text(), flags=re.M | re.S)
+    return [textwrap.dedent(body) for _, body in found]
+
+
+def _check_ros2_record(words: list[str]) -> None:
+    """``ros2 bag record`` (ROS is not installed here): it records the ros2 section's topics."""
+    from travmap.config import Config
+
+    names = Config().ros2
+    assert words[:3] == ["ros2", "bag", "record"] and "mcap" in words
+    recorded = {w for w in words if w.startswith("/")}
+    defaults = {v for k, v in names.model_dump().items() if k.endswith("_topic")}
+    assert recorded - {"/tf_static"} <= defaults, recorded - defaults
+    assert {names.depth_topic, names.depth_info_topic, names.odometry_topic} <= recorded
 
 
 def _help(command: list[str]) -> str:
@@ -37,13 +53,16 @@ def _help(command: list[str]) -> str:
 
 def _check_command(words: list[str], makefile: str) -> None:
     """A command exists and takes every --option shown."""
+    if words[0] == "ros2":
+        _check_ros2_record(words)
+        return
     if words[0] == "make":
         for target in words[1:]:
             assert re.search(rf"^{re.escape(target)}:", makefile, flags=re.M), f"make {target}"
         return
     subcommand = [w for w in words[1:] if not w.startswith("-") and w.isidentifier()][:2]
     helps = _help([words[0], *subcommand[:1]])
-    if len(subcommand) > 1 and re.search(rf"^\s+{subcommand[1]}\b", helps, flags=re.M):
+    if len(subcommand) > 1 and re.search(rf"^[\s│]+{subcommand[1]}\b", helps, flags=re.M):
         helps = _help([words[0], *subcommand])  # a command group (travmap config check)
     for option in (w.split("=")[0] for w in words if w.startswith("--")):
         assert option in helps, f"{' '.join(words)}: {option} is not in its --help"
@@ -112,7 +131,7 @@ def test_every_shell_command_exists_with_its_options():
             if line:
                 _check_command(shlex.split(line), makefile)
                 commands += 1
-    assert commands >= 6
+    assert commands >= 7
 
 
 def test_every_command_in_the_tables_exists_with_its_options():

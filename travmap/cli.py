@@ -199,14 +199,28 @@ def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> No
 @app.command("replay")
 def replay(
     log: Annotated[
-        Path, typer.Argument(help="MCAP log of a run (`travmap run`, `travmap simulate`).")
+        Path,
+        typer.Argument(
+            help="MCAP log of a run (`travmap run`, `travmap simulate`) or a ROS 2 bag (MCAP)."
+        ),
     ],
     config: Annotated[
         Path | None,
         typer.Option(
-            "--config", "-c", help="YAML config (default: the config recorded in the log)."
+            "--config",
+            "-c",
+            help="YAML config (default: the config recorded in a travmap log; the built-in "
+            "defaults for a ROS 2 bag, which records none).",
         ),
     ] = None,
+    source: Annotated[
+        str,
+        typer.Option(
+            "--source",
+            help="auto (from the file's schemas), travmap (a travmap log) or ros2 (a ROS 2 bag, "
+            "topics from the ros2 section).",
+        ),
+    ] = "auto",
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="Output folder (default: output_dir/run_name-replay)."),
@@ -217,14 +231,33 @@ def replay(
     """Replay a recorded log through the same session pipeline as `travmap run`.
 
     With the run's own config the map and grid files come out bit-identical. A truncated log
-    (a run that was killed) replays up to its last complete message.
+    (a run that was killed) replays up to its last complete message. A ROS 2 bag (e.g. `ros2 bag
+    record -s mcap` of a RealSense) replays through the ROS 2 source: depth + CameraInfo or a
+    rectified stereo pair, odometry, IMU, fixes; it has no ground truth.
     """
     import yaml
 
     from travmap.config import config_from_dict
     from travmap.io.mcap_log import LogReader
     from travmap.session import replay_session
+    from travmap.sources_ros2 import is_ros2_bag
 
+    if source not in ("auto", "travmap", "ros2"):
+        raise TravmapError(f"--source: auto, travmap or ros2, got {source!r}")
+    if not log.is_file():
+        raise TravmapError(f"{log}: log file not found")
+    if source == "auto":
+        source = "ros2" if is_ros2_bag(log) else "travmap"
+    if source == "ros2":
+        cfg = load_config(config)
+        out_dir = out if out is not None else Path(cfg.session.output_dir) / f"{log.stem}-replay"
+        with _progress("replaying", quiet or as_json) as progress:
+            task = progress.add_task("replayed s", total=None)
+            report = replay_session(
+                cfg, log, out_dir, lambda t: progress.update(task, completed=t), source="ros2"
+            )
+        _print_report(report, out_dir, quiet, as_json)
+        return
     reader = LogReader(log)
     if config is not None:
         cfg = load_config(config)
@@ -241,6 +274,44 @@ def replay(
             cfg, log, out_dir, on_frame_done=lambda t: progress.update(task, completed=t)
         )
     _print_report(report, out_dir, quiet, as_json)
+
+
+export_app = typer.Typer(help="Export a run to other tools' formats.", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("ros2")
+def export_ros2_cmd(
+    run_dir: Annotated[Path, typer.Argument(help="A run folder of `travmap run`.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="The ROS 2 bag (MCAP) to write.")],
+    config: Annotated[
+        Path | None,
+        typer.Option("--config", "-c", help="YAML config (default: the run's config.yaml)."),
+    ] = None,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="Print the topic counts as JSON.")
+    ] = False,
+) -> None:
+    """Write a run as a ROS 2 bag (MCAP, ros2msg schemas; no ROS install needed): the raw inputs
+    under the ros2 section's topics (replayable with `travmap replay --source ros2`), /tf, the
+    smoothed pose with covariance, advisories and tracker state (travmap_msgs), the grid and map
+    as grid_map_msgs/GridMap, the map as PointCloud2, the planned and driven paths."""
+    from travmap.session.ros2_export import export_ros2
+
+    if out.parent and not out.parent.exists():
+        raise TravmapError(f"{out}: the folder {out.parent} does not exist")
+    counts = export_ros2(run_dir, out, None if config is None else load_config(config))
+    if _printed_for_scripts({"out": str(out), "messages": counts}, str(out), quiet, as_json):
+        return
+    from rich.table import Table
+
+    table = Table(title=f"ROS 2 bag -> {out}")
+    table.add_column("topic")
+    table.add_column("messages", justify="right")
+    for topic, n in sorted(counts.items()):
+        table.add_row(topic, str(n))
+    console.print(table)
 
 
 @app.command("survey")

@@ -188,12 +188,22 @@ def test_a_full_disk_while_logging_stops_with_a_message_and_a_readable_log(tmp_p
     path = tmp_path / "full.mcap"
     writer = LogWriter(path, {"config_yaml": "{}"}, chunk_bytes=2000)
     for i in range(50):
-        writer.write_json("/odometry", i * 10**8, {"x_m": 0.0, "y_m": i * 0.01, "yaw_rad": 0.0})
+        writer.write_json(
+            "/odometry",
+            i * 10**8,
+            {"x_m": 0.0, "y_m": i * 0.01, "yaw_rad": 0.0, "distance_m": 0.0},
+            "travmap.Odometry",
+        )
     writer._file.flush()
     writer._writer._Writer__stream = _FullDisk(writer._file, 0)  # the disk is full from here on
     with pytest.raises(TravmapError, match="full.mcap: cannot write the log .*No space left"):
         for i in range(50, 5000):
-            writer.write_json("/odometry", i * 10**8, {"x_m": 0.0, "y_m": i * 0.01, "yaw_rad": 0.0})
+            writer.write_json(
+                "/odometry",
+                i * 10**8,
+                {"x_m": 0.0, "y_m": i * 0.01, "yaw_rad": 0.0, "distance_m": 0.0},
+                "travmap.Odometry",
+            )
         writer.close()
     with pytest.warns(UserWarning, match="truncated"):
         messages = list(LogReader(path).messages())

@@ -43,7 +43,7 @@ def test_a_run_killed_with_sigkill_leaves_a_log_that_replays(tmp_path, capsys, m
     assert not finals & {p.name for p in run_dir.iterdir()}
 
     out = tmp_path / "replayed"
-    assert main(["replay", str(log), "--out", str(out), "--json"]) == 0
+    assert main(["replay", str(log), "--out", str(out), "--json"]) == 0, capsys.readouterr().err
     report = json.loads(capsys.readouterr().out)
     assert report["mission"]["log_truncated"] is True
     assert report["frames"] > 5

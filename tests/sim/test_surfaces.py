@@ -108,7 +108,7 @@ def test_bad_wall_files_and_specs_are_named(tmp_path):
         wall_from_config(WallConfig(file=tmp_path / "missing.npz"))
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip file")
-    with pytest.raises(TravmapError, match="bad.npz: cannot read wall file"):
+    with pytest.raises(TravmapError, match="bad.npz: not a wall file"):
         Wall.load(bad)
     with pytest.raises(ValueError, match="roughness_class"):
         generate_wall(spec(cls="C9"))

@@ -12,6 +12,7 @@ from travmap.config.dataset import DatasetConfig
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
 from travmap.config.prediction import FeatureConfig, ModelConfig, TrackerConfig
 from travmap.config.robot import AdhesionParams, RobotGeometry
+from travmap.config.ros2 import Ros2Config
 from travmap.config.sensing import CameraConfig
 from travmap.config.session import MissionConfig, ServerConfig, SessionConfig
 from travmap.config.sim import SimConfig
@@ -43,6 +44,7 @@ class Config(_Section):
     sim: SimConfig = SimConfig()
     session: SessionConfig = SessionConfig()
     server: ServerConfig = ServerConfig()
+    ros2: Ros2Config = Ros2Config()
     dataset: DatasetConfig = DatasetConfig()
 
     @model_validator(mode="before")

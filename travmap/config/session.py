@@ -47,6 +47,11 @@ class MissionConfig(_Section):
 class SessionConfig(_Section):
     """A mapping session: where its data come from and where its outputs go."""
 
+    ros2_bag: bool = Field(
+        False,
+        description="Also write the run as a ROS 2 bag, live (runs/NAME/mission.ros2.mcap; "
+        "topics of the ros2 section; see `travmap export ros2`).",
+    )
     output_dir: Path = Field(Path("runs"), description="Directory the run folder is created in.")
     run_name: str = Field(
         "default",

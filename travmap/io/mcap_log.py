@@ -91,6 +91,9 @@ class LogWriter:
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._closed = False
+        # Called with (topic, t_ns, data) for every message written: a JSON dict or a protobuf
+        # (a ROS 2 bag written live beside the log hangs here).
+        self.tee = None
 
     def _channel(
         self, topic: str, schema_name: str, encoding: str, schema_data: bytes, schema_encoding: str
@@ -111,7 +114,10 @@ class LogWriter:
             raise ValueError(f"{topic}: unknown message schema {schema_name!r}")
         schema = json.dumps(json_schema(schema_name)).encode()
         channel = self._channel(topic, schema_name, "json", schema, "jsonschema")
-        self._add(topic, channel, t_ns, json.dumps(json_safe(data), allow_nan=False).encode())
+        safe = json_safe(data)
+        self._add(topic, channel, t_ns, json.dumps(safe, allow_nan=False).encode())
+        if self.tee is not None:
+            self.tee(topic, t_ns, safe)
 
     def write_proto(self, topic: str, t_ns: int, message) -> None:
         """A protobuf message (a Foxglove schema)."""
@@ -124,6 +130,8 @@ class LogWriter:
             data = b""
         channel = self._channel(topic, name, "protobuf", data, "protobuf")
         self._add(topic, channel, t_ns, message.SerializeToString())
+        if self.tee is not None:
+            self.tee(topic, t_ns, message)
 
     def _add(self, topic: str, channel: int, t_ns: int, data: bytes) -> None:
         try:

@@ -1,0 +1,11 @@
+# The robot's adhesion sensors (input to travmap's tracker).
+# Chamber pressures are the vacuum below ambient (Pa); wheel loads and the downforce F_z
+# in N; (x_f_m, y_f_m) the point of F_z in the body frame (m); s_a the measured S_A (eq. 1).
+
+std_msgs/Header header
+float64[] u_chamber_pa
+float64[] wheel_loads_n
+float64 fz_n
+float64 x_f_m
+float64 y_f_m
+float64 s_a

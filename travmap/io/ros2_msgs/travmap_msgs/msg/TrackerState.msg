@@ -1,0 +1,26 @@
+# The adhesion tracker after an adhesion measurement. S_A is the adhesion score of
+# Schmidt & Berns (eq. 1): 0 = full margin, 1 = drop-off. NaN where a value is unknown.
+
+std_msgs/Header header
+
+# filtered S_A under the seal and its standard deviation
+float64 s_a
+float64 sigma
+
+# class probabilities: safe (S_A <= 0.25), risky, drop-off (S_A > 0.99)
+float64 p_safe
+float64 p_risky
+float64 p_dropoff
+
+# the measurement, the map's prior and its prediction at the pose
+float64 measured_s_a
+float64 prior_s_a
+float64 predicted_s_a
+
+# the advisory in force and why
+string advisory
+string reason
+
+# the smoothed position, map frame M (m)
+float64 x_m
+float64 y_m
