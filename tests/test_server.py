@@ -41,8 +41,13 @@ def test_batch_points_in_map_and_global_frames(client):
 
 def test_footprint_and_path(client):
     c, _ = client
-    near_dropoff = c.post("/v1/footprint", json={"x_m": 0.2025 - 0.07, "y_m": 0.2525}).json()
-    assert near_dropoff["traversable"] is False and near_dropoff["worst_class"] == 2
+    # a cell is the robot centred there: the footprint is that cell, whatever the heading
+    on_dropoff = c.post("/v1/footprint", json={"x_m": 0.2025, "y_m": 0.2525, "yaw_rad": 1.0})
+    assert on_dropoff.json()["traversable"] is False and on_dropoff.json()["worst_class"] == 2
+    beside = c.post("/v1/footprint", json={"x_m": 0.2025 - 0.07, "y_m": 0.2525}).json()
+    point = c.get("/v1/point", params={"x_m": 0.2025 - 0.07, "y_m": 0.2525}).json()
+    assert beside["traversable"] is point["traversable"] is True  # its ring is in its prediction
+    assert beside["max_s_a"] == point["s_a"] and beside["cells"] == 1
     clear = c.post("/v1/footprint", json={"x_m": 0.0, "y_m": 0.25}).json()
     assert clear["traversable"] is True and clear["known"] is True
     path = c.post("/v1/path", json={"polyline": [[0.0, 0.2525], [0.25, 0.2525]]}).json()

@@ -80,8 +80,10 @@ class GridClient:
         body = {"points": np.asarray(points_geo, dtype=float).tolist(), "frame": "global"}
         return self._check(self._http.post("/v1/points", json=body)).json()
 
-    def footprint(self, x_m: float, y_m: float) -> dict:
-        return self._check(self._http.post("/v1/footprint", json={"x_m": x_m, "y_m": y_m})).json()
+    def footprint(self, x_m: float, y_m: float, yaw_rad: float = 0.0) -> dict:
+        """The robot centred at (x, y) with a heading: its cell (see the server's /docs)."""
+        body = {"x_m": x_m, "y_m": y_m, "yaw_rad": yaw_rad}
+        return self._check(self._http.post("/v1/footprint", json=body)).json()
 
     def path(self, polyline_m) -> dict:
         body = {"polyline": np.asarray(polyline_m, dtype=float).tolist()}

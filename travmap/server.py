@@ -7,7 +7,8 @@ Endpoints under /v1/ (JSON; OpenAPI docs at /docs and /openapi.json):
 - ``POST /v1/points``: a batch, in the map frame (x, y) or the global CRS (E, N, H);
 - ``POST /v1/points/binary``: a batch as little-endian float32 (x, y) pairs; the answer is
   one packed record per point, :data:`BINARY_ANSWER` (for millions of points per second);
-- ``POST /v1/footprint``: the worst case over the seal ring at a robot position;
+- ``POST /v1/footprint``: the robot centred at (x, y) with a heading: its cell (a cell already
+  integrates the seal ring; the circular seal makes the heading irrelevant);
 - ``POST /v1/path``: a polyline, sampled at the grid resolution;
 - ``GET /v1/region?x_min_m=&y_min_m=&x_max_m=&y_max_m=``: a window of the layers;
 - ``GET /v1/grid.tif``: the grid as a GeoTIFF.
@@ -48,7 +49,7 @@ from travmap.server_schema import (
     RegionAnswer,
     documented,
 )
-from travmap.traversability import BINARY_ANSWER, GridPublisher, ring_offsets
+from travmap.traversability import BINARY_ANSWER, GridPublisher
 
 
 def _json(values) -> list:
@@ -67,6 +68,9 @@ def _num(v: float):
     return None if v is None or not math.isfinite(v) else float(v)
 
 
+CENTRE = np.zeros((1, 2))  # the footprint query's one offset: the robot's centre
+
+
 def validation_detail(exc: RequestValidationError) -> str:
     """FastAPI's list of validation errors as the one error shape's text: field first."""
     parts = []
@@ -80,11 +84,6 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
     """The FastAPI app over a publisher; ``config`` is a full :class:`travmap.config.Config`."""
     server = config.server
     token = os.environ.get(server.token_env) or None
-    ring = ring_offsets(
-        config.robot.outer_seal_inner_radius_m,
-        config.robot.outer_seal_outer_radius_m,
-        publisher.snapshot().resolution_m,
-    )
     from fastapi_offline import FastAPIOffline
 
     app = FastAPIOffline(
@@ -319,7 +318,12 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         g = publisher.snapshot()
         if not (math.isfinite(body.x_m) and math.isfinite(body.y_m)):
             raise HTTPException(status_code=422, detail="x_m, y_m: must be finite")
-        f = g.footprint(body.x_m, body.y_m, ring)
+        if not math.isfinite(body.yaw_rad):
+            raise HTTPException(status_code=422, detail="yaw_rad: must be finite")
+        # A cell is the robot centred there: its prediction integrates the whole seal ring, so
+        # the robot's footprint at (x, y) is that one cell (the seal is circular, the wheels
+        # inside it: the heading changes nothing).
+        f = g.footprint(body.x_m, body.y_m, CENTRE)
         return {
             "version": g.version,
             "max_s_a": _num(f.max_s_a),

@@ -48,8 +48,13 @@ class PointsRequest(_Request):
 
 
 class FootprintRequest(_Request):
+    """The robot centred at (x_m, y_m) with heading yaw_rad (rad from M x). Its footprint is the
+    cell there: a cell's prediction already integrates the whole seal ring (the robot centred
+    on it), and the seal is circular with the wheels inside it, so the heading changes nothing."""
+
     x_m: float = Field(..., description="Robot centre x in the map frame (m).")
     y_m: float = Field(..., description="Robot centre y in the map frame (m).")
+    yaw_rad: float = Field(0.0, description="Heading (rad); no effect for the circular seal.")
 
 
 class PathRequest(_Request):
@@ -110,7 +115,7 @@ class FootprintAnswer(BaseModel):
     max_s_a: Value
     max_p_dropoff: Value
     worst_class: int = Field(..., description=CLASS_CODES)
-    known: bool = Field(..., description="Every cell of the seal ring is known.")
+    known: bool = Field(..., description="The robot's cell is known.")
     traversable: bool
     cells: int
 

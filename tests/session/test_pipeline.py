@@ -59,6 +59,30 @@ def _check_session_channels(log_path, frames: int) -> None:
     assert "/mission/advisory" not in topics_seen
 
 
+def _check_the_grid_covers_the_known_wall(run_dir) -> None:
+    """No seams: the final grid knows exactly the cells whose ring coverage on the final map
+    meets features.min_coverage (a cell = the robot centred there)."""
+    from travmap.mapping.elevation import ElevationMap
+    from travmap.surface.masks import kernel_from_config
+    from travmap.surface.matrix import feature_columns_at
+    from travmap.traversability import load_grid
+
+    config = load_config(run_dir / "config.yaml")
+    grid = load_grid(run_dir / "grid.npz")
+    m = ElevationMap.load(run_dir / "map.npz")
+    stride = config.features.stride_cells
+    cells = np.argwhere(np.ones(grid.shape, dtype=bool))
+    kernel = kernel_from_config(config.features, config.robot, m.resolution_m)
+    columns = feature_columns_at(m.elevation, m.resolution_m, kernel,
+                                 cells * stride + stride // 2, config.features)  # fmt: skip
+    covered = (columns["coverage"] >= config.features.min_coverage).reshape(grid.shape)
+    covered &= np.isfinite(columns["Sq"]).reshape(grid.shape)
+    known = grid.layers["known"]
+    assert covered.sum() > 1000
+    np.testing.assert_array_equal(known, covered)
+    assert known.any(axis=0).sum() == covered.any(axis=0).sum()  # no unknown column inside
+
+
 def _config_file(tmp_path, data, name="c.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
@@ -92,6 +116,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
     assert report["predicted_vs_actual"]["samples"] > 0
     assert report["mission"]["message_counts"]["/travmap/tracker"] > 0
     _check_session_channels(run_dir / "mission.mcap", report["frames"])
+    _check_the_grid_covers_the_known_wall(run_dir)
 
     assert (
         main(

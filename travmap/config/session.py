@@ -68,6 +68,18 @@ class SessionConfig(_Section):
     predict_ahead_m: PositiveFloat = Field(
         1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
     )
+    whole_wall: bool = Field(
+        True,
+        description="Predict every mapped cell, not only the corridor: each frame, the cells "
+        "whose seal ring reaches map cells that changed (the corridor first, then the nearest "
+        "up to wall_cells_per_frame); the rest at the end of the session.",
+    )
+    wall_cells_per_frame: int = Field(
+        1500,
+        ge=0,
+        description="Most cells beyond the corridor predicted per frame (the frame step's "
+        "budget); the others wait, nearest the robot first.",
+    )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."
     )

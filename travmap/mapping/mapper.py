@@ -87,6 +87,7 @@ class Mapper:
         self._refuse_t = m.refuse_translation_m
         self._refuse_r = math.radians(m.refuse_rotation_deg)
         self._refuse_max = m.refuse_max_frames
+        self._changed: tuple[int, int, int, int] | None = None  # see take_changed_window
         self._max_speed = m.odometry_max_speed_m_s
         self._max_turn_rate = math.radians(m.odometry_max_turn_rate_deg_s)
         self._odometry_offset = np.eye(4)  # re-basing after rejected odometry jumps
@@ -214,6 +215,8 @@ class Mapper:
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
         stats = self._fuse(frame.depth_m, frame.K, self.camera.T_body_cam, T, cov, frame.time_s)
         self.stats.last_fuse = stats
+        if not stats.ignored:
+            self._note_change(*stats.window)
         if stats.ignored:  # nothing of it in the map: keep it out of the history and the ICP too
             self._ignore_frame(stats.ignored, warn=False)  # the map warned already
             return stats
@@ -308,6 +311,7 @@ class Mapper:
         c1 = max(f.window[3] for f in affected)
         m = self.map
         m.clear_window(r0, r1, c0, c1)
+        self._note_change(r0, r1, c0, c1)
         overlapping = [
             f
             for f in self.history
@@ -334,6 +338,19 @@ class Mapper:
             if kf.fused_pose is not None:
                 kf.fused_pose = self.smoother.estimate[kf.key].copy()
         self.stats.refusions += 1
+
+    def _note_change(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        if r1 <= r0 or c1 <= c0:
+            return
+        w = self._changed
+        self._changed = (r0, r1, c0, c1) if w is None else (
+            min(w[0], r0), max(w[1], r1), min(w[2], c0), max(w[3], c1))  # fmt: skip
+
+    def take_changed_window(self) -> tuple[int, int, int, int] | None:
+        """Map cells rows [r0, r1) x cols [c0, c1) that fusions and re-fusions changed since the
+        last call (None: nothing changed); the next call starts afresh."""
+        window, self._changed = self._changed, None
+        return window
 
     # --------------------------------------------------------------- outputs
 

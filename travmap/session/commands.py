@@ -75,13 +75,18 @@ def run_session(
                 wall=wall,
                 on_writer=None if live_bag is None else live_bag.attach,
             )
+        result = {
+            "source": "sim",
+            **summary.as_dict(),
+            "session_wall_time_s": time.perf_counter() - t0,
+        }
+        report = write_outputs(session, out_dir, result, truth_wall=wall)
         if live_bag is not None:
             live_bag.finish(session, summary.sim_time_s)
     finally:
         if live_bag is not None:
             live_bag.close()
-    result = {"source": "sim", **summary.as_dict(), "session_wall_time_s": time.perf_counter() - t0}
-    return write_outputs(session, out_dir, result, truth_wall=wall)
+    return report
 
 
 class _LiveRos2Bag:

@@ -64,6 +64,40 @@ class PredictionLayers:
         self.arrays["p_dropoff"][r, c] = prediction.p_dropoff
 
 
+class WallBacklog:
+    """Grid cells [row, col] whose seal ring reaches map cells that changed since the cell was
+    last predicted: the whole-wall prediction's to-do list (the features of a cell depend only
+    on the map under its ring)."""
+
+    def __init__(self, shape: tuple[int, int], stride: int, ring_radius_map_cells: int):
+        self.dirty = np.zeros(shape, dtype=bool)
+        self.stride, self.reach = stride, ring_radius_map_cells
+
+    def mark(self, window: tuple[int, int, int, int]) -> None:
+        """Map cells rows [r0, r1) x cols [c0, c1) changed: every grid cell whose ring reaches
+        them is to be predicted again."""
+        r0, r1, c0, c1 = window
+        s, reach = self.stride, self.reach
+        ny, nx = self.dirty.shape
+        # grid cell g is centred on map cell g s + s // 2; its ring spans +- reach map cells
+        g_r0 = max((r0 - reach - s // 2 + s - 1) // s, 0)
+        g_r1 = min((r1 - 1 + reach - s // 2) // s + 1, ny)
+        g_c0 = max((c0 - reach - s // 2 + s - 1) // s, 0)
+        g_c1 = min((c1 - 1 + reach - s // 2) // s + 1, nx)
+        if g_r1 > g_r0 and g_c1 > g_c0:
+            self.dirty[g_r0:g_r1, g_c0:g_c1] = True
+
+    def take(self, near_cell: np.ndarray | None, budget: int | None) -> np.ndarray:
+        """Up to ``budget`` dirty cells (all with None), nearest ``near_cell`` first; they are
+        no longer dirty."""
+        cells = np.argwhere(self.dirty)
+        if budget is not None and len(cells) > budget:
+            d2 = ((cells - near_cell) ** 2).sum(axis=1)
+            cells = cells[np.argsort(d2, kind="stable")[:budget]]
+        self.dirty[cells[:, 0], cells[:, 1]] = False
+        return cells
+
+
 class Session:
     """The pipeline of one config; feed it with :meth:`on_message` and :meth:`on_frame`."""
 
@@ -85,6 +119,11 @@ class Session:
         self.grid_shape = (ny // self.stride, nx // self.stride)
         self.grid_origin_m = tuple(m.origin_m)
         self.layers = PredictionLayers(self.grid_shape)
+        self.backlog = (
+            WallBacklog(self.grid_shape, self.stride, max(self.kernel.shape) // 2)
+            if config.session.whole_wall
+            else None
+        )
         self._feature_threads = config.features.threads or cpu_cores()
         self.stats = SessionStats()
         self.record = SessionRecord()
@@ -123,7 +162,7 @@ class Session:
             return
         self.channels.pose(frame.time_s, *current)
         pose = self.estimated_pose()
-        self.predict_cells(self.corridor_cells(pose))
+        self.predict_cells(self.cells_to_predict(pose))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory())
@@ -183,6 +222,35 @@ class Session:
             (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
         )
         return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
+
+    def cells_to_predict(self, pose: np.ndarray) -> np.ndarray:
+        """The corridor ahead, and (``session.whole_wall``) up to ``session.wall_cells_per_frame``
+        of the other cells whose ring saw the map change, nearest the robot first."""
+        cells = self.corridor_cells(pose)
+        if self.backlog is None:
+            return cells
+        take_changed = getattr(self.mapper, "take_changed_window", None)
+        changed = take_changed() if take_changed is not None else None
+        if changed is not None:
+            self.backlog.mark(changed)
+        self.backlog.dirty[cells[:, 0], cells[:, 1]] = False  # predicted now
+        here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
+        extra = self.backlog.take(here, self.config.session.wall_cells_per_frame)
+        return np.concatenate([cells, extra]) if len(extra) else cells
+
+    def finish_prediction(self, time_s: float) -> TraversabilityGrid:
+        """Predict every cell still in the backlog (the end of a session: the final grid covers
+        the whole known wall) and publish the grid."""
+        if self.backlog is not None:
+            take_changed = getattr(self.mapper, "take_changed_window", None)
+            changed = take_changed() if take_changed is not None else None
+            if changed is not None:
+                self.backlog.mark(changed)
+            cells = self.backlog.take(None, None)
+            chunk = max(self.config.session.wall_cells_per_frame, 1)
+            for i in range(0, len(cells), chunk):
+                self.predict_cells(cells[i : i + chunk])
+        return self.publish_grid(time_s)
 
     def predict_cells(self, cells: np.ndarray) -> None:
         """Ring features on the current map at the cells' centres, then S_A, interval, P(drop-off)."""

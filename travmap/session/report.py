@@ -25,7 +25,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     m = session.mapper.map
-    grid = session.publisher.snapshot()
+    grid = session.finish_prediction(session.publisher.snapshot().time_s)
     tiled = isinstance(m, TiledElevationMap)
     if tiled:  # a large wall: its tiles and an index, and a sparse tiled GeoTIFF
         written.append(m.save(out_dir / "map_tiles"))
