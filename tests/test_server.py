@@ -75,7 +75,8 @@ def test_region_and_geotiff(client):
     import rasterio
 
     with rasterio.open(io.BytesIO(tif.content)) as src:
-        assert src.count == 6 and src.descriptions[0] == "s_a"
+        assert src.count == 8 and src.descriptions[0] == "s_a"
+        assert src.descriptions[-2:] == ("cost", "predicted_at_s")
 
 
 def test_errors_name_the_bad_field(client):

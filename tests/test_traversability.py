@@ -146,3 +146,27 @@ def test_snapshots_are_atomic_under_concurrent_readers():
         t.join()
     assert publisher.snapshot().version == 200
     assert not mixed
+
+
+def test_the_cost_layer_is_its_documented_function_and_unknown_where_not_traversable(tmp_path):
+    from travmap.traversability import cell_cost, load_grid, save_grid
+
+    s_a = np.array([[0.1, 0.5, 1.0], [np.nan, 0.2, 0.2]])
+    hi = s_a + 0.1
+    p = np.array([[0.0, 0.02, 0.9], [0.0, 0.2, 0.01]])
+    stamps = np.array([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
+    g = TraversabilityGrid.from_layers(0.1, (0.0, 0.0), s_a, s_a, hi, p, p_dropoff_max=0.05,
+                                       predicted_at_s=stamps)  # fmt: skip
+    cost = g.layers["cost"]
+    assert cost[0, 0] == pytest.approx(1 + 4 * 0.2 + 10 * 0.0 / 0.05)
+    assert cost[0, 1] == pytest.approx(1 + 4 * 0.6 + 10 * 0.02 / 0.05)
+    np.testing.assert_array_equal(np.isnan(cost), ~g.traversable)  # drop-off, unknown, p > max
+    assert float(np.nanmin(cell_cost(np.zeros(1), np.zeros(1), 0.05))) == 1.0
+    assert float(cell_cost(np.ones(1), np.full(1, 0.05), 0.05)[0]) == pytest.approx(15.0)
+    np.testing.assert_array_equal(g.layers["predicted_at_s"][0], [1.0, 2.0, 3.0])
+    assert np.isnan(g.layers["predicted_at_s"][1, 0])  # unknown: never predicted
+    back = load_grid(save_grid(g, tmp_path / "g.npz"))
+    np.testing.assert_array_equal(back.layers["predicted_at_s"], g.layers["predicted_at_s"])
+    np.testing.assert_array_equal(back.layers["cost"], g.layers["cost"])
+    answers = g.query_points(np.array([[0.05, 0.05], [0.25, 0.05], [9.0, 9.0]]))
+    assert answers.cost[0] == pytest.approx(cost[0, 0]) and np.isnan(answers.cost[1:]).all()

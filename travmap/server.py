@@ -219,6 +219,7 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             "cls": ans.cls.tolist(),
             "known": ans.known.tolist(),
             "traversable": ans.traversable.tolist(),
+            "cost": _json(ans.cost),
         }
 
     @app.get(
@@ -249,6 +250,7 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
                 "cls": int(layers["cls"][row, col]),
                 "known": bool(layers["known"][row, col]),
                 "traversable": bool(g.traversable[row, col]),
+                "cost": _num(float(layers["cost"][row, col])),
             }
         else:
             body = {
@@ -260,6 +262,7 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
                 "cls": int(AdhesionClass.UNKNOWN),
                 "known": False,
                 "traversable": False,
+                "cost": None,
             }
         return Response(json.dumps(body), media_type="application/json")
 

@@ -26,7 +26,10 @@ prediction already integrates the whole seal ring, so the grid is the configurat
 **Layers.** `s_a`: the predicted adhesion score S_A (0 = full margin, 1 = drop-off, eq. 1 of
 the paper); `s_a_lo`, `s_a_hi`: its calibrated interval (the model's confidence level);
 `p_dropoff`: the probability that S_A exceeds the drop-off threshold; `cls`: the class code
-({CLASS_CODES}; safe: S_A <= 0.25, drop-off: S_A > 0.99); `known`: the cell was predicted.
+({CLASS_CODES}; safe: S_A <= 0.25, drop-off: S_A > 0.99); `known`: the cell was predicted;
+`cost`: the cost per metre for a planner, 1 + 4 s_a_hi + 10 p_dropoff / p_dropoff_max (1 to
+15; null where not traversable); `predicted_at_s`: when the cell was last predicted (session
+time, s).
 
 **Frames and units.** Map frame M (x, y in m); `frame: global` takes (E, N, H) in the grid's
 CRS through `T_geo_map`.
@@ -97,6 +100,7 @@ class PointAnswer(BaseModel):
     cls: int = Field(..., description=CLASS_CODES)
     known: bool
     traversable: bool
+    cost: Value = Field(..., description="Cost per metre; null where not traversable.")
 
 
 class PointsAnswer(BaseModel):
@@ -108,6 +112,7 @@ class PointsAnswer(BaseModel):
     cls: list[int] = Field(..., description=CLASS_CODES)
     known: list[bool]
     traversable: list[bool]
+    cost: list[Value]
 
 
 class FootprintAnswer(BaseModel):
@@ -145,6 +150,8 @@ class RegionAnswer(BaseModel):
     cls: list[list[int]]
     known: list[list[bool]]
     traversable: list[list[bool]]
+    cost: list[list[Value]] = Field(..., description="Per metre; null: not traversable.")
+    predicted_at_s: list[list[Value]] = Field(..., description="Session time (s); null: never.")
 
 
 ERRORS = {

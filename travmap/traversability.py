@@ -6,10 +6,14 @@ Layers (all [row, col] = [iy, ix]; cell (iy, ix) centred at origin + ((ix + 0.5)
 - ``s_a``, ``s_a_lo``, ``s_a_hi``: predicted adhesion score and its interval;
 - ``p_dropoff``: probability of a drop-off;
 - ``cls``: :class:`travmap.adhesion.score.AdhesionClass` (int8; UNKNOWN where unknown);
-- ``known``: bool; an unknown cell is NEVER traversable.
+- ``known``: bool; an unknown cell is NEVER traversable;
+- ``cost``: the planner's cost per metre of a traversable cell, :func:`cell_cost` (NaN where not
+  traversable);
+- ``predicted_at_s``: session time the cell was last predicted (s; NaN where unknown).
 
-A cell is *traversable* when it is known, not classed drop-off, and its
-p_dropoff is at most the grid's ``p_dropoff_max``. Queries return numpy arrays
+A cell is the robot CENTRED there (its ring features integrate the whole seal), so the grid is
+the configuration space of the robot's centre. A cell is *traversable* when it is known, not
+classed drop-off, and its p_dropoff is at most the grid's ``p_dropoff_max``. Queries return numpy arrays
 and never raise for points outside the grid: those are unknown. A
 :class:`GridPublisher` swaps whole snapshots, so a reader never sees a mix of two.
 """
@@ -25,7 +29,22 @@ import numpy as np
 from travmap.adhesion.score import AdhesionClass
 from travmap.frames import cells_of
 
-LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "cls", "known")
+LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "cls", "known", "cost", "predicted_at_s")
+COST_S_A_HI_WEIGHT = 4.0
+COST_P_DROPOFF_WEIGHT = 10.0
+
+
+def cell_cost(s_a_hi: np.ndarray, p_dropoff: np.ndarray, p_dropoff_max: float) -> np.ndarray:
+    """The cost per metre of a traversable cell: 1 + 4 s_a_hi + 10 p_dropoff / p_dropoff_max.
+
+    1 is a perfect cell; the upper interval bound of S_A (so uncertainty costs like risk) adds
+    up to 4, a drop-off probability at the traversability limit 10. Range [1, 15].
+    """
+    return (
+        1.0
+        + COST_S_A_HI_WEIGHT * np.clip(s_a_hi, 0.0, 1.0)
+        + COST_P_DROPOFF_WEIGHT * np.clip(p_dropoff, 0.0, 1.0) / max(p_dropoff_max, 1e-9)
+    ).astype(np.float32)
 
 
 # The wire record of one point of the server's binary batch answer (little-endian, 20 bytes): the
@@ -55,6 +74,7 @@ class PointAnswers:
     cls: np.ndarray
     known: np.ndarray
     traversable: np.ndarray
+    cost: np.ndarray  # per metre, NaN where not traversable
 
 
 @dataclass(frozen=True)
@@ -116,8 +136,10 @@ class TraversabilityGrid:
         p_dropoff_max: float = 0.05,
         safe_max: float = 0.25,
         dropoff_above: float = 0.99,
+        predicted_at_s=None,
     ) -> TraversabilityGrid:
-        """A snapshot from layer arrays (copied, frozen); ``known`` defaults to finite s_a; cls is derived."""
+        """A snapshot from layer arrays (copied, frozen); ``known`` defaults to finite s_a; cls,
+        cost and traversable are derived; ``predicted_at_s`` (s) defaults to unknown (NaN)."""
         from travmap.adhesion.score import classify
 
         if not (resolution_m > 0 and math.isfinite(resolution_m)):
@@ -143,6 +165,20 @@ class TraversabilityGrid:
         traversable = (
             known & (cls_layer != AdhesionClass.DROP_OFF) & (arrays["p_dropoff"] <= p_dropoff_max)
         )
+        cost = cell_cost(arrays["s_a_hi"], arrays["p_dropoff"], p_dropoff_max)
+        cost[~traversable] = np.nan
+        arrays["cost"] = cost
+        stamp = (
+            np.full(shape, np.nan, dtype=np.float32)
+            if predicted_at_s is None
+            else np.array(predicted_at_s, dtype=np.float32)
+        )
+        if stamp.shape != shape:
+            raise ValueError(
+                f"predicted_at_s must have the shape of s_a {shape}, got {stamp.shape}"
+            )
+        stamp[~known] = np.nan
+        arrays["predicted_at_s"] = stamp
         for a in (*arrays.values(), traversable):
             a.setflags(write=False)
         return cls(
@@ -211,7 +247,7 @@ class TraversabilityGrid:
             raise ValueError(f"frame must be 'map' or 'global', got {frame!r}")
         rows, cols, inside = self.cells_of(points)
         out = {}
-        for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff"):
+        for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "cost"):
             out[name] = np.where(inside, self.layers[name][rows, cols], np.nan).astype(np.float32)
         known = inside & self.layers["known"][rows, cols]
         cls_values = np.where(inside, self.layers["cls"][rows, cols], AdhesionClass.UNKNOWN).astype(
@@ -305,7 +341,8 @@ def save_grid(grid: TraversabilityGrid, path):
         "p_dropoff_max": grid.p_dropoff_max,
         "T_geo_map": None if grid.T_geo_map is None else grid.T_geo_map.tolist(),
     }
-    arrays = {name: grid.layers[name] for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "known")}
+    names = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "known", "predicted_at_s")
+    arrays = {name: grid.layers[name] for name in names}
     return save_npz(path, GRID_FORMAT, GRID_FORMAT_VERSION, meta, arrays)
 
 
@@ -327,6 +364,7 @@ def load_grid(path) -> TraversabilityGrid:
         crs=meta["crs"],
         T_geo_map=None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
         p_dropoff_max=float(meta["p_dropoff_max"]),
+        predicted_at_s=data.get("predicted_at_s"),  # older grid files have none
     )
 
 

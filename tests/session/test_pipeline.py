@@ -176,6 +176,7 @@ def test_the_server_answers_from_a_live_session(repo_root):
     session.layers.write(
         np.column_stack([rows, cols]),
         AdhesionPrediction(*(np.full(n, v) for v in (0.3, 0.2, 0.4, 0.01)), None, None),
+        1.0,
     )
     session.publish_grid(1.0)
     second = client.get("/v1/meta").json()
@@ -239,6 +240,8 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     session = Session(config, parts=parts)
     session.on_frame(SimpleNamespace(time_s=1.0))
     assert seen and seen[0].shape[1] == len(FEATURE_COLUMNS)
+    stamps = session.publisher.snapshot().layers["predicted_at_s"]
+    assert np.nanmin(stamps) == np.nanmax(stamps) == 1.0  # the frame's time, where predicted
     np.testing.assert_allclose(seen[0][:, FEATURE_COLUMNS.index("Sq")], 0.0, atol=1e-12)
     np.testing.assert_allclose(seen[0][:, -1], 90.0)  # the wall's inclination, deg
     grid = session.publisher.snapshot()

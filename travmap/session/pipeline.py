@@ -34,7 +34,7 @@ from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
 
-PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff")
+PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "predicted_at_s")
 
 
 @dataclass
@@ -55,9 +55,10 @@ class PredictionLayers:
     def __init__(self, shape: tuple[int, int]):
         self.arrays = {name: np.full(shape, np.nan, dtype=np.float32) for name in PREDICTION_LAYERS}
 
-    def write(self, cells: np.ndarray, prediction) -> None:
-        """The prediction (s_a, lo, hi, p_dropoff per row) of cells (N, 2) [row, col]."""
+    def write(self, cells: np.ndarray, prediction, time_s: float) -> None:
+        """The prediction (s_a, lo, hi, p_dropoff per row) of cells (N, 2) [row, col] at time_s."""
         r, c = cells[:, 0], cells[:, 1]
+        self.arrays["predicted_at_s"][r, c] = time_s
         self.arrays["s_a"][r, c] = prediction.s_a
         self.arrays["s_a_lo"][r, c] = prediction.lo
         self.arrays["s_a_hi"][r, c] = prediction.hi
@@ -131,6 +132,7 @@ class Session:
         self._advisory = Advisory()
         self._pending_detour: Advisory | None = None
         self._truth: dict | None = None
+        self._time_s = 0.0  # of the latest frame: when its predictions were made
         from scipy.stats import norm
 
         self._z = float(norm.ppf(0.5 + config.model.confidence_level / 2))
@@ -153,6 +155,7 @@ class Session:
 
     def on_frame(self, frame) -> None:
         """A camera frame: the per-frame row of steps."""
+        self._time_s = float(frame.time_s)
         t0 = time.perf_counter()
         self.mapper.on_frame(frame)
         self.stats.add_time("mapping", time.perf_counter() - t0)
@@ -278,7 +281,7 @@ class Session:
         self.stats.add_time("features", t1 - t0)
         prediction = self.predictor.predict_full(X, self.config.model.predict_chunk_rows)
         self.stats.add_time("prediction", time.perf_counter() - t1)
-        self.layers.write(cells, prediction)
+        self.layers.write(cells, prediction, self._time_s)
         self.stats.predictions += 1
         self.stats.cells_predicted += len(cells)
 
@@ -298,6 +301,7 @@ class Session:
             p_dropoff_max=self.config.model.dropoff_probability,
             safe_max=a.score_safe_max,
             dropoff_above=a.score_dropoff_above,
+            predicted_at_s=layers["predicted_at_s"],
         )
         return self.publisher.publish(grid)
 
