@@ -42,3 +42,44 @@ def app_client(monkeypatch):
     )
     publisher = GridPublisher(make_grid())
     return TestClient(create_app(publisher, cfg)), publisher
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Serving:
+    """``travmap serve GRID`` in a subprocess on a free port (a context manager; ``url``)."""
+
+    def __init__(self, grid_path):
+        self.grid_path, self.port = grid_path, free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+
+    def __enter__(self):
+        import socket
+        import subprocess
+        import sys
+        import time
+
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "travmap.cli", "serve", str(self.grid_path), "--port",
+             str(self.port)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", self.port)) == 0:
+                    return self
+            time.sleep(0.2)
+        self.__exit__()
+        raise RuntimeError(f"travmap serve did not listen on {self.port}")
+
+    def __exit__(self, *exc) -> None:
+        self.process.terminate()
+        self.process.wait(timeout=30)

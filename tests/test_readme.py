@@ -3,13 +3,12 @@ command of its tables exists with the options it shows."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shlex
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -80,20 +79,12 @@ def test_every_python_block_runs(index, tmp_path):
 
     code = _blocks("python")[index]
     env = dict(os.environ)
-    server = None
-    if "TRAVMAP_URL" in code:  # the client block: a real `travmap serve` of a saved grid
-        grid = save_grid(make_grid(), tmp_path / "grid.npz")
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        server = subprocess.Popen(
-            [sys.executable, "-m", "travmap.cli", "serve", str(grid), "--port", str(port)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        env["TRAVMAP_URL"] = f"http://127.0.0.1:{port}"
-        _wait_for(port)
-    try:
+    with contextlib.ExitStack() as stack:
+        if "TRAVMAP_URL" in code:  # the client block: a real `travmap serve` of a saved grid
+            from server_app import Serving
+
+            grid = save_grid(make_grid(), tmp_path / "grid.npz")
+            env["TRAVMAP_URL"] = stack.enter_context(Serving(grid)).url
         script = tmp_path / "block.py"
         script.write_text(code)
         result = subprocess.run(
@@ -104,22 +95,8 @@ def test_every_python_block_runs(index, tmp_path):
             timeout=600,
             env=env,
         )
-    finally:
-        if server is not None:
-            server.terminate()
-            server.wait(timeout=30)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip()  # every block prints what it shows
-
-
-def _wait_for(port: int) -> None:
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.2)
-    pytest.fail(f"travmap serve did not listen on {port}")
 
 
 def test_every_shell_command_exists_with_its_options():

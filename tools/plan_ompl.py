@@ -63,7 +63,7 @@ def opposite_ends(traversable: np.ndarray, res: float, origin) -> tuple[np.ndarr
     return centre(low[len(low) // 2]), centre(high[len(high) // 2])
 
 
-def plan(traversable, res, origin, start, goal, time_s: float = 2.0, seed: int = 0) -> np.ndarray:
+def plan(traversable, res, origin, start, goal, time_s: float = 2.0, seed: int = 1) -> np.ndarray:
     """An RRTConnect path (N, 2) in the map frame from start to goal through traversable cells."""
     from ompl import base as ob
     from ompl import geometric as og
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--start", help="x,y in the map frame (m); default: the lowest cell")
     parser.add_argument("--goal", help="x,y in the map frame (m); default: the highest cell")
     parser.add_argument("--time", type=float, default=2.0, help="planning time (s)")
-    parser.add_argument("--seed", type=int, default=0, help="OMPL's random seed")
+    parser.add_argument("--seed", type=int, default=1, help="OMPL's random seed (>= 1)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
     args = parser.parse_args(argv)
 

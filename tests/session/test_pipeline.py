@@ -91,7 +91,8 @@ def _config_file(tmp_path, data, name="c.yaml"):
 
 @pytest.mark.slow
 def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
-    data = {**SHORT, "session": {"output_dir": str(tmp_path), "run_name": "r"}}
+    session = {"output_dir": str(tmp_path), "run_name": "r", "whole_wall": True}
+    data = {**SHORT, "session": session}
     cfg = _config_file(tmp_path, data)
     assert main(["run", str(cfg), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)

@@ -53,34 +53,13 @@ def test_no_path_through_a_closed_wall_is_said_plainly(plan_ompl):
 
 
 def test_over_a_real_server(plan_ompl, tmp_path, capsys):
-    import socket
-    import subprocess
-    import sys
-    import time
+    import json
+
+    from server_app import Serving
 
     from travmap.traversability import save_grid
 
-    path = save_grid(_grid(), tmp_path / "grid.npz")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = subprocess.Popen(
-        [sys.executable, "-m", "travmap.cli", "serve", str(path), "--port", str(port)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            time.sleep(0.2)
-        assert plan_ompl.main(["--server", f"http://127.0.0.1:{port}", "--json"]) == 0
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
-    import json
-
+    with Serving(save_grid(_grid(), tmp_path / "grid.npz")) as server:
+        assert plan_ompl.main(["--server", server.url, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["server_says_traversable"] and not result["crosses_unknown"]

@@ -69,10 +69,11 @@ class SessionConfig(_Section):
         1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
     )
     whole_wall: bool = Field(
-        True,
+        False,
         description="Predict every mapped cell, not only the corridor: each frame, the cells "
         "whose seal ring reaches map cells that changed (the corridor first, then the nearest "
-        "up to wall_cells_per_frame); the rest at the end of the session.",
+        "up to wall_cells_per_frame); the rest at the end of the session. Off by default for "
+        "now: it multiplies the features' time per frame (see #21).",
     )
     wall_cells_per_frame: int = Field(
         1500,

@@ -8,6 +8,7 @@ the ones older than STALE_TEMPORARY_S (no live writer holds one that long).
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import math
 import os
@@ -67,6 +68,28 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             pass
         raise TravmapError(f"{path}: cannot write ({exc.strerror or exc})") from None
     return path
+
+
+@contextlib.contextmanager
+def atomic_output(path: Path, what: str, errors: tuple[type[BaseException], ...] = ()):
+    """The name of a temporary beside ``path`` for a library to write (a GeoTIFF, a LAS file);
+    renamed onto ``path`` with the umask's mode when the block ends, removed when it fails.
+    OSError and ``errors`` become a TravmapError naming the file and ``what``."""
+    try:
+        fd, tmp = temporary_beside(path)
+    except OSError as exc:
+        raise TravmapError(f"{path}: cannot write {what} ({exc.strerror or exc})") from None
+    os.close(fd)
+    try:
+        yield tmp
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs are for others to read
+        os.replace(tmp, path)
+    except (OSError, *errors) as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise TravmapError(f"{path}: cannot write {what} ({exc})") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def make_output_dir(path: str | Path) -> Path:

@@ -16,8 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from travmap.errors import TravmapError
-from travmap.io.files import temporary_beside
+from travmap.io.files import atomic_output
 
 COORDINATE_SCALE_M = 1e-4
 EXTRA_DIMENSIONS = (("sigma_m", np.float32), ("count", np.float32), ("interpolated", np.uint8))
@@ -58,8 +57,6 @@ def write_map_las(
     windows: (row0, col0, layers) as for :func:`cell_points_map`. Without
     T_geo_map the points stay in the map frame M and the file has no CRS.
     """
-    import os
-
     import laspy
     from pyproj import CRS
 
@@ -81,23 +78,9 @@ def write_map_las(
     las.x, las.y, las.z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     for name, _ in EXTRA_DIMENSIONS:
         setattr(las, name, np.concatenate([p[name] for p in parts]))
-    try:
-        fd, tmp = temporary_beside(path)
-    except OSError as exc:
-        raise TravmapError(f"{path}: cannot write point cloud ({exc.strerror or exc})") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:  # a path ending in .tmp would not be compressed
+    with atomic_output(path, "point cloud", (laspy.errors.LaspyException,)) as tmp:
+        with open(tmp, "wb") as fh:  # a file object: a name ending in .tmp is never compressed
             las.write(fh, do_compress=path.suffix.lower() == ".laz")
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except (OSError, laspy.errors.LaspyException) as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise TravmapError(f"{path}: cannot write point cloud ({exc})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -25,8 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from travmap.errors import TravmapError
-from travmap.io.files import temporary_beside
+from travmap.io.files import atomic_output
 
 GDAL_CACHE_MB = 64  # GDAL's block cache while writing: the memory a windowed write may hold
 
@@ -69,7 +68,6 @@ def write_windowed_geotiff(
     ``block_cells`` (a multiple of 16) the raster is tiled in blocks of that size
     and sparse: blocks no window writes are not stored and read as nodata (NaN).
     """
-    import os
     import warnings
 
     import rasterio
@@ -96,12 +94,7 @@ def write_windowed_geotiff(
             bigtiff="IF_SAFER",
         )
     crs_wkt2 = _georeference(profile, shape, resolution_m, origin_m, crs, T_geo_map)
-    try:
-        fd, tmp = temporary_beside(path)
-    except OSError as exc:
-        raise TravmapError(f"{path}: cannot write GeoTIFF ({exc.strerror or exc})") from None
-    os.close(fd)
-    try:
+    with atomic_output(path, "GeoTIFF", (rasterio.errors.RasterioError,)) as tmp:
         with rasterio.Env(GDAL_CACHEMAX=GDAL_CACHE_MB):
             with warnings.catch_warnings():
                 if "transform" not in profile:  # no T_geo_map: a raster in pixel coordinates
@@ -120,16 +113,6 @@ def write_windowed_geotiff(
                     ),
                     row_order="row 0 is the map's top row (largest y)",
                 )
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a GeoTIFF is for others to read
-        os.replace(tmp, path)
-    except (OSError, rasterio.errors.RasterioError) as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise TravmapError(f"{path}: cannot write GeoTIFF ({exc})") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 
