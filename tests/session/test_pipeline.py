@@ -91,7 +91,10 @@ def _config_file(tmp_path, data, name="c.yaml"):
 
 @pytest.mark.slow
 def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
-    session = {"output_dir": str(tmp_path), "run_name": "r", "whole_wall": True}
+    # the whole wall, all of it predicted at the end (the per-frame budget: tests/session/
+    # test_backlog.py); the grid must then know every covered cell
+    session = {"output_dir": str(tmp_path), "run_name": "r", "whole_wall": True,
+               "wall_cells_per_frame": 0}  # fmt: skip
     data = {**SHORT, "session": session}
     cfg = _config_file(tmp_path, data)
     assert main(["run", str(cfg), "--json"]) == 0

@@ -24,7 +24,7 @@ RUN = {
         },  # fmt: skip
         "sensors": {"fix_rate_hz": 2.0},
     },
-    "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 0.7]], "speed_m_s": 0.1},
+    "mission": {"waypoints_m": [[0.0, 0.0], [0.0, 0.45]], "speed_m_s": 0.1},
     "session": {"run_name": "r", "ros2_bag": True},
 }
 
@@ -82,7 +82,7 @@ def test_every_message_decodes_with_the_expected_fields(run, bag):
     known = np.isfinite(np.load(run_dir / "map.npz")["elevation"]).sum()
     assert cloud.width == known and cloud.point_step == 16
     driven = by_topic["/travmap/path_driven"][-1].ros_msg.poses
-    assert driven[-1].pose.position.y > 0.5
+    assert driven[-1].pose.position.y > 0.3
     info = by_topic["/camera/camera/depth/camera_info"][0].ros_msg
     image = by_topic["/camera/camera/depth/image_rect_raw"][0].ros_msg
     assert (info.width, info.height) == (image.width, image.height)
@@ -105,7 +105,7 @@ def test_the_ros2_source_replays_the_bag_into_the_native_replays_map_and_advisor
     known = np.isfinite(native.elevation)
     np.testing.assert_array_equal(np.isfinite(again.elevation), known)
     rms = float(np.sqrt(np.mean((native.elevation[known] - again.elevation[known]) ** 2)))
-    assert known.sum() > 10_000 and rms < 1e-4
+    assert known.sum() > 5_000 and rms < 1e-4
     a = json.loads((root / "native" / "report.json").read_text())
     b = json.loads((root / "from_ros2" / "report.json").read_text())
     assert [e["kind"] for e in a["advisories"]] == [e["kind"] for e in b["advisories"]]

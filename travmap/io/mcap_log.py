@@ -31,7 +31,7 @@ import numpy as np
 
 from travmap.errors import TravmapError
 from travmap.io.files import json_safe
-from travmap.io.messages import MESSAGE_MODELS, json_schema
+from travmap.io.messages import MESSAGE_MODELS, json_schema_bytes
 
 LOG_FORMAT_VERSION = "1"
 METADATA_NAME = "travmap"
@@ -112,7 +112,7 @@ class LogWriter:
         """A JSON message of a :mod:`travmap.io.messages` model (by schema name); strict JSON."""
         if schema_name not in MESSAGE_MODELS:
             raise ValueError(f"{topic}: unknown message schema {schema_name!r}")
-        schema = json.dumps(json_schema(schema_name)).encode()
+        schema = json_schema_bytes(schema_name)  # generated once per name
         channel = self._channel(topic, schema_name, "json", schema, "jsonschema")
         safe = json_safe(data)
         self._add(topic, channel, t_ns, json.dumps(safe, allow_nan=False).encode())

@@ -9,6 +9,8 @@ the messages a mission writes; extra fields are refused (``extra="forbid"``).
 
 from __future__ import annotations
 
+import json
+from functools import cache
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -146,5 +148,11 @@ MESSAGE_MODELS: dict[str, type[_Message]] = {
 
 def json_schema(schema_name: str) -> dict[str, Any]:
     """The JSON schema of a message model by its schema name (``travmap.Odometry``, ...)."""
+    return json.loads(json_schema_bytes(schema_name))
+
+
+@cache
+def json_schema_bytes(schema_name: str) -> bytes:
+    """:func:`json_schema` encoded, as the log stores it (generated once per name)."""
     model = MESSAGE_MODELS[schema_name]
-    return {**model.model_json_schema(), "title": schema_name}
+    return json.dumps({**model.model_json_schema(), "title": schema_name}).encode()

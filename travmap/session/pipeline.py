@@ -35,6 +35,7 @@ from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
 
 PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "predicted_at_s")
+FLUSH_CHUNK_CELLS = 4096  # cells per prediction call when the backlog is emptied at the end
 
 
 @dataclass
@@ -250,7 +251,7 @@ class Session:
             if changed is not None:
                 self.backlog.mark(changed)
             cells = self.backlog.take(None, None)
-            chunk = max(self.config.session.wall_cells_per_frame, 1)
+            chunk = max(self.config.session.wall_cells_per_frame, FLUSH_CHUNK_CELLS)
             for i in range(0, len(cells), chunk):
                 self.predict_cells(cells[i : i + chunk])
         return self.publish_grid(time_s)

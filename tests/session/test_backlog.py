@@ -1,0 +1,44 @@
+"""The whole-wall prediction's backlog: which grid cells a map change dirties, and the order
+they are taken in."""
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from travmap.session.pipeline import WallBacklog
+
+
+def _reaches(grid_cell: int, stride: int, reach: int, lo: int, hi: int) -> bool:
+    """Does the ring of grid cell g (centred on map cell g stride + stride // 2, +- reach map
+    cells) touch map cells [lo, hi)?"""
+    centre = grid_cell * stride + stride // 2
+    return centre + reach >= lo and centre - reach <= hi - 1
+
+
+@given(
+    stride=st.integers(1, 5),
+    reach=st.integers(0, 12),
+    r0=st.integers(0, 60),
+    height=st.integers(1, 20),
+    c0=st.integers(0, 60),
+    width=st.integers(1, 20),
+)
+def test_a_change_dirties_exactly_the_cells_whose_ring_reaches_it(
+    stride, reach, r0, height, c0, width
+):
+    shape = (80 // stride, 90 // stride)
+    backlog = WallBacklog(shape, stride, reach)
+    backlog.mark((r0, r0 + height, c0, c0 + width))
+    rows = np.array([_reaches(g, stride, reach, r0, r0 + height) for g in range(shape[0])])
+    cols = np.array([_reaches(g, stride, reach, c0, c0 + width) for g in range(shape[1])])
+    np.testing.assert_array_equal(backlog.dirty, rows[:, None] & cols[None, :])
+
+
+def test_cells_are_taken_nearest_first_within_the_budget_and_then_are_clean():
+    backlog = WallBacklog((10, 10), 4, 0)
+    backlog.dirty[:, :] = True
+    taken = backlog.take(np.array([0, 0]), 3)
+    assert sorted(map(tuple, taken)) == [(0, 0), (0, 1), (1, 0)]
+    assert backlog.dirty.sum() == 97 and not backlog.dirty[0, 0]
+    rest = backlog.take(None, None)
+    assert len(rest) == 97 and not backlog.dirty.any()
