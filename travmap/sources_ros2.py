@@ -300,7 +300,7 @@ def replay_ros2(
     path = Path(path)
     if not path.is_file():
         raise TravmapError(f"{path}: ROS 2 bag not found")
-    check_bag(path, config.ros2)
+    present = check_bag(path, config.ros2)
     names, result = config.ros2, Ros2Replay()
     stream = _Ros2Stream(path, config, on_message, on_frame, result)
     handlers = {
@@ -318,7 +318,6 @@ def replay_ros2(
         names.fix_topic: stream.fix,
         names.adhesion_topic: stream.adhesion,
     }
-    present = _bag_topics(path)
     if names.depth_topic in present:  # a bag with both: depth wins, the pair is not read
         for topic in (names.left_topic, names.right_topic):
             handlers.pop(topic, None)

@@ -84,14 +84,13 @@ def test_the_left_cameras_calibration_has_no_baseline_and_the_right_ones_does(re
 def test_static_transforms_are_the_mount_and_the_georeference(recorded):
     from travmap.sources import _matrix_from_transform
 
-    reader = LogReader(path := recorded[0])
+    reader = LogReader(recorded[0])
     static = {m.data.child_frame_id: m.data for m in reader.messages({"/tf_static"})}
     assert static["camera"].parent_frame_id == "base_link"
     assert static["map"].parent_frame_id == "geo"
     np.testing.assert_allclose(
         _matrix_from_transform(static["map"]), CFG.georeference.transform, atol=1e-9
     )
-    assert path.exists()
 
 
 def test_stamps_are_of_the_configured_epoch_and_times_from_the_mission_start(recorded, tmp_path):

@@ -66,6 +66,11 @@ class PredictionLayers:
         self.arrays["p_dropoff"][r, c] = prediction.p_dropoff
 
 
+def _planar(T: np.ndarray) -> np.ndarray:
+    """(x, y, yaw) of a 4x4 body pose in the map frame."""
+    return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+
+
 class WallBacklog:
     """Grid cells [row, col] whose seal ring reaches map cells that changed since the cell was
     last predicted: the whole-wall prediction's to-do list (the features of a cell depend only
@@ -165,11 +170,11 @@ class Session:
         if current is None:
             return
         self.channels.pose(frame.time_s, *current)
-        pose = self.estimated_pose()
+        pose = _planar(current[0])
         self.predict_cells(self.cells_to_predict(pose))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
-        self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory())
+        self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
 
     def on_measurement(self, time_s: float, s_a_measured: float) -> None:
         """An on-board adhesion measurement: tracker predict, map prior, measurement, advisory."""
@@ -206,8 +211,7 @@ class Session:
         current = self.mapper.current_pose()
         if current is None:
             return None
-        T = current[0]
-        return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+        return _planar(current[0])
 
     def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
         """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the route, from the robot's
@@ -233,23 +237,23 @@ class Session:
         cells = self.corridor_cells(pose)
         if self.backlog is None:
             return cells
-        take_changed = getattr(self.mapper, "take_changed_window", None)
-        changed = take_changed() if take_changed is not None else None
-        if changed is not None:
-            self.backlog.mark(changed)
+        self._mark_changed()
         self.backlog.dirty[cells[:, 0], cells[:, 1]] = False  # predicted now
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
         extra = self.backlog.take(here, self.config.session.wall_cells_per_frame)
         return np.concatenate([cells, extra]) if len(extra) else cells
 
+    def _mark_changed(self) -> None:
+        """Put the cells whose ring reaches what the mapper changed since last time in the backlog."""
+        changed = self.mapper.take_changed_window()
+        if changed is not None:
+            self.backlog.mark(changed)
+
     def finish_prediction(self, time_s: float) -> TraversabilityGrid:
         """Predict every cell still in the backlog (the end of a session: the final grid covers
         the whole known wall) and publish the grid."""
         if self.backlog is not None:
-            take_changed = getattr(self.mapper, "take_changed_window", None)
-            changed = take_changed() if take_changed is not None else None
-            if changed is not None:
-                self.backlog.mark(changed)
+            self._mark_changed()
             cells = self.backlog.take(None, None)
             chunk = max(self.config.session.wall_cells_per_frame, FLUSH_CHUNK_CELLS)
             for i in range(0, len(cells), chunk):

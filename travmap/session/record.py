@@ -118,7 +118,8 @@ class SessionChannels:
         self.json(topics.POSE_COVARIANCE, time_s, {"covariance": covariance.ravel().tolist()})
 
     def snapshot(self, time_s: float, grid, elevation_map, trajectory=None) -> None:
-        """The grid's version every frame; the grid and the map (decimated) every snapshot_every_s."""
+        """The grid's version every frame; the grid, the map (decimated) and ``trajectory()`` (a
+        callable giving the (N, 3) smoothed poses, called only then) every snapshot_every_s."""
         if self.writer is None:
             return
         t_ns = int(round(time_s * 1e9))
@@ -130,8 +131,9 @@ class SessionChannels:
         if time_s - self._last_snapshot_s < self.snapshot_every_s:
             return
         self._last_snapshot_s = time_s
-        if trajectory is not None and len(trajectory):
-            self.writer.write_trajectory(topics.TRAJECTORY, t_ns, trajectory, topics.MAP_FRAME)
+        poses = trajectory() if trajectory is not None else None  # only when a snapshot is due
+        if poses is not None and len(poses):
+            self.writer.write_trajectory(topics.TRAJECTORY, t_ns, poses, topics.MAP_FRAME)
         self.writer.write_grid(
             topics.GRID,
             t_ns,
