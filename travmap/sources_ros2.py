@@ -279,6 +279,7 @@ class _Ros2Stream:
         self.emit(topics.ADHESION_MEASURED, t_s, {
             "u_chamber_pa": list(msg.u_chamber_pa), "wheel_loads_n": list(msg.wheel_loads_n),
             "fz_n": msg.fz_n, "x_f_m": msg.x_f_m, "y_f_m": msg.y_f_m, "s_a": msg.s_a,
+            "pump_flow_m3_s": getattr(msg, "pump_flow_m3_s", float("nan")),
         })  # fmt: skip
 
     def emit(self, topic, t_s, data) -> None:

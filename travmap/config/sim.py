@@ -56,6 +56,10 @@ class SensorNoiseConfig(_Section):
         20.0, description="Chamber pressure sensor noise (Pa)."
     )
     wheel_load_noise_n: NonNegativeFloat = Field(5.0, description="Wheel load cell noise (N).")
+    pump_flow_noise_ln: NonNegativeFloat = Field(
+        0.05,
+        description="Pump flow meter noise: standard deviation of ln(measured / true flow).",
+    )
 
 
 class SimConfig(_Section):

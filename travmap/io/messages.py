@@ -47,8 +47,10 @@ class GeoFix(_Message):
 
 class AdhesionMeasurement(_Message):
     """The robot's adhesion sensors: chamber pressures (Pa), wheel loads (N), the downforce F_z
-    (N) and its point (x_F, y_F) in B (m), and the measured S_A (eq. 1)."""
+    (N) and its point (x_F, y_F) in B (m), the measured S_A (eq. 1) and the pump flow, the
+    total leak the pumps draw (m^3/s; absent in older logs)."""
 
+    pump_flow_m3_s: Number = None
     u_chamber_pa: list[float]
     wheel_loads_n: list[float]
     fz_n: Number

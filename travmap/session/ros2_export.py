@@ -137,7 +137,7 @@ class Ros2Translator:
     def _adhesion(self, t_ns, data):
         msg = {"header": ros2.header(self.epoch_ns + t_ns, self.names.body_frame),
                **{k: [_nan(v) for v in data[k]] for k in ("u_chamber_pa", "wheel_loads_n")},
-               **{k: _nan(data.get(k)) for k in ("fz_n", "x_f_m", "y_f_m", "s_a")}}  # fmt: skip
+               **{k: _nan(data.get(k)) for k in ("fz_n", "x_f_m", "y_f_m", "s_a", "pump_flow_m3_s")}}  # fmt: skip
         self.write(self.names.adhesion_topic, "travmap_msgs/msg/AdhesionMeasurement", msg, t_ns)
 
     # ------------------------------------------------------------------ travmap's outputs

@@ -110,9 +110,11 @@ class AdhesionMeasurement:
     x_f_m: float
     y_f_m: float
     s_a: float
+    pump_flow_m3_s: float = float("nan")
 
     def as_dict(self) -> dict:
         return {
+            "pump_flow_m3_s": self.pump_flow_m3_s,
             "u_chamber_pa": self.u_chamber_pa.tolist(),
             "wheel_loads_n": self.wheel_loads_n.tolist(),
             "fz_n": self.fz_n,
@@ -125,7 +127,8 @@ class AdhesionMeasurement:
 def measure_adhesion(
     result: AdhesionResult, geometry, params, noise, rng: np.random.Generator
 ) -> AdhesionMeasurement:
-    """Pressure sensors and load cells -> measured F_z, (x_F, y_F), S_A (eq. 1)."""
+    """Pressure sensors, load cells and the pump's flow meter -> measured F_z, (x_F, y_F),
+    S_A (eq. 1) and the pump flow (the total leak, m^3/s)."""
     u = result.u_chamber[0] + rng.normal(0.0, noise.pressure_noise_pa, result.u_chamber.shape[1])
     loads = result.wheel_loads[0] + rng.normal(0.0, noise.wheel_load_noise_n, 3)
     fz = float(loads.sum())
@@ -139,7 +142,8 @@ def measure_adhesion(
         if fz > 0
         else 1.0
     )
-    return AdhesionMeasurement(u, loads, fz, float(x_f), float(y_f), s_a)
+    flow = float(result.total_leak[0]) * math.exp(rng.normal(0.0, noise.pump_flow_noise_ln))
+    return AdhesionMeasurement(u, loads, fz, float(x_f), float(y_f), s_a, flow)
 
 
 def noisy_depth(depth_m: np.ndarray, camera, rng: np.random.Generator, config) -> np.ndarray:

@@ -1,0 +1,163 @@
+"""The latent filter: Sq_sub recovered from what the seal measures, and the grid filter's algebra."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from travmap.adhesion.latent import (
+    LatentRoughnessFilter,
+    MapPhysics,
+    SealReading,
+    predict_with_latent,
+)
+from travmap.adhesion.physics import evaluate, prepare_wall
+from travmap.config import Config
+from travmap.sim.sensors import measure_adhesion
+from travmap.sim.surfaces import WallSpec, generate_wall
+
+CONFIG = Config()
+STEP_M = 0.05
+
+
+def _drive(family: str, roughness_class: str, seed: int):
+    """1 m of driving up a vertical wall without linear defects (the map physics has no ducts):
+    the filter fed with noisy readings of the truth through the sim's own sensor model, the
+    observation model on the true heights (a perfect map at the wall's resolution)."""
+    wall = generate_wall(
+        WallSpec(family, roughness_class, seed, (1.0, 2.4), (-0.5, -0.1), 0.001, defect_density=0.0)
+    )
+    truth = prepare_wall(wall, CONFIG.adhesion)
+    ys = np.arange(0.5, 1.5 + 1e-9, STEP_M)
+    poses = np.column_stack([np.zeros(len(ys)), ys, np.full(len(ys), math.pi / 2)])
+    result = evaluate(truth, poses, CONFIG.robot, CONFIG.adhesion)
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    window, known = physics.window(truth.surface_m, wall.resolution_m, wall.origin_m)
+    assert known == 1.0
+    latent = LatentRoughnessFilter()
+    rng = np.random.default_rng(seed)
+    noise = CONFIG.sim.sensors
+    for i in range(len(ys)):
+        if i:
+            latent.drive(STEP_M)
+        one = evaluate(truth, poses[i : i + 1], CONFIG.robot, CONFIG.adhesion)
+        reading = SealReading.from_measurement(
+            measure_adhesion(one, CONFIG.robot, CONFIG.adhesion, noise, rng).as_dict()
+        )
+        latent.update(reading, *physics.readings(window, poses[i], latent.nodes_m))
+    return wall, window, physics, latent, poses, result
+
+
+def _seal_equivalent(physics, window, pose, flow_m3_s: float) -> float:
+    """The uniform Sq_sub (m) whose physics leaks the true, noise-free flow at pose."""
+    nodes = np.geomspace(1e-5, 3e-3, 41)
+    ln_flow, _ = physics.readings(window, pose, nodes)
+    return float(np.exp(np.interp(math.log(flow_m3_s), ln_flow, np.log(nodes))))
+
+
+def _ring_values(wall, pose) -> np.ndarray:
+    ny, nx = wall.sq_sub_m.shape
+    y = wall.origin_m[1] + (np.arange(ny) + 0.5) * wall.resolution_m
+    x = wall.origin_m[0] + (np.arange(nx) + 0.5) * wall.resolution_m
+    r = np.hypot(x[None, :] - pose[0], y[:, None] - pose[1])
+    ring = (r > CONFIG.robot.outer_seal_inner_radius_m) & (
+        r < CONFIG.robot.outer_seal_outer_radius_m
+    )
+    return wall.sq_sub_m[ring].astype(float)
+
+
+@pytest.mark.parametrize("family", ["normed", "realistic"])
+@pytest.mark.parametrize("roughness_class", ["C0", "C1", "C2", "C3"])
+def test_the_filter_recovers_the_walls_sq_sub_within_two_sigma_after_a_metre(
+    family, roughness_class
+):
+    wall, window, physics, latent, poses, result = _drive(family, roughness_class, seed=5)
+    estimate = latent.estimate()
+    assert estimate.driven_m == pytest.approx(1.0)
+    assert estimate.updates == len(poses)
+    target = _seal_equivalent(physics, window, poses[-1], float(result.total_leak[-1]))
+    # The target is the wall's own Sq_sub under the seal: between the ring's geometric mean and
+    # its largest value (the leak weighs the widest gaps most, laminar flow ~ g^3).
+    ring = _ring_values(wall, poses[-1])
+    assert math.exp(np.log(ring).mean()) * 0.8 <= target <= ring.max() * 1.05
+    z = (math.log(target) - math.log(estimate.median_m)) / estimate.sigma_ln
+    assert abs(z) <= 2.0, (target, estimate)
+    assert estimate.lo_m <= target <= estimate.hi_m
+    # ... and the band is informative: narrower than a factor 1.5 either side.
+    assert estimate.sigma_ln < math.log(1.5) / 2
+
+
+def test_the_model_based_prediction_ahead_sees_a_drop_off_wall_from_its_latent():
+    """On a C3 wall that throws the robot off, the latent learnt over the first metre makes the
+    physics on the map ahead predict the drop-off; the prior alone is unsure of it."""
+    wall, window, physics, latent, poses, result = _drive("normed", "C3", seed=7)
+    ahead = poses[-1:] + np.array([[0.0, 0.3, 0.0]])
+    truth = evaluate(prepare_wall(wall, CONFIG.adhesion), ahead, CONFIG.robot, CONFIG.adhesion)
+    predicted = predict_with_latent(physics, window, ahead, latent)
+    prior = predict_with_latent(physics, window, ahead, LatentRoughnessFilter())
+    if truth.drop_off[0]:
+        assert predicted.p_dropoff[0] >= 0.8 > prior.p_dropoff[0]
+    else:
+        assert predicted.p_dropoff[0] <= 0.2
+        assert predicted.s_a_no_drop[0] == pytest.approx(truth.s_a[0], abs=0.1)
+    assert predicted.s_a_sd[0] < prior.s_a_sd[0]
+
+
+def test_a_pose_whose_seal_leaves_the_window_is_not_predicted():
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    window, known = physics.window(np.zeros((200, 200)), 0.005, (0.0, 0.0))
+    assert known == 1.0
+    predicted = predict_with_latent(
+        physics, window, np.array([[0.5, 0.5, 0.0], [0.05, 0.5, 0.0]]), LatentRoughnessFilter()
+    )
+    assert np.isfinite(predicted.s_a[0]) and np.isnan(predicted.s_a[1])
+    assert np.isnan(predicted.p_dropoff[1])
+
+
+def test_an_unknown_window_is_refused_by_name():
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    with pytest.raises(ValueError, match="heights_m"):
+        physics.window(np.full((10, 10), np.nan), 0.005, (0.0, 0.0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.0, 5.0), st.floats(1e-4, 2e-3))
+def test_driving_keeps_the_belief_a_distribution_and_only_widens_it(distance_m, median_m):
+    latent = LatentRoughnessFilter(prior_median_m=median_m, prior_sigma_ln=0.3)
+    before = latent.estimate()
+    latent.drive(distance_m)
+    after = latent.estimate()
+    assert latent.belief.sum() == pytest.approx(1.0)
+    assert np.all(latent.belief >= 0)
+    assert after.sigma_ln >= before.sigma_ln - 1e-9
+    assert after.driven_m == pytest.approx(distance_m)
+
+
+def test_a_reading_that_every_hypothesis_explains_alike_changes_nothing():
+    latent = LatentRoughnessFilter()
+    before = latent.belief.copy()
+    flat = np.full(len(latent.nodes_m), math.log(1e-3))
+    latent.update(SealReading(1e-3, 6000.0), flat, np.full(len(latent.nodes_m), 6000.0))
+    np.testing.assert_allclose(latent.belief, before, rtol=1e-12)
+
+
+def test_readings_at_one_node_pull_the_posterior_onto_it():
+    latent = LatentRoughnessFilter()
+    nodes = latent.nodes_m
+    ln_flow = 3.0 * np.log(nodes / nodes[0]) - 9.0  # leak ~ gap^3
+    for _ in range(5):
+        latent.update(
+            SealReading(math.exp(ln_flow[4]), 6000.0), ln_flow, np.full(len(nodes), 6000.0)
+        )
+    assert latent.estimate().median_m == pytest.approx(nodes[4], rel=0.05)
+
+
+def test_a_measurement_without_a_pump_flow_is_no_reading():
+    assert SealReading.from_measurement({"u_chamber_pa": [1.0] * 7, "s_a": 0.3}) is None
+    assert SealReading.from_measurement({"u_chamber_pa": [1.0] * 7, "pump_flow_m3_s": None}) is None
+    reading = SealReading.from_measurement(
+        {"u_chamber_pa": [2.0] * 6 + [9.0], "pump_flow_m3_s": 0.01}
+    )
+    assert reading == SealReading(0.01, 2.0)

@@ -1,0 +1,304 @@
+"""What the robot feels, inverted: an online estimate of the wall's latent sub-grid roughness.
+
+No height map resolves the roughness finer than its cells (specs/adhesion_model.md 5.13): the
+seal's gap holds a term c_r Sq_sub exp(-q / q_0) that only the seal itself measures, as the
+air it leaks and, once the pump saturates, the underpressure its chambers lose. This module
+turns those measurements into a posterior over Sq_sub and carries it to the cells ahead.
+
+- :class:`MapPhysics`: the physics of :mod:`travmap.adhesion.physics` on a PERCEIVED height
+  window (the session's map, not the truth) with a uniform Sq_sub hypothesis. What it calls
+  Sq_sub is therefore the *seal-equivalent* latent of that map: the uniform sub-cell
+  roughness that makes the physics on these heights leak what the seal leaks. On a map at the
+  wall's own resolution that is the true Sq_sub (leak-weighted over the seal ring); on a
+  coarser map it also holds the roughness between the map's cells, which is what a prediction
+  made on the same map needs.
+- :class:`LatentRoughnessFilter`: a grid Bayes filter (filterpy.discrete_bayes) over
+  ln Sq_sub. Driving diffuses it (the latent wanders along the wall, ``drift_sigma_ln_per_sqrt_m``);
+  each measurement multiplies in the likelihood of the measured pump flow (log-normal) and mean
+  outer-chamber underpressure (normal) under each hypothesis.
+- :func:`predict_with_latent`: the model-based predictor of cells ahead: the physics on the
+  perceived map at those poses, with the posterior propagated through it at equal-mass
+  quadrature nodes; P(drop-off), the S_A mean and S_A given no drop-off.
+
+Frames and units: poses (x_m, y_m, yaw_rad) in the map frame M; height windows [row, col] =
+[iy, ix] with cell (iy, ix) centred at origin + ((ix + 0.5) res, (iy + 0.5) res); SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.discrete_bayes import normalize
+from filterpy.discrete_bayes import predict as bayes_predict
+
+from travmap.adhesion.physics import PreparedWall, conformed_envelope, evaluate, seal_on_wall
+
+
+@dataclass(frozen=True)
+class SealReading:
+    """The seal's measurement that carries the latent: pump flow (m^3/s) and the mean
+    underpressure of the outer chambers (Pa)."""
+
+    pump_flow_m3_s: float
+    u_outer_mean_pa: float
+
+    @classmethod
+    def from_measurement(cls, data: dict) -> SealReading | None:
+        """From an adhesion-measurement message (a dict); None when it lacks the pump flow."""
+        flow = data.get("pump_flow_m3_s")
+        u = data.get("u_chamber_pa")
+        if flow is None or not u or not math.isfinite(float(flow)):
+            return None
+        outer = np.asarray(u[:-1], dtype=float)
+        return cls(float(flow), float(np.mean(outer)))
+
+
+@dataclass(frozen=True)
+class LatentEstimate:
+    """The posterior over Sq_sub: its median (m), sigma of ln Sq_sub, the 95 % interval (m),
+    how many measurements and metres of driving are behind it."""
+
+    median_m: float
+    sigma_ln: float
+    lo_m: float
+    hi_m: float
+    updates: int
+    driven_m: float
+
+    def as_dict(self) -> dict:
+        return {
+            "sq_sub_median_m": self.median_m,
+            "sq_sub_sigma_ln": self.sigma_ln,
+            "sq_sub_lo_m": self.lo_m,
+            "sq_sub_hi_m": self.hi_m,
+            "latent_updates": self.updates,
+            "latent_driven_m": self.driven_m,
+        }
+
+
+class MapPhysics:
+    """The adhesion physics on a perceived height window, at uniform Sq_sub hypotheses.
+
+    geometry, params: :class:`travmap.config.RobotGeometry`, :class:`AdhesionParams`;
+    inclination_rad and downhill_map as in :func:`travmap.adhesion.physics.evaluate`.
+    """
+
+    def __init__(self, geometry, params, inclination_rad: float, downhill_map=(0.0, -1.0)):
+        self.geometry, self.params = geometry, params
+        self.inclination_rad = float(inclination_rad)
+        self.downhill_map = tuple(float(v) for v in downhill_map)
+
+    def window(
+        self, heights_m: np.ndarray, resolution_m: float, origin_m
+    ) -> tuple[PreparedWall, float]:
+        """A prepared window (heights [row, col], unknown cells NaN) and its known fraction;
+        its Sq_sub channel is scratch (see :meth:`at`).
+
+        Unknown cells take the window's median height: the physics needs a surface there, and
+        the caller decides from the known fraction whether the answer means anything.
+        """
+        h = np.asarray(heights_m, dtype=np.float64)
+        known = np.isfinite(h)
+        fraction = float(known.mean()) if h.size else 0.0
+        if not known.any():
+            raise ValueError("heights_m: the window has no known cell")
+        h = np.where(known, h, float(np.median(h[known])))
+        envelope = conformed_envelope(h, resolution_m, self.params.bridging_radius_m)
+        ny, nx = h.shape
+        prepared = PreparedWall(
+            surface_m=h,
+            envelope_m=envelope,
+            sq_sub_m=np.zeros_like(h),
+            resolution_m=float(resolution_m),
+            origin_m=(float(origin_m[0]), float(origin_m[1])),
+            size_m=(nx * float(resolution_m), ny * float(resolution_m)),
+            defect_vertices=np.zeros((0, 2)),
+            defect_line_id=np.zeros(0, dtype=np.int64),
+            defect_width_m=np.zeros(0),
+            defect_depth_m=np.zeros(0),
+            fields32=np.ascontiguousarray(
+                np.stack([envelope, h, np.zeros_like(h)], axis=-1), dtype=np.float32
+            ),
+        )
+        return prepared, fraction
+
+    def fits(self, prepared: PreparedWall, poses: np.ndarray) -> np.ndarray:
+        """True where the seal at pose (N, 3) lies inside the window."""
+        return seal_on_wall(
+            np.asarray(poses)[:, :2],
+            prepared.origin_m,
+            prepared.size_m,
+            prepared.resolution_m,
+            self.geometry.outer_seal_outer_radius_m,
+        )
+
+    def at(self, prepared: PreparedWall, poses: np.ndarray, sq_sub_m: float):
+        """The physics at poses (N, 3) with a uniform Sq_sub (m): an AdhesionResult.
+
+        The window's Sq_sub channel is the hypothesis of the latest call (it is overwritten in
+        place: a window is a scratch surface of :meth:`window`, not a wall of the simulator).
+        """
+        prepared.fields32[..., 2] = sq_sub_m
+        return evaluate(
+            prepared,
+            poses,
+            self.geometry,
+            self.params,
+            self.inclination_rad,
+            self.downhill_map,
+        )
+
+    def readings(
+        self, prepared: PreparedWall, pose: np.ndarray, nodes_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(ln pump flow, mean outer-chamber underpressure (Pa)) at one pose (3,) under each
+        Sq_sub node (K,): what the seal would measure if the latent were that node."""
+        pose = np.asarray(pose, dtype=float)[None, :]
+        flow, u = np.empty(len(nodes_m)), np.empty(len(nodes_m))
+        for k, s in enumerate(nodes_m):  # K physics calls (K ~ 8), each a compiled kernel
+            r = self.at(prepared, pose, float(s))
+            flow[k] = math.log(max(float(r.total_leak[0]), 1e-12))
+            u[k] = float(r.u_chamber[0, :-1].mean())
+        return flow, u
+
+
+class LatentRoughnessFilter:
+    """A grid Bayes filter over ln Sq_sub (filterpy.discrete_bayes).
+
+    The grid spans [sq_sub_min_m, sq_sub_max_m] with ``n_grid`` log-spaced nodes; the prior is
+    log-normal (``prior_median_m``, ``prior_sigma_ln``). :meth:`drive` diffuses the belief by
+    ``drift_sigma_ln_per_sqrt_m`` sqrt(distance); :meth:`update` multiplies in the likelihood
+    of one :class:`SealReading` given the physics' readings at ``physics_nodes`` (K log-spaced
+    nodes, interpolated in ln Sq_sub onto the grid).
+    """
+
+    def __init__(
+        self,
+        sq_sub_min_m: float = 1e-5,
+        sq_sub_max_m: float = 3e-3,
+        n_grid: int = 121,
+        physics_nodes: int = 9,
+        prior_median_m: float = 2e-4,
+        prior_sigma_ln: float = 1.5,
+        drift_sigma_ln_per_sqrt_m: float = 0.5,
+        flow_sigma_ln: float = 0.25,
+        pressure_sigma_pa: float = 150.0,
+    ):
+        if not 0 < sq_sub_min_m < sq_sub_max_m:
+            raise ValueError(
+                f"sq_sub_min_m and sq_sub_max_m must satisfy 0 < min < max, got "
+                f"{sq_sub_min_m} and {sq_sub_max_m}"
+            )
+        self.ln_grid = np.linspace(math.log(sq_sub_min_m), math.log(sq_sub_max_m), int(n_grid))
+        self.nodes_m = np.geomspace(sq_sub_min_m, sq_sub_max_m, int(physics_nodes))
+        self.drift_sigma_ln_per_sqrt_m = float(drift_sigma_ln_per_sqrt_m)
+        self.flow_sigma_ln = float(flow_sigma_ln)
+        self.pressure_sigma_pa = float(pressure_sigma_pa)
+        prior = np.exp(-0.5 * ((self.ln_grid - math.log(prior_median_m)) / prior_sigma_ln) ** 2)
+        self.belief = normalize(prior)
+        self.updates = 0
+        self.driven_m = 0.0
+        self._undiffused_m = 0.0
+
+    @property
+    def _step_ln(self) -> float:
+        return float(self.ln_grid[1] - self.ln_grid[0])
+
+    def drive(self, distance_m: float) -> None:
+        """The robot drove distance_m: the latent may have changed by drift sqrt(distance)."""
+        if not distance_m > 0:
+            return
+        self.driven_m += float(distance_m)
+        self._undiffused_m += float(distance_m)
+        sigma_cells = self.drift_sigma_ln_per_sqrt_m * math.sqrt(self._undiffused_m) / self._step_ln
+        if sigma_cells < 0.5:  # below half a grid step: keep it until it adds up
+            return
+        half = int(math.ceil(4 * sigma_cells))
+        offsets = np.arange(-half, half + 1)
+        kernel = np.exp(-0.5 * (offsets / sigma_cells) ** 2)
+        self.belief = normalize(
+            bayes_predict(self.belief, 0, kernel / kernel.sum(), mode="constant", cval=0.0)
+        )
+        self._undiffused_m = 0.0
+
+    def log_likelihood(
+        self, reading: SealReading, ln_flow_nodes: np.ndarray, u_nodes: np.ndarray
+    ) -> np.ndarray:
+        """ln P(reading | Sq_sub) on the grid, from the physics' readings at :attr:`nodes_m`."""
+        ln_nodes = np.log(self.nodes_m)
+        ln_flow = np.interp(self.ln_grid, ln_nodes, ln_flow_nodes)
+        u = np.interp(self.ln_grid, ln_nodes, u_nodes)
+        z_flow = (math.log(max(reading.pump_flow_m3_s, 1e-12)) - ln_flow) / self.flow_sigma_ln
+        z_u = (reading.u_outer_mean_pa - u) / self.pressure_sigma_pa
+        return -0.5 * (z_flow**2 + z_u**2)
+
+    def update(self, reading: SealReading, ln_flow_nodes: np.ndarray, u_nodes: np.ndarray) -> None:
+        """Fuse one reading (Bayes' rule on the grid)."""
+        log_post = np.log(np.maximum(self.belief, 1e-300)) + self.log_likelihood(
+            reading, ln_flow_nodes, u_nodes
+        )
+        self.belief = normalize(np.exp(log_post - log_post.max()))
+        self.updates += 1
+
+    def estimate(self) -> LatentEstimate:
+        """The posterior's median, sigma of ln Sq_sub and 95 % interval."""
+        cdf = np.cumsum(self.belief)
+        quantile = lambda q: float(np.exp(np.interp(q, cdf, self.ln_grid)))  # noqa: E731
+        mean = float(self.belief @ self.ln_grid)
+        sigma = float(math.sqrt(max(self.belief @ (self.ln_grid - mean) ** 2, 0.0)))
+        return LatentEstimate(
+            quantile(0.5), sigma, quantile(0.025), quantile(0.975), self.updates, self.driven_m
+        )
+
+    def quadrature(self, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
+        """n equal-mass nodes of the posterior (m) and their weights (sum 1): the conditional
+        median of each of n equal-probability slices."""
+        cdf = np.cumsum(self.belief)
+        q = (np.arange(n) + 0.5) / n
+        return np.exp(np.interp(q, cdf, self.ln_grid)), np.full(n, 1.0 / n)
+
+
+@dataclass(frozen=True)
+class LatentPrediction:
+    """The model-based prediction at N poses: S_A mean over the posterior, P(drop-off), S_A
+    given no drop-off (NaN where every node drops off) and the S_A spread (sd over nodes)."""
+
+    s_a: np.ndarray
+    p_dropoff: np.ndarray
+    s_a_no_drop: np.ndarray
+    s_a_sd: np.ndarray
+
+
+def predict_with_latent(
+    physics: MapPhysics,
+    prepared: PreparedWall,
+    poses: np.ndarray,
+    latent: LatentRoughnessFilter,
+    n_nodes: int = 5,
+) -> LatentPrediction:
+    """The physics on the perceived window at poses (N, 3), the latent posterior propagated
+    through it at ``n_nodes`` equal-mass nodes. Poses whose seal leaves the window: NaN."""
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    n = len(poses)
+    out = {k: np.full(n, np.nan) for k in ("s_a", "p_dropoff", "s_a_no_drop", "s_a_sd")}
+    inside = physics.fits(prepared, poses)
+    if not inside.any():
+        return LatentPrediction(**out)
+    nodes, weights = latent.quadrature(n_nodes)
+    s_a = np.empty((n_nodes, int(inside.sum())))
+    drop = np.empty_like(s_a)
+    for k, s in enumerate(nodes):
+        r = physics.at(prepared, poses[inside], float(s))
+        s_a[k], drop[k] = r.s_a, r.drop_off
+    mean = weights @ s_a
+    p_drop = weights @ drop
+    keep = (1.0 - drop) * weights[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        no_drop = (keep * s_a).sum(axis=0) / keep.sum(axis=0)
+    out["s_a"][inside] = mean
+    out["p_dropoff"][inside] = p_drop
+    out["s_a_no_drop"][inside] = no_drop
+    out["s_a_sd"][inside] = np.sqrt(np.maximum(weights @ (s_a - mean) ** 2, 0.0))
+    return LatentPrediction(**out)
