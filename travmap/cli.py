@@ -191,6 +191,16 @@ def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> No
         "advisories", ", ".join(f"{k} {v}" for k, v in report["advisory_counts"].items()) or "none"
     )
     t.add_row("drop-offs", str(len(report["drop_offs"])))
+    latent = report.get("latent")
+    if latent and latent["latent_updates"]:
+        true = latent.get("true_sq_sub_range_m")
+        t.add_row(
+            "latent Sq_sub felt",
+            f"{latent['sq_sub_median_m'] * 1e6:.0f} um (95 %: {latent['sq_sub_lo_m'] * 1e6:.0f}-"
+            f"{latent['sq_sub_hi_m'] * 1e6:.0f}), {latent['latent_updates']} updates over "
+            f"{latent['latent_driven_m']:.2f} m"
+            + (f"; the wall's true {true[0] * 1e6:.0f}-{true[1] * 1e6:.0f} um" if true else ""),
+        )
     t.add_row("stage time (s)", ", ".join(f"{k} {v:.1f}" for k, v in report["timings_s"].items()))
     console.print(t)
     console.print(f"outputs in [bold]{out_dir}[/bold]")
@@ -576,6 +586,28 @@ def _print_metrics(metrics: dict) -> None:
     console.print(t)
 
 
+def _print_in_mission(result: dict | None) -> None:
+    from rich.table import Table
+
+    from travmap.learning.training import IN_MISSION_HEADER, in_mission_table
+
+    if result is None:
+        console.print(
+            "in-mission protocol: this dataset has no in-mission columns (made before the latent "
+            "stage); make it again with `travmap dataset`"
+        )
+        return
+    t = Table(
+        title=f"in-mission protocol ({result['split']}: each sample from the map and what the "
+        "robot had felt when it was lookahead_m short of it), by distance driven on the wall"
+    )
+    for col in IN_MISSION_HEADER:
+        t.add_column(col, justify="left" if col in ("driven", "predictor") else "right")
+    for row in in_mission_table(result):
+        t.add_row(*row)
+    console.print(t)
+
+
 @app.command("evaluate")
 def evaluate_cmd(
     model: Annotated[Path, typer.Argument(help="Model file (.skops) from `travmap train`.")],
@@ -593,7 +625,7 @@ def evaluate_cmd(
     recall, drop-off recall, interval coverage and width) and write the figures."""
     from travmap.adhesion.models import check_features, load_model
     from travmap.learning.dataset import read_dataset
-    from travmap.learning.training import evaluate_models, write_figures
+    from travmap.learning.training import evaluate_models, in_mission_metrics, write_figures
     from travmap.surface.matrix import FEATURE_COLUMNS
 
     cfg = load_config(config)
@@ -601,12 +633,23 @@ def evaluate_cmd(
     check_features(meta, FEATURE_COLUMNS)
     table, _, _ = read_dataset(data)
     metrics = evaluate_models(bundle, table, cfg)
+    in_mission = in_mission_metrics(bundle, table, cfg)
     fig_dir = figures if figures is not None else model.parent / f"{model.stem}_figures"
     written = write_figures(bundle, table, cfg, fig_dir)
     if as_json:
-        typer.echo(json.dumps({"metrics": metrics, "figures": [str(p) for p in written]}, indent=2))
+        typer.echo(
+            json.dumps(
+                {
+                    "metrics": metrics,
+                    "in_mission": in_mission,
+                    "figures": [str(p) for p in written],
+                },
+                indent=2,
+            )
+        )
         return
     _print_metrics(metrics)
+    _print_in_mission(in_mission)
     for p in written:
         console.print(f"wrote {p}")
 

@@ -19,6 +19,7 @@ turns those measurements into a posterior over Sq_sub and carries it to the cell
 - :func:`predict_with_latent`: the model-based predictor of cells ahead: the physics on the
   perceived map at those poses, with the posterior propagated through it at equal-mass
   quadrature nodes; P(drop-off), the S_A mean and S_A given no drop-off.
+- :class:`LatentStage`: the three wired for a session or a dataset run, from the config.
 
 Frames and units: poses (x_m, y_m, yaw_rad) in the map frame M; height windows [row, col] =
 [iy, ix] with cell (iy, ix) centred at origin + ((ix + 0.5) res, (iy + 0.5) res); SI units.
@@ -33,7 +34,9 @@ import numpy as np
 from filterpy.discrete_bayes import normalize
 from filterpy.discrete_bayes import predict as bayes_predict
 
+from travmap import polyline
 from travmap.adhesion.physics import PreparedWall, conformed_envelope, evaluate, seal_on_wall
+from travmap.frames import Georeference
 
 
 @dataclass(frozen=True)
@@ -302,3 +305,118 @@ def predict_with_latent(
     out["s_a_no_drop"][inside] = no_drop
     out["s_a_sd"][inside] = np.sqrt(np.maximum(weights @ (s_a - mean) ** 2, 0.0))
     return LatentPrediction(**out)
+
+
+WINDOW_MARGIN_M = 0.03  # beyond the seal's outer radius: the bilinear samples and the envelope
+
+
+def latent_filter(latent) -> LatentRoughnessFilter:
+    """The filter of a :class:`travmap.config.LatentConfig`."""
+    return LatentRoughnessFilter(
+        sq_sub_min_m=latent.sq_sub_min_m,
+        sq_sub_max_m=latent.sq_sub_max_m,
+        n_grid=latent.grid_nodes,
+        physics_nodes=latent.physics_nodes,
+        prior_median_m=latent.prior_median_m,
+        prior_sigma_ln=latent.prior_sigma_ln,
+        drift_sigma_ln_per_sqrt_m=latent.drift_sigma_ln_per_sqrt_m,
+        flow_sigma_ln=latent.flow_sigma_ln,
+        pressure_sigma_pa=latent.pressure_sigma_pa,
+    )
+
+
+class LatentStage:
+    """The latent filter of one session or dataset run (config sections ``latent``, ``robot``,
+    ``adhesion``, ``georeference``), fed with measurements at the smoothed pose.
+
+    Per adhesion measurement that carries a pump flow: drive the filter by the distance the pose
+    moved; every ``update_spacing_m`` take the map window under the seal and the route ahead,
+    run the physics on it under the filter's hypotheses, fuse the reading, and predict
+    P(drop-off) and S_A at ``predict_ahead_m`` along the route. The map is any object with
+    ``read(layer, r0, r1, c0, c1)``, ``resolution_m`` and ``origin_m`` (an ElevationMap).
+    """
+
+    def __init__(self, config):
+        self.settings = config.latent
+        geo = Georeference.from_config(config.georeference)
+        self.physics = MapPhysics(
+            config.robot, config.adhesion, geo.inclination_rad, tuple(geo.downhill_direction_map)
+        )
+        self.filter = latent_filter(config.latent)
+        self.radius_m = config.robot.outer_seal_outer_radius_m
+        self._last_pose: np.ndarray | None = None
+        self._since_update_m = math.inf
+        self.skipped_unknown = 0
+        self.ahead: dict | None = None  # the latest physics prediction of the route ahead
+
+    def estimate(self) -> LatentEstimate:
+        return self.filter.estimate()
+
+    def on_measurement(self, data: dict, pose: np.ndarray, elevation_map, route) -> bool:
+        """One measurement (a message dict) at the smoothed pose (3,); True when it updated."""
+        if self._last_pose is not None:
+            step = float(np.hypot(*(pose[:2] - self._last_pose[:2])))
+            self.filter.drive(step)
+            self._since_update_m += step
+        self._last_pose = np.array(pose, dtype=float)
+        reading = SealReading.from_measurement(data)
+        if reading is None or self._since_update_m < self.settings.update_spacing_m:
+            return False
+        poses = np.vstack([pose[None, :], self._poses_ahead(pose, route)])
+        window = self.window(elevation_map, poses)
+        if window is None or window[1][0] < self.settings.min_known_fraction:
+            self.skipped_unknown += 1  # try again half a spacing on, not at every measurement
+            self._since_update_m = self.settings.update_spacing_m / 2
+            return False
+        prepared, known = window
+        self.filter.update(reading, *self.physics.readings(prepared, pose, self.filter.nodes_m))
+        self._since_update_m = 0.0
+        self._predict_ahead(prepared, poses[1:], known[1:])
+        return True
+
+    def _poses_ahead(self, pose: np.ndarray, route) -> np.ndarray:
+        distances = np.asarray(self.settings.predict_ahead_m, dtype=float)
+        if distances.size == 0:
+            return np.zeros((0, 3))
+        s0 = polyline.progress(route, pose[:2])
+        xy, heading = polyline.points_at(route, s0 + distances)
+        return np.column_stack([xy, heading])
+
+    def window(self, elevation_map, poses: np.ndarray):
+        """The prepared map window over every pose's seal, and each seal's known fraction."""
+        res = elevation_map.resolution_m
+        half = self.radius_m + WINDOW_MARGIN_M
+        lo = (poses[:, :2].min(axis=0) - half - np.asarray(elevation_map.origin_m)) / res
+        hi = (poses[:, :2].max(axis=0) + half - np.asarray(elevation_map.origin_m)) / res
+        c0, r0 = np.floor(lo).astype(int)
+        c1, r1 = np.ceil(hi).astype(int)
+        heights = elevation_map.read("elevation", r0, r1, c0, c1).astype(np.float64)
+        if not np.isfinite(heights).any():
+            return None
+        origin = (elevation_map.origin_m[0] + c0 * res, elevation_map.origin_m[1] + r0 * res)
+        prepared, _ = self.physics.window(heights, res, origin)
+        y = origin[1] + (np.arange(heights.shape[0]) + 0.5) * res
+        x = origin[0] + (np.arange(heights.shape[1]) + 0.5) * res
+        known = np.isfinite(heights)
+        fractions = []
+        for px, py, _ in poses:  # a few poses (the seal and the points ahead)
+            disc = (x[None, :] - px) ** 2 + (y[:, None] - py) ** 2 <= self.radius_m**2
+            fractions.append(float(known[disc].mean()) if disc.any() else 0.0)
+        return prepared, np.asarray(fractions)
+
+    def _predict_ahead(self, prepared, poses: np.ndarray, known: np.ndarray) -> None:
+        if len(poses) == 0:
+            return
+        usable = known >= self.settings.min_known_fraction
+        prediction = predict_with_latent(self.physics, prepared, poses, self.filter)
+        p = np.where(usable, prediction.p_dropoff, np.nan)
+        s = np.where(usable, prediction.s_a_no_drop, np.nan)
+        self.ahead = {
+            "ahead_m": list(self.settings.predict_ahead_m),
+            "physics_p_dropoff": [None if not math.isfinite(v) else float(v) for v in p],
+            "physics_s_a_no_drop": [None if not math.isfinite(v) else float(v) for v in s],
+        }
+
+    def timeline_entry(self) -> dict:
+        """The latent's state for the tracker's timeline (JSON-able)."""
+        return {**self.estimate().as_dict(), **(self.ahead or {})}

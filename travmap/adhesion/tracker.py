@@ -38,6 +38,7 @@ from filterpy.kalman import KalmanFilter
 from scipy.stats import norm
 
 from travmap.adhesion.advisory import AdvisoryKind
+from travmap.adhesion.latent import LatentEstimate
 
 
 @dataclass(frozen=True)
@@ -52,9 +53,11 @@ class TrackerState:
     prior_s_a: float | None
     advisory: AdvisoryKind
     reason: str
+    latent: LatentEstimate | None = None  # the wall's Sq_sub as the seal has felt it
 
     def as_dict(self) -> dict:
         return {
+            **(self.latent.as_dict() if self.latent is not None else {}),
             "time_s": self.time_s,
             "s_a": self.s_a,
             "sigma": self.sigma,
@@ -92,8 +95,13 @@ class AdhesionTracker:
         self.last_prior: float | None = None
         self.advisory = AdvisoryKind.NONE
         self.reason = ""
+        self.latent: LatentEstimate | None = None
 
     # --------------------------------------------------------------- filter
+
+    def set_latent(self, estimate: LatentEstimate) -> None:
+        """The latest estimate of the wall's latent roughness (part of the tracked state)."""
+        self.latent = estimate
 
     def predict(self, time_s: float) -> None:
         dt = 0.0 if self.time_s is None else max(time_s - self.time_s, 0.0)
@@ -183,4 +191,5 @@ class AdhesionTracker:
             prior_s_a=self.last_prior,
             advisory=self.advisory,
             reason=self.reason,
+            latent=self.latent,
         )

@@ -26,7 +26,7 @@ from travmap.config.loading import (
     missing_files,
 )
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
-from travmap.config.prediction import FeatureConfig, ModelConfig, TrackerConfig
+from travmap.config.prediction import FeatureConfig, LatentConfig, ModelConfig, TrackerConfig
 from travmap.config.robot import AdhesionParams, RobotGeometry
 from travmap.config.sensing import CameraConfig
 from travmap.config.session import MissionConfig, ServerConfig, SessionConfig
@@ -55,6 +55,7 @@ __all__ = [
     "SessionConfig",
     "SimConfig",
     "TrackerConfig",
+    "LatentConfig",
     "WallConfig",
     "config_from_dict",
     "config_json_schema",

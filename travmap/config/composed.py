@@ -10,7 +10,7 @@ from pydantic import model_validator
 from travmap.config.base import _Section
 from travmap.config.dataset import DatasetConfig
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
-from travmap.config.prediction import FeatureConfig, ModelConfig, TrackerConfig
+from travmap.config.prediction import FeatureConfig, LatentConfig, ModelConfig, TrackerConfig
 from travmap.config.robot import AdhesionParams, RobotGeometry
 from travmap.config.ros2 import Ros2Config
 from travmap.config.sensing import CameraConfig
@@ -40,6 +40,7 @@ class Config(_Section):
     features: FeatureConfig = FeatureConfig()
     model: ModelConfig = ModelConfig()
     tracker: TrackerConfig = TrackerConfig()
+    latent: LatentConfig = LatentConfig()
     mission: MissionConfig = MissionConfig()
     sim: SimConfig = SimConfig()
     session: SessionConfig = SessionConfig()

@@ -144,3 +144,64 @@ def resolve_model_path(path: Path) -> Path:
         return path
     in_tree = Path(__file__).resolve().parents[2] / path
     return in_tree if in_tree.exists() else path
+
+
+class LatentConfig(_Section):
+    """The online estimate of the wall's latent sub-grid roughness Sq_sub from what the seal
+    measures (pump flow, chamber underpressures), through the physics on the perceived map."""
+
+    enabled: bool = Field(
+        True, description="Estimate the latent while driving (needs the pump flow measurement)."
+    )
+    update_spacing_m: PositiveFloat = Field(
+        0.05,
+        description="Distance driven between two updates (m); each costs one physics call per "
+        "physics node on the map under the seal.",
+    )
+    min_known_fraction: Fraction = Field(
+        0.6,
+        description="Skip an update when less than this fraction of the map window under the seal "
+        "is known (unknown cells are not evidence).",
+    )
+    sq_sub_min_m: PositiveFloat = Field(1e-5, description="Lower end of the latent's grid (m).")
+    sq_sub_max_m: PositiveFloat = Field(3e-3, description="Upper end of the latent's grid (m).")
+    grid_nodes: int = Field(121, ge=8, description="Nodes of the filter's grid in ln Sq_sub.")
+    physics_nodes: int = Field(
+        9, ge=3, description="Sq_sub hypotheses the physics is evaluated at per update."
+    )
+    prior_median_m: PositiveFloat = Field(
+        2e-4, description="Prior median of Sq_sub before anything is felt (m)."
+    )
+    prior_sigma_ln: PositiveFloat = Field(1.5, description="Prior sigma of ln Sq_sub.")
+    drift_sigma_ln_per_sqrt_m: NonNegativeFloat = Field(
+        0.5,
+        description="How fast the latent may change along the wall: sigma of ln Sq_sub per "
+        "sqrt(m) driven.",
+    )
+    flow_sigma_ln: PositiveFloat = Field(
+        0.25,
+        description="Sigma of ln(pump flow) between the physics on the map and the measurement "
+        "(sensor and model error).",
+    )
+    pressure_sigma_pa: PositiveFloat = Field(
+        150.0,
+        description="Sigma of the mean outer-chamber underpressure between the physics on the map "
+        "and the measurement (Pa).",
+    )
+    predict_ahead_m: tuple[NonNegativeFloat, ...] = Field(
+        (0.2, 0.4, 0.6),
+        description="Distances ahead on the route where each update also predicts with the physics "
+        "and the latent (P(drop-off), S_A given no drop-off); empty: none (m).",
+    )
+
+    @model_validator(mode="after")
+    def _check_grid(self) -> LatentConfig:
+        if self.sq_sub_min_m >= self.sq_sub_max_m:
+            raise ValueError(
+                f"sq_sub_min_m ({self.sq_sub_min_m}) must be below sq_sub_max_m ({self.sq_sub_max_m})"
+            )
+        if not self.sq_sub_min_m <= self.prior_median_m <= self.sq_sub_max_m:
+            raise ValueError(
+                f"prior_median_m ({self.prior_median_m}) must lie within sq_sub_min_m..sq_sub_max_m"
+            )
+        return self

@@ -98,7 +98,9 @@ class Advisory(_Message):
 
 class TrackerState(_Message):
     """The adhesion tracker after a measurement: the filtered S_A under the seal, its sigma, the
-    class probabilities, and the map's prediction at the smoothed pose (x_m, y_m)."""
+    class probabilities, and the map's prediction at the smoothed pose (x_m, y_m); with the
+    latent stage, the wall's Sq_sub as felt (median and 95 % interval, m; sigma of ln Sq_sub)
+    and the physics' prediction at ``ahead_m`` along the route."""
 
     time_s: float
     s_a: Number
@@ -114,6 +116,15 @@ class TrackerState(_Message):
     true_s_a: Number
     x_m: Number
     y_m: Number
+    sq_sub_median_m: Number = None
+    sq_sub_sigma_ln: Number = None
+    sq_sub_lo_m: Number = None
+    sq_sub_hi_m: Number = None
+    latent_updates: int | None = None
+    latent_driven_m: Number = None
+    ahead_m: list[float] | None = None
+    physics_p_dropoff: list[Number] | None = None
+    physics_s_a_no_drop: list[Number] | None = None
 
 
 class PredictionStatus(_Message):

@@ -72,6 +72,19 @@ METADATA_COLUMNS = (
     "fz_n",
 )
 REQUIRED_COLUMNS = (*FEATURE_COLUMNS, LABEL_COLUMN, *METADATA_COLUMNS)
+# The in-mission protocol's inputs, each taken at the feature time (the robot lookahead_m short
+# of the sample) from the measurements felt up to then: the latent filter's posterior, the
+# physics on the map as it was then with that posterior, and the distance driven on the wall.
+IN_MISSION_COLUMNS = (
+    "driven_m",
+    "latent_updates",
+    "sq_sub_median_m",
+    "sq_sub_sigma_ln",
+    "physics_s_a",
+    "physics_s_a_no_drop",
+    "physics_s_a_sd",
+    "physics_p_dropoff",
+)
 
 GENERATOR_SETTINGS = {
     "normed": "fine-grained patches: Gaussian autocorrelation, correlation length 2-6 mm, one "
@@ -187,12 +200,44 @@ def run_wall(config: Config, spec: RunSpec):
     )
 
 
+def _in_mission_inputs(latent, elevation_map, xy: np.ndarray, yaw: np.ndarray) -> dict:
+    """The in-mission inputs of samples at (x, y, yaw) from the latent as it is NOW."""
+    from travmap.adhesion.latent import predict_with_latent
+
+    n = len(xy)
+    estimate = latent.estimate()
+    out = {
+        "latent_updates": np.full(n, float(estimate.updates)),
+        "sq_sub_median_m": np.full(n, estimate.median_m),
+        "sq_sub_sigma_ln": np.full(n, estimate.sigma_ln),
+    }
+    poses = np.column_stack([xy, yaw])
+    window = latent.window(elevation_map, poses)
+    names = ("physics_s_a", "physics_s_a_no_drop", "physics_s_a_sd", "physics_p_dropoff")
+    out.update({name: np.full(n, np.nan) for name in names})
+    if window is None:
+        return out
+    prepared, known = window
+    usable = known >= latent.settings.min_known_fraction
+    if usable.any():
+        predicted = predict_with_latent(latent.physics, prepared, poses[usable], latent.filter)
+        for name, values in zip(
+            names,
+            (predicted.s_a, predicted.s_a_no_drop, predicted.s_a_sd, predicted.p_dropoff),
+            strict=True,
+        ):
+            out[name][usable] = values
+    return out
+
+
 def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     """Simulate one run; the rows (a dict of equal-length columns) and a summary of the run.
 
     ``config_data`` is the base config as a JSON-able dict (it crosses process
     boundaries to Dask workers).
     """
+    from travmap.adhesion.latent import LatentStage
+    from travmap.io import topics
     from travmap.mapping.mapper import Mapper
     from travmap.sim.mission import run_mission
     from travmap.sim.truth import true_adhesion
@@ -213,8 +258,10 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     yaw = np.full(n, math.atan2(direction[1], direction[0]))
 
     mapper = Mapper(config)
+    latent = LatentStage(config)
+    route = np.array([start, end])
     kernel = kernel_from_config(config.features, config.robot, config.map.resolution_m)
-    columns = {name: np.full(n, np.nan) for name in SAMPLE_FEATURE_COLUMNS}
+    columns = {name: np.full(n, np.nan) for name in (*SAMPLE_FEATURE_COLUMNS, *IN_MISSION_COLUMNS)}
     columns["coverage"][:] = 0.0
     taken = np.zeros(n, dtype=bool)
     taken_at = np.full(n, np.nan)
@@ -237,8 +284,20 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         )
         for name, values in sampled.items():
             columns[name][due] = values
+        for name, values in _in_mission_inputs(latent, mapper.map, xy[due], yaw[due]).items():
+            columns[name][due] = values
+        columns["driven_m"][due] = max(progress, 0.0)
         taken[due] = True
         taken_at[due] = progress
+
+    def on_message(topic: str, time_s: float, data: dict) -> None:
+        mapper.handle(topic, time_s, data)
+        if topic == topics.ADHESION_MEASURED:
+            current = mapper.current_pose()
+            if current is not None:
+                T = current[0]
+                pose = np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+                latent.on_measurement(data, pose, mapper.map, route)
 
     def stalled(time_s: float) -> bool:
         return time_s - advanced["time_s"] > d.stall_timeout_s
@@ -248,7 +307,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         summary = run_mission(
             config,
             on_frame=on_frame,
-            on_message=mapper.handle,
+            on_message=on_message,
             on_tick=lambda t, frames: bool(taken.all()) or stalled(t),
             wall=wall,
         )
@@ -276,6 +335,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         drop_off=physics.drop_off[keep].astype(bool),
         causes=["+".join(physics.cause_names(int(i))) for i in keep],
         fz_n=physics.fz[keep],
+        **{name: columns[name][keep] for name in IN_MISSION_COLUMNS},
     )
     return {
         "rows": rows,

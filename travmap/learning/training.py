@@ -12,6 +12,7 @@ correlated).
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -27,7 +28,7 @@ from travmap.adhesion.models import (
 )
 from travmap.adhesion.score import AdhesionClass, classify, scale_score
 from travmap.errors import TravmapError
-from travmap.learning.dataset import LABEL_COLUMN
+from travmap.learning.dataset import IN_MISSION_COLUMNS, LABEL_COLUMN
 from travmap.surface.matrix import FEATURE_COLUMNS, FEATURE_UNITS, table_matrix
 
 CLASS_NAMES = ("safe", "risky", "drop_off")
@@ -52,6 +53,55 @@ def _need(table, split: str) -> None:
     if not (table["split"] == split).any():
         have = ", ".join(sorted(set(table["split"]))) or "none"
         raise TravmapError(f"the dataset has no '{split}' split (it has: {have})")
+
+
+_TWO_SIDED = (FEATURE_COLUMNS.index("Ssk"), FEATURE_COLUMNS.index("inclination_deg"))
+LATENT_INPUTS = ("ln_sq_sub_median", "sq_sub_sigma_ln")
+PHYSICS_INPUTS = ("physics_s_a", "physics_p_dropoff", "physics_s_a_sd")
+# The in-mission regressors: the deployed SVR's kind, on the map's features plus what the robot
+# has felt (the latent posterior), and plus the physics' prediction with that posterior.
+IN_MISSION_MODELS = {
+    "svr+latent": LATENT_INPUTS,
+    "svr+latent+physics": LATENT_INPUTS + PHYSICS_INPUTS,
+}
+
+
+def in_mission_matrix(rows, inputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The in-mission input matrix of dataset rows (FEATURE_COLUMNS then ``inputs``) and the
+    rows it can be used on: those with a felt latent (at least one update) and finite inputs."""
+    derived = {"ln_sq_sub_median": np.log(rows["sq_sub_median_m"].to_numpy(float))}
+    columns = [derived[c] if c in derived else rows[c].to_numpy(float) for c in inputs]
+    X = np.column_stack([table_matrix(rows), *columns]) if len(rows) else np.zeros((0, 0))
+    usable = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(X).all(axis=1)
+    return X, usable
+
+
+def _fit_deployed(X, y, groups, config, log, name):
+    """The deployed kind of model (fast SVR + conformal intervals) on (X, y): fitted on all runs
+    but a calibration share, calibrated on those; returns (model, calibration runs, n calib)."""
+    model_cfg, adhesion = config.model, config.adhesion
+    rng = np.random.default_rng(model_cfg.seed)
+    runs = np.array(sorted(set(groups)))
+    calib_runs = set(
+        rng.choice(
+            runs, max(int(round(model_cfg.calibration_fraction * len(runs))), 2), replace=False
+        )
+    )
+    is_cal = np.array([g in calib_runs for g in groups])
+    predictor = AdhesionPredictor(
+        make_regressor("svr_fast", cv_folds=model_cfg.cv_folds, n_jobs=model_cfg.n_jobs),
+        confidence_level=model_cfg.confidence_level,
+        safe_max=adhesion.score_safe_max,
+        dropoff_above=adhesion.score_dropoff_above,
+        dropoff_probability=model_cfg.dropoff_probability,
+        two_sided_columns=_TWO_SIDED,  # the in-mission inputs count above the envelope only
+        ignored_columns=(FEATURE_COLUMNS.index("Sku"),),
+        random_state=model_cfg.seed,
+    )
+    log(f"fitting {name} on {int((~is_cal).sum())} samples, calibrating on {int(is_cal.sum())}")
+    predictor.fit(X[~is_cal], y[~is_cal], groups=groups[~is_cal])
+    predictor.conformalize(X[is_cal], y[is_cal])
+    return predictor, sorted(calib_runs), int(is_cal.sum())
 
 
 def train_models(table, config, log=print) -> tuple[dict, dict]:
@@ -87,35 +137,40 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
     fit("tree_classifier", make_classifier("tree_classifier"), X_tr, c_tr, g_tr)
     fit("svc", make_classifier("svc", cv_folds=folds, n_jobs=jobs), X_tr, c_tr, g_tr)
 
-    rng = np.random.default_rng(model_cfg.seed)
-    runs = np.array(sorted(set(g_all)))
-    calib_runs = set(
-        rng.choice(
-            runs, max(int(round(model_cfg.calibration_fraction * len(runs))), 2), replace=False
-        )
-    )
-    is_cal = np.array([g in calib_runs for g in g_all])
-    predictor = AdhesionPredictor(
-        make_regressor("svr_fast", cv_folds=folds, n_jobs=jobs),
-        confidence_level=model_cfg.confidence_level,
-        safe_max=adhesion.score_safe_max,
-        dropoff_above=adhesion.score_dropoff_above,
-        dropoff_probability=model_cfg.dropoff_probability,
-        two_sided_columns=(FEATURE_COLUMNS.index("Ssk"), FEATURE_COLUMNS.index("inclination_deg")),
-        ignored_columns=(FEATURE_COLUMNS.index("Sku"),),
-        random_state=model_cfg.seed,
-    )
     t0 = time.perf_counter()
-    log(
-        f"fitting the deployed model on {int((~is_cal).sum())} samples, calibrating on {int(is_cal.sum())}"
+    bundle["deployed"], calib_runs, n_cal = _fit_deployed(
+        X_all, y_all, g_all, config, log, "the deployed model"
     )
-    predictor.fit(X_all[~is_cal], y_all[~is_cal], groups=g_all[~is_cal])
-    predictor.conformalize(X_all[is_cal], y_all[is_cal])
     timings["deployed"] = round(time.perf_counter() - t0, 2)
-    bundle["deployed"] = predictor
+    in_mission_rows = {}
+    if set(IN_MISSION_COLUMNS) <= set(table.columns):
+        sub = table[table["split"].isin(full_names)]
+        groups = (sub["split"].astype(str) + "/" + sub["run"].astype(str)).to_numpy()
+        for name, inputs in IN_MISSION_MODELS.items():
+            X, usable = in_mission_matrix(sub, inputs)
+            in_mission_rows[name] = int(usable.sum())
+            if len(set(groups[usable])) < max(folds, 4):
+                log(f"not fitting {name}: too few runs with a felt latent")
+                continue
+            t0 = time.perf_counter()
+            y = sub[LABEL_COLUMN].to_numpy(float)
+            bundle[name], _, _ = _fit_deployed(
+                X[usable], y[usable], groups[usable], config, log, name
+            )
+            timings[name] = round(time.perf_counter() - t0, 2)
     info = {
-        "samples": {"train": len(y_tr), "train_all": len(y_all), "calibration": int(is_cal.sum())},
+        "samples": {
+            "train": len(y_tr),
+            "train_all": len(y_all),
+            "calibration": n_cal,
+            **{f"{name} (felt latent)": n for name, n in in_mission_rows.items()},
+        },
         "calibration_runs": sorted(calib_runs),
+        "in_mission_inputs": {
+            name: [*FEATURE_COLUMNS, *inputs]
+            for name, inputs in IN_MISSION_MODELS.items()
+            if name in bundle
+        },
         "fit_time_s": timings,
         "svr_params": {k: float(v) for k, v in bundle["svr"].best_params_.items()},
     }
@@ -190,6 +245,128 @@ def evaluate_models(bundle: dict, table, config) -> dict:
             _, X, y, _ = _split(table, splits)
             results.setdefault(name, {})[set_name] = _score(name, model, X, y, config.adhesion)
     return results
+
+
+DRIVEN_BINS_M = {
+    "0-0.5 m": (0.0, 0.5),
+    "0.5-1 m": (0.5, 1.0),
+    "1-2 m": (1.0, 2.0),
+    "> 2 m": (2.0, math.inf),
+    ">= 1 m": (1.0, math.inf),  # the issue's target rows
+}
+
+
+def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
+    tp = int(np.sum(truth & flagged))
+    return {
+        "dropoff_recall": tp / int(truth.sum()) if truth.any() else float("nan"),
+        "dropoff_precision": tp / int(flagged.sum()) if flagged.any() else float("nan"),
+        "dropoffs": int(truth.sum()),
+    }
+
+
+def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict | None:
+    """The in-mission protocol on ``split``: each sample predicted when the robot was
+    ``lookahead_m`` short of it, from the map then AND what the robot had felt by then, by the
+    distance already driven on the wall (:data:`DRIVEN_BINS_M`). None when the dataset has no
+    in-mission columns (made before them).
+
+    Predictors: the deployed model on the map alone; the physics on the perceived map with the
+    latent posterior (S_A mean over the posterior; drop-off flagged at P >= 0.5); the in-mission
+    SVRs of :data:`IN_MISSION_MODELS` where the latent has been felt; and "in-mission", the
+    richest of those available per sample (the deployed model before anything is felt).
+    """
+    from sklearn.metrics import mean_squared_error, r2_score
+
+    if not set(IN_MISSION_COLUMNS) <= set(table.columns) or "deployed" not in bundle:
+        return None
+    rows = table[table["split"] == split]
+    if rows.empty:
+        return None
+    a = config.adhesion
+    y = rows[LABEL_COLUMN].to_numpy(float)
+    n = len(y)
+    truth_drop = classify(y, a.score_safe_max, a.score_dropoff_above) == AdhesionClass.DROP_OFF
+
+    def model_columns(model, X, valid):
+        s_a, lo, hi = (np.full(n, np.nan) for _ in range(3))
+        flagged = np.zeros(n, dtype=bool)
+        if valid.any():
+            full = model.predict_full(X[valid])
+            s_a[valid], lo[valid], hi[valid] = full.s_a, full.lo, full.hi
+            flagged[valid] = full.classes == AdhesionClass.DROP_OFF
+        return {"s_a": s_a, "lo": lo, "hi": hi, "flagged": flagged, "valid": valid}
+
+    X_map = table_matrix(rows)
+    predictions = {
+        "deployed (map only)": model_columns(
+            bundle["deployed"], X_map, np.isfinite(X_map).all(axis=1)
+        )
+    }
+    physics = rows["physics_s_a"].to_numpy(float)
+    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(physics)
+    predictions["physics + latent"] = {
+        "s_a": physics,
+        "flagged": rows["physics_p_dropoff"].to_numpy(float) >= 0.5,
+        "valid": felt,
+    }
+    richest = dict(predictions["deployed (map only)"])
+    for name, inputs in IN_MISSION_MODELS.items():
+        if name not in bundle:
+            continue
+        X, usable = in_mission_matrix(rows, inputs)
+        predictions[name] = model_columns(bundle[name], X, usable)
+        for key in ("s_a", "lo", "hi", "flagged"):
+            richest[key] = np.where(usable, predictions[name][key], richest[key])
+    predictions["in-mission"] = richest
+    driven = rows["driven_m"].to_numpy(float)
+    out: dict = {"split": split, "samples": n, "predictors": list(predictions), "bins": {}}
+    for label, (lo, hi) in DRIVEN_BINS_M.items():
+        in_bin = (driven >= lo) & (driven < hi)
+        entry = {}
+        for name, p in predictions.items():
+            m = in_bin & p["valid"] & np.isfinite(p["s_a"])
+            row = {"samples": int(m.sum())}
+            if m.sum() >= 2:
+                row.update(
+                    mse=float(mean_squared_error(y[m], p["s_a"][m])),
+                    r2=float(r2_score(y[m], p["s_a"][m])) if np.ptp(y[m]) > 0 else float("nan"),
+                    **_binary_scores(truth_drop[m], p["flagged"][m]),
+                )
+                if "lo" in p:
+                    row["interval_coverage"] = float(
+                        np.mean((y[m] >= p["lo"][m]) & (y[m] <= p["hi"][m]))
+                    )
+                    row["interval_mean_width"] = float(np.mean(p["hi"][m] - p["lo"][m]))
+            entry[name] = row
+        out["bins"][label] = entry
+    return out
+
+
+def in_mission_table(result: dict) -> list[list[str]]:
+    """Rows: driven bin, predictor, n, MSE, R2, drop-offs, drop-off recall and precision,
+    interval coverage and mean width."""
+
+    def f(v, digits=3):
+        return "-" if v is None or not np.isfinite(v) else f"{v:.{digits}f}"
+
+    rows = []
+    for label, entry in result["bins"].items():
+        for name in result["predictors"]:
+            m = entry.get(name, {})
+            rows.append([
+                label, name, str(m.get("samples", 0)), f(m.get("mse"), 4), f(m.get("r2")),
+                str(m.get("dropoffs", "-")), f(m.get("dropoff_recall")),
+                f(m.get("dropoff_precision")), f(m.get("interval_coverage")),
+                f(m.get("interval_mean_width")),
+            ])  # fmt: skip
+    return rows
+
+
+IN_MISSION_HEADER = [
+    "driven", "predictor", "n", "MSE", "R2", "drop-offs", "recall", "precision", "coverage",
+    "width",
+]  # fmt: skip
 
 
 def model_metadata(config, dataset_meta: dict, data_hash: str, info: dict, metrics: dict) -> dict:

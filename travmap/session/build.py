@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from travmap.adhesion.latent import LatentStage
 from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config.prediction import resolve_model_path
@@ -61,12 +62,14 @@ class SessionParts:
     publisher: GridPublisher
     model_meta: dict
     model_path: Path | None
+    latent: LatentStage | None = None
 
 
 def build_parts(config, predictor=None) -> SessionParts:
     """Every part from its section: ``map``/``camera``/``localization``/``georeference`` (the
     mapper), ``model`` (the predictor, unless one is handed in), ``features`` + ``robot`` (the
-    ring mask), ``tracker`` + ``adhesion`` (the tracker), ``tracker`` + ``session`` (the advice)."""
+    ring mask), ``tracker`` + ``adhesion`` (the tracker), ``tracker`` + ``session`` (the advice),
+    ``latent`` + ``robot`` + ``adhesion`` (the latent roughness stage)."""
     mapper = Mapper(config)
     if predictor is None:
         predictor, meta, path = load_predictor(config)
@@ -96,6 +99,7 @@ def build_parts(config, predictor=None) -> SessionParts:
         publisher=GridPublisher(),
         model_meta=meta,
         model_path=path,
+        latent=LatentStage(config) if config.latent.enabled else None,
     )
 
 

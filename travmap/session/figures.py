@@ -198,5 +198,16 @@ def _timeline_figure(session):
     ax.set_ylabel("S_A")
     ax.set_title("tracked adhesion (bands: slow-down yellow, stop red, evade magenta, look cyan)")
     ax.legend(fontsize=7, loc="upper left")
+    felt = [e for e in timeline if e.get("sq_sub_median_m") is not None]
+    if felt:  # the latent the seal has felt, on its own axis (um, log scale)
+        right = ax.twinx()
+        tf = np.array([e["time_s"] for e in felt])
+        band = np.array([[e["sq_sub_lo_m"], e["sq_sub_hi_m"]] for e in felt]) * 1e6
+        right.fill_between(tf, band[:, 0], band[:, 1], color="tab:green", alpha=0.15, lw=0)
+        right.plot(tf, [e["sq_sub_median_m"] * 1e6 for e in felt], color="tab:green", lw=1,
+                   label="latent Sq_sub felt (95 %)")  # fmt: skip
+        right.set_yscale("log")
+        right.set_ylabel("Sq_sub (um)", color="tab:green")
+        right.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     return fig

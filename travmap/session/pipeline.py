@@ -115,6 +115,7 @@ class Session:
         self.mapper, self.predictor, self.kernel = parts.mapper, parts.predictor, parts.kernel
         self.tracker, self.advice, self.publisher = parts.tracker, parts.advice, parts.publisher
         self.model_meta, self.model_path = parts.model_meta, parts.model_path
+        self.latent = parts.latent
         geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(geo.inclination_rad)
         self.path = mission_path(config.mission)
@@ -155,7 +156,7 @@ class Session:
             self._truth = data
         elif topic == topics.ADHESION_MEASURED:
             s_a = data.get("s_a")  # null in the log where the live message had NaN
-            self.on_measurement(time_s, float("nan") if s_a is None else float(s_a))
+            self.on_measurement(time_s, float("nan") if s_a is None else float(s_a), data)
         elif topic == topics.DROP_OFF:
             self.record.drop_offs.append({"time_s": time_s, **data})
 
@@ -176,10 +177,16 @@ class Session:
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
 
-    def on_measurement(self, time_s: float, s_a_measured: float) -> None:
-        """An on-board adhesion measurement: tracker predict, map prior, measurement, advisory."""
+    def on_measurement(self, time_s: float, s_a_measured: float, data: dict | None = None) -> None:
+        """An on-board adhesion measurement (``data``: the whole message): tracker predict, map
+        prior, measurement, the latent roughness, advisory."""
         self.stats.measurements += 1
         pose = self.estimated_pose()
+        if self.latent is not None and pose is not None and data is not None:
+            t0 = time.perf_counter()
+            if self.latent.on_measurement(data, pose, self.mapper.map, self.route):
+                self.tracker.set_latent(self.latent.estimate())
+            self.stats.add_time("latent", time.perf_counter() - t0)
         grid = self.publisher.snapshot()
         self.tracker.predict(time_s)
         prior = float("nan")
@@ -195,6 +202,7 @@ class Session:
         truth = self._truth or {}
         entry = {
             **self.tracker.state().as_dict(),
+            **(self.latent.ahead or {} if self.latent is not None else {}),
             "predicted_s_a": prior,
             "true_s_a": truth.get("s_a"),
             "x_m": None if pose is None else float(pose[0]),

@@ -17,6 +17,18 @@ if TYPE_CHECKING:
     from travmap.session.pipeline import Session
 
 
+def _latent_summary(session, truth_wall) -> dict | None:
+    """The latent roughness the seal felt (and, in simulation, the wall's true Sq_sub range)."""
+    stage = session.latent
+    if stage is None:
+        return None
+    out = {**stage.estimate().as_dict(), "updates_skipped_unknown_map": stage.skipped_unknown}
+    if truth_wall is not None:
+        sub = truth_wall.sq_sub_m
+        out["true_sq_sub_range_m"] = [float(sub.min()), float(sub.max())]
+    return out
+
+
 def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=None) -> dict:
     """Final map and grid (native + GeoTIFF), report.json and the PNG figures; returns the report."""
     from travmap.mapping.mapper import map_accuracy
@@ -79,6 +91,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "advisories": session.record.advisories,
         "advisory_counts": dict(session.record.advisory_counts),
         "drop_offs": session.record.drop_offs,
+        "latent": _latent_summary(session, truth_wall),
         "model": None if session.model_path is None else str(session.model_path),
     }
     written.append(

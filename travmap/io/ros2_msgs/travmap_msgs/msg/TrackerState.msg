@@ -24,3 +24,10 @@ string reason
 # the smoothed position, map frame M (m)
 float64 x_m
 float64 y_m
+
+# the wall's latent sub-grid roughness Sq_sub as the seal has felt it: median (m) and
+# the standard deviation of ln Sq_sub; the largest P(drop-off) the physics predicts on
+# the route ahead with it
+float64 sq_sub_median_m
+float64 sq_sub_sigma_ln
+float64 physics_p_dropoff_max
