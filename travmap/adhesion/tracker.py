@@ -39,6 +39,7 @@ from scipy.stats import norm
 
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.latent import LatentEstimate
+from travmap.adhesion.online import CalibrationState
 
 
 @dataclass(frozen=True)
@@ -54,10 +55,12 @@ class TrackerState:
     advisory: AdvisoryKind
     reason: str
     latent: LatentEstimate | None = None  # the wall's Sq_sub as the seal has felt it
+    calibration: CalibrationState | None = None  # online intervals and the shift alarm
 
     def as_dict(self) -> dict:
         return {
             **(self.latent.as_dict() if self.latent is not None else {}),
+            **(self.calibration.as_dict() if self.calibration is not None else {}),
             "time_s": self.time_s,
             "s_a": self.s_a,
             "sigma": self.sigma,
@@ -96,8 +99,15 @@ class AdhesionTracker:
         self.advisory = AdvisoryKind.NONE
         self.reason = ""
         self.latent: LatentEstimate | None = None
+        self.calibration: CalibrationState | None = None
+        self.shift_caution = False
 
     # --------------------------------------------------------------- filter
+
+    def set_calibration(self, state: CalibrationState, caution: bool) -> None:
+        """The online calibration's state; ``caution``: slow down while its shift alarm is up."""
+        self.calibration = state
+        self.shift_caution = caution and state.shift_alarm
 
     def set_latent(self, estimate: LatentEstimate) -> None:
         """The latest estimate of the wall's latent roughness (part of the tracked state)."""
@@ -169,6 +179,11 @@ class AdhesionTracker:
             )
         elif not known_ahead:
             kind, reason = AdvisoryKind.SLOW_DOWN, "the path ahead is not mapped yet"
+        elif self.shift_caution:
+            kind, reason = (
+                AdvisoryKind.SLOW_DOWN,
+                "the map's predictions have drifted from what the seal measures (shift alarm)",
+            )
         elif math.isfinite(s_a_ahead) and s_a_ahead > c.slow_down_s_a:
             kind, reason = (
                 AdvisoryKind.SLOW_DOWN,
@@ -192,4 +207,5 @@ class AdhesionTracker:
             advisory=self.advisory,
             reason=self.reason,
             latent=self.latent,
+            calibration=self.calibration,
         )

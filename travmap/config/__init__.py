@@ -26,7 +26,13 @@ from travmap.config.loading import (
     missing_files,
 )
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
-from travmap.config.prediction import FeatureConfig, LatentConfig, ModelConfig, TrackerConfig
+from travmap.config.prediction import (
+    CalibrationConfig,
+    FeatureConfig,
+    LatentConfig,
+    ModelConfig,
+    TrackerConfig,
+)
 from travmap.config.robot import AdhesionParams, RobotGeometry
 from travmap.config.sensing import CameraConfig
 from travmap.config.session import MissionConfig, ServerConfig, SessionConfig
@@ -56,6 +62,7 @@ __all__ = [
     "SimConfig",
     "TrackerConfig",
     "LatentConfig",
+    "CalibrationConfig",
     "WallConfig",
     "config_from_dict",
     "config_json_schema",

@@ -10,7 +10,13 @@ from pydantic import model_validator
 from travmap.config.base import _Section
 from travmap.config.dataset import DatasetConfig
 from travmap.config.mapping import GeoreferenceConfig, LocalizationConfig, MapConfig
-from travmap.config.prediction import FeatureConfig, LatentConfig, ModelConfig, TrackerConfig
+from travmap.config.prediction import (
+    CalibrationConfig,
+    FeatureConfig,
+    LatentConfig,
+    ModelConfig,
+    TrackerConfig,
+)
 from travmap.config.robot import AdhesionParams, RobotGeometry
 from travmap.config.ros2 import Ros2Config
 from travmap.config.sensing import CameraConfig
@@ -41,6 +47,7 @@ class Config(_Section):
     model: ModelConfig = ModelConfig()
     tracker: TrackerConfig = TrackerConfig()
     latent: LatentConfig = LatentConfig()
+    calibration: CalibrationConfig = CalibrationConfig()
     mission: MissionConfig = MissionConfig()
     sim: SimConfig = SimConfig()
     session: SessionConfig = SessionConfig()

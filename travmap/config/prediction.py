@@ -205,3 +205,34 @@ class LatentConfig(_Section):
                 f"prior_median_m ({self.prior_median_m}) must lie within sq_sub_min_m..sq_sub_max_m"
             )
         return self
+
+
+class CalibrationConfig(_Section):
+    """Online calibration: intervals adapted from the residuals the robot measures (MAPIE's
+    adaptive conformal inference) and a shift alarm (MAPIE's online martingale test)."""
+
+    enabled: bool = Field(True, description="Adapt the intervals and watch for a shift.")
+    spacing_m: PositiveFloat = Field(
+        0.03,
+        description="Distance driven between two (predicted, measured) pairs (m): closer pairs "
+        "see the same cells under the seal and are not new evidence.",
+    )
+    gamma: PositiveFloat = Field(
+        0.01, description="ACI step: how fast alpha_t follows misses and hits."
+    )
+    warmup_pairs: int = Field(
+        30, ge=10, description="Pairs before ACI replaces the model's own intervals."
+    )
+    alarm_level: Fraction = Field(
+        0.01,
+        description="Test level of the shift alarm (false-alarm probability over a mission).",
+    )
+    alarm_burn_in: int = Field(30, ge=1, description="Pairs before the alarm may be raised.")
+    apply_to_grid: bool = Field(
+        True,
+        description="New predictions take the ACI interval (the prediction -/+ its half-width) "
+        "instead of the model's conformal interval once ACI is warm.",
+    )
+    shift_alarm_slows_down: bool = Field(
+        True, description="While the shift alarm is raised, advise slowing down."
+    )

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.adhesion.latent import LatentStage
+from travmap.adhesion.online import OnlineCalibration
 from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config.prediction import resolve_model_path
@@ -63,13 +64,15 @@ class SessionParts:
     model_meta: dict
     model_path: Path | None
     latent: LatentStage | None = None
+    calibration: OnlineCalibration | None = None
 
 
 def build_parts(config, predictor=None) -> SessionParts:
     """Every part from its section: ``map``/``camera``/``localization``/``georeference`` (the
     mapper), ``model`` (the predictor, unless one is handed in), ``features`` + ``robot`` (the
     ring mask), ``tracker`` + ``adhesion`` (the tracker), ``tracker`` + ``session`` (the advice),
-    ``latent`` + ``robot`` + ``adhesion`` (the latent roughness stage)."""
+    ``latent`` + ``robot`` + ``adhesion`` (the latent roughness stage), ``calibration`` (the
+    online intervals and shift alarm)."""
     mapper = Mapper(config)
     if predictor is None:
         predictor, meta, path = load_predictor(config)
@@ -100,6 +103,21 @@ def build_parts(config, predictor=None) -> SessionParts:
         model_meta=meta,
         model_path=path,
         latent=LatentStage(config) if config.latent.enabled else None,
+        calibration=online_calibration(config),
+    )
+
+
+def online_calibration(config) -> OnlineCalibration | None:
+    """The online calibration of the ``calibration`` section at ``model.confidence_level``."""
+    c = config.calibration
+    if not c.enabled:
+        return None
+    return OnlineCalibration(
+        confidence_level=config.model.confidence_level,
+        gamma=c.gamma,
+        warmup_pairs=c.warmup_pairs,
+        alarm_level=c.alarm_level,
+        alarm_burn_in=c.alarm_burn_in,
     )
 
 

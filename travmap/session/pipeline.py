@@ -18,6 +18,7 @@ origin + ((ix + 0.5) res, (iy + 0.5) res) in the map frame M, res = map resoluti
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -116,6 +117,8 @@ class Session:
         self.tracker, self.advice, self.publisher = parts.tracker, parts.advice, parts.publisher
         self.model_meta, self.model_path = parts.model_meta, parts.model_path
         self.latent = parts.latent
+        self.calibration = parts.calibration
+        self._paired_at: np.ndarray | None = None  # where the last calibration pair was taken
         geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(geo.inclination_rad)
         self.path = mission_path(config.mission)
@@ -198,6 +201,7 @@ class Session:
                 self.tracker.apply_prior(prior, sigma)
         self.tracker.apply_measurement(s_a_measured)
         if pose is not None:
+            self._pair_for_calibration(pose, prior, s_a_measured)
             self.update_advisory(time_s, pose, grid)
         truth = self._truth or {}
         entry = {
@@ -213,6 +217,18 @@ class Session:
         self.channels.json(topics.TRACKER, time_s, entry)
 
     # ----------------------------------------------------------------- steps
+
+    def _pair_for_calibration(self, pose: np.ndarray, predicted: float, measured: float) -> None:
+        """A (predicted, measured) pair for the online calibration, one per spacing driven."""
+        c = self.calibration
+        if c is None or not (math.isfinite(predicted) and math.isfinite(measured)):
+            return
+        spacing = self.config.calibration.spacing_m
+        if self._paired_at is not None and np.hypot(*(pose[:2] - self._paired_at)) < spacing:
+            return
+        self._paired_at = pose[:2].copy()
+        c.observe(predicted, measured)
+        self.tracker.set_calibration(c.state(), self.config.calibration.shift_alarm_slows_down)
 
     def estimated_pose(self) -> np.ndarray | None:
         """(x, y, yaw) of the smoothed body pose in the map frame, or None before the first pose."""
@@ -293,6 +309,12 @@ class Session:
         t1 = time.perf_counter()
         self.stats.add_time("features", t1 - t0)
         prediction = self.predictor.predict_full(X, self.config.model.predict_chunk_rows)
+        if self.calibration is not None and self.config.calibration.apply_to_grid:
+            adapted = self.calibration.interval(prediction.s_a)
+            if adapted is not None:  # the model's own interval stays where it vouches for nothing
+                lo, hi = (np.where(prediction.novel, own, new) for own, new in
+                          zip((prediction.lo, prediction.hi), adapted, strict=True))  # fmt: skip
+                prediction = dataclasses.replace(prediction, lo=lo, hi=hi)
         self.stats.add_time("prediction", time.perf_counter() - t1)
         self.layers.write(cells, prediction, self._time_s)
         self.stats.predictions += 1

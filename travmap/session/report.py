@@ -92,6 +92,9 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "advisory_counts": dict(session.record.advisory_counts),
         "drop_offs": session.record.drop_offs,
         "latent": _latent_summary(session, truth_wall),
+        "calibration": None
+        if session.calibration is None
+        else session.calibration.state().as_dict(),
         "model": None if session.model_path is None else str(session.model_path),
     }
     written.append(

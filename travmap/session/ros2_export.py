@@ -170,10 +170,11 @@ class Ros2Translator:
     def _tracker(self, t_ns, data):
         numbers = ("s_a", "sigma", "p_safe", "p_risky", "p_dropoff", "measured_s_a",
                    "prior_s_a", "predicted_s_a", "x_m", "y_m", "sq_sub_median_m",
-                   "sq_sub_sigma_ln")  # fmt: skip
+                   "sq_sub_sigma_ln", "aci_half_width")  # fmt: skip
         ahead = [p for p in data.get("physics_p_dropoff") or [] if p is not None]
         msg = {
             "physics_p_dropoff_max": max(ahead) if ahead else math.nan,
+            "shift_alarm": bool(data.get("shift_alarm")),
             "header": ros2.header(self.epoch_ns + t_ns, topics.MAP_FRAME),
             **{k: _nan(data.get(k)) for k in numbers},
             "advisory": str(data.get("advisory", "")),

@@ -31,3 +31,8 @@ float64 y_m
 float64 sq_sub_median_m
 float64 sq_sub_sigma_ln
 float64 physics_p_dropoff_max
+
+# online calibration: the half-width of the adapted (ACI) interval, NaN before its warm-up,
+# and whether the shift alarm (a test martingale on the residuals) is raised
+float64 aci_half_width
+bool shift_alarm
