@@ -29,9 +29,9 @@ TINY_DATASET = {
             "train": {"family": "normed", "runs": 4, "inclinations_deg": [0.0, 90.0]},
             "test": {"family": "realistic", "runs": 1, "inclinations_deg": [90.0]},
         },
-        "wall_size_m": [1.3, 2.1],
-        "path_length_m": 1.0,
-        "samples_per_run": 12,
+        "wall_size_m": [1.3, 2.5],
+        "path_length_m": 1.4,  # long enough that the later samples have felt the wall
+        "samples_per_run": 24,
         "lateral_range_m": 0.1,
         "workers": 0,
     },

@@ -13,7 +13,8 @@
 
 With ``--seeds 0,1,2`` the whole protocol runs once per dataset seed (the config
 with ``dataset.seed`` replaced, in --out/seed-N) and a table of the test metrics
-per model gives each seed's value and their mean and standard deviation: with
+per model gives each seed's value and their mean and range (then the in-mission protocol's
+figures by distance driven, when the datasets carry its columns): with
 20 realistic test walls, a few very rough ones decide much of the test variance,
 so one seed's figures say little on their own (about 9 min per seed here).
 """
@@ -27,7 +28,7 @@ import time
 from pathlib import Path
 
 from travmap.cli import main as travmap_main
-from travmap.learning.training import PAPER
+from travmap.learning.training import DRIVEN_BINS_M, PAPER
 
 
 def run(args: list[str]) -> None:
@@ -77,6 +78,11 @@ def main() -> None:
 
 
 SEED_METRICS = ("mse", "r2", "precision", "dropoff_recall", "interval_coverage")
+IN_MISSION_BANDS = tuple(DRIVEN_BINS_M)
+IN_MISSION_METRICS = (
+    "samples", "mse", "r2", "dropoff_recall", "dropoff_precision", "interval_coverage",
+    "interval_mean_width",
+)  # fmt: skip
 
 
 def over_seeds(args, seeds: list[int]) -> None:
@@ -87,7 +93,7 @@ def over_seeds(args, seeds: list[int]) -> None:
     from travmap.config import config_to_yaml, load_config
 
     base = load_config(args.config)
-    metrics = {}
+    metrics, in_mission = {}, {}
     for seed in seeds:
         out = args.out / f"seed-{seed}"
         out.mkdir(parents=True, exist_ok=True)
@@ -97,15 +103,28 @@ def over_seeds(args, seeds: list[int]) -> None:
         data, model = out / "dataset.parquet", out / "model.skops"
         run(["dataset", str(config), "--out", str(data), "--workers", str(args.workers), "--quiet"])
         run(["train", str(config), "--data", str(data), "--out", str(model), "--quiet"])
-        metrics[seed] = load_model(model)[1]["metrics"]
-    print(f"\ntest metrics over dataset seeds {seeds}: each seed, then mean +- sd")
+        meta = load_model(model)[1]
+        metrics[seed] = meta["metrics"]
+        in_mission[seed] = meta.get("in_mission_metrics")
+
+    def line(label: str, key: str, values: list) -> None:
+        if any(v is None for v in values):
+            return
+        each = " ".join(f"{v:7.3f}" for v in values)
+        spread = f"{np.mean(values):6.3f} [{min(values):6.3f}, {max(values):6.3f}]"
+        print(f"{label:<34} {key:<19} {each}   {spread}")
+
+    print(f"\ntest metrics over dataset seeds {seeds}: each seed, then mean [min, max]")
     for name in metrics[seeds[0]]:
         for key in SEED_METRICS:
-            values = [metrics[s][name].get("test", {}).get(key) for s in seeds]
-            if any(v is None for v in values):
-                continue
-            each = " ".join(f"{v:7.3f}" for v in values)
-            print(f"{name:<16} {key:<18} {each}   {np.mean(values):6.3f} +- {np.std(values):5.3f}")
+            line(name, key, [metrics[s][name].get("test", {}).get(key) for s in seeds])
+    if all(in_mission[s] for s in seeds):
+        print("\nin-mission protocol (test), by distance driven on the wall")
+        for band in IN_MISSION_BANDS:
+            for name in in_mission[seeds[0]]["predictors"]:
+                for key in IN_MISSION_METRICS:
+                    values = [in_mission[s]["bins"][band].get(name, {}).get(key) for s in seeds]
+                    line(f"{band} {name}", key, values)
 
 
 if __name__ == "__main__":

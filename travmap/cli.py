@@ -555,7 +555,12 @@ def train(
     from travmap.adhesion.models import save_model
     from travmap.cluster import joblib_on_dask
     from travmap.learning.dataset import read_dataset
-    from travmap.learning.training import evaluate_models, model_metadata, train_models
+    from travmap.learning.training import (
+        evaluate_models,
+        in_mission_metrics,
+        model_metadata,
+        train_models,
+    )
 
     cfg = load_config(config)
     table, meta, digest = read_dataset(data)
@@ -565,9 +570,11 @@ def train(
     with joblib_on_dask(scheduler):
         bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
-    save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics))
+    in_mission = in_mission_metrics(bundle, table, cfg)
+    save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics, in_mission))
     if not _printed_for_scripts(metrics, str(out), quiet, as_json):
         _print_metrics(metrics)
+        _print_in_mission(in_mission)
         console.print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
 
 

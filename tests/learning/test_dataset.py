@@ -128,3 +128,50 @@ def test_runs_are_tethered_so_a_wall_that_throws_the_robot_off_is_still_sampled(
     data["dataset"]["tethered"] = False
     free = simulate_run(data, spec)["summary"]
     assert free["mission_drop_off"] and free["samples_kept"] < config.dataset.samples_per_run
+
+
+@pytest.mark.slow
+def test_in_mission_inputs_use_only_what_was_felt_before_the_feature_time(
+    tiny_dataset_dict, monkeypatch
+):
+    """The same run twice, the second with its pump flow readings five times higher from the
+    middle of the run on: the samples whose inputs were taken before then keep every in-mission
+    input, those after change; so no later measurement reaches a sample."""
+    from travmap.learning import dataset
+    from travmap.sim import sensors
+
+    data = {**tiny_dataset_dict, "dataset": {**tiny_dataset_dict["dataset"],
+            "wall_size_m": [1.3, 2.7], "path_length_m": 1.6, "samples_per_run": 16}}  # fmt: skip
+    config = config_from_dict(data)
+    spec = next(s for s in plan_runs(config) if s.inclination_deg == 90.0)
+    base = dataset.simulate_run(config.model_dump(mode="json"), spec)["rows"]
+    honest = sensors.measure_adhesion
+    calls = {"n": 0}
+    switch_after = int(7.0 * config.sim.adhesion_rate_hz)  # 7 simulated seconds
+
+    def louder_later(result, geometry, params, noise, rng):
+        measured = honest(result, geometry, params, noise, rng)
+        calls["n"] += 1
+        if calls["n"] > switch_after:
+            measured.pump_flow_m3_s *= 5.0
+        return measured
+
+    monkeypatch.setattr(sensors, "measure_adhesion", louder_later)
+    other = dataset.simulate_run(config.model_dump(mode="json"), spec)["rows"]
+    assert calls["n"] > switch_after
+    np.testing.assert_array_equal(base["sample"], other["sample"])
+    order = np.argsort(base["driven_m"], kind="stable")
+    changed = np.zeros(len(order), dtype=bool)
+    for name in dataset.IN_MISSION_COLUMNS:
+        a, b = base[name][order], other[name][order]
+        changed |= ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    assert changed.any()
+    first = int(np.argmax(changed))
+    driven = base["driven_m"][order]
+    # before the first changed sample nothing changed (by definition); from one update spacing
+    # after it, everything has (the louder readings are in every later posterior)
+    later = driven > driven[first] + 2 * config.latent.update_spacing_m
+    assert changed[later].all()
+    assert (base["latent_updates"][order][:first] > 0).any()  # unchanged ones had felt the wall
+    for name in FEATURE_COLUMNS[:-2]:  # the map's features never depend on the pump
+        np.testing.assert_array_equal(base[name], other[name])

@@ -37,6 +37,23 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     out = bundle["deployed"].predict_full(table[list(FEATURE_COLUMNS)].to_numpy(float))
     assert np.all((out.lo <= out.s_a + 1e-9) | np.isnan(out.s_a))
 
+    # the in-mission protocol: the latent felt by the later samples, the in-mission SVR beside
+    # the deployed one, and the protocol's table in the model's metadata
+    felt = table["latent_updates"] > 0
+    assert felt.any() and not felt.all()
+    assert info["training"]["in_mission_inputs"]["svr+latent"][-2:] == [
+        "ln_sq_sub_median",
+        "sq_sub_sigma_ln",
+    ]
+    assert "svr+latent" in bundle
+    in_mission = info["in_mission_metrics"]
+    assert in_mission["samples"] == (table["split"] == "test").sum()
+    assert {"deployed (map only)", "physics + latent", "in-mission"} <= set(
+        in_mission["predictors"]
+    )
+    total = sum(in_mission["bins"][b]["in-mission"]["samples"] for b in ("0-0.5 m", "0.5-1 m"))
+    assert total == in_mission["samples"]  # the tiny runs drive under 1 m before their samples
+
     figures = tmp_path / "figs"
     assert (
         main(["evaluate", str(model), "--data", str(data), "--figures", str(figures), "--json"])
@@ -44,6 +61,7 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     )
     result = json.loads(capsys.readouterr().out)
     assert result["metrics"]["svr"]["test"]["mse"] >= 0
+    assert result["in_mission"]["predictors"] == in_mission["predictors"]
     assert (figures / "fig5_regressors.png").stat().st_size > 10_000
     assert (figures / "fig6_svr_scaled.png").stat().st_size > 5_000
 
@@ -64,6 +82,11 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     assert "…" not in printed
     lines = printed.splitlines()
     for row in metrics_table(result["metrics"]):
+        assert any(all(cell in line for cell in row) for line in lines), row
+    from travmap.learning.training import in_mission_table
+
+    assert "in-mission protocol" in printed
+    for row in in_mission_table(result["in_mission"]):
         assert any(all(cell in line for cell in row) for line in lines), row
 
 

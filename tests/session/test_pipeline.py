@@ -130,6 +130,15 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
     )
     for name in ("map.npz", "grid.npz"):
         assert (run_dir / name).read_bytes() == (tmp_path / "replay" / name).read_bytes(), name
+    # what the seal felt: the latent, updated as the robot drove, the same again in the replay
+    latent = report["latent"]
+    assert latent["latent_updates"] >= 5 and latent["sq_sub_sigma_ln"] < 0.5
+    assert latent["sq_sub_lo_m"] < latent["sq_sub_median_m"] < latent["sq_sub_hi_m"]
+    replayed = json.loads((tmp_path / "replay" / "report.json").read_text())
+    for key in ("sq_sub_median_m", "sq_sub_sigma_ln", "latent_updates"):
+        assert replayed["latent"][key] == latent[key], key
+    assert replayed["calibration"] == report["calibration"]
+    assert report["calibration"]["calibration_pairs"] > 5
 
     # a run killed part-way leaves a log that still replays
     raw = (run_dir / "mission.mcap").read_bytes()

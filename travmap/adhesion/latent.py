@@ -266,7 +266,11 @@ class LatentRoughnessFilter:
 @dataclass(frozen=True)
 class LatentPrediction:
     """The model-based prediction at N poses: S_A mean over the posterior, P(drop-off), S_A
-    given no drop-off (NaN where every node drops off) and the S_A spread (sd over nodes)."""
+    given no drop-off (NaN where every node drops off) and the S_A spread (sd over nodes).
+
+    A drop-off is what the label calls one: the physics' drop-off (it falls or slides) or an
+    S_A above ``score_dropoff_above`` (the downforce criterion of eq. 1 saturates).
+    """
 
     s_a: np.ndarray
     p_dropoff: np.ndarray
@@ -294,7 +298,8 @@ def predict_with_latent(
     drop = np.empty_like(s_a)
     for k, s in enumerate(nodes):
         r = physics.at(prepared, poses[inside], float(s))
-        s_a[k], drop[k] = r.s_a, r.drop_off
+        s_a[k] = r.s_a
+        drop[k] = r.drop_off | (r.s_a > physics.params.score_dropoff_above)
     mean = weights @ s_a
     p_drop = weights @ drop
     keep = (1.0 - drop) * weights[:, None]

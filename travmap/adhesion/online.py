@@ -74,10 +74,11 @@ class OnlineCalibration:
     ):
         if not 0 < confidence_level < 1:
             raise ValueError(f"confidence_level must lie in (0, 1), got {confidence_level}")
-        if warmup_pairs * (1 - confidence_level) < 1:
+        needed = math.ceil(1 / (1 - confidence_level) - 1e-9)
+        if warmup_pairs < needed:
             raise ValueError(
                 f"warmup_pairs ({warmup_pairs}) cannot calibrate a {confidence_level:.0%} interval: "
-                f"it needs at least {math.ceil(1 / (1 - confidence_level))}"
+                f"it needs at least {needed}"
             )
         self.confidence_level = float(confidence_level)
         self.gamma = float(gamma)

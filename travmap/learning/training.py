@@ -154,9 +154,13 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
                 continue
             t0 = time.perf_counter()
             y = sub[LABEL_COLUMN].to_numpy(float)
-            bundle[name], _, _ = _fit_deployed(
-                X[usable], y[usable], groups[usable], config, log, name
-            )
+            try:
+                bundle[name], _, _ = _fit_deployed(
+                    X[usable], y[usable], groups[usable], config, log, name
+                )
+            except TravmapError as exc:  # too few calibration rows with a felt latent
+                log(f"not fitting {name}: {exc}")
+                continue
             timings[name] = round(time.perf_counter() - t0, 2)
     info = {
         "samples": {
@@ -237,6 +241,8 @@ def evaluate_models(bundle: dict, table, config) -> dict:
     results: dict = {}
     present = set(table["split"])
     for name, model in bundle.items():
+        if name in IN_MISSION_MODELS:  # their inputs are more than the map's: in_mission_metrics
+            continue
         sets = {"train": TRAINED_ON.get(name, ("train",)), "test": ("test",)}
         for set_name, splits in sets.items():
             splits = tuple(sp for sp in splits if sp in present)
@@ -369,7 +375,9 @@ IN_MISSION_HEADER = [
 ]  # fmt: skip
 
 
-def model_metadata(config, dataset_meta: dict, data_hash: str, info: dict, metrics: dict) -> dict:
+def model_metadata(
+    config, dataset_meta: dict, data_hash: str, info: dict, metrics: dict, in_mission=None
+) -> dict:
     return {
         "travmap_version": __version__,
         "feature_names": list(FEATURE_COLUMNS),
@@ -388,6 +396,7 @@ def model_metadata(config, dataset_meta: dict, data_hash: str, info: dict, metri
         },
         "training": info,
         "metrics": metrics,
+        "in_mission_metrics": in_mission,
     }
 
 

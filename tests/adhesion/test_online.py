@@ -1,0 +1,59 @@
+"""Online calibration: ACI intervals that follow the residuals, and a shift alarm (both MAPIE)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from travmap.adhesion.online import OnlineCalibration, PredictedValue
+
+
+def _stream(rng, n, sigma):
+    p = rng.uniform(0.1, 0.6, n)
+    return p, p + rng.normal(0.0, sigma, n)
+
+
+def _coverage(calibration, predicted, measured):
+    hits = []
+    for p, y in zip(predicted, measured, strict=True):
+        lo, hi = calibration.interval(np.array([p]))
+        hits.append(lo[0] <= y <= hi[0])
+        calibration.observe(p, y)
+    return float(np.mean(hits))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_intervals_cover_at_the_level_and_widen_after_a_shift(seed):
+    rng = np.random.default_rng(seed)
+    c = OnlineCalibration(confidence_level=0.9, gamma=0.01, warmup_pairs=40)
+    for p, y in zip(*_stream(rng, 40, 0.03), strict=True):
+        assert c.interval(np.array([p])) is None  # the model's own intervals until warm
+        c.observe(p, y)
+    steady = _coverage(c, *_stream(rng, 300, 0.03))
+    width_before = c.state().half_width
+    assert 0.84 <= steady <= 0.96
+    assert width_before == pytest.approx(1.645 * 0.03, rel=0.35)
+    assert c.state().shift_alarm is False
+    _coverage(c, *_stream(rng, 150, 0.12))  # the wall changes: residuals four times larger
+    after = _coverage(c, *_stream(rng, 300, 0.12))
+    assert 0.84 <= after <= 0.96
+    assert c.state().half_width > 2.5 * width_before
+    assert c.state().shift_alarm is True
+
+
+def test_pairs_without_a_prediction_are_ignored():
+    c = OnlineCalibration(warmup_pairs=10)
+    c.observe(math.nan, 0.3)
+    c.observe(0.3, math.inf)
+    assert c.pairs == 0
+    assert c.state().as_dict()["aci_half_width"] is None
+
+
+def test_a_warm_up_too_short_for_the_level_is_refused():
+    with pytest.raises(ValueError, match="warmup_pairs"):
+        OnlineCalibration(confidence_level=0.95, warmup_pairs=10)
+
+
+def test_the_identity_regressor_returns_the_predictions_it_is_given():
+    X = np.array([[0.1], [0.7]])
+    np.testing.assert_array_equal(PredictedValue().fit(X).predict(X), [0.1, 0.7])
