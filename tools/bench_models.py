@@ -4,7 +4,9 @@
 
 Rows are test-set feature rows repeated to 40,000. Compares the exact grid-searched SVR
 (libsvm), the distilled fast SVR alone, and the whole calibrated predictor (S_A, interval,
-P(drop-off), novelty), and the test MSE of the exact and the fast SVR on the same data.
+P(drop-off), novelty), and the test MSE of the exact and the fast SVR on the same data; with a
+model and dataset of the in-mission protocol, its SVRs too (their MSE over the rows with a felt
+latent, at every distance driven).
 """
 
 from __future__ import annotations
@@ -69,6 +71,22 @@ def main() -> None:
             np.mean((deployed.predict_full(X_test).s_a - y_test) ** 2),
         ),
     ]
+    from travmap.learning.training import IN_MISSION_MODELS, in_mission_matrix
+
+    for name, inputs in IN_MISSION_MODELS.items():
+        if name not in bundle or not set(inputs) - {"ln_sq_sub_median"} <= set(test.columns):
+            continue
+        Xi, usable = in_mission_matrix(test, inputs)
+        Xi, yi = Xi[usable], test["s_a"].to_numpy(float)[usable]
+        model = bundle[name]
+        X_many = np.resize(Xi, (args.cells, Xi.shape[1]))
+        rows.append(
+            (
+                f"{name} (all outputs)",
+                best_of(lambda m=model, X=X_many: m.predict_full(X)),
+                np.mean((model.predict_full(Xi).s_a - yi) ** 2),
+            )
+        )
     print(
         f"{args.cells} cells, {len(svr.support_)} support vectors, {len(fast.centres_)} Nystroem components"
     )

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from travmap.adhesion.latent import (
     LatentRoughnessFilter,
     MapPhysics,
+    NodeReadings,
     SealReading,
     predict_with_latent,
 )
@@ -46,14 +47,14 @@ def _drive(family: str, roughness_class: str, seed: int):
         reading = SealReading.from_measurement(
             measure_adhesion(one, CONFIG.robot, CONFIG.adhesion, noise, rng).as_dict()
         )
-        latent.update(reading, *physics.readings(window, poses[i], latent.nodes_m))
+        latent.update(reading, physics.readings(window, poses[i], latent.nodes_m))
     return wall, window, physics, latent, poses, result
 
 
 def _seal_equivalent(physics, window, pose, flow_m3_s: float) -> float:
     """The uniform Sq_sub (m) whose physics leaks the true, noise-free flow at pose."""
     nodes = np.geomspace(1e-5, 3e-3, 41)
-    ln_flow, _ = physics.readings(window, pose, nodes)
+    ln_flow = physics.readings(window, pose, nodes).ln_flow
     return float(np.exp(np.interp(math.log(flow_m3_s), ln_flow, np.log(nodes))))
 
 
@@ -138,8 +139,9 @@ def test_driving_keeps_the_belief_a_distribution_and_only_widens_it(distance_m, 
 def test_a_reading_that_every_hypothesis_explains_alike_changes_nothing():
     latent = LatentRoughnessFilter()
     before = latent.belief.copy()
-    flat = np.full(len(latent.nodes_m), math.log(1e-3))
-    latent.update(SealReading(1e-3, 6000.0), flat, np.full(len(latent.nodes_m), 6000.0))
+    k = len(latent.nodes_m)
+    flat = NodeReadings(np.full(k, math.log(1e-3)), np.full(k, 6000.0), np.full(k, 0.3))
+    latent.update(SealReading(1e-3, 6000.0), flat)
     np.testing.assert_allclose(latent.belief, before, rtol=1e-12)
 
 
@@ -147,11 +149,11 @@ def test_readings_at_one_node_pull_the_posterior_onto_it():
     latent = LatentRoughnessFilter()
     nodes = latent.nodes_m
     ln_flow = 3.0 * np.log(nodes / nodes[0]) - 9.0  # leak ~ gap^3
+    readings = NodeReadings(ln_flow, np.full(len(nodes), 6000.0), np.linspace(0.3, 1.0, len(nodes)))
     for _ in range(5):
-        latent.update(
-            SealReading(math.exp(ln_flow[4]), 6000.0), ln_flow, np.full(len(nodes), 6000.0)
-        )
+        latent.update(SealReading(math.exp(ln_flow[4]), 6000.0), readings)
     assert latent.estimate().median_m == pytest.approx(nodes[4], rel=0.05)
+    assert latent.expected(readings.s_a) == pytest.approx(readings.s_a[4], abs=0.03)
 
 
 def test_a_measurement_without_a_pump_flow_is_no_reading():

@@ -59,6 +59,16 @@ class SealReading:
 
 
 @dataclass(frozen=True)
+class NodeReadings:
+    """The physics at one pose under K Sq_sub hypotheses: ln pump flow, mean outer-chamber
+    underpressure (Pa) and S_A, each (K,)."""
+
+    ln_flow: np.ndarray
+    u_outer_pa: np.ndarray
+    s_a: np.ndarray
+
+
+@dataclass(frozen=True)
 class LatentEstimate:
     """The posterior over Sq_sub: its median (m), sigma of ln Sq_sub, the 95 % interval (m),
     how many measurements and metres of driving are behind it."""
@@ -155,16 +165,16 @@ class MapPhysics:
 
     def readings(
         self, prepared: PreparedWall, pose: np.ndarray, nodes_m: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(ln pump flow, mean outer-chamber underpressure (Pa)) at one pose (3,) under each
-        Sq_sub node (K,): what the seal would measure if the latent were that node."""
+    ) -> NodeReadings:
+        """What the seal would measure at one pose (3,) if the latent were each Sq_sub node (K,)."""
         pose = np.asarray(pose, dtype=float)[None, :]
-        flow, u = np.empty(len(nodes_m)), np.empty(len(nodes_m))
+        flow, u, s_a = (np.empty(len(nodes_m)) for _ in range(3))
         for k, s in enumerate(nodes_m):  # K physics calls (K ~ 8), each a compiled kernel
             r = self.at(prepared, pose, float(s))
             flow[k] = math.log(max(float(r.total_leak[0]), 1e-12))
             u[k] = float(r.u_chamber[0, :-1].mean())
-        return flow, u
+            s_a[k] = float(r.s_a[0])
+        return NodeReadings(flow, u, s_a)
 
 
 class LatentRoughnessFilter:
@@ -226,24 +236,24 @@ class LatentRoughnessFilter:
         )
         self._undiffused_m = 0.0
 
-    def log_likelihood(
-        self, reading: SealReading, ln_flow_nodes: np.ndarray, u_nodes: np.ndarray
-    ) -> np.ndarray:
+    def log_likelihood(self, reading: SealReading, nodes: NodeReadings) -> np.ndarray:
         """ln P(reading | Sq_sub) on the grid, from the physics' readings at :attr:`nodes_m`."""
         ln_nodes = np.log(self.nodes_m)
-        ln_flow = np.interp(self.ln_grid, ln_nodes, ln_flow_nodes)
-        u = np.interp(self.ln_grid, ln_nodes, u_nodes)
+        ln_flow = np.interp(self.ln_grid, ln_nodes, nodes.ln_flow)
+        u = np.interp(self.ln_grid, ln_nodes, nodes.u_outer_pa)
         z_flow = (math.log(max(reading.pump_flow_m3_s, 1e-12)) - ln_flow) / self.flow_sigma_ln
         z_u = (reading.u_outer_mean_pa - u) / self.pressure_sigma_pa
         return -0.5 * (z_flow**2 + z_u**2)
 
-    def update(self, reading: SealReading, ln_flow_nodes: np.ndarray, u_nodes: np.ndarray) -> None:
+    def update(self, reading: SealReading, nodes: NodeReadings) -> None:
         """Fuse one reading (Bayes' rule on the grid)."""
-        log_post = np.log(np.maximum(self.belief, 1e-300)) + self.log_likelihood(
-            reading, ln_flow_nodes, u_nodes
-        )
+        log_post = np.log(np.maximum(self.belief, 1e-300)) + self.log_likelihood(reading, nodes)
         self.belief = normalize(np.exp(log_post - log_post.max()))
         self.updates += 1
+
+    def expected(self, values_at_nodes: np.ndarray) -> float:
+        """The posterior mean of a quantity known at :attr:`nodes_m` (interpolated in ln Sq_sub)."""
+        return float(self.belief @ np.interp(self.ln_grid, np.log(self.nodes_m), values_at_nodes))
 
     def estimate(self) -> LatentEstimate:
         """The posterior's median, sigma of ln Sq_sub and 95 % interval."""
@@ -353,6 +363,23 @@ class LatentStage:
         self._since_update_m = math.inf
         self.skipped_unknown = 0
         self.ahead: dict | None = None  # the latest physics prediction of the route ahead
+        self._bias_sum = 0.0  # forgetting sums of (measured - physics) S_A under the seal
+        self._bias_weight = 0.0
+
+    def _track_bias(self, measured, predicted: float) -> None:
+        """What the physics on this map misses here: measured - predicted S_A under the seal,
+        averaged with forgetting over ``bias_memory_m`` of driving."""
+        if measured is None or not (math.isfinite(float(measured)) and math.isfinite(predicted)):
+            return
+        keep = math.exp(-self.settings.update_spacing_m / self.settings.bias_memory_m)
+        self._bias_sum = self._bias_sum * keep + (float(measured) - predicted)
+        self._bias_weight = self._bias_weight * keep + 1.0
+
+    @property
+    def bias(self) -> float:
+        """The physics' S_A bias on this wall so far, shrunk toward 0 by
+        ``bias_prior_weight`` pseudo-measurements."""
+        return self._bias_sum / (self._bias_weight + self.settings.bias_prior_weight)
 
     def estimate(self) -> LatentEstimate:
         return self.filter.estimate()
@@ -374,7 +401,9 @@ class LatentStage:
             self._since_update_m = self.settings.update_spacing_m / 2
             return False
         prepared, known = window
-        self.filter.update(reading, *self.physics.readings(prepared, pose, self.filter.nodes_m))
+        nodes = self.physics.readings(prepared, pose, self.filter.nodes_m)
+        self.filter.update(reading, nodes)
+        self._track_bias(data.get("s_a"), self.filter.expected(nodes.s_a))
         self._since_update_m = 0.0
         self._predict_ahead(prepared, poses[1:], known[1:])
         return True
@@ -415,7 +444,7 @@ class LatentStage:
         usable = known >= self.settings.min_known_fraction
         prediction = predict_with_latent(self.physics, prepared, poses, self.filter)
         p = np.where(usable, prediction.p_dropoff, np.nan)
-        s = np.where(usable, prediction.s_a_no_drop, np.nan)
+        s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)
         self.ahead = {
             "ahead_m": list(self.settings.predict_ahead_m),
             "physics_p_dropoff": [None if not math.isfinite(v) else float(v) for v in p],
@@ -424,4 +453,4 @@ class LatentStage:
 
     def timeline_entry(self) -> dict:
         """The latent's state for the tracker's timeline (JSON-able)."""
-        return {**self.estimate().as_dict(), **(self.ahead or {})}
+        return {**self.estimate().as_dict(), "physics_bias": self.bias, **(self.ahead or {})}

@@ -188,6 +188,15 @@ class LatentConfig(_Section):
         description="Sigma of the mean outer-chamber underpressure between the physics on the map "
         "and the measurement (Pa).",
     )
+    bias_memory_m: PositiveFloat = Field(
+        2.0,
+        description="Driving over which the physics' S_A bias on this wall (measured - predicted "
+        "under the seal) is averaged (m).",
+    )
+    bias_prior_weight: NonNegativeFloat = Field(
+        3.0,
+        description="Pseudo-measurements of zero bias the average is shrunk with (0: none).",
+    )
     predict_ahead_m: tuple[NonNegativeFloat, ...] = Field(
         (0.2, 0.4, 0.6),
         description="Distances ahead on the route where each update also predicts with the physics "

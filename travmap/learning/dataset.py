@@ -84,6 +84,7 @@ IN_MISSION_COLUMNS = (
     "physics_s_a_no_drop",
     "physics_s_a_sd",
     "physics_p_dropoff",
+    "physics_bias",
 )
 
 GENERATOR_SETTINGS = {
@@ -210,6 +211,7 @@ def _in_mission_inputs(latent, elevation_map, xy: np.ndarray, yaw: np.ndarray) -
         "latent_updates": np.full(n, float(estimate.updates)),
         "sq_sub_median_m": np.full(n, estimate.median_m),
         "sq_sub_sigma_ln": np.full(n, estimate.sigma_ln),
+        "physics_bias": np.full(n, latent.bias),
     }
     poses = np.column_stack([xy, yaw])
     window = latent.window(elevation_map, poses)

@@ -57,7 +57,7 @@ def _need(table, split: str) -> None:
 
 _TWO_SIDED = (FEATURE_COLUMNS.index("Ssk"), FEATURE_COLUMNS.index("inclination_deg"))
 LATENT_INPUTS = ("ln_sq_sub_median", "sq_sub_sigma_ln")
-PHYSICS_INPUTS = ("physics_s_a", "physics_p_dropoff", "physics_s_a_sd")
+PHYSICS_INPUTS = ("physics_s_a", "physics_p_dropoff", "physics_s_a_sd", "physics_bias")
 # The in-mission regressors: the deployed SVR's kind, on the map's features plus what the robot
 # has felt (the latent posterior), and plus the physics' prediction with that posterior.
 IN_MISSION_MODELS = {
@@ -278,7 +278,8 @@ def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict
     in-mission columns (made before them).
 
     Predictors: the deployed model on the map alone; the physics on the perceived map with the
-    latent posterior (S_A mean over the posterior; drop-off flagged at P >= 0.5); the in-mission
+    latent posterior (S_A mean over the posterior; drop-off flagged at P >= 0.5), and the same
+    corrected by the physics' S_A bias measured under the seal on this wall so far; the in-mission
     SVRs of :data:`IN_MISSION_MODELS` where the latent has been felt; and "in-mission", the
     richest of those available per sample (the deployed model before anything is felt).
     """
@@ -311,9 +312,12 @@ def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict
     }
     physics = rows["physics_s_a"].to_numpy(float)
     felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(physics)
-    predictions["physics + latent"] = {
-        "s_a": physics,
-        "flagged": rows["physics_p_dropoff"].to_numpy(float) >= 0.5,
+    p_physics = rows["physics_p_dropoff"].to_numpy(float)
+    predictions["physics + latent"] = {"s_a": physics, "flagged": p_physics >= 0.5, "valid": felt}
+    corrected = np.clip(physics + rows["physics_bias"].to_numpy(float), 0.0, 1.0)
+    predictions["physics + latent + bias"] = {
+        "s_a": corrected,
+        "flagged": (p_physics >= 0.5) | (corrected > a.score_dropoff_above),
         "valid": felt,
     }
     richest = dict(predictions["deployed (map only)"])

@@ -41,13 +41,33 @@ def load_predictor(config):
         raise TravmapError(
             f"model.confidence_level: {level:g} is not calibrated in {path} (it has {levels})"
         )
+    _configure(predictor, config)
+    return predictor, meta, path
+
+
+def _configure(predictor, config) -> None:
     predictor.set_params(
-        confidence_level=level,
+        confidence_level=config.model.confidence_level,
         dropoff_probability=config.model.dropoff_probability,
         safe_max=config.adhesion.score_safe_max,
         dropoff_above=config.adhesion.score_dropoff_above,
     )
-    return predictor, meta, path
+
+
+def load_latent_predictor(config, path: Path | None):
+    """The model file's in-mission SVR on the map's features and the felt latent
+    (``svr+latent``, made by ``travmap train`` on a dataset with in-mission columns), configured
+    like the deployed one; None when the file has none, or with ``latent`` off."""
+    from travmap.adhesion.models import load_model
+
+    if path is None or not config.latent.enabled:
+        return None
+    bundle, _ = load_model(path)
+    predictor = bundle.get("svr+latent")
+    if predictor is None or not np.isclose(predictor.levels_, config.model.confidence_level).any():
+        return None
+    _configure(predictor, config)
+    return predictor
 
 
 @dataclass
@@ -65,6 +85,7 @@ class SessionParts:
     model_path: Path | None
     latent: LatentStage | None = None
     calibration: OnlineCalibration | None = None
+    latent_predictor: object | None = None  # the in-mission SVR (map features + felt latent)
 
 
 def build_parts(config, predictor=None) -> SessionParts:
@@ -104,6 +125,7 @@ def build_parts(config, predictor=None) -> SessionParts:
         model_path=path,
         latent=LatentStage(config) if config.latent.enabled else None,
         calibration=online_calibration(config),
+        latent_predictor=load_latent_predictor(config, path),
     )
 
 

@@ -118,6 +118,7 @@ class Session:
         self.model_meta, self.model_path = parts.model_meta, parts.model_path
         self.latent = parts.latent
         self.calibration = parts.calibration
+        self.latent_predictor = parts.latent_predictor
         self._paired_at: np.ndarray | None = None  # where the last calibration pair was taken
         geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(geo.inclination_rad)
@@ -308,7 +309,7 @@ class Session:
         X = feature_matrix(columns, self.inclination_deg)
         t1 = time.perf_counter()
         self.stats.add_time("features", t1 - t0)
-        prediction = self.predictor.predict_full(X, self.config.model.predict_chunk_rows)
+        prediction = self._predict(X)
         if self.calibration is not None and self.config.calibration.apply_to_grid:
             adapted = self.calibration.interval(prediction.s_a)
             if adapted is not None:  # the model's own interval stays where it vouches for nothing
@@ -319,6 +320,17 @@ class Session:
         self.layers.write(cells, prediction, self._time_s)
         self.stats.predictions += 1
         self.stats.cells_predicted += len(cells)
+
+    def _predict(self, X: np.ndarray):
+        """The deployed model on the map's features or, once the seal has felt the wall and the
+        model file has one, the in-mission SVR on them and the latent posterior."""
+        rows = self.config.model.predict_chunk_rows
+        felt = self.latent is not None and self.latent.filter.updates > 0
+        if self.latent_predictor is None or not felt:
+            return self.predictor.predict_full(X, rows)
+        estimate = self.latent.estimate()
+        latent = np.tile([math.log(estimate.median_m), estimate.sigma_ln], (len(X), 1))
+        return self.latent_predictor.predict_full(np.hstack([X, latent]), rows)
 
     def publish_grid(self, time_s: float) -> TraversabilityGrid:
         """The current layers as a new immutable grid snapshot."""
