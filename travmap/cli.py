@@ -195,7 +195,7 @@ def _print_report(report: dict, out_dir: Path, quiet: bool, as_json: bool) -> No
     if latent and latent["latent_updates"]:
         true = latent.get("true_sq_sub_range_m")
         t.add_row(
-            "latent Sq_sub felt",
+            "latent Sq_sub felt (seal-equivalent on the map)",
             f"{latent['sq_sub_median_m'] * 1e6:.0f} um (95 %: {latent['sq_sub_lo_m'] * 1e6:.0f}-"
             f"{latent['sq_sub_hi_m'] * 1e6:.0f}), {latent['latent_updates']} updates over "
             f"{latent['latent_driven_m']:.2f} m"
