@@ -159,6 +159,12 @@ def test_readings_at_one_node_pull_the_posterior_onto_it():
 def test_a_measurement_without_a_pump_flow_is_no_reading():
     assert SealReading.from_measurement({"u_chamber_pa": [1.0] * 7, "s_a": 0.3}) is None
     assert SealReading.from_measurement({"u_chamber_pa": [1.0] * 7, "pump_flow_m3_s": None}) is None
+    assert SealReading.from_measurement({"u_chamber_pa": "x", "pump_flow_m3_s": 0.01}) is None
+    assert SealReading.from_measurement({"u_chamber_pa": [1.0] * 7, "pump_flow_m3_s": "a"}) is None
+    assert (
+        SealReading.from_measurement({"u_chamber_pa": [math.nan] * 7, "pump_flow_m3_s": 1.0})
+        is None
+    )
     reading = SealReading.from_measurement(
         {"u_chamber_pa": [2.0] * 6 + [9.0], "pump_flow_m3_s": 0.01}
     )

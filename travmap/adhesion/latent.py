@@ -49,13 +49,16 @@ class SealReading:
 
     @classmethod
     def from_measurement(cls, data: dict) -> SealReading | None:
-        """From an adhesion-measurement message (a dict); None when it lacks the pump flow."""
-        flow = data.get("pump_flow_m3_s")
-        u = data.get("u_chamber_pa")
-        if flow is None or not u or not math.isfinite(float(flow)):
+        """From an adhesion-measurement message (a dict); None when it lacks the pump flow or
+        its values are not finite numbers (a malformed message is no evidence)."""
+        try:
+            flow = float(data["pump_flow_m3_s"])
+            outer = np.asarray(data["u_chamber_pa"][:-1], dtype=float)
+        except (KeyError, TypeError, ValueError, IndexError):
             return None
-        outer = np.asarray(u[:-1], dtype=float)
-        return cls(float(flow), float(np.mean(outer)))
+        if not (math.isfinite(flow) and flow >= 0 and outer.size and np.isfinite(outer).all()):
+            return None
+        return cls(flow, float(np.mean(outer)))
 
 
 @dataclass(frozen=True)
@@ -369,10 +372,14 @@ class LatentStage:
     def _track_bias(self, measured, predicted: float) -> None:
         """What the physics on this map misses here: measured - predicted S_A under the seal,
         averaged with forgetting over ``bias_memory_m`` of driving."""
-        if measured is None or not (math.isfinite(float(measured)) and math.isfinite(predicted)):
+        try:
+            measured = float(measured)
+        except (TypeError, ValueError):
+            return
+        if not (math.isfinite(measured) and math.isfinite(predicted)):
             return
         keep = math.exp(-self.settings.update_spacing_m / self.settings.bias_memory_m)
-        self._bias_sum = self._bias_sum * keep + (float(measured) - predicted)
+        self._bias_sum = self._bias_sum * keep + (measured - predicted)
         self._bias_weight = self._bias_weight * keep + 1.0
 
     @property
