@@ -263,3 +263,14 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     ahead = grid.query_points(np.array([[0.0, 1.2], [0.0, 0.2]]))
     assert ahead.known.tolist() == [True, False]  # the corridor ahead, not behind the robot
     assert math.isclose(session.estimated_pose()[2], math.pi / 2)
+
+    # once the seal has felt the wall, an in-mission SVR (when the model file has one) takes the
+    # map's features and the latent posterior: ln Sq_sub median and its sigma
+    seen.clear()
+    session.latent_predictor = Constant()
+    session.latent.filter.updates = 1
+    session.on_frame(SimpleNamespace(time_s=2.0))
+    estimate = session.latent.estimate()
+    assert seen[0].shape[1] == len(FEATURE_COLUMNS) + 2
+    np.testing.assert_allclose(seen[0][:, -2], math.log(estimate.median_m))
+    np.testing.assert_allclose(seen[0][:, -1], estimate.sigma_ln)
