@@ -119,9 +119,13 @@ def test_dataset_and_grid_search_on_a_cluster_match_one_process(
 
 
 def _untimed(metrics):
-    """The metrics without the prediction timings (the only part that may differ)."""
+    """The metrics without the prediction timings, floats to 6 significant digits: the
+    cluster's workers sum in another order (one BLAS thread each) and may differ in the last
+    bits, never in a digit that matters."""
     if isinstance(metrics, dict):
         return {k: _untimed(v) for k, v in metrics.items() if not k.endswith("_s")}
+    if isinstance(metrics, float):
+        return float(f"{metrics:.6g}")
     return metrics
 
 

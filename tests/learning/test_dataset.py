@@ -149,8 +149,8 @@ def test_in_mission_inputs_use_only_what_was_felt_before_the_feature_time(
     calls = {"n": 0}
     switch_after = int(7.0 * config.sim.adhesion_rate_hz)  # 7 simulated seconds
 
-    def louder_later(result, geometry, params, noise, rng):
-        measured = honest(result, geometry, params, noise, rng)
+    def louder_later(result, geometry, params, noise, rng, flow_rng=None):
+        measured = honest(result, geometry, params, noise, rng, flow_rng)
         calls["n"] += 1
         if calls["n"] > switch_after:
             measured.pump_flow_m3_s *= 5.0

@@ -155,6 +155,8 @@ class MissionRun:
         check_route_on_wall(path, wall, config.robot.outer_seal_outer_radius_m, "mission")
         self.georef = Georeference.from_config(config.georeference)
         self.rng = np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2024])
+        # the pump's flow meter has a stream of its own: adding a sensor changes no other's noise
+        self.flow_rng = np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2025])
         self.camera = CameraModel(config.camera)
         self.world = World(wall, config)
         self.writer = None
@@ -259,7 +261,7 @@ class MissionRun:
         if self.world.adhesion is not None:
             res = self.world.adhesion
             measured = sensors.measure_adhesion(
-                res, self.config.robot, self.config.adhesion, noise, self.rng
+                res, self.config.robot, self.config.adhesion, noise, self.rng, self.flow_rng
             )
             self.emit(topics.ADHESION_MEASURED, measured.as_dict(), t)
             self.emit(topics.TRUTH_ADHESION, topics.adhesion_truth_message(res), t)

@@ -125,10 +125,16 @@ class AdhesionMeasurement:
 
 
 def measure_adhesion(
-    result: AdhesionResult, geometry, params, noise, rng: np.random.Generator
+    result: AdhesionResult,
+    geometry,
+    params,
+    noise,
+    rng: np.random.Generator,
+    flow_rng: np.random.Generator | None = None,
 ) -> AdhesionMeasurement:
     """Pressure sensors, load cells and the pump's flow meter -> measured F_z, (x_F, y_F),
-    S_A (eq. 1) and the pump flow (the total leak, m^3/s)."""
+    S_A (eq. 1) and the pump flow (the total leak, m^3/s), its noise drawn from ``flow_rng``
+    (default: ``rng``)."""
     u = result.u_chamber[0] + rng.normal(0.0, noise.pressure_noise_pa, result.u_chamber.shape[1])
     loads = result.wheel_loads[0] + rng.normal(0.0, noise.wheel_load_noise_n, 3)
     fz = float(loads.sum())
@@ -142,7 +148,8 @@ def measure_adhesion(
         if fz > 0
         else 1.0
     )
-    flow = float(result.total_leak[0]) * math.exp(rng.normal(0.0, noise.pump_flow_noise_ln))
+    flow_noise = (flow_rng if flow_rng is not None else rng).normal(0.0, noise.pump_flow_noise_ln)
+    flow = float(result.total_leak[0]) * math.exp(flow_noise)
     return AdhesionMeasurement(u, loads, fz, float(x_f), float(y_f), s_a, flow)
 
 
