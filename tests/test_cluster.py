@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -115,7 +116,24 @@ def test_dataset_and_grid_search_on_a_cluster_match_one_process(
             lambda dask_scheduler: list(dask_scheduler.task_prefixes)
         )
     assert any("batch" in p.lower() or "joblib" in p.lower() for p in prefixes), prefixes
-    assert _untimed(on_cluster) == _untimed(train())
+    here = train()
+    a, b = _leaves(_untimed(on_cluster)), _leaves(_untimed(here))
+    assert a.keys() == b.keys()
+    differ = {k: (a[k], b[k]) for k in a if a[k] != b[k] and not (_nan(a[k]) and _nan(b[k]))}
+    assert not differ, differ
+
+
+def _nan(value) -> bool:
+    return isinstance(value, float) and math.isnan(value)
+
+
+def _leaves(tree, prefix=""):
+    if isinstance(tree, dict):
+        out = {}
+        for k, v in tree.items():
+            out.update(_leaves(v, f"{prefix}/{k}"))
+        return out
+    return {prefix: tree}
 
 
 def _untimed(metrics):
