@@ -117,6 +117,12 @@ def pose2_to_transform(x_m: float, y_m: float, yaw_rad: float, z_m: float = 0.0)
     return make_transform(rot_z(yaw_rad), (x_m, y_m, z_m))
 
 
+def transform_to_pose2(T: np.ndarray) -> np.ndarray:
+    """(x_m, y_m, yaw_rad) of a 4x4 body pose in its parent frame (the inverse of
+    :func:`pose2_to_transform` for a pose in the plane)."""
+    return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
+
+
 def camera_mount_transform(position_m: Sequence[float], pitch_rad: float) -> np.ndarray:
     """T_body_cam of a camera at ``position_m`` in B looking along B +x, pitched down.
 

@@ -457,7 +457,3 @@ class LatentStage:
             "physics_p_dropoff": [None if not math.isfinite(v) else float(v) for v in p],
             "physics_s_a_no_drop": [None if not math.isfinite(v) else float(v) for v in s],
         }
-
-    def timeline_entry(self) -> dict:
-        """The latent's state for the tracker's timeline (JSON-able)."""
-        return {**self.estimate().as_dict(), "physics_bias": self.bias, **(self.ahead or {})}

@@ -239,6 +239,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
     boundaries to Dask workers).
     """
     from travmap.adhesion.latent import LatentStage
+    from travmap.frames import transform_to_pose2
     from travmap.io import topics
     from travmap.mapping.mapper import Mapper
     from travmap.sim.mission import run_mission
@@ -297,9 +298,7 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         if topic == topics.ADHESION_MEASURED:
             current = mapper.current_pose()
             if current is not None:
-                T = current[0]
-                pose = np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
-                latent.on_measurement(data, pose, mapper.map, route)
+                latent.on_measurement(data, transform_to_pose2(current[0]), mapper.map, route)
 
     def stalled(time_s: float) -> bool:
         return time_s - advanced["time_s"] > d.stall_timeout_s

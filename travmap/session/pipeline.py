@@ -27,7 +27,7 @@ import numpy as np
 
 from travmap import polyline
 from travmap.adhesion.advisory import Advisory, AdvisoryKind
-from travmap.frames import Georeference, cells_of
+from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
 from travmap.session.build import SessionParts, build_parts, cpu_cores
@@ -65,11 +65,6 @@ class PredictionLayers:
         self.arrays["s_a_lo"][r, c] = prediction.lo
         self.arrays["s_a_hi"][r, c] = prediction.hi
         self.arrays["p_dropoff"][r, c] = prediction.p_dropoff
-
-
-def _planar(T: np.ndarray) -> np.ndarray:
-    """(x, y, yaw) of a 4x4 body pose in the map frame."""
-    return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
 
 
 class WallBacklog:
@@ -175,7 +170,7 @@ class Session:
         if current is None:
             return
         self.channels.pose(frame.time_s, *current)
-        pose = _planar(current[0])
+        pose = transform_to_pose2(current[0])
         self.predict_cells(self.cells_to_predict(pose))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
@@ -236,7 +231,7 @@ class Session:
         current = self.mapper.current_pose()
         if current is None:
             return None
-        return _planar(current[0])
+        return transform_to_pose2(current[0])
 
     def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
         """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the route, from the robot's

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from travmap.frames import transform_to_pose2
 from travmap.io import ros2, topics
 from travmap.io.ros2 import Ros2BagWriter
 
@@ -147,7 +148,7 @@ class Ros2Translator:
 
         T = _matrix_from_transform(msg)
         self._pose = T
-        self.driven.append((T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])))
+        self.driven.append(tuple(transform_to_pose2(T)))
         tf = ros2.transform_stamped(
             self.epoch_ns + t_ns, T, msg.parent_frame_id, msg.child_frame_id
         )
