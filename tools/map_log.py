@@ -63,6 +63,7 @@ def main() -> None:
 
     started = time.perf_counter()
     frames = replay_log(reader, on_message, mapper.on_frame)
+    mapper.finish_refusion()
     elapsed = time.perf_counter() - started
     wall = wall_from_config(config.sim.wall)
     factor = int(round(config.map.resolution_m / wall.resolution_m))

@@ -45,6 +45,7 @@ def wall():
 def run(cfg, wall, log=None):
     mapper = Mapper(cfg)
     run_mission(cfg, log, wall=wall, on_frame=mapper.on_frame, on_message=mapper.handle)
+    mapper.finish_refusion()
     return mapper, map_accuracy(mapper.map, downsample_mean(wall.heights_m, 5))
 
 
@@ -69,6 +70,7 @@ def test_replaying_the_log_rebuilds_the_same_map(clean):
     cfg = config()
     replayed = Mapper(cfg)
     frames = replay_log(LogReader(log), replayed.handle, replayed.on_frame)
+    replayed.finish_refusion()
     assert frames == live.stats.frames
     for name in ("elevation", "variance", "count", "interpolated"):
         np.testing.assert_array_equal(replayed.map.layer(name), live.map.layer(name))
@@ -79,9 +81,40 @@ def test_a_tiled_map_replays_the_log_to_the_same_map(clean, tmp_path):
     cfg = config(tile_cells=64, tiles_in_memory=6, tile_dir=str(tmp_path / "tiles"))
     tiled = Mapper(cfg)
     replay_log(LogReader(log), tiled.handle, tiled.on_frame)
+    tiled.finish_refusion()
     assert tiled.map.tile_stats.evictions > 0  # the 2 m x 3 m map is 24 tiles, 6 held
     for name in ("elevation", "variance", "count", "interpolated"):
         np.testing.assert_array_equal(tiled.map.layer(name), live.map.layer(name))
+
+
+def test_a_refusion_runs_a_few_frames_per_camera_frame_and_ends_where_one_at_once_does(clean):
+    _, _, log = clean
+    touchy = {"refuse_translation_m": 0.0003, "refuse_rotation_deg": 0.01}  # re-fuse often
+    at_once = Mapper(config(refuse_frames_per_frame=10_000, **touchy))
+    replay_log(LogReader(log), at_once.handle, at_once.on_frame)
+    assert at_once.stats.refusions >= 3
+    mapper = Mapper(config(refuse_frames_per_frame=3, **touchy))
+    steps, known, pending = [], [], []
+
+    def on_frame(frame):
+        refused = mapper.stats.frames_refused
+        mapper.on_frame(frame)
+        steps.append(mapper.stats.frames_refused - refused)
+        known.append(mapper.map.known_cells())
+        pending.append(mapper.refusion_pending)
+
+    replay_log(LogReader(log), mapper.handle, on_frame)
+    assert max(steps) == 3 < max(at_once.stats.frames_refused, 4)  # bounded per frame
+    assert sum(pending) >= 3  # and some re-fusions did take several frames
+    # a job under way leaves the old cells in the map (the swap only moves a few edge cells)
+    assert np.all(np.diff(known) >= -0.01 * np.asarray(known[:-1]))
+    mapper.finish_refusion()
+    assert not mapper.refusion_pending and mapper.stats.refusions >= 2
+    # the same frames end in the same cells: only the poses they were re-fused at differ a little
+    both = mapper.map.known & at_once.map.known
+    assert both.sum() > 0.99 * at_once.map.known_cells()
+    diff = np.abs(mapper.map.elevation[both] - at_once.map.elevation[both])
+    assert np.median(diff) < 2e-4
 
 
 @pytest.mark.slow

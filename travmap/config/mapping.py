@@ -78,6 +78,13 @@ class MapConfig(_Section):
     refuse_rotation_deg: PositiveFloat = Field(
         0.1, description="Re-fuse a keyframe's cells when the smoother rotates it further (deg)."
     )
+    refuse_frames_per_frame: int = Field(
+        8,
+        ge=2,
+        description="A re-fusion runs in steps of at most this many stored frames, one step per "
+        "camera frame, off the message path (the frame step stays bounded); the re-fused cells "
+        "replace the old ones when all its frames are in.",
+    )
     tile_cells: int = Field(
         0,
         ge=0,

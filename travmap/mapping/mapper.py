@@ -7,8 +7,9 @@ inclinometer and georeference fixes (the dicts of the log's JSON channels) and
 ``keyframe_distance_m`` or ``keyframe_angle_deg`` of odometry and at every fix;
 each frame is fused at the smoothed pose with its covariance. When the
 smoother moves keyframes past ``refuse_translation_m`` / ``refuse_rotation_deg``,
-the part of the map their frames saw is cleared and re-fused from the stored
-frames at the corrected poses.
+the part of the map their frames saw is re-fused from the stored frames at the
+corrected poses: into a scratch map of that window, a few frames per camera frame,
+then swapped in (the frame step stays bounded; the map keeps its cells meanwhile).
 """
 
 from __future__ import annotations
@@ -48,6 +49,24 @@ class StoredFrame:
 
 
 @dataclass
+class RefusionJob:
+    """A re-fusion under way: the frames that saw ``window`` (map rows r0:r1, cols c0:c1), fused
+    afresh at the smoothed poses into a scratch map of the window, a few per camera frame
+    (``map.refuse_frames_per_frame``), so the frame step stays bounded. Frames fused while it
+    runs that touch the window join it; the window is swapped into the map when all are in."""
+
+    window: tuple[int, int, int, int]
+    frames: list[StoredFrame]
+    scratch: ElevationMap
+    done: int = 0
+
+
+def _overlaps(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    """Whether two windows (r0, r1, c0, c1) share a cell."""
+    return not (a[1] <= b[0] or a[0] >= b[1] or a[3] <= b[2] or a[2] >= b[3])
+
+
+@dataclass
 class MapperStats:
     frames: int = 0
     frames_ignored: int = 0
@@ -55,6 +74,7 @@ class MapperStats:
     frames_refused: int = 0
     fuse_time_s: float = 0.0
     registration_time_s: float = 0.0
+    registrations: int = 0  # keyframes registered by ICP
     last_fuse: FuseStats | None = None
     ignored_reasons: dict[str, int] = field(default_factory=dict)  # frames left out, by reason
     rejected_messages: dict[str, int] = field(default_factory=dict)  # "topic: why" -> count
@@ -87,6 +107,9 @@ class Mapper:
         self._refuse_t = m.refuse_translation_m
         self._refuse_r = math.radians(m.refuse_rotation_deg)
         self._refuse_max = m.refuse_max_frames
+        self._refuse_per_frame = m.refuse_frames_per_frame
+        self._job: RefusionJob | None = None
+        self._moved_pending: set[int] = set()
         self._changed: tuple[int, int, int, int] | None = None  # see take_changed_window
         self._max_speed = m.odometry_max_speed_m_s
         self._max_turn_rate = math.radians(m.odometry_max_turn_rate_deg_s)
@@ -196,7 +219,13 @@ class Mapper:
             self._refuse(set(moved))
 
     def on_frame(self, frame: Frame) -> FuseStats | None:
-        """Fuse a camera frame at the smoothed pose; returns what the fusion did (None before any pose)."""
+        """Fuse a camera frame at the smoothed pose, then take the next step of a scheduled
+        re-fusion; returns what the fusion did (None before any pose)."""
+        stats = self._fuse_frame(frame)
+        self.step_refusion(self._refuse_per_frame)
+        return stats
+
+    def _fuse_frame(self, frame: Frame) -> FuseStats | None:
         import time
 
         fault = frame_fault(frame, self._last_frame_time)
@@ -227,6 +256,7 @@ class Mapper:
             if self.config.map.icp:
                 icp_started = time.perf_counter()
                 self._register_keyframe(index, frame)
+                self.stats.registrations += 1
                 self.stats.registration_time_s += time.perf_counter() - icp_started
                 started += time.perf_counter() - icp_started  # not fusion time
         self.history.append(
@@ -240,6 +270,8 @@ class Mapper:
                 stats.window,
             )
         )
+        if self._job is not None and _overlaps(stats.window, self._job.window):
+            self._job.frames.append(self.history[-1])  # its cells are being rebuilt: it goes in too
         if len(self.history) > self.history_frames:
             self.history.pop(0)
         self.stats.frames += 1
@@ -299,7 +331,14 @@ class Mapper:
     # --------------------------------------------------------------- re-fusion
 
     def _refuse(self, moved: set[int]) -> None:
-        """Clear the cells the moved keyframes' frames saw; re-fuse every stored frame that saw them."""
+        """Schedule the re-fusion of what the moved keyframes' frames saw (see :class:`RefusionJob`);
+        a job under way finishes first, then the next one covers every keyframe moved meanwhile."""
+        self._moved_pending |= moved
+        if self._job is None:
+            self._start_refusion()
+
+    def _start_refusion(self) -> None:
+        moved, self._moved_pending = self._moved_pending, set()
         affected = [f for f in self.history if f.keyframe in moved]
         if not affected:
             for kf in moved:
@@ -309,35 +348,61 @@ class Mapper:
         r1 = max(f.window[1] for f in affected)
         c0 = min(f.window[2] for f in affected)
         c1 = max(f.window[3] for f in affected)
-        m = self.map
-        m.clear_window(r0, r1, c0, c1)
-        self._note_change(r0, r1, c0, c1)
-        overlapping = [
-            f
-            for f in self.history
-            if not (
-                f.window[1] <= r0 or f.window[0] >= r1 or f.window[3] <= c0 or f.window[2] >= c1
-            )
-        ]
+        overlapping = [f for f in self.history if _overlaps(f.window, (r0, r1, c0, c1))]
         self.stats.frames_dropped_from_refusion += max(len(overlapping) - self._refuse_max, 0)
-        for f in overlapping[-self._refuse_max :]:
+        m = self.map
+        scratch = ElevationMap(
+            m.resolution_m,
+            (r1 - r0, c1 - c0),
+            (m.origin_m[0] + c0 * m.resolution_m, m.origin_m[1] + r0 * m.resolution_m),
+            m.params,
+        )
+        self._job = RefusionJob((r0, r1, c0, c1), overlapping[-self._refuse_max :], scratch)
+        # the poses the frames are now being re-fused with: the next moves are measured from them
+        for kf in self.smoother.active_keyframes():
+            if kf.fused_pose is not None:
+                kf.fused_pose = self.smoother.estimate[kf.key].copy()
+
+    def step_refusion(self, max_frames: int) -> None:
+        """Re-fuse up to max_frames stored frames of the job under way; swap its window into the
+        map when the last one is in (the map keeps its previous cells until then)."""
+        job = self._job
+        if job is None:
+            return
+        for f in job.frames[job.done : job.done + max_frames]:
+            job.done += 1
             cov = self.smoother.marginal_or_none(f.keyframe)
             if cov is None:  # its keyframe left the smoother long ago
                 self.stats.frames_dropped_from_refusion += 1
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
-            cells = m.cells_of(points[:, :2])
-            keep = (
-                (cells[:, 0] >= r0) & (cells[:, 0] < r1) & (cells[:, 1] >= c0) & (cells[:, 1] < c1)
-            )
-            if keep.any():
-                m.fuse_points(points[keep], variance[keep], T, cov, f.time_s)
+            with warnings.catch_warnings():  # a frame mostly outside the window is not news
+                warnings.simplefilter("ignore")
+                job.scratch.fuse_points(points, variance, T, cov, f.time_s)
             self.stats.frames_refused += 1
-        for kf in self.smoother.active_keyframes():
-            if kf.fused_pose is not None:
-                kf.fused_pose = self.smoother.estimate[kf.key].copy()
+        if job.done < len(job.frames):
+            return
+        r0, r1, c0, c1 = job.window
+        layers = self.map.window(r0, r1, c0, c1)
+        fresh = job.scratch.window(0, r1 - r0, 0, c1 - c0)
+        for name in layers:
+            layers[name][...] = fresh[name]
+        self.map.store_window(r0, c0, layers)
+        self._note_change(r0, r1, c0, c1)
         self.stats.refusions += 1
+        self._job = None
+        if self._moved_pending:
+            self._start_refusion()
+
+    def finish_refusion(self) -> None:
+        """Complete every scheduled re-fusion now (the end of a session: the final map)."""
+        while self._job is not None:
+            self.step_refusion(len(self._job.frames))
+
+    @property
+    def refusion_pending(self) -> bool:
+        return self._job is not None
 
     def _note_change(self, r0: int, r1: int, c0: int, c1: int) -> None:
         if r1 <= r0 or c1 <= c0:
