@@ -143,8 +143,8 @@ def feature_grid(
     inf/NaN = unknown), the standard deviation of every feature is estimated by
     Monte Carlo: ``n_samples`` maps with independent N(0, variance) noise per
     cell (seeded, so reproducible), features recomputed, per-feature std.
-    Centres are processed ``chunk_centers`` at a time (bounds peak memory), the
-    chunks on ``threads`` threads (the compiled kernel releases the GIL; every chunk
+    Centres are processed at most ``chunk_centers`` at a time (bounds peak memory; fewer
+    when that gives every thread a chunk), the chunks on ``threads`` threads (the compiled kernel releases the GIL; every chunk
     writes its own rows, so the result does not depend on the thread count).
     """
     heights = np.asarray(heights, dtype=np.float64)
@@ -196,6 +196,7 @@ def _run_chunks(h, centers, index: KernelIndex, steps, options, chunk_centers: i
         _features_kernel(h, centers[start:stop], offsets, steps, options, values[start:stop],
                          coverage[start:stop], gradient[start:stop])  # fmt: skip
 
+    chunk_centers = max(min(chunk_centers, -(-n // threads)), 1)  # every thread gets a share
     starts = range(0, n, chunk_centers)
     if threads == 1 or len(starts) == 1:
         for start in starts:
