@@ -9,11 +9,15 @@ seam is an odometry step the jump guard re-bases; fixes and depth agree with the
 
 Printed per block of 1,000 frames: p50 / p99 / max latency of a frame (everything the session
 does for it, plus the messages since the previous frame), the rate that allows, the process RSS,
-the smoother's keyframe count. Then the growth of the RSS after warm-up (target < 10 %) and
-the ratio of the last block's p50 to the first block's after warm-up (target: flat, about 1).
+the smoother's keyframe count. Then, over all frames after warm-up, p50 and p99 of the frame step
+(targets: p99 <= 500 ms, the default camera period, and <= 3 x p50), the growth of the RSS
+(target < 10 %), the ratio of the last block's p50 to the first block's (target: flat, about 1),
+and the mean time per frame of each stage. ``--whole-wall`` predicts the whole wall
+incrementally within the frame budget (``session.feature_cells_per_frame``).
 
     python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--camera 240x180]
-                         [--corridor-width-m 0.8] [--predict-ahead-m 0.6] [--json FILE]
+                         [--corridor-width-m 0.8] [--predict-ahead-m 0.6] [--[no-]whole-wall]
+                         [--json FILE]
 
 The session settings change the work per frame (the ring features of the corridor cells are most
 of it), not what the soak watches: whether memory and latency stay flat over time.
@@ -40,7 +44,9 @@ from travmap.sources import replay_log
 LAP = [[-0.3, 0.4], [-0.3, 1.6], [0.3, 1.6], [0.3, 0.4], [-0.3, 0.4]]
 
 
-def lap_config(repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_m=None):
+def lap_config(
+    repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_m=None, whole_wall=None
+):
     from travmap.config import load_config
 
     base = load_config(repo / "configs" / "default.yaml").model_dump(mode="json")
@@ -51,6 +57,8 @@ def lap_config(repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_
         base["session"]["corridor_width_m"] = corridor_width_m
     if predict_ahead_m is not None:
         base["session"]["predict_ahead_m"] = predict_ahead_m
+    if whole_wall is not None:
+        base["session"]["whole_wall"] = whole_wall
     base["model"]["path"] = str(repo / "data" / "models" / "default.skops")
     return config_from_dict(base, "soak lap")
 
@@ -100,9 +108,17 @@ def main() -> None:
     )
     parser.add_argument("--corridor-width-m", type=float, default=None, help="session setting")
     parser.add_argument("--predict-ahead-m", type=float, default=None, help="session setting")
+    parser.add_argument(
+        "--whole-wall",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="session.whole_wall (default: the config's)",
+    )
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
-    config = lap_config(repo, args.camera, args.corridor_width_m, args.predict_ahead_m)
+    config = lap_config(
+        repo, args.camera, args.corridor_width_m, args.predict_ahead_m, args.whole_wall
+    )
     name = "lap" if args.camera is None else f"lap_{args.camera[0]}x{args.camera[1]}"
     lap_log = args.work / f"{name}.mcap"
     if not lap_log.exists():
@@ -150,6 +166,8 @@ def main() -> None:
     wall_s = time.perf_counter() - started
 
     after = [r for r in rows if r[0] > args.warmup]
+    steady = np.asarray(latencies[args.warmup :]) * 1e3
+    p50, p99 = np.percentile(steady, [50, 99]) if len(steady) else (float("nan"),) * 2
     growth = (after[-1][5] / after[0][5] - 1) if len(after) >= 2 else float("nan")
     drift = (after[-1][1] / after[0][1]) if len(after) >= 2 else float("nan")
     print()
@@ -172,12 +190,23 @@ def main() -> None:
         "refusions": stats.refusions,
         "fixes_rejected": session.mapper.smoother.stats.fixes_rejected,
         "timeline_entries": len(session.record.timeline),
+        "p50_ms_after_warmup": round(float(p50), 1),
+        "p99_ms_after_warmup": round(float(p99), 1),
+        "cells_featured_per_frame": round(session.stats.cells_featured / len(latencies), 1),
+        "cells_predicted_per_frame": round(session.stats.cells_predicted / len(latencies), 1),
+        **{
+            f"{stage}_ms_per_frame": round(1e3 * t / len(latencies), 1)
+            for stage, t in session.stats.timings_s.items()
+        },
     }
     print()
     for k, v in summary.items():
         print(f"{k:>34}: {v}")
-    verdict = growth < 0.10 and drift < 1.5
-    print(f"{'verdict':>34}: {'PASS' if verdict else 'FAIL'} (RSS growth < 10 %, p50 flat)")
+    verdict = growth < 0.10 and drift < 1.5 and p99 <= 500 and p99 <= 3 * p50
+    print(
+        f"{'verdict':>34}: {'PASS' if verdict else 'FAIL'} "
+        "(RSS growth < 10 %, p50 flat, p99 <= 500 ms and <= 3 x p50)"
+    )
     if args.json:
         args.json.write_text(json.dumps({"rows": rows, "summary": summary}, indent=2))
 

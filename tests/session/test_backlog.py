@@ -42,3 +42,14 @@ def test_cells_are_taken_nearest_first_within_the_budget_and_then_are_clean():
     assert backlog.dirty.sum() == 97 and not backlog.dirty[0, 0]
     rest = backlog.take(None, None)
     assert len(rest) == 97 and not backlog.dirty.any()
+
+
+def test_the_corridor_cells_go_first_and_only_dirty_ones_are_taken():
+    backlog = WallBacklog((10, 10), 4, 0)
+    backlog.dirty[:, :] = True
+    backlog.dirty[9, 9] = False  # in the corridor, but its ring saw no change
+    corridor = np.array([[9, 9], [9, 8], [8, 9]])
+    taken = backlog.take(np.array([0, 0]), 3, first=corridor)
+    # the two dirty corridor cells, far from the robot, before the nearest other cell
+    assert {tuple(c) for c in taken[:2]} == {(8, 9), (9, 8)} and tuple(taken[2]) == (0, 0)
+    assert not backlog.dirty[8, 9] and not backlog.dirty[9, 8] and backlog.dirty[0, 1]

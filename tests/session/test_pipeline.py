@@ -59,6 +59,24 @@ def _check_session_channels(log_path, frames: int) -> None:
     assert "/mission/advisory" not in topics_seen
 
 
+def _check_a_planner_crosses_the_served_grid(run_dir, load_tool, capsys) -> None:
+    """tools/plan_ompl.py over `travmap serve` of the run's grid: from the lowest to the highest
+    traversable cell of the known region, and the server's /v1/path agrees."""
+    pytest.importorskip("ompl")
+    from server_app import Serving
+
+    from travmap.traversability import load_grid
+
+    grid = load_grid(run_dir / "grid.npz")
+    with Serving(run_dir / "grid.npz") as server:
+        assert load_tool("plan_ompl").main(["--server", server.url, "--json", "--time", "5"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["server_says_traversable"] and not result["crosses_unknown"], result
+    ys = grid.origin_m[1] + (np.argwhere(np.asarray(grid.traversable))[:, 0] + 0.5) * grid.resolution_m
+    start, goal = result["waypoints_m"][0], result["waypoints_m"][-1]
+    assert goal[1] - start[1] > 0.6 * (ys.max() - ys.min())  # across the known region
+
+
 def _check_the_grid_covers_the_known_wall(run_dir) -> None:
     """No seams: the final grid knows exactly the cells whose ring coverage on the final map
     meets features.min_coverage (a cell = the robot centred there)."""
@@ -90,11 +108,10 @@ def _config_file(tmp_path, data, name="c.yaml"):
 
 
 @pytest.mark.slow
-def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
-    # the whole wall, all of it predicted at the end (the per-frame budget: tests/session/
-    # test_backlog.py); the grid must then know every covered cell
-    session = {"output_dir": str(tmp_path), "run_name": "r", "whole_wall": True,
-               "wall_cells_per_frame": 0}  # fmt: skip
+def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys, load_tool):
+    # the whole wall, within the default frame budget, the rest at the end; the grid must then
+    # know every covered cell, and a planner plan across it
+    session = {"output_dir": str(tmp_path), "run_name": "r", "whole_wall": True}
     data = {**SHORT, "session": session}
     cfg = _config_file(tmp_path, data)
     assert main(["run", str(cfg), "--json"]) == 0
@@ -121,6 +138,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys):
     assert report["mission"]["message_counts"]["/travmap/tracker"] > 0
     _check_session_channels(run_dir / "mission.mcap", report["frames"])
     _check_the_grid_covers_the_known_wall(run_dir)
+    _check_a_planner_crosses_the_served_grid(run_dir, load_tool, capsys)
 
     assert (
         main(

@@ -31,6 +31,8 @@ REMOVED_KEYS = {
     ("session", "source"): ("sim", "a session runs the simulator; replay a log with "
                             "`travmap replay LOG.mcap`"),
     ("session", "log_path"): (None, "replay a log with `travmap replay LOG.mcap`"),
+    ("session", "wall_cells_per_frame"): (1500, "the frame's feature budget is now "
+                                          "session.feature_cells_per_frame (the corridor counts in it)"),
 }  # fmt: skip
 
 

@@ -70,16 +70,22 @@ class SessionConfig(_Section):
     )
     whole_wall: bool = Field(
         False,
-        description="Predict every mapped cell, not only the corridor: each frame, the cells "
-        "whose seal ring reaches map cells that changed (the corridor first, then the nearest "
-        "up to wall_cells_per_frame); the rest at the end of the session. Off by default for "
-        "now: it multiplies the features' time per frame (see #21).",
+        description="Predict every mapped cell, not only the corridor: a cell's ring features "
+        "are computed again when the map under its ring changed (the corridor's cells first, "
+        "then the nearest, within feature_cells_per_frame); the cells still waiting at the end "
+        "of the session are predicted then. false: the corridor's features every frame. Off by "
+        "default for now: beside the corridor the map-only model flags many cells as drop-off, "
+        "and the detour planner then finds no way round a hazard (see #21, #20).",
     )
-    wall_cells_per_frame: int = Field(
-        1500,
+    feature_cells_per_frame: int = Field(
+        1200,
         ge=0,
-        description="Most cells beyond the corridor predicted per frame (the frame step's "
-        "budget); the others wait, nearest the robot first.",
+        description="With whole_wall: the frame step's work budget, in cells of ring features "
+        "(about 0.16 ms a cell on one core). The frame's other heavy work since the last frame "
+        "takes its share first (a re-fused frame 75 cells, a keyframe's ICP 520, a latent "
+        "update 1150); the rest goes to features, the corridor's cells first. The corridor's "
+        "cells are predicted every frame, from their latest features. 0: features only at the "
+        "end of the session.",
     )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."

@@ -37,6 +37,10 @@ from travmap.traversability import TraversabilityGrid
 
 PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "predicted_at_s")
 FLUSH_CHUNK_CELLS = 4096  # cells per prediction call when the backlog is emptied at the end
+# The frame's other heavy work, in cells of ring features of about the same time (measured on one
+# core: a cell 0.16 ms, a stored frame re-fused 12 ms, a keyframe's ICP 85 ms, a latent update
+# with its physics ahead 185 ms): each takes its share of session.feature_cells_per_frame first.
+WORK_IN_FEATURE_CELLS = {"refused_frame": 75, "registration": 520, "latent_update": 1150}
 
 
 @dataclass
@@ -45,6 +49,7 @@ class SessionStats:
     predictions: int = 0
     cells_predicted: int = 0
     measurements: int = 0
+    cells_featured: int = 0  # ring features computed (a cell's prediction may reuse its last ones)
     timings_s: dict[str, float] = field(default_factory=dict)
 
     def add_time(self, stage: str, seconds: float) -> None:
@@ -65,6 +70,22 @@ class PredictionLayers:
         self.arrays["s_a_lo"][r, c] = prediction.lo
         self.arrays["s_a_hi"][r, c] = prediction.hi
         self.arrays["p_dropoff"][r, c] = prediction.p_dropoff
+
+
+class FeatureCache:
+    """The model's input row of every grid cell as last computed (NaN: never), [row, col, F]."""
+
+    def __init__(self, shape: tuple[int, int]):
+        self.shape = shape
+        self.rows: np.ndarray | None = None  # allocated with the first rows (F known then)
+
+    def write(self, cells: np.ndarray, X: np.ndarray) -> None:
+        if self.rows is None:
+            self.rows = np.full((*self.shape, X.shape[1]), np.nan)
+        self.rows[cells[:, 0], cells[:, 1]] = X
+
+    def read(self, cells: np.ndarray) -> np.ndarray:
+        return self.rows[cells[:, 0], cells[:, 1]]
 
 
 class WallBacklog:
@@ -90,12 +111,18 @@ class WallBacklog:
         if g_r1 > g_r0 and g_c1 > g_c0:
             self.dirty[g_r0:g_r1, g_c0:g_c1] = True
 
-    def take(self, near_cell: np.ndarray | None, budget: int | None) -> np.ndarray:
-        """Up to ``budget`` dirty cells (all with None), nearest ``near_cell`` first; they are
-        no longer dirty."""
+    def take(
+        self, near_cell: np.ndarray | None, budget: int | None, first: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Up to ``budget`` dirty cells (all with None), the dirty ones among ``first`` (N, 2)
+        before the others, each group nearest ``near_cell`` first; they are no longer dirty."""
         cells = np.argwhere(self.dirty)
         if budget is not None and len(cells) > budget:
             d2 = ((cells - near_cell) ** 2).sum(axis=1)
+            if first is not None and len(first):
+                priority = np.zeros(self.dirty.shape, dtype=bool)
+                priority[first[:, 0], first[:, 1]] = True
+                d2 = d2 + np.where(priority[cells[:, 0], cells[:, 1]], 0, d2.max() + 1)
             cells = cells[np.argsort(d2, kind="stable")[:budget]]
         self.dirty[cells[:, 0], cells[:, 1]] = False
         return cells
@@ -126,6 +153,8 @@ class Session:
         self.grid_shape = (ny // self.stride, nx // self.stride)
         self.grid_origin_m = tuple(m.origin_m)
         self.layers = PredictionLayers(self.grid_shape)
+        self.features = FeatureCache(self.grid_shape)
+        self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
         self.backlog = (
             WallBacklog(self.grid_shape, self.stride, max(self.kernel.shape) // 2)
             if config.session.whole_wall
@@ -171,7 +200,7 @@ class Session:
             return
         self.channels.pose(frame.time_s, *current)
         pose = transform_to_pose2(current[0])
-        self.predict_cells(self.cells_to_predict(pose))
+        self.predict_cells(*self.cells_to_predict(pose))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
@@ -251,17 +280,32 @@ class Session:
         )
         return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
 
-    def cells_to_predict(self, pose: np.ndarray) -> np.ndarray:
-        """The corridor ahead, and (``session.whole_wall``) up to ``session.wall_cells_per_frame``
-        of the other cells whose ring saw the map change, nearest the robot first."""
+    def cells_to_predict(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cells whose ring features are computed now, cells predicted from their features).
+
+        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for at most
+        ``session.feature_cells_per_frame`` of the cells whose ring saw the map change, the
+        corridor's first, nearest the robot first (the others wait their turn); predictions for
+        those and for the whole corridor (its features from the cache: the latent and the
+        calibration move every cell's prediction)."""
         cells = self.corridor_cells(pose)
         if self.backlog is None:
-            return cells
+            return cells, cells
         self._mark_changed()
-        self.backlog.dirty[cells[:, 0], cells[:, 1]] = False  # predicted now
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
-        extra = self.backlog.take(here, self.config.session.wall_cells_per_frame)
-        return np.concatenate([cells, extra]) if len(extra) else cells
+        featured = self.backlog.take(here, self._feature_budget(), first=cells)
+        predicted = np.unique(np.concatenate([cells, featured]), axis=0)
+        return featured, predicted
+
+    def _feature_budget(self) -> int:
+        """What the frame's other work since the last frame left of the feature budget (cells)."""
+        mapper = self.mapper.stats
+        latent_updates = self.latent.filter.updates if self.latent is not None else 0
+        done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
+                "latent_update": latent_updates}  # fmt: skip
+        last, self._work_done = self._work_done, done
+        spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
+        return max(self.config.session.feature_cells_per_frame - spent, 0)
 
     def _mark_changed(self) -> None:
         """Put the cells whose ring reaches what the mapper changed since last time in the backlog."""
@@ -271,20 +315,46 @@ class Session:
 
     def finish_prediction(self, time_s: float) -> TraversabilityGrid:
         """Predict every cell still in the backlog (the end of a session: the final grid covers
-        the whole known wall) and publish the grid."""
+        the whole known wall) and publish the grid; re-fusions still under way complete first."""
+        self.mapper.finish_refusion()
         if self.backlog is not None:
             self._mark_changed()
             cells = self.backlog.take(None, None)
-            chunk = max(self.config.session.wall_cells_per_frame, FLUSH_CHUNK_CELLS)
-            for i in range(0, len(cells), chunk):
-                self.predict_cells(cells[i : i + chunk])
+            for i in range(0, len(cells), FLUSH_CHUNK_CELLS):
+                chunk = cells[i : i + FLUSH_CHUNK_CELLS]
+                self.predict_cells(chunk, chunk)
         return self.publish_grid(time_s)
 
-    def predict_cells(self, cells: np.ndarray) -> None:
-        """Ring features on the current map at the cells' centres, then S_A, interval, P(drop-off)."""
-        if len(cells) == 0 or self.mapper.stats.frames == 0:
+    def predict_cells(self, featured: np.ndarray, predicted: np.ndarray | None = None) -> None:
+        """Ring features on the current map at the ``featured`` cells' centres (kept in the
+        feature cache), then S_A, interval and P(drop-off) of the ``predicted`` cells (default:
+        the featured ones) from the cache."""
+        predicted = featured if predicted is None else predicted
+        if len(predicted) == 0 or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
+        if len(featured):
+            self.features.write(featured, self._ring_features(featured))
+        if self.features.rows is None:  # nothing featured yet: every cell is still unknown
+            return
+        X = self.features.read(predicted)
+        t1 = time.perf_counter()
+        self.stats.add_time("features", t1 - t0)
+        prediction = self._predict(X)
+        if self.calibration is not None and self.config.calibration.apply_to_grid:
+            adapted = self.calibration.interval(prediction.s_a)
+            if adapted is not None:  # the model's own interval stays where it vouches for nothing
+                lo, hi = (np.where(prediction.novel, own, new) for own, new in
+                          zip((prediction.lo, prediction.hi), adapted, strict=True))  # fmt: skip
+                prediction = dataclasses.replace(prediction, lo=lo, hi=hi)
+        self.stats.add_time("prediction", time.perf_counter() - t1)
+        self.layers.write(predicted, prediction, self._time_s)
+        self.stats.predictions += 1
+        self.stats.cells_predicted += len(predicted)
+        self.stats.cells_featured += len(featured)
+
+    def _ring_features(self, cells: np.ndarray) -> np.ndarray:
+        """The model's input rows (N, F) of grid cells (N, 2) [row, col] on the current map."""
         m = self.mapper.map
         map_cells = cells * self.stride + self.stride // 2
         map_cells = np.minimum(map_cells, np.array(m.shape) - 1)
@@ -301,20 +371,7 @@ class Session:
             self.config.features,
             threads=self._feature_threads,
         )
-        X = feature_matrix(columns, self.inclination_deg)
-        t1 = time.perf_counter()
-        self.stats.add_time("features", t1 - t0)
-        prediction = self._predict(X)
-        if self.calibration is not None and self.config.calibration.apply_to_grid:
-            adapted = self.calibration.interval(prediction.s_a)
-            if adapted is not None:  # the model's own interval stays where it vouches for nothing
-                lo, hi = (np.where(prediction.novel, own, new) for own, new in
-                          zip((prediction.lo, prediction.hi), adapted, strict=True))  # fmt: skip
-                prediction = dataclasses.replace(prediction, lo=lo, hi=hi)
-        self.stats.add_time("prediction", time.perf_counter() - t1)
-        self.layers.write(cells, prediction, self._time_s)
-        self.stats.predictions += 1
-        self.stats.cells_predicted += len(cells)
+        return feature_matrix(columns, self.inclination_deg)
 
     def _predict(self, X: np.ndarray):
         """The deployed model on the map's features or, once the seal has felt the wall and the

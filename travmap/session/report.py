@@ -66,6 +66,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "measurements": session.stats.measurements,
         "predictions": session.stats.predictions,
         "cells_predicted": session.stats.cells_predicted,
+        "cells_featured": session.stats.cells_featured,
         "timings_s": {k: round(v, 3) for k, v in session.stats.timings_s.items()},
         "map": {
             "known_cells": m.known_cells(),
