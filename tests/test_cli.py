@@ -120,6 +120,11 @@ def test_removed_keys_are_refused_or_dropped_with_a_warning(tmp_path, capsys):
     with pytest.warns(FutureWarning, match="session.source was removed"):
         code, _ = _check(tmp_path, capsys, "session:\n  source: sim\n")  # an older log's config
     assert code == 0
+    code, err = _check(tmp_path, capsys, "session:\n  wall_cells_per_frame: 300\n")
+    assert code == 2 and "session.feature_cells_per_frame" in err
+    with pytest.warns(FutureWarning, match="session.wall_cells_per_frame was removed"):
+        code, _ = _check(tmp_path, capsys, "session:\n  wall_cells_per_frame: 1500\n")
+    assert code == 0
 
 
 def test_wrong_file_types_get_a_message_not_numpys_pickle_advice(tmp_path, capsys):
