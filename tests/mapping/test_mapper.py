@@ -87,13 +87,11 @@ def test_a_tiled_map_replays_the_log_to_the_same_map(clean, tmp_path):
         np.testing.assert_array_equal(tiled.map.layer(name), live.map.layer(name))
 
 
-def test_a_refusion_runs_a_few_frames_per_camera_frame_and_ends_where_one_at_once_does(clean):
-    _, _, log = clean
-    touchy = {"refuse_translation_m": 0.0003, "refuse_rotation_deg": 0.01}  # re-fuse often
-    at_once = Mapper(config(refuse_frames_per_frame=10_000, **touchy))
-    replay_log(LogReader(log), at_once.handle, at_once.on_frame)
-    assert at_once.stats.refusions >= 3
-    mapper = Mapper(config(refuse_frames_per_frame=3, **touchy))
+def _replay_refusing(log, frames_per_frame: int):
+    """The log replayed with re-fusion thresholds low enough to re-fuse often; per camera frame:
+    the stored frames re-fused, the known cells, whether a re-fusion was still under way."""
+    touchy = {"refuse_translation_m": 0.0003, "refuse_rotation_deg": 0.01}
+    mapper = Mapper(config(refuse_frames_per_frame=frames_per_frame, **touchy))
     steps, known, pending = [], [], []
 
     def on_frame(frame):
@@ -104,10 +102,18 @@ def test_a_refusion_runs_a_few_frames_per_camera_frame_and_ends_where_one_at_onc
         pending.append(mapper.refusion_pending)
 
     replay_log(LogReader(log), mapper.handle, on_frame)
-    assert max(steps) == 3 < max(at_once.stats.frames_refused, 4)  # bounded per frame
-    assert sum(pending) >= 3  # and some re-fusions did take several frames
+    return mapper, np.array(steps), np.array(known), np.array(pending)
+
+
+def test_a_refusion_runs_a_few_frames_per_camera_frame_and_ends_where_one_at_once_does(clean):
+    _, _, log = clean
+    at_once, steps_at_once, _, _ = _replay_refusing(log, 10_000)
+    assert at_once.stats.refusions >= 3 and steps_at_once.max() > 3  # unbounded: big steps
+    mapper, steps, known, pending = _replay_refusing(log, 3)
+    assert steps.max() == 3  # bounded per camera frame
+    assert pending.sum() >= 3  # and some re-fusions did take several frames
     # a job under way leaves the old cells in the map (the swap only moves a few edge cells)
-    assert np.all(np.diff(known) >= -0.01 * np.asarray(known[:-1]))
+    assert np.all(np.diff(known) >= -0.01 * known[:-1])
     mapper.finish_refusion()
     assert not mapper.refusion_pending and mapper.stats.refusions >= 2
     # the same frames end in the same cells: only the poses they were re-fused at differ a little

@@ -63,13 +63,25 @@ def test_windows_across_tiles_and_beyond_the_map_read_unknown_outside(tmp_path):
     assert np.all(tiled.read("variance", 80, 100, 0, 10)[10:] == np.inf)
 
 
-def test_clearing_a_window_forgets_it_in_every_tile(tmp_path):
-    _, tiled = _pair(tmp_path / "tiles")
-    for points, var, pose, cov, t in _frames(20):
+def test_a_window_built_afresh_replaces_its_cells_across_tiles_and_nothing_else(tmp_path):
+    dense, tiled = _pair(tmp_path / "tiles")
+    frames = list(_frames(20))
+    for points, var, pose, cov, t in frames:
+        dense.fuse_points(points, var, pose, cov, t)
         tiled.fuse_points(points, var, pose, cov, t)
-    tiled.clear_window(10, 50, 20, 70)
-    assert np.all(np.isnan(tiled.read("elevation", 10, 50, 20, 70)))
-    assert not tiled.read("count", 10, 50, 20, 70).any()
+    before = tiled.layer("elevation").copy()
+    scratch = tiled.blank_window(10, 50, 20, 70)  # spans several tiles
+    for points, var, pose, cov, t in frames[:3]:
+        scratch.fuse_points(points, var, pose, cov, t)
+    assert scratch.known.any() and not np.array_equal(
+        scratch.elevation, dense.elevation[10:50, 20:70], equal_nan=True
+    )
+    tiled.replace_window(10, 20, scratch)
+    for name in ("elevation", "variance", "count"):
+        np.testing.assert_array_equal(tiled.read(name, 10, 50, 20, 70), scratch.layer(name))
+    after = tiled.layer("elevation")
+    after[10:50, 20:70] = before[10:50, 20:70]
+    np.testing.assert_array_equal(after, before)
 
 
 def test_untouched_tiles_are_never_stored_and_save_writes_an_index(tmp_path):

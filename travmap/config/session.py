@@ -44,6 +44,12 @@ class MissionConfig(_Section):
     )
 
 
+# The frame's other heavy work, in cells of ring features of about the same time (measured on one
+# core: a cell 0.16 ms, a stored frame re-fused 12 ms, a keyframe's ICP 85 ms, a latent update
+# with its physics ahead 185 ms): each takes its share of feature_cells_per_frame first.
+WORK_IN_FEATURE_CELLS = {"refused_frame": 75, "registration": 520, "latent_update": 1150}
+
+
 class SessionConfig(_Section):
     """A mapping session: where its data come from and where its outputs go."""
 
@@ -82,8 +88,10 @@ class SessionConfig(_Section):
         ge=0,
         description="With whole_wall: the frame step's work budget, in cells of ring features "
         "(about 0.16 ms a cell on one core). The frame's other heavy work since the last frame "
-        "takes its share first (a re-fused frame 75 cells, a keyframe's ICP 520, a latent "
-        "update 1150); the rest goes to features, the corridor's cells first. The corridor's "
+        "takes its share first (a re-fused frame "
+        f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
+        f"{WORK_IN_FEATURE_CELLS['registration']}, a latent update "
+        f"{WORK_IN_FEATURE_CELLS['latent_update']}); the rest goes to features, the corridor's cells first. The corridor's "
         "cells are predicted every frame, from their latest features. 0: features only at the "
         "end of the session.",
     )

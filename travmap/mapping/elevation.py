@@ -254,11 +254,21 @@ class ElevationMap:
         ]
         return np.vstack(parts), step
 
-    def clear_window(self, r0: int, r1: int, c0: int, c1: int) -> None:
-        """Forget rows [r0, r1) x cols [c0, c1): every layer back to unknown (re-fusion)."""
+    def blank_window(self, r0: int, r1: int, c0: int, c1: int) -> ElevationMap:
+        """An empty dense map over rows [r0, r1) x cols [c0, c1) of this one: same cells, same
+        parameters (re-fusion builds a window afresh in it, then :meth:`replace_window`)."""
+        res = self.resolution_m
+        origin = (self.origin_m[0] + c0 * res, self.origin_m[1] + r0 * res)
+        return ElevationMap(res, (r1 - r0, c1 - c0), origin, self.params)
+
+    def replace_window(self, r0: int, c0: int, source: ElevationMap) -> None:
+        """Every stored layer of ``source`` (a :meth:`blank_window` filled since) replaces this
+        map's cells from row r0, col c0 on."""
+        r1, c1 = r0 + source.shape[0], c0 + source.shape[1]
         layers = self.window(r0, r1, c0, c1)
-        for name, (_, fill) in STORED_LAYERS.items():
-            layers[name][...] = fill
+        fresh = source.window(0, source.shape[0], 0, source.shape[1])
+        for name in STORED_LAYERS:
+            layers[name][...] = fresh[name]
         self.store_window(r0, c0, layers)
 
     # ------------------------------------------------------------------ fusion

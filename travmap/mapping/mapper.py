@@ -350,13 +350,7 @@ class Mapper:
         c1 = max(f.window[3] for f in affected)
         overlapping = [f for f in self.history if _overlaps(f.window, (r0, r1, c0, c1))]
         self.stats.frames_dropped_from_refusion += max(len(overlapping) - self._refuse_max, 0)
-        m = self.map
-        scratch = ElevationMap(
-            m.resolution_m,
-            (r1 - r0, c1 - c0),
-            (m.origin_m[0] + c0 * m.resolution_m, m.origin_m[1] + r0 * m.resolution_m),
-            m.params,
-        )
+        scratch = self.map.blank_window(r0, r1, c0, c1)
         self._job = RefusionJob((r0, r1, c0, c1), overlapping[-self._refuse_max :], scratch)
         # the poses the frames are now being re-fused with: the next moves are measured from them
         for kf in self.smoother.active_keyframes():
@@ -377,19 +371,12 @@ class Mapper:
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
-            with warnings.catch_warnings():  # a frame mostly outside the window is not news
-                warnings.simplefilter("ignore")
-                job.scratch.fuse_points(points, variance, T, cov, f.time_s)
+            job.scratch.fuse_points(points, variance, T, cov, f.time_s)  # drops what is outside
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
             return
-        r0, r1, c0, c1 = job.window
-        layers = self.map.window(r0, r1, c0, c1)
-        fresh = job.scratch.window(0, r1 - r0, 0, c1 - c0)
-        for name in layers:
-            layers[name][...] = fresh[name]
-        self.map.store_window(r0, c0, layers)
-        self._note_change(r0, r1, c0, c1)
+        self.map.replace_window(job.window[0], job.window[2], job.scratch)
+        self._note_change(*job.window)
         self.stats.refusions += 1
         self._job = None
         if self._moved_pending:

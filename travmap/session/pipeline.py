@@ -27,6 +27,7 @@ import numpy as np
 
 from travmap import polyline
 from travmap.adhesion.advisory import Advisory, AdvisoryKind
+from travmap.config.session import WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
@@ -37,10 +38,6 @@ from travmap.traversability import TraversabilityGrid
 
 PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "predicted_at_s")
 FLUSH_CHUNK_CELLS = 4096  # cells per prediction call when the backlog is emptied at the end
-# The frame's other heavy work, in cells of ring features of about the same time (measured on one
-# core: a cell 0.16 ms, a stored frame re-fused 12 ms, a keyframe's ICP 85 ms, a latent update
-# with its physics ahead 185 ms): each takes its share of session.feature_cells_per_frame first.
-WORK_IN_FEATURE_CELLS = {"refused_frame": 75, "registration": 520, "latent_update": 1150}
 
 
 @dataclass
