@@ -26,14 +26,14 @@ $(STAMP): pyproject.toml
 run: install
 	$(BIN)/travmap run $(CONFIG)
 
-# The suite on every core (pytest-xdist, one test file per worker at a time); PYTEST_WORKERS=0 runs it in one process.
+# The suite on every core (pytest-xdist, one test file (or mission) per worker at a time); PYTEST_WORKERS=0 runs it in one process.
 PYTEST_WORKERS ?= auto
 
 test: install
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 test-fast: install
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile -m "not slow"
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow"
 
 lint: install
 	$(BIN)/ruff check .

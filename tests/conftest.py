@@ -3,6 +3,19 @@ from pathlib import Path
 import pytest
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(items):
+    """Work units for pytest-xdist (``--dist loadgroup``): a test file is one unit, unless its
+    tests name their own ``xdist_group`` (the value scenarios: one unit per simulated mission).
+    Units holding slow tests go first, so the longest start early and the short ones fill in."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    group = {id(item): item.get_closest_marker("xdist_group").args[0] for item in items}
+    slow_groups = {group[id(item)] for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: group[id(item)] not in slow_groups)  # stable: file order kept
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return Path(__file__).resolve().parents[1]

@@ -7,6 +7,10 @@ is also run with the start pose moved by 1 mm and 1 deg and with the lump 1 cm e
 no single trajectory decides the outcome. Every assertion holds with margin: drop-off or not is
 decided far from the edge (the advised robot's true S_A stays below 0.9; the blind robot's
 reaches 1, or it slides on the hazard), and coverage is 1.0 against a 0.8 threshold.
+
+A blind run is the simulator alone: with ``session.advisories`` off a session only watches
+(tests/session/test_commands.py checks that the robot drives the same either way). Each mission
+is its own pytest-xdist work unit, so the missions share the cores.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import yaml
 from travmap.config import config_from_dict
 from travmap.session import run_session
 from travmap.sim.defects import add_pits
+from travmap.sim.mission import run_mission
 from travmap.sim.surfaces import wall_from_config
 
 # name: (wall seed, hazard centre (x, y) m, height m (+ lump, - pit))
@@ -36,7 +41,7 @@ _RUNS: dict[tuple[str, str, bool], dict] = {}
 
 
 def _run(repo_root, tmp_path_factory, scenario: str, variant: str, advised: bool) -> dict:
-    """The report of one run (cached per session), with the true S_A along the driven path."""
+    """The report of one run (cached per process), with the true S_A along the driven path."""
     key = (scenario, variant, advised)
     if key in _RUNS:
         return _RUNS[key]
@@ -53,16 +58,34 @@ def _run(repo_root, tmp_path_factory, scenario: str, variant: str, advised: bool
     wall = wall_from_config(config.sim.wall)
     add_pits(wall.heights_m, wall.resolution_m, wall.origin_m,
              np.array([np.asarray(centre) + shift]), np.array([0.15]), np.array([-height]))  # fmt: skip
-    sessions = []
-    report = run_session(config, out / "run", wall=wall, on_session=sessions.append)
-    true = [e["true_s_a"] for e in sessions[0].record.timeline if e["true_s_a"] is not None]
+    true: list[float] = []
+    if advised:
+        sessions = []
+        report = run_session(config, out / "run", wall=wall, on_session=sessions.append)
+        true = [e["true_s_a"] for e in sessions[0].record.timeline if e["true_s_a"] is not None]
+    else:
+
+        def truth(topic: str, _t: float, data: dict) -> None:
+            if topic == "/truth/adhesion" and data.get("s_a") is not None:
+                true.append(data["s_a"])
+
+        report = {"mission": run_mission(config, wall=wall, on_message=truth).as_dict()}
     report["true_s_a_max"] = max(true)
     _RUNS[key] = report
     return report
 
 
+def _unit(scenario: str, variant: str, advised: bool):
+    """One pytest-xdist work unit per simulated mission (its tests share the cached run)."""
+    return pytest.mark.xdist_group(
+        f"value: {scenario}, {variant}, {'advised' if advised else 'blind'}"
+    )
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize(
+    "scenario", [pytest.param(s, marks=_unit(s, "as planned", False)) for s in SCENARIOS]
+)
 def test_a_blind_run_drops_off(repo_root, tmp_path_factory, scenario):
     blind = _run(repo_root, tmp_path_factory, scenario, "as planned", advised=False)
     drop = blind["mission"]["drop_off"]
@@ -75,8 +98,11 @@ def test_a_blind_run_drops_off(repo_root, tmp_path_factory, scenario):
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("scenario", "variant"),
-    [("lump right, wall 7", v) for v in VARIANTS]
-    + [("lump left, wall 8", "as planned"), ("pit right, wall 9", "as planned")],
+    [
+        pytest.param(s, v, marks=_unit(s, v, True))
+        for s, v in [("lump right, wall 7", v) for v in VARIANTS]
+        + [("lump left, wall 8", "as planned"), ("pit right, wall 9", "as planned")]
+    ],
 )
 def test_an_advised_run_never_drops_off_and_keeps_clear_of_the_hazard(
     repo_root, tmp_path_factory, scenario, variant
@@ -89,23 +115,32 @@ def test_an_advised_run_never_drops_off_and_keeps_clear_of_the_hazard(
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("scenario", "variant"),
-    [("lump right, wall 7", v) for v in VARIANTS]
+    [
+        pytest.param("lump right, wall 7", v, marks=_unit("lump right, wall 7", v, True))
+        for v in VARIANTS
+    ]
     + [
         pytest.param(
             "lump left, wall 8",
             "as planned",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="no mapped detour is found: the robot stops safely at 26 % (#20)",
-            ),
+            marks=[
+                _unit("lump left, wall 8", "as planned", True),
+                pytest.mark.xfail(
+                    strict=True,
+                    reason="no mapped detour is found: the robot stops safely at 26 % (#20)",
+                ),
+            ],
         ),
         pytest.param(
             "pit right, wall 9",
             "as planned",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="no mapped detour is found: the robot stops safely at 18 % (#20)",
-            ),
+            marks=[
+                _unit("pit right, wall 9", "as planned", True),
+                pytest.mark.xfail(
+                    strict=True,
+                    reason="no mapped detour is found: the robot stops safely at 18 % (#20)",
+                ),
+            ],
         ),
     ],  # fmt: skip
 )
