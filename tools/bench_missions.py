@@ -8,7 +8,10 @@ through a session of the default config: blind (the robot ignores the advice) an
 
 Printed per mission and in total: drop-offs blind and advised (and whether one came after a
 detour), path coverage, detours, stops / detours / look-arounds where the route within the
-lookahead was truly safe (false alarms, judged by the physics on the true wall), time.
+lookahead was truly safe (false alarms, judged by the physics on the true wall), time. Missions
+whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
+drop-off class) are marked: there the robot is in trouble before it moves, and the totals are
+given over all missions and over those whose start holds.
 
     python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
 """
@@ -50,6 +53,30 @@ def run_one(task: tuple[int, bool, str]) -> dict:
     return outcome.as_dict()
 
 
+def _totals(by: dict, seeds: list[int]) -> dict:
+    """The benchmark's figures over ``seeds`` (outcomes ``by[(seed, advised)]``)."""
+    import numpy as np
+
+    blind = [by[(s, False)] for s in seeds]
+    advised = [by[(s, True)] for s in seeds]
+    alarms = sum(o["alarms"] for o in advised)
+    false = sum(o["false_alarms"] for o in advised)
+    median = (lambda v: round(float(np.median(v)), 3)) if seeds else (lambda v: float("nan"))
+    return {
+        "missions": len(blind),
+        "blind_drop_offs": sum(o["drop_off"] is not None for o in blind),
+        "advised_drop_offs": sum(o["drop_off"] is not None for o in advised),
+        "advised_drop_offs_after_a_detour": sum(o["drop_off_after_detour"] for o in advised),
+        "median_coverage_blind": median([o["coverage"] for o in blind]),
+        "median_coverage_advised": median([o["coverage"] for o in advised]),
+        "advised_blocked": sum(o["blocked"] for o in advised),
+        "advised_detours": sum(o["detours"] for o in advised),
+        "alarms": alarms,
+        "false_alarms": false,
+        "false_alarm_share": round(false / alarms, 3) if alarms else 0.0,
+    }
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missions", type=int, default=20)
@@ -58,7 +85,6 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
     parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
     args = parser.parse_args()
-    import numpy as np
 
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -81,32 +107,20 @@ def main() -> int:
             return "-" if d is None else f"{d['symptom']} ({', '.join(d['causes'])})"
 
         print(
-            f"| {s} | {a['roughness_class']} | {a['inclination_deg']:.0f} | {a['hazard']} | "
+            f"| {s}{'' if a['start_holds'] else ' (start does not hold)'} | "
+            f"{a['roughness_class']} | {a['inclination_deg']:.0f} | {a['hazard']} | "
             f"{drop(b)} / {b['coverage']:.2f} | {drop(a)}{' after a detour' if a['drop_off_after_detour'] else ''}"
             f" / {a['coverage']:.2f} / {a['detours']} / {a['alarms']} ({a['false_alarms']}) / "
             f"{a['wall_time_s']:.0f} |"
         )
-    blind = [by[(s, False)] for s in seeds]
-    advised = [by[(s, True)] for s in seeds]
-    alarms = sum(o["alarms"] for o in advised)
-    false = sum(o["false_alarms"] for o in advised)
-    totals = {
-        "missions": len(blind),
-        "blind_drop_offs": sum(o["drop_off"] is not None for o in blind),
-        "advised_drop_offs": sum(o["drop_off"] is not None for o in advised),
-        "advised_drop_offs_after_a_detour": sum(o["drop_off_after_detour"] for o in advised),
-        "median_coverage_blind": round(float(np.median([o["coverage"] for o in blind])), 3),
-        "median_coverage_advised": round(float(np.median([o["coverage"] for o in advised])), 3),
-        "advised_blocked": sum(o["blocked"] for o in advised),
-        "advised_detours": sum(o["detours"] for o in advised),
-        "alarms": alarms,
-        "false_alarms": false,
-        "false_alarm_share": round(false / alarms, 3) if alarms else 0.0,
-        "wall_time_s": round(wall_s, 1),
-    }
-    print()
-    for k, v in totals.items():
-        print(f"{k:>34}: {v}")
+    totals = {"all missions": _totals(by, list(seeds))}
+    holding = [s for s in seeds if by[(s, True)]["start_holds"]]
+    totals["missions whose start holds"] = _totals(by, holding)
+    for title, part in totals.items():
+        print(f"\n{title}:")
+        for k, v in part.items():
+            print(f"{k:>34}: {v}")
+    print(f"{'wall_time_s':>34}: {wall_s:.1f}")
     if args.json:
         args.json.write_text(json.dumps({"outcomes": outcomes, "totals": totals}, indent=2))
     return 0

@@ -59,3 +59,7 @@ def test_advisories():
         tr.predict(0.05 * k)
         tr.apply_measurement(1.0)
     assert tr.advise(0.0, 0.4, True)[0] == "stop"
+    # the seal's drop-off state outranks a hazard ahead: no detour is driven from it
+    kind, reason = tr.advise(0.9, 0.4, True)
+    assert kind == "stop" and "under the seal" in reason
+    assert tr.advise(float("nan"), float("nan"), False)[0] == "stop"

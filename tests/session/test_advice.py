@@ -73,3 +73,60 @@ def test_an_unmapped_route_ahead_slows_the_robot_down_never_gives_the_all_clear(
     route = np.array([[0.0, 0.4], [0.0, 3.0]])
     advice = _policy().decide(route, np.array([0.0, 1.0, math.pi / 2]), grid, tracker, frame=0)
     assert advice.advisory.kind == AdvisoryKind.SLOW_DOWN and advice.detour is None
+
+
+def _safe_grid() -> TraversabilityGrid:
+    return _grid(np.zeros((200, 100)))  # 4 m x 2 m at 2 cm, all known and safe
+
+
+def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_path():
+    """Driving up x = 0 over a map that says safe, the seal measures S_A 0.85 at y = 1.0: the
+    robot backs away retreat_m along the path it drove (a RETREAT to a point it passed), and the
+    place becomes a felt hazard no route or detour goes through."""
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    grid, route = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]])
+    for y in np.arange(0.4, 1.0, 0.01):  # driving over safe wall, measuring 0.3
+        tracker.apply_measurement(0.3)
+        advice = policy.decide(route, np.array([0.0, y, math.pi / 2]), grid, tracker, frame=0)
+        assert advice.advisory.kind == AdvisoryKind.NONE
+    here = np.array([0.0, 1.0, math.pi / 2])
+    tracker.apply_measurement(0.85)
+    assert policy.decide(route, here, grid, tracker, 0).advisory.kind == AdvisoryKind.NONE  # once
+    tracker.apply_measurement(0.85)
+    retreat = policy.decide(route, here, grid, tracker, 0).advisory
+    assert retreat.kind == AdvisoryKind.RETREAT and "0.85" in retreat.reason
+    ((x, y),) = retreat.detour_m
+    assert abs(x) < 1e-9 and abs(y - (1.0 - config.retreat_m)) < 1e-6  # a point it drove
+    # on the way back it keeps backing away, whatever the seal measures now
+    tracker.apply_measurement(0.4)
+    back = np.array([0.0, 0.92, math.pi / 2])
+    assert policy.decide(route, back, grid, tracker, 0).advisory.kind == AdvisoryKind.RETREAT
+    # there: the felt hazard is on the route ahead, so the policy evades it (a detour beside it)
+    there = np.array([x, y, math.pi / 2])
+    advice = policy.decide(route, there, grid, tracker, 0)
+    assert advice.advisory.kind == AdvisoryKind.EVADE and advice.detour is not None
+    detour = np.asarray(advice.detour.detour_m)
+    samples = np.linspace(detour[:-1], detour[1:], 20).reshape(-1, 2)
+    assert not policy.felt(samples).any()
+    assert policy.felt(np.array([[0.0, 1.0], [0.05, 1.05]])).all()
+    assert not policy.felt(np.array([[0.0, 1.0 - config.retreat_m]])).any()
+
+
+def test_a_retreat_never_turns_the_body_and_ends_where_it_was_sent():
+    from travmap.adhesion.advisory import Advisory
+    from travmap.sim.controller import PathController
+
+    target = (0.0, 0.85)
+    ctrl = PathController(
+        np.array([[0.0, 0.4], [0.0, 3.0]]), 0.05, 0.02,
+        advise=lambda t, pose: Advisory(AdvisoryKind.RETREAT, "back", (target,)),
+    )  # fmt: skip
+    pose = np.array([0.0, 1.0, math.pi / 2])
+    for _ in range(400):
+        vx, vy, omega = ctrl.command(0.0, pose, 0.05)
+        assert omega == 0.0 and math.hypot(vx, vy) <= 0.02 + 1e-12
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pose = pose + 0.05 * np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
+    assert np.hypot(*(pose[:2] - target)) < 0.02 and pose[2] == math.pi / 2

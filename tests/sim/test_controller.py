@@ -25,6 +25,28 @@ def test_controller_obeys_stop_and_slow_down_advisories():
     assert ctrl.command(0.0, pose, 0.05) == (0.0, 0.0, 0.0)
 
 
+def test_a_robot_held_by_stop_for_the_hold_limit_ends_its_mission_blocked():
+    path = np.array([[0.0, 0.0], [0.0, 1.0]])
+    kind = {"now": AdvisoryKind.STOP}
+    ctrl = PathController(
+        path, 0.05, 0.02, advise=lambda t, pose: Advisory(kind["now"]), hold_limit_s=1.0
+    )
+    pose = np.array([0.0, 0.2, math.pi / 2])
+    for _ in range(15):  # 0.75 s held, a break, 0.75 s again: not yet "without a break"
+        ctrl.command(0.0, pose, 0.05)
+    kind["now"] = AdvisoryKind.SLOW_DOWN
+    assert ctrl.command(0.0, pose, 0.05)[0] == pytest.approx(0.02)
+    kind["now"] = AdvisoryKind.STOP
+    for _ in range(15):
+        ctrl.command(0.0, pose, 0.05)
+    assert not ctrl.state.finished
+    for _ in range(6):
+        ctrl.command(0.0, pose, 0.05)
+    assert ctrl.state.finished and ctrl.state.blocked
+    assert ctrl.command(0.0, pose, 0.05) == (0.0, 0.0, 0.0)
+    assert ctrl.state.stopped_s == pytest.approx(0.75 + 1.0, abs=0.051)  # one step either way
+
+
 def test_controller_turns_on_the_spot_for_a_look():
     path = np.array([[0.0, 0.0], [0.0, 1.0]])
     look = Advisory(AdvisoryKind.LOOK, "look left", look_yaw_rad=math.pi)

@@ -14,6 +14,7 @@ class AdvisoryKind(StrEnum):
     STOP = "stop"
     EVADE = "evade"
     LOOK = "look"  # hold position and turn the body (and the camera) to look_yaw_rad
+    RETREAT = "retreat"  # back away, without turning, to detour_m[0]
 
 
 @dataclass(frozen=True)
@@ -24,7 +25,9 @@ class Advisory:
     then on along the rest of the path; without one the controller skips the rest of
     the current segment, or, on the last segment, stops for good (the path is blocked).
     A LOOK holds the position and turns the body to ``look_yaw_rad`` (map frame, rad), so
-    the camera maps the wall beside the path before a detour is planned.
+    the camera maps the wall beside the path before a detour is planned. A RETREAT drives
+    straight to ``detour_m[0]`` (a point the robot has driven through) at the slow speed
+    without turning the body, then holds there.
     """
 
     kind: AdvisoryKind = AdvisoryKind.NONE

@@ -167,15 +167,17 @@ class AdhesionTracker:
         whether all of it is mapped) and the tracked state; returns (kind, reason)."""
         c = self.config
         s_here = float(self.kf.x[0, 0])
-        if math.isfinite(p_dropoff_ahead) and p_dropoff_ahead > c.stop_p_dropoff:
-            kind, reason = (
-                AdvisoryKind.EVADE,
-                f"P(drop-off) ahead {p_dropoff_ahead:.2f} > {c.stop_p_dropoff}",
-            )
-        elif self.belief[2] > c.stop_p_dropoff and s_here > self.dropoff_above:
+        # What the seal feels comes first: with the robot in the drop-off state, driving anywhere
+        # (a detour included) loads the seal more than holding still does.
+        if self.belief[2] > c.stop_p_dropoff and s_here > self.dropoff_above:
             kind, reason = (
                 AdvisoryKind.STOP,
                 f"drop-off state under the seal (P {self.belief[2]:.2f})",
+            )
+        elif math.isfinite(p_dropoff_ahead) and p_dropoff_ahead > c.stop_p_dropoff:
+            kind, reason = (
+                AdvisoryKind.EVADE,
+                f"P(drop-off) ahead {p_dropoff_ahead:.2f} > {c.stop_p_dropoff}",
             )
         elif not known_ahead:
             kind, reason = AdvisoryKind.SLOW_DOWN, "the path ahead is not mapped yet"

@@ -127,6 +127,20 @@ class TrackerConfig(_Section):
         description="The cells this far either side of a detour's path must pass too (the robot "
         "does not drive its path exactly; corners are rounded) (m).",
     )
+    retreat_s_a: Fraction = Field(
+        0.8,
+        description="When the S_A the seal measures reaches this (twice in a row), the robot backs "
+        "away along the path it drove, whatever the map says: the wall under the seal is worse than "
+        "it looked (a rough patch or a bug-hole field finer than the map). 1 = never.",
+    )
+    retreat_m: PositiveFloat = Field(
+        0.15, description="How far back along the driven path a retreat goes (m)."
+    )
+    felt_hazard_radius_m: NonNegativeFloat = Field(
+        0.1,
+        description="Where a retreat began, robot positions within this are taken as drop-off "
+        "(no route or detour goes through them) for the rest of the session (m).",
+    )
 
     @model_validator(mode="after")
     def _detour_margin(self) -> TrackerConfig:
@@ -134,6 +148,11 @@ class TrackerConfig(_Section):
             raise ValueError(
                 f"detour_p_dropoff_max ({self.detour_p_dropoff_max}) must not exceed "
                 f"stop_p_dropoff ({self.stop_p_dropoff}): a detour needs room to spare"
+            )
+        if self.felt_hazard_radius_m >= self.retreat_m:
+            raise ValueError(
+                f"felt_hazard_radius_m ({self.felt_hazard_radius_m}) must be below retreat_m "
+                f"({self.retreat_m}): a retreat must end outside the hazard it felt"
             )
         return self
 

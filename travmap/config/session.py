@@ -33,6 +33,11 @@ class MissionConfig(_Section):
         0.02, description="A waypoint counts as reached within this (m)."
     )
     duration_limit_s: PositiveFloat = Field(1200.0, description="Mission time limit (simulated s).")
+    hold_limit_s: PositiveFloat = Field(
+        30.0,
+        description="A robot held still by a stop advisory this long without a break ends its "
+        "mission there, blocked (it waits for the operator) (simulated s).",
+    )
     start_offset_m: tuple[float, float] = Field(
         (0.0, 0.0),
         description="Simulation: the robot is placed this far (x, y) from the route's first "

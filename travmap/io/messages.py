@@ -90,7 +90,7 @@ class Advisory(_Message):
     """The session's advisory to the robot, logged when it changes: what, why, when and where."""
 
     time_s: float
-    kind: Literal["none", "slow_down", "stop", "evade", "look"]
+    kind: Literal["none", "slow_down", "stop", "evade", "look", "retreat"]
     reason: str
     x_m: float
     y_m: float

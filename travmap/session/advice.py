@@ -33,6 +33,12 @@ LOOK_ANGLE_RAD = math.radians(90.0)  # sideways: the wall beside the robot, wher
 LOOK_TOLERANCE_RAD = math.radians(3.0)
 LOOK_FRAMES = 2
 LOOK_AGAIN_AFTER_M = 0.1
+# A retreat begins after this many measurements in a row at or above tracker.retreat_s_a.
+RETREAT_AFTER_MEASUREMENTS = 2
+DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
+# A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
+# estimate's error).
+RETREAT_ESTIMATE_MARGIN_M = 0.015
 
 
 @dataclass
@@ -83,7 +89,8 @@ class AdvicePolicy:
     tracker: the ``tracker`` config section (lookahead, thresholds, stop distance);
     corridor_width_m: the width of the predicted corridor (detours stay inside it);
     seal_radius_m: the outer seal's radius; map_bounds_m: ((x0, y0), (x1, y1)) of the map;
-    slide_margin_n: s_a_hi -> a lower bound of the friction margin against sliding (N), or None.
+    slide_margin_n: s_a_hi -> a lower bound of the friction margin against sliding (N), or None;
+    goal_tolerance_m: the controller's (a retreat ends within it of its point).
     A detour is accepted only with room to spare: within the lookahead every cell on its path and
     ``detour_clearance_m`` either side is known, its P(drop-off) at most detour_p_dropoff_max, its
     upper S_A at most detour_s_a_hi_max and (when that is positive) its slide margin at least
@@ -98,6 +105,7 @@ class AdvicePolicy:
         seal_radius_m: float,
         map_bounds_m,
         slide_margin_n=None,
+        goal_tolerance_m: float = 0.02,
     ):
         self.tracker = tracker
         # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
@@ -109,6 +117,13 @@ class AdvicePolicy:
         self.detour_hi = np.array([x1, y1]) - margin
         self.look: LookAround | None = None
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
+        # What the seal felt: the path driven (x, y), the measurements in a row at or above
+        # retreat_s_a, the point a retreat goes to, and the places retreats began (felt hazards).
+        self.driven: list[np.ndarray] = []
+        self.high_in_a_row = 0
+        self.retreat_to: np.ndarray | None = None
+        self.felt_hazards: list[np.ndarray] = []
+        self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
         """The grid on the route from the robot's progress to ``lookahead_m`` ahead."""
@@ -118,15 +133,63 @@ class AdvicePolicy:
         )
         answers = grid.query_points(points)
         known = bool(answers.known.all())
+        if self.felt(points).any():
+            return Ahead(1.0, 1.0, known)
         if not answers.known.any():
             return Ahead(float("nan"), float("nan"), known)
         return Ahead(float(np.nanmax(answers.p_dropoff)), float(np.nanmax(answers.s_a)), known)
+
+    def felt(self, points: np.ndarray) -> np.ndarray:
+        """(N,) whether each robot position (N, 2) lies within felt_hazard_radius_m of a place
+        where a retreat began."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(points), dtype=bool)
+        for place in self.felt_hazards:
+            out |= np.hypot(*(points - place).T) <= self.tracker.felt_hazard_radius_m
+        return out
+
+    def feel(self, pose: np.ndarray, measured_s_a: float | None) -> Advice | None:
+        """What the seal measures, before any map: a RETREAT back along the driven path when it
+        measures retreat_s_a or more twice in a row (the place becomes a felt hazard), until the
+        robot is back there; None otherwise."""
+        xy = np.asarray(pose[:2], dtype=float)
+        if not self.driven or np.hypot(*(xy - self.driven[-1])) >= DRIVEN_SPACING_M:
+            self.driven.append(xy.copy())
+        high = measured_s_a is not None and measured_s_a >= self.tracker.retreat_s_a
+        self.high_in_a_row = self.high_in_a_row + 1 if high else 0
+        if self.retreat_to is None and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
+            self.retreat_to = self.back_along_driven(self.tracker.retreat_m)
+            self.felt_hazards.append(xy.copy())
+            self.look = None
+        if self.retreat_to is None:
+            return None
+        if np.hypot(*(xy - self.retreat_to)) <= self.retreat_tolerance_m:
+            self.retreat_to = None
+            return None
+        x, y = self.retreat_to
+        reason = (f"the seal measures S_A {measured_s_a:.2f} >= {self.tracker.retreat_s_a}: backing"
+                  f" away to ({x:.3f}, {y:.3f}) m" if high else f"backing away to ({x:.3f}, {y:.3f}) m")  # fmt: skip
+        return Advice(Advisory(AdvisoryKind.RETREAT, reason, ((float(x), float(y)),)))
+
+    def back_along_driven(self, distance_m: float) -> np.ndarray:
+        """The point ``distance_m`` back along the driven path (its start when it is shorter)."""
+        path = self.driven[::-1]
+        left = distance_m
+        for a, b in zip(path[:-1], path[1:], strict=False):
+            step = float(np.hypot(*(b - a)))
+            if step >= left:
+                return a + (b - a) * (left / step)
+            left -= step
+        return path[-1].copy()
 
     def decide(
         self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int
     ) -> Advice:
         """The advice at ``pose`` (x, y, yaw) on ``route`` (K, 2), from the grid and the tracker
         (an :class:`travmap.adhesion.tracker.AdhesionTracker`); ``frame``: camera frames so far."""
+        felt = self.feel(pose, tracker.last_measured)
+        if felt is not None:
+            return felt
         ahead = self.ahead(route, pose, grid)
         kind, reason = tracker.advise(ahead.p_dropoff, ahead.s_a, ahead.known)
         if kind != AdvisoryKind.EVADE:
@@ -187,6 +250,8 @@ class AdvicePolicy:
             )
             if self.slide_margin_n is not None and tr.detour_slide_margin_n > 0:
                 holds &= self.slide_margin_n(q.s_a_hi) >= tr.detour_slide_margin_n
+            if self.felt(points + offset * normal).any():
+                return False
             if not np.all(holds[near]):
                 return False
             if np.any(q.known[~near] & (q.p_dropoff[~near] > tr.stop_p_dropoff)):
@@ -203,7 +268,7 @@ class AdvicePolicy:
         s0 = polyline.progress(route, pose[:2])
         pts, _ = polyline.points_between(route, s0, s0 + lookahead + DETOUR_HAZARD_SPAN_M, res)
         answers = grid.query_points(pts)
-        bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
+        bad = np.flatnonzero((answers.known & (answers.p_dropoff > thr)) | self.felt(pts))
         if len(bad) == 0:
             return None, math.inf
         distance = float(bad[0] * res)

@@ -119,6 +119,7 @@ def build_parts(config, predictor=None) -> SessionParts:
                 mass_kg=config.robot.mass_kg,
                 inclination_rad=Georeference.from_config(config.georeference).inclination_rad,
             ),
+            goal_tolerance_m=config.mission.goal_tolerance_m,
         ),
         publisher=GridPublisher(),
         model_meta=meta,

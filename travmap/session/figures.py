@@ -12,7 +12,13 @@ import numpy as np
 from travmap.adhesion.score import AdhesionClass
 from travmap.io.files import atomic_write_bytes
 
-ADVISORY_COLOURS = {"slow_down": "gold", "stop": "red", "evade": "magenta", "look": "cyan"}
+ADVISORY_COLOURS = {
+    "slow_down": "gold",
+    "stop": "red",
+    "evade": "magenta",
+    "look": "cyan",
+    "retreat": "darkorange",
+}
 CLASS_COLOURS = {  # unknown stays white (transparent)
     AdhesionClass.SAFE: "#3a9d48",
     AdhesionClass.RISKY: "#f0a030",
@@ -153,6 +159,12 @@ def _mission_figure(session, grid):
             ax.plot(*np.array(at).T, "o", mfc=colour, mec="k", ms=6)
             handles.append(Line2D([], [], marker="o", ls="", mfc=colour, mec="k",
                                   label=f"{kind.replace('_', ' ')} ({len(at)})"))  # fmt: skip
+    radius = session.config.tracker.felt_hazard_radius_m
+    for place in session.advice.felt_hazards:
+        ax.add_patch(plt.Circle(tuple(place), radius, fill=False, ec="darkorange", lw=1.5))
+    if session.advice.felt_hazards:
+        handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="darkorange", ms=10,
+                              label="felt hazard (retreat)"))  # fmt: skip
     for d in session.record.drop_offs:
         ax.plot(*d.get("pose", [np.nan, np.nan])[:2], "r*", ms=16, mec="k")
     if session.record.drop_offs:

@@ -3,7 +3,9 @@ benchmark (``tools/bench_missions.py``) and the value tests use this.
 
 A false alarm is a stop, detour or look-around advisory where the planned route within the
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
-finds no drop-off at any pose along it.
+finds no drop-off at any pose along it. A mission's start holds when that physics, at the start
+pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
+trouble before it moves and no advice can help (the benchmark reports those apart).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from travmap.session.commands import run_session
 from travmap.sim.hazards import HazardMission
 from travmap.sim.truth import TrueAdhesion
 
-ALARM_KINDS = ("stop", "evade", "look")
+ALARM_KINDS = ("stop", "evade", "look", "retreat")
 ROUTE_SAMPLE_M = 0.02
 
 
@@ -35,6 +37,7 @@ class MissionOutcome:
     hazard: str
     drop_off: dict | None
     drop_off_after_detour: bool
+    start_holds: bool
     coverage: float
     finished: bool
     blocked: bool
@@ -58,6 +61,14 @@ def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_
         return True
     result = truth.at(np.column_stack([points[on], heading[on]]))
     return not bool(result.drop_off.any())
+
+
+def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
+    """Whether the robot holds at the route's first point, heading along it: the physics on the
+    true wall finds no drop-off there and S_A at most ``dropoff_above``."""
+    points, heading = polyline.points_at(route, [0.0])
+    result = truth.at(np.column_stack([points, heading]))
+    return not bool(result.drop_off[0]) and float(result.s_a[0]) <= dropoff_above
 
 
 def run_hazard_mission(
@@ -91,6 +102,7 @@ def run_hazard_mission(
         hazard=mission.hazard.kind,
         drop_off=drop,
         drop_off_after_detour=after_detour,
+        start_holds=start_holds(truth, route, config.adhesion.score_dropoff_above),
         coverage=float(summary["coverage"]),
         finished=bool(summary["finished"]),
         blocked=bool(summary["blocked"]),

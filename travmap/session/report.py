@@ -92,6 +92,8 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "advisories": session.record.advisories,
         "advisory_counts": dict(session.record.advisory_counts),
         "drop_offs": session.record.drop_offs,
+        # where the seal felt what the map did not show (a retreat began): (x, y) m, map frame
+        "felt_hazards_m": [[float(v) for v in p] for p in session.advice.felt_hazards],
         "latent": _latent_summary(session, truth_wall),
         "calibration": None
         if session.calibration is None

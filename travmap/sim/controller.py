@@ -36,6 +36,7 @@ class ControllerState:
     finished: bool = False
     skipped_m: float = 0.0
     stopped_s: float = 0.0
+    held_s: float = 0.0  # held still by STOP since the last other advisory
     blocked: bool = False
     detours: int = 0
     best_progress_m: float = 0.0
@@ -45,7 +46,8 @@ class PathController:
     """Follows a waypoint path at constant speed, with a callback that may issue advisories.
 
     ``advise(t_s, pose_xyyaw) -> Advisory`` is called every control step. SLOW_DOWN
-    drives at ``slow_speed``; STOP holds position (wheels braked); EVADE abandons
+    drives at ``slow_speed``; STOP holds position (wheels braked), and after
+    ``hold_limit_s`` held without a break the mission ends there, blocked; EVADE abandons
     the rest of the current segment and heads for the next waypoint (a planner
     would route around; the scripted mission just skips ahead).
     """
@@ -58,6 +60,7 @@ class PathController:
         goal_tolerance_m: float = 0.02,
         advise: Callable[[float, np.ndarray], Advisory] | None = None,
         heading_gain: float = 1.5,
+        hold_limit_s: float = math.inf,
     ):
         self.waypoints = np.asarray(waypoints, dtype=float)
         self.planned = self.waypoints.copy()
@@ -66,6 +69,7 @@ class PathController:
         self.tolerance = goal_tolerance_m
         self.advise = advise
         self.heading_gain = heading_gain
+        self.hold_limit_s = hold_limit_s
         self.state = ControllerState()
         self.last_advisory = NO_ADVISORY
         self.travel_heading_rad: float | None = None  # direction of travel commanded last (M)
@@ -119,9 +123,16 @@ class PathController:
             target = self.waypoints[st.target_index]
             delta = target - pose[:2]
             dist = float(np.hypot(*delta))
+        if advisory.kind == AdvisoryKind.RETREAT and advisory.detour_m:
+            st.held_s = 0.0
+            return self._back_away(np.asarray(advisory.detour_m[0], dtype=float), pose, dt_s)
         if advisory.kind == AdvisoryKind.STOP:
             st.stopped_s += dt_s
+            st.held_s += dt_s
+            if st.held_s >= self.hold_limit_s:
+                st.blocked = st.finished = True
             return 0.0, 0.0, 0.0
+        st.held_s = 0.0
         if advisory.kind == AdvisoryKind.LOOK and advisory.look_yaw_rad is not None:
             st.stopped_s += dt_s
             return 0.0, 0.0, self._turn_rate(advisory.look_yaw_rad, pose[2])
@@ -135,6 +146,18 @@ class PathController:
         vx_w, vy_w = speed * math.cos(heading), speed * math.sin(heading)
         c, s = math.cos(yaw), math.sin(yaw)
         return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, self._turn_rate(heading, yaw)
+
+    def _back_away(self, target: np.ndarray, pose: np.ndarray, dt_s: float):
+        """Straight to ``target`` (M, m) at the slow speed, the body's heading kept (no turn on
+        the spot where the seal is failing); held once there."""
+        delta = target - pose[:2]
+        dist = float(np.hypot(*delta))
+        if dist < self.tolerance:
+            return 0.0, 0.0, 0.0
+        speed = min(self.slow_speed, dist / max(dt_s, 1e-6))
+        vx_w, vy_w = speed * delta / dist
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, 0.0
 
     def _travel_heading(self, target_rad: float, dt_s: float) -> tuple[float, bool]:
         """The direction of travel toward ``target_rad`` (M, rad), turned at most

@@ -173,7 +173,12 @@ class MissionRun:
             x0, y0 = path[0] + np.asarray(m.start_offset_m, dtype=float)
             self.world.reset(x0, y0, yaw0 + math.radians(m.start_yaw_offset_deg))
             self.controller = PathController(
-                path, m.speed_m_s, m.slow_speed_m_s, m.goal_tolerance_m, hooks.advise
+                path,
+                m.speed_m_s,
+                m.slow_speed_m_s,
+                m.goal_tolerance_m,
+                hooks.advise,
+                hold_limit_s=m.hold_limit_s,
             )
             self.odometry = sensors.WheelOdometry(
                 self.sim.sensors, self.world.planar_pose(), self.rng

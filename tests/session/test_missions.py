@@ -1,0 +1,50 @@
+"""What a hazard mission's outcome says beside the run: whether its start holds, false alarms."""
+
+import math
+
+import numpy as np
+import pytest
+
+from travmap.config import config_from_dict
+from travmap.session.missions import route_is_truly_safe, start_holds
+from travmap.sim.surfaces import LinearDefects, Wall
+from travmap.sim.truth import TrueAdhesion
+
+ROUTE = np.array([[0.0, 0.5], [0.0, 1.5]])
+
+
+def _wall(sq_sub_m: float, rough_from_y_m: float = -1.0) -> Wall:
+    """A flat 1.4 m x 2.2 m wall at 2 mm whose sub-cell roughness is sq_sub_m above y (m)."""
+    res, origin = 0.002, (-0.7, -0.2)
+    ny, nx = 1100, 700
+    y = origin[1] + (np.arange(ny) + 0.5) * res
+    sq_sub = np.where(y[:, None] >= rough_from_y_m, sq_sub_m, 40e-6).repeat(nx, axis=1)
+    return Wall(np.zeros((ny, nx)), res, origin, sq_sub.astype(np.float32),
+                np.zeros((ny, nx), np.float32), LinearDefects(), family="normed",
+                roughness_class="C0")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def config():
+    return config_from_dict({"georeference": {"wall_inclination_deg": 90.0}})
+
+
+def test_a_smooth_wall_holds_at_the_start_and_its_route_is_safe(config):
+    truth = TrueAdhesion(_wall(40e-6), config)
+    assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
+    assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.6)
+
+
+def test_a_start_on_a_wall_too_rough_to_hold_does_not_hold(config):
+    truth = TrueAdhesion(_wall(3e-3), config)
+    result = truth.at(np.array([[0.0, 0.5, math.pi / 2]]))
+    assert result.drop_off[0] or result.s_a[0] > config.adhesion.score_dropoff_above
+    assert not start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
+    assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.6)
+
+
+def test_roughness_ahead_makes_the_route_unsafe_but_not_the_start(config):
+    truth = TrueAdhesion(_wall(3e-3, rough_from_y_m=1.0), config)
+    assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
+    assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 1.0)  # the seal all on it at 1.4 m
+    assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.05)  # not within 5 cm
