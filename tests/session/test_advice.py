@@ -130,3 +130,15 @@ def test_a_retreat_never_turns_the_body_and_ends_where_it_was_sent():
         c, s = math.cos(pose[2]), math.sin(pose[2])
         pose = pose + 0.05 * np.array([c * vx - s * vy, s * vx + c * vy, 0.0])
     assert np.hypot(*(pose[:2] - target)) < 0.02 and pose[2] == math.pi / 2
+
+
+def test_retreat_s_a_of_one_never_retreats():
+    config = TrackerConfig(retreat_s_a=1.0)
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    grid, route = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]])
+    for y in (0.5, 0.51, 0.52):
+        tracker.apply_measurement(1.0)
+        kind = policy.decide(route, np.array([0.0, y, math.pi / 2]), grid, tracker, 0).advisory.kind
+        assert kind != AdvisoryKind.RETREAT
+    assert not policy.felt_hazards

@@ -155,7 +155,8 @@ class AdvicePolicy:
         xy = np.asarray(pose[:2], dtype=float)
         if not self.driven or np.hypot(*(xy - self.driven[-1])) >= DRIVEN_SPACING_M:
             self.driven.append(xy.copy())
-        high = measured_s_a is not None and measured_s_a >= self.tracker.retreat_s_a
+        limit = self.tracker.retreat_s_a
+        high = measured_s_a is not None and limit < 1.0 and measured_s_a >= limit
         self.high_in_a_row = self.high_in_a_row + 1 if high else 0
         if self.retreat_to is None and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
             self.retreat_to = self.back_along_driven(self.tracker.retreat_m)
