@@ -1,10 +1,13 @@
 """The planners' HTTP API: answers, unknown handling, errors that name the field, auth, limits."""
 
 import io
+import json
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from server_app import make_grid
 
 from travmap.config import config_from_dict
@@ -106,6 +109,71 @@ def test_bearer_token(monkeypatch):
     assert c.get("/v1/meta").status_code == 401
     assert c.get("/v1/meta", headers={"Authorization": "Bearer wrong"}).status_code == 401
     assert c.get("/v1/meta", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    x=st.one_of(st.floats(-0.4, 0.4), st.floats(-1e300, 1e300)),
+    y=st.one_of(st.floats(-0.1, 0.6), st.integers(-5, 5).map(float)),
+)
+def test_the_fast_path_of_a_point_answers_what_the_route_answers(x, y):
+    """A plain ``x_m=..&y_m=..`` query is answered before FastAPI (PointFastPath); the same
+    query with its points escaped (%2E, which the fast path leaves alone) goes through FastAPI's
+    route: the two answers are the same bytes, and the batch endpoint agrees with them."""
+    c = TestClient(create_app(GridPublisher(make_grid()), config_from_dict({})))
+    query = f"x_m={x!r}&y_m={y!r}".replace("e+", "e")  # a "+" would be a space
+    fast = c.get(f"/v1/point?{query}")
+    routed = c.get(f"/v1/point?{query.replace('.', '%2E')}")
+    assert fast.status_code == routed.status_code == 200
+    assert fast.content == routed.content
+    batch = c.post("/v1/points", json={"points": [[x, y]]}).json()
+    one = fast.json()
+    for key in ("s_a", "cls", "known", "traversable", "cost"):
+        assert one[key] == batch[key][0], key
+
+
+def test_the_fast_path_answers_a_plain_point_query_itself_and_hands_the_rest_on():
+    import asyncio
+
+    from travmap.server import PointFastPath
+
+    handed_on, sent = [], []
+
+    async def inner(scope, receive, send):
+        handed_on.append(scope["query_string"])
+
+    async def send(message):
+        sent.append(message)
+
+    fast = PointFastPath(inner, GridPublisher(make_grid(version=3)), token=None)
+    for query in (b"x_m=0.2025&y_m=0.2525", b"x_m=0.2&y_m=left", b"x_m=0.2"):
+        scope = {"type": "http", "path": "/v1/point", "method": "GET", "query_string": query}
+        asyncio.run(fast(scope, None, send))
+    assert handed_on == [b"x_m=0.2&y_m=left", b"x_m=0.2"]
+    start, body = sent
+    assert start["status"] == 200
+    answer = json.loads(body["body"])
+    assert answer["version"] == 3 and answer["cls"] == 2 and answer["traversable"] is False
+
+
+def test_the_fast_path_leaves_odd_or_unauthorised_point_queries_to_the_route(monkeypatch):
+    from travmap.server import _plain_point_query
+
+    assert _plain_point_query(b"x_m=0.1&y_m=-2e-3") == (0.1, -0.002)
+    assert _plain_point_query(b"x_m=1e+3&y_m=0") is None  # "1e 3" to FastAPI: its 422
+    for odd in (b"x_m=0.1", b"x_m=0.1&y_m=0.2&z=1", b"x_m=0.1&x_m=0.2", b"x_m=nan&y_m=0",
+                b"x_m=inf&y_m=0", b"x_m=1e999&y_m=0", b"x_m=&y_m=0", b"x_m=0%2E1&y_m=0",
+                b"x_m=+.&y_m=0", b"y=1&x_m=0"):  # fmt: skip
+        assert _plain_point_query(odd) is None, odd
+    monkeypatch.setenv("TRAVMAP_TOKEN", "s3cret")
+    c = TestClient(create_app(GridPublisher(make_grid()), config_from_dict({})))
+    query = "/v1/point?x_m=0.1&y_m=0.2"
+    assert c.get(query).status_code == 401
+    assert c.get(query, headers={"Authorization": "Bearer wrong"}).status_code == 401
+    assert c.get(query, headers={"Authorization": "Bearer s3cret"}).status_code == 200
+    assert c.get(query, headers={"Authorization": "bearer s3cret"}).status_code == 200
+    r = c.get("/v1/point?x_m=nan&y_m=0", headers={"Authorization": "Bearer s3cret"})
+    assert r.status_code == 422 and r.json() == {"detail": "x_m, y_m: must be finite"}
 
 
 def test_answers_carry_the_version_of_a_live_grid(client):

@@ -71,6 +71,72 @@ def _num(v: float):
 CENTRE = np.zeros((1, 2))  # the footprint query's one offset: the robot's centre
 
 
+def point_answer(g, x_m: float, y_m: float) -> bytes:
+    """The JSON body of ``GET /v1/point`` on grid snapshot ``g`` at finite (x_m, y_m) (map frame,
+    m): the cell's layers, or unknown outside the grid."""
+    fx = (x_m - g.origin_m[0]) / g.resolution_m  # bounds checked as floats: no overflow
+    fy = (y_m - g.origin_m[1]) / g.resolution_m
+    ny, nx = g.shape
+    if 0.0 <= fy < ny and 0.0 <= fx < nx:
+        row, col = int(fy), int(fx)
+        layers = g.layers
+        body = {
+            "version": g.version,
+            "s_a": _num(float(layers["s_a"][row, col])),
+            "s_a_lo": _num(float(layers["s_a_lo"][row, col])),
+            "s_a_hi": _num(float(layers["s_a_hi"][row, col])),
+            "p_dropoff": _num(float(layers["p_dropoff"][row, col])),
+            "cls": int(layers["cls"][row, col]),
+            "known": bool(layers["known"][row, col]),
+            "traversable": bool(g.traversable[row, col]),
+            "cost": _num(float(layers["cost"][row, col])),
+        }
+    else:
+        body = {
+            "version": g.version,
+            "s_a": None,
+            "s_a_lo": None,
+            "s_a_hi": None,
+            "p_dropoff": None,
+            "cls": int(AdhesionClass.UNKNOWN),
+            "known": False,
+            "traversable": False,
+            "cost": None,
+        }
+    return json.dumps(body).encode()
+
+
+def _plain_point_query(query: bytes) -> tuple[float, float] | None:
+    """(x_m, y_m) of a query string holding exactly those two, each once, as plain finite numbers
+    (digits, minus, point, exponent: no escapes, no "+"); None for anything else."""
+    parts = query.split(b"&")
+    if len(parts) != 2:
+        return None
+    values = {}
+    for part in parts:
+        key, eq, value = part.partition(b"=")
+        if not eq or key not in (b"x_m", b"y_m") or key in values:
+            return None
+        if not value or value.strip(b"0123456789-.eE"):  # "+" is a space in a query string
+            return None
+        try:
+            number = float(value)
+        except ValueError:
+            return None
+        if not math.isfinite(number):
+            return None
+        values[key] = number
+    return values[b"x_m"], values[b"y_m"]
+
+
+def _bearer_matches(scope, token: str) -> bool:
+    expected = b"bearer " + token.encode()
+    for name, value in scope.get("headers", ()):
+        if name == b"authorization":
+            return value.lower()[:7] == b"bearer " and value[7:] == expected[7:]
+    return False
+
+
 def validation_detail(exc: RequestValidationError) -> str:
     """FastAPI's list of validation errors as the one error shape's text: field first."""
     parts = []
@@ -78,6 +144,30 @@ def validation_detail(exc: RequestValidationError) -> str:
         loc = [str(p) for p in error.get("loc", ()) if p not in ("body", "query", "path")]
         parts.append(f"{'.'.join(loc) or 'body'}: {error.get('msg', 'invalid')}")
     return "; ".join(parts) or "invalid request"
+
+
+class PointFastPath:
+    """Pure ASGI: ``GET /v1/point?x_m=..&y_m=..`` with finite numbers (and the token, when
+    one is set) answered here, with the route's body, before FastAPI's routing and
+    dependency solving (the hot path of sampling planners: about half the time of a
+    request). Anything else (a missing, extra or bad parameter, no token) goes on to the
+    FastAPI route, which gives the one error shape."""
+
+    def __init__(self, inner, publisher: GridPublisher, token: str | None):
+        self.inner, self.publisher, self.token = inner, publisher, token
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["path"] == "/v1/point" and scope["method"] == "GET":
+            xy = _plain_point_query(scope.get("query_string", b""))
+            if xy is not None and (self.token is None or _bearer_matches(scope, self.token)):
+                body = point_answer(self.publisher.snapshot(), *xy)
+                await send({"type": "http.response.start", "status": 200, "headers": [
+                    (b"content-type", b"application/json"),
+                    (b"content-length", str(len(body)).encode()),
+                ]})  # fmt: skip
+                await send({"type": "http.response.body", "body": body})
+                return
+        await self.inner(scope, receive, send)
 
 
 def create_app(publisher: GridPublisher, config) -> FastAPI:
@@ -158,7 +248,10 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         description=f"The token in the server's ${server.token_env} (when it is set).",
     )
 
-    def authorised(credentials: HTTPAuthorizationCredentials | None = Depends(bearer)) -> None:
+    async def authorised(
+        credentials: HTTPAuthorizationCredentials | None = Depends(bearer),
+    ) -> None:
+        # async: FastAPI runs a sync dependency in its threadpool, a hop on every request
         if token is None:
             return
         if credentials is None or credentials.credentials != token:
@@ -229,42 +322,10 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
         responses=documented(PointAnswer),
     )
     async def point(x_m: float, y_m: float) -> Response:
-        # The hot path of planners: no threadpool hop, no response-model pass, plain indexing.
-        g = publisher.snapshot()
+        # A well-formed request never gets here: PointFastPath answers it.
         if not (math.isfinite(x_m) and math.isfinite(y_m)):
             raise HTTPException(status_code=422, detail="x_m, y_m: must be finite")
-        fx = (
-            x_m - g.origin_m[0]
-        ) / g.resolution_m  # bounds checked as floats: no overflow on huge values
-        fy = (y_m - g.origin_m[1]) / g.resolution_m
-        ny, nx = g.shape
-        if 0.0 <= fy < ny and 0.0 <= fx < nx:
-            row, col = int(fy), int(fx)
-            layers = g.layers
-            body = {
-                "version": g.version,
-                "s_a": _num(float(layers["s_a"][row, col])),
-                "s_a_lo": _num(float(layers["s_a_lo"][row, col])),
-                "s_a_hi": _num(float(layers["s_a_hi"][row, col])),
-                "p_dropoff": _num(float(layers["p_dropoff"][row, col])),
-                "cls": int(layers["cls"][row, col]),
-                "known": bool(layers["known"][row, col]),
-                "traversable": bool(g.traversable[row, col]),
-                "cost": _num(float(layers["cost"][row, col])),
-            }
-        else:
-            body = {
-                "version": g.version,
-                "s_a": None,
-                "s_a_lo": None,
-                "s_a_hi": None,
-                "p_dropoff": None,
-                "cls": int(AdhesionClass.UNKNOWN),
-                "known": False,
-                "traversable": False,
-                "cost": None,
-            }
-        return Response(json.dumps(body), media_type="application/json")
+        return Response(point_answer(publisher.snapshot(), x_m, y_m), media_type="application/json")
 
     @app.post(
         "/v1/points",
@@ -414,4 +475,5 @@ def create_app(publisher: GridPublisher, config) -> FastAPI:
             data = export_grid_geotiff(g, Path(tmp) / "grid.tif").read_bytes()
         return Response(data, media_type="image/tiff", headers={"X-Grid-Version": str(g.version)})
 
+    app.add_middleware(PointFastPath, publisher=publisher, token=token)  # added last: outermost
     return app
