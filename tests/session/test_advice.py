@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.tracker import AdhesionTracker
@@ -142,3 +143,22 @@ def test_retreat_s_a_of_one_never_retreats():
         kind = policy.decide(route, np.array([0.0, y, math.pi / 2]), grid, tracker, 0).advisory.kind
         assert kind != AdvisoryKind.RETREAT
     assert not policy.felt_hazards
+
+
+def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
+    from travmap.session.advice import mark_felt_hazards
+
+    s_a = np.full((50, 40), 0.3)
+    s_a[:, :5] = np.nan  # unknown on the left: felt there, it becomes known drop-off
+    layers = {"s_a": s_a, "s_a_lo": s_a - 0.1, "s_a_hi": s_a + 0.1, "p_dropoff": np.zeros_like(s_a),
+              "predicted_at_s": np.full_like(s_a, 7.0)}  # fmt: skip
+    assert mark_felt_hazards(layers, 0.02, (0.0, 0.0), [], 0.1) is layers
+    marked = mark_felt_hazards(layers, 0.02, (0.0, 0.0), [np.array([0.05, 0.5])], 0.1)
+    grid = TraversabilityGrid.from_layers(0.02, (0.0, 0.0), marked["s_a"], marked["s_a_lo"],
+                                          marked["s_a_hi"], marked["p_dropoff"])  # fmt: skip
+    inside = grid.query_points(np.array([[0.05, 0.5], [0.01, 0.45], [0.12, 0.5]]))
+    assert inside.known.all() and (inside.p_dropoff == 1.0).all() and not inside.traversable.any()
+    outside = grid.query_points(np.array([[0.17, 0.5], [0.3, 0.3]]))
+    assert (outside.p_dropoff == 0.0).all() and (outside.s_a == pytest.approx(0.3))
+    assert np.isnan(grid.query_points(np.array([[0.05, 0.8]])).s_a[0])  # unknown stays unknown
+    assert marked["predicted_at_s"] is layers["predicted_at_s"] and np.all(layers["p_dropoff"] == 0)

@@ -41,6 +41,27 @@ DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
 RETREAT_ESTIMATE_MARGIN_M = 0.015
 
 
+def mark_felt_hazards(
+    layers: dict[str, np.ndarray], resolution_m: float, origin_m, places, radius_m: float
+) -> dict[str, np.ndarray]:
+    """The grid's layers (s_a, s_a_lo, s_a_hi, p_dropoff; [row = y, col = x]) with the cells whose
+    centre lies within ``radius_m`` of a felt hazard (``places``: (x, y) m, map frame) set to
+    drop-off (S_A 1, P(drop-off) 1): the robot centred there was felt to fail, whatever the map
+    predicted. Copies only when there is a place; the other layers pass through unchanged."""
+    if not len(places):
+        return layers
+    ny, nx = layers["s_a"].shape
+    x = origin_m[0] + (np.arange(nx) + 0.5) * resolution_m
+    y = origin_m[1] + (np.arange(ny) + 0.5) * resolution_m
+    felt = np.zeros((ny, nx), dtype=bool)
+    for px, py in places:
+        felt |= (x[None, :] - px) ** 2 + (y[:, None] - py) ** 2 <= radius_m**2
+    out = dict(layers)
+    for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff"):
+        out[name] = np.where(felt, 1.0, layers[name])
+    return out
+
+
 @dataclass
 class LookAround:
     """A look-around in progress: the headings still to face (rad, map frame, in order) and the

@@ -31,6 +31,7 @@ from travmap.config.session import WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
+from travmap.session.advice import mark_felt_hazards
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
@@ -382,8 +383,10 @@ class Session:
         return self.latent_predictor.predict_full(np.hstack([X, latent]), rows)
 
     def publish_grid(self, time_s: float) -> TraversabilityGrid:
-        """The current layers as a new immutable grid snapshot."""
-        a, layers = self.config.adhesion, self.layers.arrays
+        """The current layers as a new immutable grid snapshot, with the felt hazards drop-off."""
+        a = self.config.adhesion
+        layers = mark_felt_hazards(self.layers.arrays, self.grid_resolution_m, self.grid_origin_m,
+                                   self.advice.felt_hazards, self.config.tracker.felt_hazard_radius_m)  # fmt: skip
         grid = TraversabilityGrid.from_layers(
             self.grid_resolution_m,
             self.grid_origin_m,
