@@ -162,3 +162,16 @@ def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
     assert (outside.p_dropoff == 0.0).all() and (outside.s_a == pytest.approx(0.3))
     assert np.isnan(grid.query_points(np.array([[0.05, 0.8]])).s_a[0])  # unknown stays unknown
     assert marked["predicted_at_s"] is layers["predicted_at_s"] and np.all(layers["p_dropoff"] == 0)
+
+
+def test_a_felt_hazard_at_the_start_holds_the_robot_still():
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    grid, route, start = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.4, 1.6])
+    kinds = []
+    for _ in range(4):  # the seal measures 0.9 from the first moment: nowhere to back away to
+        tracker.apply_measurement(0.9)
+        kinds.append(policy.decide(route, start, grid, tracker, 0).advisory.kind)
+    assert kinds[-1] == AdvisoryKind.STOP and AdvisoryKind.LOOK not in kinds
+    assert AdvisoryKind.EVADE not in kinds and len(policy.felt_hazards) == 1  # felt once

@@ -179,9 +179,12 @@ class AdvicePolicy:
         limit = self.tracker.retreat_s_a
         high = measured_s_a is not None and limit < 1.0 and measured_s_a >= limit
         self.high_in_a_row = self.high_in_a_row + 1 if high else 0
-        if self.retreat_to is None and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
-            self.retreat_to = self.back_along_driven(self.tracker.retreat_m)
+        fresh = self.retreat_to is None and not self.felt(xy).any()  # not felt here before
+        if fresh and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
             self.felt_hazards.append(xy.copy())
+            target = self.back_along_driven(self.tracker.retreat_m)
+            if np.hypot(*(xy - target)) > self.retreat_tolerance_m:  # else: no room, it holds
+                self.retreat_to = target
             self.look = None
         if self.retreat_to is None:
             return None
@@ -212,6 +215,8 @@ class AdvicePolicy:
         felt = self.feel(pose, tracker.last_measured)
         if felt is not None:
             return felt
+        if self.felt(pose[:2]).any():  # no room to back away (the route's start): hold still
+            return Advice(Advisory(AdvisoryKind.STOP, "on a felt hazard with no room to back away"))
         ahead = self.ahead(route, pose, grid)
         kind, reason = tracker.advise(ahead.p_dropoff, ahead.s_a, ahead.known)
         if kind != AdvisoryKind.EVADE:
