@@ -106,6 +106,9 @@ def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_pa
     assert policy.decide(route, back, grid, tracker, 0).advisory.kind == AdvisoryKind.RETREAT
     # there: the felt hazard is on the route ahead, so the policy evades it (a detour beside it)
     there = np.array([x, y, math.pi / 2])
+    assert policy.decide(route, there, grid, tracker, 0).advisory.kind == AdvisoryKind.NONE
+    # ... but on the grid as the session publishes it (the felt hazard marked), it evades
+    grid = _marked(policy, grid)
     advice = policy.decide(route, there, grid, tracker, 0)
     assert advice.advisory.kind == AdvisoryKind.EVADE and advice.detour is not None
     detour = np.asarray(advice.detour.detour_m)
@@ -145,19 +148,30 @@ def test_retreat_s_a_of_one_never_retreats():
     assert not policy.felt_hazards
 
 
-def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
-    from travmap.session.advice import mark_felt_hazards
+def _marked(policy: AdvicePolicy, grid: TraversabilityGrid) -> TraversabilityGrid:
+    """The grid with the policy's felt hazards marked, as Session.publish_grid publishes it."""
+    names = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff")
+    layers = policy.mark_felt_hazards({k: grid.layers[k] for k in names}, grid.resolution_m,
+                                      grid.origin_m)  # fmt: skip
+    return TraversabilityGrid.from_layers(grid.resolution_m, grid.origin_m,
+                                          *(layers[k] for k in names))  # fmt: skip
 
+
+def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
     s_a = np.full((50, 40), 0.3)
     s_a[:, :5] = np.nan  # unknown on the left: felt there, it becomes known drop-off
     layers = {"s_a": s_a, "s_a_lo": s_a - 0.1, "s_a_hi": s_a + 0.1, "p_dropoff": np.zeros_like(s_a),
               "predicted_at_s": np.full_like(s_a, 7.0)}  # fmt: skip
-    assert mark_felt_hazards(layers, 0.02, (0.0, 0.0), [], 0.1) is layers
-    marked = mark_felt_hazards(layers, 0.02, (0.0, 0.0), [np.array([0.05, 0.5])], 0.1)
+    assert policy.mark_felt_hazards(layers, 0.02, (0.0, 0.0)) is layers
+    policy.felt_hazards.append(np.array([0.05, 0.5]))
+    marked = policy.mark_felt_hazards(layers, 0.02, (0.0, 0.0))
     grid = TraversabilityGrid.from_layers(0.02, (0.0, 0.0), marked["s_a"], marked["s_a_lo"],
                                           marked["s_a_hi"], marked["p_dropoff"])  # fmt: skip
     inside = grid.query_points(np.array([[0.05, 0.5], [0.01, 0.45], [0.12, 0.5]]))
     assert inside.known.all() and (inside.p_dropoff == 1.0).all() and not inside.traversable.any()
+    assert inside.s_a_lo == pytest.approx([config.retreat_s_a] * 3)  # what was felt: S_A >= it
     outside = grid.query_points(np.array([[0.17, 0.5], [0.3, 0.3]]))
     assert (outside.p_dropoff == 0.0).all() and (outside.s_a == pytest.approx(0.3))
     assert np.isnan(grid.query_points(np.array([[0.05, 0.8]])).s_a[0])  # unknown stays unknown

@@ -9,6 +9,7 @@ the map. Positions are in the map frame M (m), headings from M +x toward +y (rad
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,27 +40,6 @@ DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
 # A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
 # estimate's error).
 RETREAT_ESTIMATE_MARGIN_M = 0.015
-
-
-def mark_felt_hazards(
-    layers: dict[str, np.ndarray], resolution_m: float, origin_m, places, radius_m: float
-) -> dict[str, np.ndarray]:
-    """The grid's layers (s_a, s_a_lo, s_a_hi, p_dropoff; [row = y, col = x]) with the cells whose
-    centre lies within ``radius_m`` of a felt hazard (``places``: (x, y) m, map frame) set to
-    drop-off (S_A 1, P(drop-off) 1): the robot centred there was felt to fail, whatever the map
-    predicted. Copies only when there is a place; the other layers pass through unchanged."""
-    if not len(places):
-        return layers
-    ny, nx = layers["s_a"].shape
-    x = origin_m[0] + (np.arange(nx) + 0.5) * resolution_m
-    y = origin_m[1] + (np.arange(ny) + 0.5) * resolution_m
-    felt = np.zeros((ny, nx), dtype=bool)
-    for px, py in places:
-        felt |= (x[None, :] - px) ** 2 + (y[:, None] - py) ** 2 <= radius_m**2
-    out = dict(layers)
-    for name in ("s_a", "s_a_lo", "s_a_hi", "p_dropoff"):
-        out[name] = np.where(felt, 1.0, layers[name])
-    return out
 
 
 @dataclass
@@ -140,7 +120,9 @@ class AdvicePolicy:
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
         # retreat_s_a, the point a retreat goes to, and the places retreats began (felt hazards).
-        self.driven: list[np.ndarray] = []
+        self.driven: deque[np.ndarray] = deque(  # only as much as a retreat can use
+            maxlen=2 * math.ceil(tracker.retreat_m / DRIVEN_SPACING_M) + 2
+        )
         self.high_in_a_row = 0
         self.retreat_to: np.ndarray | None = None
         self.felt_hazards: list[np.ndarray] = []
@@ -154,11 +136,30 @@ class AdvicePolicy:
         )
         answers = grid.query_points(points)
         known = bool(answers.known.all())
-        if self.felt(points).any():
-            return Ahead(1.0, 1.0, known)
         if not answers.known.any():
             return Ahead(float("nan"), float("nan"), known)
         return Ahead(float(np.nanmax(answers.p_dropoff)), float(np.nanmax(answers.s_a)), known)
+
+    def mark_felt_hazards(
+        self, layers: dict[str, np.ndarray], resolution_m: float, origin_m
+    ) -> dict[str, np.ndarray]:
+        """The grid's layers (s_a, s_a_lo, s_a_hi, p_dropoff; [row = y, col = x]) with the cells
+        whose centre is :meth:`felt` set to drop-off (S_A 1 in [retreat_s_a, 1], P(drop-off) 1):
+        the robot centred there was felt to fail, whatever the map predicted. The grid is how
+        the policy's own decisions (and planners) see felt hazards. Copies only when there is
+        one; the other layers pass through unchanged."""
+        if not self.felt_hazards:
+            return layers
+        ny, nx = layers["s_a"].shape
+        x = origin_m[0] + (np.arange(nx) + 0.5) * resolution_m
+        y = origin_m[1] + (np.arange(ny) + 0.5) * resolution_m
+        centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+        felt = self.felt(centres).reshape(ny, nx)
+        out = dict(layers)
+        for name, value in (("s_a", 1.0), ("s_a_lo", self.tracker.retreat_s_a), ("s_a_hi", 1.0),
+                            ("p_dropoff", 1.0)):  # fmt: skip
+            out[name] = np.where(felt, value, layers[name])
+        return out
 
     def felt(self, points: np.ndarray) -> np.ndarray:
         """(N,) whether each robot position (N, 2) lies within felt_hazard_radius_m of a place
@@ -192,13 +193,15 @@ class AdvicePolicy:
             self.retreat_to = None
             return None
         x, y = self.retreat_to
-        reason = (f"the seal measures S_A {measured_s_a:.2f} >= {self.tracker.retreat_s_a}: backing"
-                  f" away to ({x:.3f}, {y:.3f}) m" if high else f"backing away to ({x:.3f}, {y:.3f}) m")  # fmt: skip
+        reason = f"backing away to ({x:.3f}, {y:.3f}) m"
+        if high:
+            reason = f"the seal measures S_A {measured_s_a:.2f} >= {limit}: {reason}"
         return Advice(Advisory(AdvisoryKind.RETREAT, reason, ((float(x), float(y)),)))
 
     def back_along_driven(self, distance_m: float) -> np.ndarray:
-        """The point ``distance_m`` back along the driven path (its start when it is shorter)."""
-        path = self.driven[::-1]
+        """The point ``distance_m`` back along the driven path (the oldest point remembered when it
+        is shorter)."""
+        path = list(reversed(self.driven))
         left = distance_m
         for a, b in zip(path[:-1], path[1:], strict=False):
             step = float(np.hypot(*(b - a)))
@@ -211,7 +214,8 @@ class AdvicePolicy:
         self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int
     ) -> Advice:
         """The advice at ``pose`` (x, y, yaw) on ``route`` (K, 2), from the grid and the tracker
-        (an :class:`travmap.adhesion.tracker.AdhesionTracker`); ``frame``: camera frames so far."""
+        (an :class:`travmap.adhesion.tracker.AdhesionTracker`); ``frame``: camera frames so far.
+        The grid carries the felt hazards (:meth:`mark_felt_hazards`), as planners see them."""
         felt = self.feel(pose, tracker.last_measured)
         if felt is not None:
             return felt
@@ -277,8 +281,6 @@ class AdvicePolicy:
             )
             if self.slide_margin_n is not None and tr.detour_slide_margin_n > 0:
                 holds &= self.slide_margin_n(q.s_a_hi) >= tr.detour_slide_margin_n
-            if self.felt(points + offset * normal).any():
-                return False
             if not np.all(holds[near]):
                 return False
             if np.any(q.known[~near] & (q.p_dropoff[~near] > tr.stop_p_dropoff)):
@@ -295,7 +297,7 @@ class AdvicePolicy:
         s0 = polyline.progress(route, pose[:2])
         pts, _ = polyline.points_between(route, s0, s0 + lookahead + DETOUR_HAZARD_SPAN_M, res)
         answers = grid.query_points(pts)
-        bad = np.flatnonzero((answers.known & (answers.p_dropoff > thr)) | self.felt(pts))
+        bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
         if len(bad) == 0:
             return None, math.inf
         distance = float(bad[0] * res)

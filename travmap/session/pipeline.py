@@ -31,7 +31,6 @@ from travmap.config.session import WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
-from travmap.session.advice import mark_felt_hazards
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
@@ -385,8 +384,9 @@ class Session:
     def publish_grid(self, time_s: float) -> TraversabilityGrid:
         """The current layers as a new immutable grid snapshot, with the felt hazards drop-off."""
         a = self.config.adhesion
-        layers = mark_felt_hazards(self.layers.arrays, self.grid_resolution_m, self.grid_origin_m,
-                                   self.advice.felt_hazards, self.config.tracker.felt_hazard_radius_m)  # fmt: skip
+        layers = self.advice.mark_felt_hazards(
+            self.layers.arrays, self.grid_resolution_m, self.grid_origin_m
+        )
         grid = TraversabilityGrid.from_layers(
             self.grid_resolution_m,
             self.grid_origin_m,
