@@ -61,7 +61,10 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     advised = [by[(s, True)] for s in seeds]
     alarms = sum(o["alarms"] for o in advised)
     false = sum(o["false_alarms"] for o in advised)
-    median = (lambda v: round(float(np.median(v)), 3)) if seeds else (lambda v: float("nan"))
+
+    def median(values: list[float]) -> float:
+        return round(float(np.median(values)), 3) if values else float("nan")
+
     return {
         "missions": len(blind),
         "blind_drop_offs": sum(o["drop_off"] is not None for o in blind),

@@ -130,10 +130,10 @@ def _plain_point_query(query: bytes) -> tuple[float, float] | None:
 
 
 def _bearer_matches(scope, token: str) -> bool:
-    expected = b"bearer " + token.encode()
+    """Whether the request's Authorization header is ``Bearer <token>`` (scheme in any case)."""
     for name, value in scope.get("headers", ()):
         if name == b"authorization":
-            return value.lower()[:7] == b"bearer " and value[7:] == expected[7:]
+            return value[:7].lower() == b"bearer " and value[7:] == token.encode()
     return False
 
 

@@ -27,6 +27,12 @@ TRAVEL_TURN_RATE_RAD_S = 0.5
 CORNER_SPEED_FRACTION = 0.1
 
 
+def _in_body(vx_w: float, vy_w: float, yaw_rad: float) -> tuple[float, float]:
+    """A map-frame velocity (m/s) in the body frame of a robot at ``yaw_rad``."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return c * vx_w + s * vy_w, -s * vx_w + c * vy_w
+
+
 @dataclass
 class ControllerState:
     """What the controller knows: where it is on the path and how far it got."""
@@ -142,10 +148,8 @@ class PathController:
         if cornering:
             speed *= CORNER_SPEED_FRACTION
         # World-frame velocity toward the target, expressed in the body frame.
-        yaw = pose[2]
         vx_w, vy_w = speed * math.cos(heading), speed * math.sin(heading)
-        c, s = math.cos(yaw), math.sin(yaw)
-        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, self._turn_rate(heading, yaw)
+        return (*_in_body(vx_w, vy_w, pose[2]), self._turn_rate(heading, pose[2]))
 
     def _back_away(self, target: np.ndarray, pose: np.ndarray, dt_s: float):
         """Straight to ``target`` (M, m) at the slow speed, the body's heading kept (no turn on
@@ -155,9 +159,7 @@ class PathController:
         if dist < self.tolerance:
             return 0.0, 0.0, 0.0
         speed = min(self.slow_speed, dist / max(dt_s, 1e-6))
-        vx_w, vy_w = speed * delta / dist
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        return c * vx_w + s * vy_w, -s * vx_w + c * vy_w, 0.0
+        return (*_in_body(*(speed * delta / dist), pose[2]), 0.0)
 
     def _travel_heading(self, target_rad: float, dt_s: float) -> tuple[float, bool]:
         """The direction of travel toward ``target_rad`` (M, rad), turned at most
