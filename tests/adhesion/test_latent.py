@@ -1,5 +1,6 @@
 """The latent filter: Sq_sub recovered from what the seal measures, and the grid filter's algebra."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,9 +10,11 @@ from hypothesis import strategies as st
 
 from travmap.adhesion.latent import (
     LatentRoughnessFilter,
+    LatentStage,
     MapPhysics,
     NodeReadings,
     SealReading,
+    p_dropoff_with_latent,
     predict_with_latent,
 )
 from travmap.adhesion.physics import evaluate, prepare_wall
@@ -169,3 +172,85 @@ def test_a_measurement_without_a_pump_flow_is_no_reading():
         {"u_chamber_pa": [2.0] * 6 + [9.0], "pump_flow_m3_s": 0.01}
     )
     assert reading == SealReading(0.01, 2.0)
+
+
+class _MapWindow:
+    """A stand-in for the session's map: one height layer [row, col], NaN outside."""
+
+    def __init__(self, heights_m: np.ndarray, resolution_m: float, origin_m):
+        self.heights_m, self.resolution_m, self.origin_m = heights_m, resolution_m, origin_m
+
+    def read(self, layer, r0, r1, c0, c1):
+        out = np.full((r1 - r0, c1 - c0), np.nan, dtype=np.float32)
+        rr = slice(max(r0, 0), min(r1, self.heights_m.shape[0]))
+        cc = slice(max(c0, 0), min(c1, self.heights_m.shape[1]))
+        out[rr.start - r0 : rr.stop - r0, cc.start - c0 : cc.stop - c0] = self.heights_m[rr, cc]
+        return out
+
+
+def test_the_check_clears_a_flat_map_confirms_a_groove_and_refuses_an_unmapped_seal():
+    """The physics' second opinion (prior latent): a flat wall holds, a 30 mm deep, 0.1 m wide
+    groove under the seal leaks it off; a seal over unmapped wall gets no opinion."""
+    stage = LatentStage(CONFIG)
+    flat = np.zeros((400, 300))
+    poses = np.array([[0.0, -0.5, math.pi / 2], [0.0, 0.0, math.pi / 2]])
+    np.testing.assert_array_equal(stage.check(_MapWindow(flat, 0.005, (-0.75, -1.0)), poses), 0.0)
+    groove = flat.copy()
+    groove[:, 140:160] = -0.03
+    np.testing.assert_array_equal(stage.check(_MapWindow(groove, 0.005, (-0.75, -1.0)), poses), 1.0)
+    half = flat.copy()
+    half[200:, :] = np.nan  # y >= 0 unmapped: the second seal is half over it
+    partly = stage.check(_MapWindow(half, 0.005, (-0.75, -1.0)), poses)
+    assert partly[0] == 0.0 and np.isnan(partly[1])
+
+
+def _windows_and_poses(seed: int):
+    """Perceived-like windows (noise of 0.3-3 mm, some with a groove or a lump) on walls of every
+    inclination, and poses in them, for the physics' properties."""
+    rng = np.random.default_rng(seed)
+    for inclination in (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4):
+        physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, inclination)
+        for trial in range(3):
+            heights = rng.normal(0.0, rng.choice([0.3e-3, 1e-3, 3e-3]), (240, 240))
+            if trial == 1:
+                heights[:, 100 : 100 + rng.integers(2, 20)] -= rng.uniform(0.005, 0.04)
+            if trial == 2:
+                heights[60:120, 60:120] += rng.uniform(0.01, 0.04)
+            window, _ = physics.window(heights, 0.005, (-0.6, -0.6))
+            poses = np.column_stack(
+                [rng.uniform(-0.1, 0.1, 4), rng.uniform(-0.1, 0.1, 4), rng.uniform(0, 6.28, 4)]
+            )
+            yield physics, window, poses
+
+
+def test_the_drop_off_is_monotone_in_sq_sub_and_the_short_cut_p_matches_the_full_one():
+    """What p_dropoff_with_latent's early exit rests on: along 12 Sq_sub nodes a pose never holds
+    again once it dropped at a smaller node; and its P equals predict_with_latent's."""
+    nodes = np.geomspace(1e-5, 3e-3, 12)
+    wide = LatentRoughnessFilter(prior_sigma_ln=2.0)  # nodes from nothing to a C3 wall's
+    for physics, window, poses in _windows_and_poses(seed=1):
+        drops = np.array(
+            [
+                (lambda r: r.drop_off | (r.s_a > CONFIG.adhesion.score_dropoff_above))(
+                    physics.at(window, poses, float(s))
+                )
+                for s in nodes
+            ]
+        )
+        assert np.all(np.diff(drops.astype(int), axis=0) >= 0), drops.astype(int)
+        full = predict_with_latent(physics, window, poses, wide).p_dropoff
+        np.testing.assert_allclose(p_dropoff_with_latent(physics, window, poses, wide), full)
+
+
+def test_threads_split_the_poses_without_changing_the_prediction():
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    heights = np.random.default_rng(3).normal(0.0, 1.5e-3, (260, 260))
+    window, _ = physics.window(heights, 0.005, (-0.65, -0.65))
+    poses = np.column_stack(
+        [np.linspace(-0.15, 0.15, 5), np.linspace(0.1, -0.1, 5), np.full(5, math.pi / 2)]
+    )
+    one = predict_with_latent(physics, window, poses, LatentRoughnessFilter(), threads=1)
+    three = predict_with_latent(physics, window, poses, LatentRoughnessFilter(), threads=3)
+    np.testing.assert_array_equal(one.p_dropoff, three.p_dropoff)
+    for a, b in zip(dataclasses.astuple(one), dataclasses.astuple(three), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)  # the reductions' last bits

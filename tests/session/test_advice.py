@@ -81,7 +81,7 @@ def _safe_grid() -> TraversabilityGrid:
 
 
 def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_path():
-    """Driving up x = 0 over a map that says safe, the seal measures S_A 0.85 at y = 1.0: the
+    """Driving up x = 0 over a map that says safe, the seal measures S_A 0.95 at y = 1.0: the
     robot backs away retreat_m along the path it drove (a RETREAT to a point it passed), and the
     place becomes a felt hazard no route or detour goes through."""
     config = TrackerConfig()
@@ -93,13 +93,16 @@ def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_pa
         advice = policy.decide(route, np.array([0.0, y, math.pi / 2]), grid, tracker, frame=0)
         assert advice.advisory.kind == AdvisoryKind.NONE
     here = np.array([0.0, 1.0, math.pi / 2])
-    tracker.apply_measurement(0.85)
+    tracker.apply_measurement(0.95)
     assert policy.decide(route, here, grid, tracker, 0).advisory.kind == AdvisoryKind.NONE  # once
-    tracker.apply_measurement(0.85)
+    tracker.apply_measurement(0.95)
     retreat = policy.decide(route, here, grid, tracker, 0).advisory
-    assert retreat.kind == AdvisoryKind.RETREAT and "0.85" in retreat.reason
+    assert retreat.kind == AdvisoryKind.RETREAT and "0.95" in retreat.reason
     ((x, y),) = retreat.detour_m
-    assert abs(x) < 1e-9 and abs(y - (1.0 - config.retreat_m)) < 1e-6  # a point it drove
+    # a point it drove, far enough back that, done within the retreat's tolerance, the robot is
+    # retreat_m clear of the place
+    back = 1.0 - y - policy.retreat_tolerance_m
+    assert abs(x) < 1e-9 and config.retreat_m <= back < config.retreat_m + 0.011
     # on the way back it keeps backing away, whatever the seal measures now
     tracker.apply_measurement(0.4)
     back = np.array([0.0, 0.92, math.pi / 2])
@@ -116,6 +119,25 @@ def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_pa
     assert not policy.felt(samples).any()
     assert policy.felt(np.array([[0.0, 1.0], [0.05, 1.05]])).all()
     assert not policy.felt(np.array([[0.0, 1.0 - config.retreat_m]])).any()
+
+
+def test_a_retreat_after_a_curve_ends_clear_of_the_felt_place_in_a_straight_line():
+    """The robot drove a hairpin (up x = 0, across, back down x = 0.06): 0.15 m back along that path
+    is 0.06 m from where it is; the retreat goes on back until it is retreat_m away, plus the
+    tolerance it is done within."""
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    up = [(0.0, y) for y in np.arange(0.5, 1.0, 0.005)]
+    across = [(x, 1.0) for x in np.arange(0.0, 0.06, 0.005)]
+    down = [(0.06, y) for y in np.arange(1.0, 0.9, -0.005)]
+    for x, y in up + across + down:
+        policy.feel(np.array([x, y, 0.0]), 0.3)
+    here = np.array(down[-1])
+    target = policy.back_along_driven(config.retreat_m + policy.retreat_tolerance_m)
+    distance = float(np.hypot(*(target - here)))
+    reach = config.retreat_m + policy.retreat_tolerance_m
+    assert reach <= distance < reach + 0.006
+    assert abs(target[0]) < 1e-9 and target[1] < 0.9  # back on the way up, below the robot
 
 
 def test_a_retreat_never_turns_the_body_and_ends_where_it_was_sent():
@@ -175,6 +197,14 @@ def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
     outside = grid.query_points(np.array([[0.17, 0.5], [0.3, 0.3]]))
     assert (outside.p_dropoff == 0.0).all() and (outside.s_a == pytest.approx(0.3))
     assert np.isnan(grid.query_points(np.array([[0.05, 0.8]])).s_a[0])  # unknown stays unknown
+    # every point of the felt disc lies in a marked cell (a route checked at cell centres keeps
+    # clear of all of it)
+    angle, radius = np.meshgrid(np.linspace(0, 2 * np.pi, 90), np.linspace(0, 0.1, 11))
+    disc = np.array([0.05, 0.5]) + np.column_stack(
+        [(radius * np.cos(angle)).ravel(), (radius * np.sin(angle)).ravel()]
+    )
+    disc = disc[disc[:, 0] >= 0.0]  # the grid begins at x = 0
+    assert (grid.query_points(disc).p_dropoff == 1.0).all()
     assert marked["predicted_at_s"] is layers["predicted_at_s"] and np.all(layers["p_dropoff"] == 0)
 
 

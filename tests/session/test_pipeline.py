@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -72,7 +73,10 @@ def _check_a_planner_crosses_the_served_grid(run_dir, load_tool, capsys) -> None
         assert load_tool("plan_ompl").main(["--server", server.url, "--json", "--time", "5"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["server_says_traversable"] and not result["crosses_unknown"], result
-    ys = grid.origin_m[1] + (np.argwhere(np.asarray(grid.traversable))[:, 0] + 0.5) * grid.resolution_m
+    ys = (
+        grid.origin_m[1]
+        + (np.argwhere(np.asarray(grid.traversable))[:, 0] + 0.5) * grid.resolution_m
+    )
     start, goal = result["waypoints_m"][0], result["waypoints_m"][-1]
     assert goal[1] - start[1] > 0.6 * (ys.max() - ys.min())  # across the known region
 
@@ -229,21 +233,16 @@ def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
         load_predictor(config_from_dict(data))
 
 
-def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
-    """The session runs its row of steps on whatever parts it is given: here a mapper whose map
-    is a flat, fully known wall at a fixed pose, and a predictor that answers S_A 0.4 with the
-    features it was handed; the grid then holds that answer on the corridor ahead, and only there."""
+def _flat_wall_session(config, predictor):
+    """A session on a flat, fully known map with the robot fixed at (0, 0.6) facing +y (up the
+    wall), its mapper a stand-in; frames are SimpleNamespace(time_s=...)."""
     import dataclasses
-    import math
     from types import SimpleNamespace
 
-    from travmap.adhesion.models import AdhesionPrediction
     from travmap.mapping.elevation import ElevationMap
     from travmap.mapping.mapper import MapperStats
     from travmap.session import Session, build_parts
-    from travmap.surface.matrix import FEATURE_COLUMNS
 
-    config = load_config(repo_root / "configs" / "default.yaml")
     flat = ElevationMap.from_config(config)
     flat.elevation[:] = 0.0
     flat.variance[:] = 1e-6
@@ -258,17 +257,38 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
         on_frame=lambda frame: None,
         handle=lambda topic, time_s, data: None,
     )
-    seen = []
+    parts = dataclasses.replace(build_parts(config, predictor=predictor), mapper=mapper)
+    return Session(config, parts=parts)
 
-    class Constant:
-        def predict_full(self, X, chunk_rows=4000):
-            seen.append(X)
-            n = len(X)
-            return AdhesionPrediction(np.full(n, 0.4), np.full(n, 0.3), np.full(n, 0.5),
-                                      np.full(n, 0.01), np.zeros(n, np.int8), np.zeros(n, bool))  # fmt: skip
 
-    parts = dataclasses.replace(build_parts(config, predictor=Constant()), mapper=mapper)
-    session = Session(config, parts=parts)
+class _Constant:
+    """A predictor answering the same S_A, interval and P(drop-off) for every row it is handed."""
+
+    def __init__(self, p_dropoff: float):
+        self.p_dropoff, self.seen = p_dropoff, []
+
+    def predict_full(self, X, chunk_rows=4000):
+        from travmap.adhesion.models import AdhesionPrediction
+
+        self.seen.append(X)
+        n = len(X)
+        return AdhesionPrediction(np.full(n, 0.4), np.full(n, 0.3), np.full(n, 0.5),
+                                  np.full(n, self.p_dropoff), np.zeros(n, np.int8),
+                                  np.zeros(n, bool))  # fmt: skip
+
+
+def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
+    """The session runs its row of steps on whatever parts it is given: here a mapper whose map
+    is a flat, fully known wall at a fixed pose, and a predictor that answers S_A 0.4 with the
+    features it was handed; the grid then holds that answer on the corridor ahead, and only there."""
+    from types import SimpleNamespace
+
+    from travmap.surface.matrix import FEATURE_COLUMNS
+
+    config = load_config(repo_root / "configs" / "default.yaml")
+    constant = _Constant(0.01)
+    session = _flat_wall_session(config, constant)
+    seen = constant.seen
     session.on_frame(SimpleNamespace(time_s=1.0))
     assert seen and seen[0].shape[1] == len(FEATURE_COLUMNS)
     stamps = session.publisher.snapshot().layers["predicted_at_s"]
@@ -285,10 +305,38 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     # once the seal has felt the wall, an in-mission SVR (when the model file has one) takes the
     # map's features and the latent posterior: ln Sq_sub median and its sigma
     seen.clear()
-    session.latent_predictor = Constant()
+    session.latent_predictor = constant
     session.latent.filter.updates = 1
     session.on_frame(SimpleNamespace(time_s=2.0))
     estimate = session.latent.estimate()
     assert seen[0].shape[1] == len(FEATURE_COLUMNS) + 2
     np.testing.assert_allclose(seen[0][:, -2], math.log(estimate.median_m))
     np.testing.assert_allclose(seen[0][:, -1], estimate.sigma_ln)
+
+
+@pytest.mark.parametrize("check_alarms", [True, False])
+def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frames_budget(
+    repo_root, check_alarms
+):
+    """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: each frame
+    the check clears check_cells_per_frame more of the flagged cells near the robot, the nearest
+    ahead first, and leaves every other cell's P as the map model said; off, nothing changes."""
+    from types import SimpleNamespace
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["latent"] = {"check_alarms": check_alarms, "check_cells_per_frame": 5}
+    config = config_from_dict(data)
+    session = _flat_wall_session(config, _Constant(0.5))
+    for frame in (1, 2):
+        session.on_frame(SimpleNamespace(time_s=float(frame)))
+        grid = session.publisher.snapshot()
+        p = grid.layers["p_dropoff"][grid.layers["known"]]
+        assert np.all((p == 0.0) | (p == 0.5))
+        assert int(np.sum(p == 0.0)) == (5 * frame if check_alarms else 0)
+        assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == 0.0))
+    if check_alarms:
+        cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
+        centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m
+        assert np.all(np.hypot(centres[:, 0], centres[:, 1] - 0.6) < 0.06)  # the nearest
+        assert np.all(centres[:, 1] >= 0.6)  # ahead of the robot
+        assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}

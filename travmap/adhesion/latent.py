@@ -28,6 +28,7 @@ Frames and units: poses (x_m, y_m, yaw_rad) in the map frame M; height windows [
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -291,15 +292,29 @@ class LatentPrediction:
     s_a_sd: np.ndarray
 
 
+def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: int):
+    """(S_A, drop-off as the label defines it) at poses (N, 3) under one Sq_sub (m), the poses
+    split over ``threads`` threads of ``pool`` (the compiled kernel releases the GIL)."""
+    chunks = np.array_split(poses, max(min(threads, len(poses)), 1))
+    results = list(pool.map(lambda c: physics.at(prepared, c, sq_sub_m), chunks))
+    s_a = np.concatenate([r.s_a for r in results])
+    drop = np.concatenate([r.drop_off for r in results]) | (
+        s_a > physics.params.score_dropoff_above
+    )
+    return s_a, drop
+
+
 def predict_with_latent(
     physics: MapPhysics,
     prepared: PreparedWall,
     poses: np.ndarray,
     latent: LatentRoughnessFilter,
     n_nodes: int = 5,
+    threads: int = 1,
 ) -> LatentPrediction:
     """The physics on the perceived window at poses (N, 3), the latent posterior propagated
-    through it at ``n_nodes`` equal-mass nodes. Poses whose seal leaves the window: NaN."""
+    through it at ``n_nodes`` equal-mass nodes; the poses of one node split over ``threads``
+    threads. Poses whose seal leaves the window: NaN."""
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     n = len(poses)
     out = {k: np.full(n, np.nan) for k in ("s_a", "p_dropoff", "s_a_no_drop", "s_a_sd")}
@@ -309,10 +324,11 @@ def predict_with_latent(
     nodes, weights = latent.quadrature(n_nodes)
     s_a = np.empty((n_nodes, int(inside.sum())))
     drop = np.empty_like(s_a)
-    for k, s in enumerate(nodes):
-        r = physics.at(prepared, poses[inside], float(s))
-        s_a[k] = r.s_a
-        drop[k] = r.drop_off | (r.s_a > physics.params.score_dropoff_above)
+    with ThreadPoolExecutor(max(threads, 1)) as pool:
+        for k, s in enumerate(nodes):
+            s_a[k], drop[k] = _physics_at_node(
+                physics, prepared, poses[inside], float(s), pool, threads
+            )
     mean = weights @ s_a
     p_drop = weights @ drop
     keep = (1.0 - drop) * weights[:, None]
@@ -323,6 +339,42 @@ def predict_with_latent(
     out["s_a_no_drop"][inside] = no_drop
     out["s_a_sd"][inside] = np.sqrt(np.maximum(weights @ (s_a - mean) ** 2, 0.0))
     return LatentPrediction(**out)
+
+
+def p_dropoff_with_latent(
+    physics: MapPhysics,
+    prepared: PreparedWall,
+    poses: np.ndarray,
+    latent: LatentRoughnessFilter,
+    n_nodes: int = 5,
+    threads: int = 1,
+) -> np.ndarray:
+    """P(drop-off) alone (N,) of :func:`predict_with_latent`, with fewer physics calls.
+
+    The drop-off is monotone in Sq_sub (a wider sub-grid gap only leaks more;
+    ``tests/adhesion/test_latent.py`` checks it), so a pose that holds under the posterior's
+    largest node holds under all of them: P = 0 from one physics call. The poses that drop
+    there go on to the next smaller node, and so on. Poses whose seal leaves the window: NaN.
+    """
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    out = np.full(len(poses), np.nan)
+    inside = np.flatnonzero(physics.fits(prepared, poses))
+    if len(inside) == 0:
+        return out
+    nodes, weights = latent.quadrature(n_nodes)
+    p = np.zeros(len(inside))
+    dropping = np.arange(len(inside))  # rows of ``inside`` that dropped at every node so far
+    with ThreadPoolExecutor(max(threads, 1)) as pool:
+        for k in np.argsort(nodes)[::-1]:  # the most pessimistic hypothesis first
+            _, drop = _physics_at_node(
+                physics, prepared, poses[inside[dropping]], float(nodes[k]), pool, threads
+            )
+            dropping = dropping[drop]  # what holds here holds at every smaller node
+            p[dropping] += weights[k]
+            if len(dropping) == 0:
+                break
+    out[inside] = p
+    return out
 
 
 WINDOW_MARGIN_M = 0.03  # beyond the seal's outer radius: the bilinear samples and the envelope
@@ -444,6 +496,21 @@ class LatentStage:
             disc = (x[None, :] - px) ** 2 + (y[:, None] - py) ** 2 <= self.radius_m**2
             fractions.append(float(known[disc].mean()) if disc.any() else 0.0)
         return prepared, np.asarray(fractions)
+
+    def check(
+        self, elevation_map, poses: np.ndarray, n_nodes: int = 5, threads: int = 1
+    ) -> np.ndarray:
+        """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
+        as it is now (the prior before anything is felt), on ``threads`` threads: a second
+        opinion on cells the map model flags. NaN where less than ``min_known_fraction`` of a
+        seal's disc is mapped."""
+        poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        window = self.window(elevation_map, poses)
+        if window is None:
+            return np.full(len(poses), np.nan)
+        prepared, known = window
+        p = p_dropoff_with_latent(self.physics, prepared, poses, self.filter, n_nodes, threads)
+        return np.where(known >= self.settings.min_known_fraction, p, np.nan)
 
     def _predict_ahead(self, prepared, poses: np.ndarray, known: np.ndarray) -> None:
         if len(poses) == 0:

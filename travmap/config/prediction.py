@@ -128,13 +128,17 @@ class TrackerConfig(_Section):
         "does not drive its path exactly; corners are rounded) (m).",
     )
     retreat_s_a: Fraction = Field(
-        0.8,
+        0.9,
         description="When the S_A the seal measures reaches this (twice in a row), the robot backs "
         "away along the path it drove, whatever the map says: the wall under the seal is worse than "
-        "it looked (a rough patch or a bug-hole field finer than the map). 1 = never.",
+        "it looked (a rough patch or a bug-hole field finer than the map). The default sits two "
+        "measurement sigmas (tracker.measurement_noise) below the drop-off class: rough walls "
+        "the robot holds on measure 0.8 and more. 1 = never.",
     )
     retreat_m: PositiveFloat = Field(
-        0.15, description="How far back along the driven path a retreat goes (m)."
+        0.15,
+        description="A retreat goes back along the driven path until the robot is at least this "
+        "far, in a straight line, from where it felt the hazard (m).",
     )
     felt_hazard_radius_m: NonNegativeFloat = Field(
         0.1,
@@ -220,6 +224,27 @@ class LatentConfig(_Section):
         (0.2, 0.4, 0.6),
         description="Distances ahead on the route where each update also predicts with the physics "
         "and the latent (P(drop-off), S_A given no drop-off); empty: none (m).",
+    )
+
+    check_alarms: bool = Field(
+        True,
+        description="Ask the physics on the map (with the latent as felt so far; its prior before "
+        "anything is felt) about every grid cell near the robot that the map model flags "
+        "(P(drop-off) above tracker.stop_p_dropoff): the cell's P(drop-off) becomes the smaller "
+        "of the two. It only clears alarms, never raises one.",
+    )
+    check_cells_per_frame: int = Field(
+        16, ge=1, description="Flagged cells checked per camera frame, nearest the robot first."
+    )
+    check_radius_m: PositiveFloat = Field(
+        1.2,
+        description="Only flagged cells this close to the robot are checked (the lookahead, a "
+        "detour's span and its offset) (m).",
+    )
+    check_again_after_s: PositiveFloat = Field(
+        4.0,
+        description="A check is renewed this long after it was made (the map and the latent move "
+        "on) (s).",
     )
 
     @model_validator(mode="after")

@@ -52,7 +52,12 @@ class MissionConfig(_Section):
 # The frame's other heavy work, in cells of ring features of about the same time (measured on one
 # core: a cell 0.16 ms, a stored frame re-fused 12 ms, a keyframe's ICP 85 ms, a latent update
 # with its physics ahead 185 ms): each takes its share of feature_cells_per_frame first.
-WORK_IN_FEATURE_CELLS = {"refused_frame": 75, "registration": 520, "latent_update": 1150}
+WORK_IN_FEATURE_CELLS = {
+    "refused_frame": 75,
+    "registration": 520,
+    "latent_update": 1150,
+    "alarm_check": 240,
+}
 
 
 class SessionConfig(_Section):
@@ -96,7 +101,8 @@ class SessionConfig(_Section):
         "takes its share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, a latent update "
-        f"{WORK_IN_FEATURE_CELLS['latent_update']}); the rest goes to features, the corridor's cells first. The corridor's "
+        f"{WORK_IN_FEATURE_CELLS['latent_update']}, a physics check of an alarm "
+        f"{WORK_IN_FEATURE_CELLS['alarm_check']}); the rest goes to features, the corridor's cells first. The corridor's "
         "cells are predicted every frame, from their latest features. 0: features only at the "
         "end of the session.",
     )

@@ -37,6 +37,7 @@ LOOK_AGAIN_AFTER_M = 0.1
 # A retreat begins after this many measurements in a row at or above tracker.retreat_s_a.
 RETREAT_AFTER_MEASUREMENTS = 2
 DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
+DRIVEN_MEMORY_FACTOR = 4.0  # ... over this many times the straight distance a retreat goes
 # A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
 # estimate's error).
 RETREAT_ESTIMATE_MARGIN_M = 0.015
@@ -120,13 +121,15 @@ class AdvicePolicy:
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
         # retreat_s_a, the point a retreat goes to, and the places retreats began (felt hazards).
-        self.driven: deque[np.ndarray] = deque(  # only as much as a retreat can use
-            maxlen=2 * math.ceil(tracker.retreat_m / DRIVEN_SPACING_M) + 2
+        self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
+        # only as much of the driven path as a retreat can use (a path that curls takes more)
+        retreat_reach_m = DRIVEN_MEMORY_FACTOR * (tracker.retreat_m + self.retreat_tolerance_m)
+        self.driven: deque[np.ndarray] = deque(
+            maxlen=math.ceil(retreat_reach_m / DRIVEN_SPACING_M) + 2
         )
         self.high_in_a_row = 0
         self.retreat_to: np.ndarray | None = None
         self.felt_hazards: list[np.ndarray] = []
-        self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
         """The grid on the route from the robot's progress to ``lookahead_m`` ahead."""
@@ -144,30 +147,33 @@ class AdvicePolicy:
         self, layers: dict[str, np.ndarray], resolution_m: float, origin_m
     ) -> dict[str, np.ndarray]:
         """The grid's layers (s_a, s_a_lo, s_a_hi, p_dropoff; [row = y, col = x]) with the cells
-        whose centre is :meth:`felt` set to drop-off (S_A 1 in [retreat_s_a, 1], P(drop-off) 1):
-        the robot centred there was felt to fail, whatever the map predicted. The grid is how
-        the policy's own decisions (and planners) see felt hazards. Copies only when there is
-        one; the other layers pass through unchanged."""
+        that reach into a felt hazard (their centre within felt_hazard_radius_m plus half a
+        cell's diagonal of where a retreat began) set to drop-off (S_A 1 in [retreat_s_a, 1],
+        P(drop-off) 1): the robot there was felt to fail, whatever the map predicted. A route
+        checked at cell centres then keeps clear of the whole felt disc, not only of the cells
+        whose centre lies in it. The grid is how the policy's own decisions (and planners) see
+        felt hazards. Copies only when there is one; the other layers pass through unchanged."""
         if not self.felt_hazards:
             return layers
         ny, nx = layers["s_a"].shape
         x = origin_m[0] + (np.arange(nx) + 0.5) * resolution_m
         y = origin_m[1] + (np.arange(ny) + 0.5) * resolution_m
         centres = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
-        felt = self.felt(centres).reshape(ny, nx)
+        felt = self.felt(centres, margin_m=resolution_m * math.sqrt(0.5)).reshape(ny, nx)
         out = dict(layers)
         for name, value in (("s_a", 1.0), ("s_a_lo", self.tracker.retreat_s_a), ("s_a_hi", 1.0),
                             ("p_dropoff", 1.0)):  # fmt: skip
             out[name] = np.where(felt, value, layers[name])
         return out
 
-    def felt(self, points: np.ndarray) -> np.ndarray:
-        """(N,) whether each robot position (N, 2) lies within felt_hazard_radius_m of a place
-        where a retreat began."""
+    def felt(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """(N,) whether each robot position (N, 2) lies within felt_hazard_radius_m (plus
+        ``margin_m``) of a place where a retreat began."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         out = np.zeros(len(points), dtype=bool)
+        radius = self.tracker.felt_hazard_radius_m + margin_m
         for place in self.felt_hazards:
-            out |= np.hypot(*(points - place).T) <= self.tracker.felt_hazard_radius_m
+            out |= np.hypot(*(points - place).T) <= radius
         return out
 
     def feel(self, pose: np.ndarray, measured_s_a: float | None) -> Advice | None:
@@ -183,7 +189,8 @@ class AdvicePolicy:
         fresh = self.retreat_to is None and not self.felt(xy).any()  # not felt here before
         if fresh and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
             self.felt_hazards.append(xy.copy())
-            target = self.back_along_driven(self.tracker.retreat_m)
+            # done within the tolerance of it, the robot is then retreat_m clear of the place
+            target = self.back_along_driven(self.tracker.retreat_m + self.retreat_tolerance_m)
             if np.hypot(*(xy - target)) > self.retreat_tolerance_m:  # else: no room, it holds
                 self.retreat_to = target
             self.look = None
@@ -199,16 +206,12 @@ class AdvicePolicy:
         return Advice(Advisory(AdvisoryKind.RETREAT, reason, ((float(x), float(y)),)))
 
     def back_along_driven(self, distance_m: float) -> np.ndarray:
-        """The point ``distance_m`` back along the driven path (the oldest point remembered when it
-        is shorter)."""
-        path = list(reversed(self.driven))
-        left = distance_m
-        for a, b in zip(path[:-1], path[1:], strict=False):
-            step = float(np.hypot(*(b - a)))
-            if step >= left:
-                return a + (b - a) * (left / step)
-            left -= step
-        return path[-1].copy()
+        """The first point back along the driven path at least ``distance_m`` in a straight line
+        from the robot's latest position (a path that curved back on itself is walked further);
+        the oldest point remembered when none is that far."""
+        path = np.array(list(reversed(self.driven)))
+        far = np.flatnonzero(np.hypot(*(path - path[0]).T) >= distance_m)
+        return path[far[0] if len(far) else -1].copy()
 
     def decide(
         self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int

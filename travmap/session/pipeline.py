@@ -32,6 +32,7 @@ from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
 from travmap.session.build import SessionParts, build_parts, cpu_cores
+from travmap.session.check import CHECK_NODES, AlarmCheck
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
@@ -157,6 +158,17 @@ class Session:
             if config.session.whole_wall
             else None
         )
+        self.alarm_check = (
+            AlarmCheck(
+                self.grid_shape,
+                self.grid_resolution_m,
+                self.grid_origin_m,
+                config.tracker.stop_p_dropoff,
+                config.latent,
+            )
+            if self.latent is not None and config.latent.check_alarms
+            else None
+        )
         self._feature_threads = config.features.threads or cpu_cores()
         self.stats = SessionStats()
         self.record = SessionRecord()
@@ -198,6 +210,7 @@ class Session:
         self.channels.pose(frame.time_s, *current)
         pose = transform_to_pose2(current[0])
         self.predict_cells(*self.cells_to_predict(pose))
+        self.check_alarms(pose)
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
@@ -298,8 +311,9 @@ class Session:
         """What the frame's other work since the last frame left of the feature budget (cells)."""
         mapper = self.mapper.stats
         latent_updates = self.latent.filter.updates if self.latent is not None else 0
+        checks = self.alarm_check.checked if self.alarm_check is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
-                "latent_update": latent_updates}  # fmt: skip
+                "latent_update": latent_updates, "alarm_check": checks}  # fmt: skip
         last, self._work_done = self._work_done, done
         spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
         return max(self.config.session.feature_cells_per_frame - spent, 0)
@@ -350,6 +364,23 @@ class Session:
         self.stats.cells_predicted += len(predicted)
         self.stats.cells_featured += len(featured)
 
+    def check_alarms(self, pose: np.ndarray) -> None:
+        """The physics' second opinion on the flagged cells near the robot (a few per frame)."""
+        if self.alarm_check is None or self.mapper.stats.frames == 0:
+            return
+        t0 = time.perf_counter()
+        _, heading = polyline.points_at(self.route, [polyline.progress(self.route, pose[:2])])
+        cells, centres = self.alarm_check.due(
+            self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s
+        )
+        if len(cells):
+            poses = np.column_stack([centres, np.full(len(cells), heading[0])])
+            p_dropoff = self.latent.check(
+                self.mapper.map, poses, CHECK_NODES, self._feature_threads
+            )
+            self.alarm_check.record(cells, p_dropoff, self._time_s)
+        self.stats.add_time("alarm_check", time.perf_counter() - t0)
+
     def _ring_features(self, cells: np.ndarray) -> np.ndarray:
         """The model's input rows (N, F) of grid cells (N, 2) [row, col] on the current map."""
         m = self.mapper.map
@@ -384,9 +415,10 @@ class Session:
     def publish_grid(self, time_s: float) -> TraversabilityGrid:
         """The current layers as a new immutable grid snapshot, with the felt hazards drop-off."""
         a = self.config.adhesion
-        layers = self.advice.mark_felt_hazards(
-            self.layers.arrays, self.grid_resolution_m, self.grid_origin_m
-        )
+        layers = self.layers.arrays
+        if self.alarm_check is not None:
+            layers = self.alarm_check.apply(layers)
+        layers = self.advice.mark_felt_hazards(layers, self.grid_resolution_m, self.grid_origin_m)
         grid = TraversabilityGrid.from_layers(
             self.grid_resolution_m,
             self.grid_origin_m,

@@ -95,6 +95,8 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         # where the seal felt what the map did not show (a retreat began): (x, y) m, map frame
         "felt_hazards_m": [[float(v) for v in p] for p in session.advice.felt_hazards],
         "latent": _latent_summary(session, truth_wall),
+        # the physics' second opinion on the map model's alarms near the robot
+        "alarm_checks": None if session.alarm_check is None else session.alarm_check.as_dict(),
         "calibration": None
         if session.calibration is None
         else session.calibration.state().as_dict(),

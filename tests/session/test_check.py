@@ -1,0 +1,80 @@
+"""The physics' second opinion on the map model's alarms: which cells, in which order, and that it
+only ever clears an alarm."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from travmap.config import Config
+from travmap.session.check import AlarmCheck
+
+RES_M = 0.02
+ORIGIN_M = (-1.0, -1.0)  # a 2 m x 2 m grid, cell (r, c) centred at origin + ((c, r) + 0.5) res
+
+
+def _check(**latent) -> AlarmCheck:
+    settings = Config(latent=latent).latent
+    return AlarmCheck((100, 100), RES_M, ORIGIN_M, 0.05, settings)
+
+
+def _cell(x_m: float, y_m: float) -> tuple[int, int]:
+    return int((y_m - ORIGIN_M[1]) // RES_M), int((x_m - ORIGIN_M[0]) // RES_M)
+
+
+def test_only_flagged_cells_within_the_radius_are_due_ahead_first_nearest_first():
+    check = _check(check_radius_m=0.5, check_cells_per_frame=10)
+    p = np.zeros((100, 100), dtype=np.float32)
+    ahead_far, ahead_near, behind, beyond = (
+        _cell(0.01, 0.4),
+        _cell(0.01, 0.1),
+        _cell(0.01, -0.05),
+        _cell(0.01, 0.7),
+    )
+    for cell in (ahead_far, ahead_near, behind, beyond):
+        p[cell] = 0.5
+    p[_cell(0.2, 0.2)] = 0.05  # at the threshold: not an alarm
+    cells, centres = check.due(p, np.array([0.0, 0.0, math.pi / 2]), math.pi / 2, time_s=0.0)
+    assert [tuple(c) for c in cells] == [ahead_near, ahead_far, behind]
+    np.testing.assert_allclose(centres[0], [0.01, 0.11])
+
+
+def test_the_budget_goes_to_cells_never_checked_before_renewing_old_checks():
+    check = _check(check_radius_m=1.0, check_cells_per_frame=2, check_again_after_s=4.0)
+    p = np.zeros((100, 100), dtype=np.float32)
+    near, middle, far = _cell(0.01, 0.05), _cell(0.01, 0.2), _cell(0.01, 0.4)
+    for cell in (near, middle, far):
+        p[cell] = 1.0
+    pose = np.array([0.0, 0.0, math.pi / 2])
+    first, _ = check.due(p, pose, math.pi / 2, 0.0)
+    check.record(first, np.array([0.0, 0.0]), 0.0)
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 1.0)[0]] == [far]
+    check.record(np.array([far]), np.array([0.4]), 1.0)
+    assert len(check.due(p, pose, math.pi / 2, 3.9)[0]) == 0  # all fresh
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 4.5)[0]] == [near, middle]
+    assert check.as_dict() == {"cells_checked": 3, "alarms_cleared": 2}
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    map_p=st.lists(st.one_of(st.none(), st.floats(0, 1)), min_size=6, max_size=6),
+    physics_p=st.lists(st.one_of(st.none(), st.floats(0, 1)), min_size=6, max_size=6),
+)
+def test_a_check_never_raises_an_alarm_nor_makes_an_unknown_cell_known(map_p, physics_p):
+    check = _check()
+    grid_p = np.full((100, 100), np.nan, dtype=np.float32)
+    cells = np.array([[50, 40 + i] for i in range(6)])
+    grid_p[cells[:, 0], cells[:, 1]] = [np.nan if v is None else v for v in map_p]
+    check.record(cells, np.array([np.nan if v is None else v for v in physics_p]), 0.0)
+    layers = {"p_dropoff": grid_p, "s_a": grid_p.copy()}
+    out = check.apply(layers)
+    assert out["s_a"] is layers["s_a"]
+    before, after = grid_p[cells[:, 0], cells[:, 1]], out["p_dropoff"][cells[:, 0], cells[:, 1]]
+    np.testing.assert_array_equal(np.isnan(before), np.isnan(after))
+    known = ~np.isnan(before)
+    assert np.all(after[known] <= before[known])
+    for i in np.flatnonzero(known):
+        expected = before[i] if physics_p[i] is None else min(before[i], np.float32(physics_p[i]))
+        assert after[i] == expected
+    assert np.all(np.isnan(out["p_dropoff"][:40]))  # the cells never predicted stay unknown

@@ -1,0 +1,97 @@
+"""The physics' second opinion on the map model's alarms near the robot.
+
+The map model (the ring features of a 5 mm map) flags many cells a robot would pass: its P(drop-off)
+carries its whole uncertainty on walls unlike its training set, and a ring outside the training
+envelope gets P = 1. The physics of the seal on the same map, with the sub-grid roughness the
+seal has felt on this wall so far (the latent's posterior; its prior before anything is felt),
+is the better-calibrated predictor where it can be run (the in-mission protocol of
+``travmap evaluate``), but it costs a few milliseconds per pose and hypothesis. So it is asked
+only where it matters: about the flagged cells near the robot, a few per frame, nearest ahead
+first. A checked cell's P(drop-off) becomes the smaller of the two: the check clears alarms the
+physics does not confirm and never raises one (what the map model does not flag stays as it is;
+what the seal itself feels is the retreat's, :mod:`travmap.session.advice`).
+
+Grids are [row, col] = [iy, ix], cell centres at origin + ((ix + 0.5) res, (iy + 0.5) res) in the
+map frame M (m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
+
+
+class AlarmCheck:
+    """Per grid cell the physics' P(drop-off) of its latest check (NaN: none or not mappable)
+    and when that check was made (s, simulated or log time).
+
+    shape, resolution_m, origin_m: the prediction grid; threshold_p: a cell is an alarm above it
+    (``tracker.stop_p_dropoff``); settings: the ``latent`` section (its ``check_*`` fields).
+    """
+
+    def __init__(self, shape, resolution_m: float, origin_m, threshold_p: float, settings):
+        self.p_dropoff = np.full(shape, np.nan)
+        self.checked_at_s = np.full(shape, -np.inf)
+        self.resolution_m = float(resolution_m)
+        self.origin_m = np.asarray(origin_m, dtype=float)
+        self.threshold_p = float(threshold_p)
+        self.settings = settings
+        self.checked = 0  # cell checks made
+        self.cleared = 0  # of them, checks that did not confirm the map model's alarm
+
+    def due(self, p_dropoff: np.ndarray, pose: np.ndarray, heading_rad: float, time_s: float):
+        """The cells to check now: flagged in ``p_dropoff`` [row, col], within check_radius_m of
+        the robot at pose (x, y, ...), never checked or checked check_again_after_s ago or more;
+        the never checked before the others, then those ahead of the robot (along heading_rad),
+        each group nearest first, at most check_cells_per_frame. Returns (cells (K, 2)
+        [row, col], centres (K, 2) m)."""
+        s, res = self.settings, self.resolution_m
+        reach = int(np.ceil(s.check_radius_m / res)) + 1
+        col, row = ((np.asarray(pose[:2]) - self.origin_m) // res).astype(int)
+        r0, c0 = max(row - reach, 0), max(col - reach, 0)
+        r1 = min(row + reach + 1, p_dropoff.shape[0])
+        c1 = min(col + reach + 1, p_dropoff.shape[1])
+        if r1 <= r0 or c1 <= c0:
+            return np.zeros((0, 2), dtype=int), np.zeros((0, 2))
+        p = p_dropoff[r0:r1, c0:c1]
+        stale = time_s - self.checked_at_s[r0:r1, c0:c1] >= s.check_again_after_s
+        with np.errstate(invalid="ignore"):
+            cells = np.argwhere((p > self.threshold_p) & stale) + np.array([r0, c0])
+        centres = self.origin_m + (cells[:, ::-1] + 0.5) * res
+        offset = centres - np.asarray(pose[:2], dtype=float)
+        distance = np.hypot(offset[:, 0], offset[:, 1])
+        inside = distance <= s.check_radius_m
+        cells, centres, offset, distance = (
+            cells[inside],
+            centres[inside],
+            offset[inside],
+            distance[inside],
+        )
+        behind = offset @ np.array([np.cos(heading_rad), np.sin(heading_rad)]) < 0
+        again = np.isfinite(self.checked_at_s[cells[:, 0], cells[:, 1]])
+        order = np.lexsort((distance, behind, again))[: s.check_cells_per_frame]
+        return cells[order], centres[order]
+
+    def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float) -> None:
+        """The physics' P(drop-off) (K,) at cells (K, 2), checked at time_s (NaN: the map under
+        the seal too unknown; such a cell keeps the map model's value until its next check)."""
+        r, c = cells[:, 0], cells[:, 1]
+        self.p_dropoff[r, c] = p_dropoff
+        self.checked_at_s[r, c] = time_s
+        self.checked += len(cells)
+        self.cleared += int(np.sum(p_dropoff <= self.threshold_p))
+
+    def apply(self, layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The layers with each checked cell's p_dropoff the smaller of the map model's and the
+        physics'; copies only p_dropoff, the other layers pass through."""
+        p = layers["p_dropoff"]
+        checked = np.isfinite(self.p_dropoff) & np.isfinite(p)  # unknown cells stay unknown
+        if not checked.any():
+            return layers
+        out = dict(layers)
+        out["p_dropoff"] = np.where(checked, np.fmin(p, self.p_dropoff), p).astype(p.dtype)
+        return out
+
+    def as_dict(self) -> dict:
+        return {"cells_checked": self.checked, "alarms_cleared": self.cleared}
