@@ -14,6 +14,7 @@ drop-off class) are marked: there the robot is in trouble before it moves, and t
 given over all missions and over those whose start holds.
 
     python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
+                                   [--blind-from earlier.json]
 """
 
 from __future__ import annotations
@@ -87,15 +88,42 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
     parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
+    parser.add_argument(
+        "--blind-from",
+        type=Path,
+        default=None,
+        help="take the blind runs from this earlier --json file instead of simulating them again "
+        "(a blind robot ignores the advice: a change to the advice does not change them)",
+    )
     args = parser.parse_args()
 
+    seeds = range(args.first_seed, args.first_seed + args.missions)
+    earlier = {}
+    if args.blind_from is not None:
+        try:
+            stored = json.loads(args.blind_from.read_text())["outcomes"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(
+                f"--blind-from {args.blind_from}: not a bench_missions --json file ({exc})",
+                file=sys.stderr,
+            )
+            return 2
+        earlier = {o["seed"]: o for o in stored if not o["advised"]}
+        missing = [s for s in seeds if s not in earlier]
+        if missing:
+            print(
+                f"--blind-from {args.blind_from}: no blind run of mission(s) {missing}",
+                file=sys.stderr,
+            )
+            return 2
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
-        seeds = range(args.first_seed, args.first_seed + args.missions)
-        tasks = [(s, advised, str(root)) for s in seeds for advised in (False, True)]
+        modes = (True,) if earlier else (False, True)
+        tasks = [(s, advised, str(root)) for s in seeds for advised in modes]
         with ProcessPoolExecutor(args.workers) as pool:
             outcomes = list(pool.map(run_one, tasks))
+    outcomes += [earlier[s] for s in seeds] if earlier else []
     wall_s = time.perf_counter() - started
     by = {(o["seed"], o["advised"]): o for o in outcomes}
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "

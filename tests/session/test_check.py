@@ -78,3 +78,28 @@ def test_a_check_never_raises_an_alarm_nor_makes_an_unknown_cell_known(map_p, ph
         expected = before[i] if physics_p[i] is None else min(before[i], np.float32(physics_p[i]))
         assert after[i] == expected
     assert np.all(np.isnan(out["p_dropoff"][:40]))  # the cells never predicted stay unknown
+
+
+def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
+    """A 20 mm bump 0.22 m right of the cell (x+): a wheel stands on it only when the robot turns
+    60 or 180 deg from the route's heading (+y); the wheels then lift the seal. Asked at the
+    route's heading alone the physics would clear the cell; over the headings it does not."""
+    from travmap.adhesion.latent import LatentStage
+    from travmap.mapping.elevation import ElevationMap
+    from travmap.session.check import CHECK_YAW_OFFSETS_RAD, check_poses, worst_over_headings
+
+    config = Config(map={"resolution_m": 0.005, "size_m": [1.5, 2.0], "origin_m": [-0.75, -1.0]})
+    wall = ElevationMap.from_config(config)
+    res, origin = 0.005, (-0.75, -1.0)
+    row, col = np.mgrid[0:400, 0:300]
+    x, y = origin[0] + (col + 0.5) * res, origin[1] + (row + 0.5) * res
+    wall.elevation[:] = 0.02 * ((x - 0.22) ** 2 + y**2 <= 0.02**2)
+    poses = check_poses(np.array([[0.0, 0.0], [0.0, -0.5]]), math.pi / 2)
+    assert poses.shape == (2 * len(CHECK_YAW_OFFSETS_RAD), 3)
+    np.testing.assert_allclose(poses[: len(CHECK_YAW_OFFSETS_RAD), 2] - math.pi / 2,
+                               CHECK_YAW_OFFSETS_RAD)  # fmt: skip
+    p = LatentStage(config).check(wall, poses)
+    per_heading = p.reshape(2, -1)
+    assert per_heading[0, 0] == 0.0  # the route's heading: no wheel on the bump
+    np.testing.assert_array_equal(per_heading[0, [2, 4]], 1.0)  # 60 and 180 deg: one is
+    np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.0])  # far from it: holds

@@ -1,12 +1,12 @@
 """The value of the system, over several hazard layouts: a blind run drops off, an advised run does
-not, with margin, and (where the detour planner finds a way) still covers the path.
+not, with margin, and still covers the path, going round the hazard.
 
 Each scenario is the default config's realistic C1 wall (of its own seed), 2 m x 4 m, a 2.6 m
 route up it and one 40 mm lump or pit, 0.15 m in radius, 0.12-0.15 m beside the route. The first
 is also run with the start pose moved by 1 mm and 1 deg and with the lump 1 cm elsewhere, so that
 no single trajectory decides the outcome. Every assertion holds with margin: drop-off or not is
 decided far from the edge (the advised robot's true S_A stays below 0.9; the blind robot's
-reaches 1, or it slides on the hazard), and coverage is 1.0 against a 0.8 threshold.
+reaches 1, or it slides on the hazard), and the advised robot covers at least 80 % of the path.
 
 A blind run is the simulator alone: with ``session.advisories`` off a session only watches
 (tests/session/test_commands.py checks that the robot drives the same either way). Each mission
@@ -95,15 +95,16 @@ def test_a_blind_run_drops_off(repo_root, tmp_path_factory, scenario):
     assert blind["true_s_a_max"] >= 0.99 or drop["causes"] == ["locomotion"], drop
 
 
+# Every layout as planned, the first also under each perturbation: one work unit per mission.
+ADVISED_RUNS = [
+    pytest.param(s, v, marks=_unit(s, v, True))
+    for s, v in [("lump right, wall 7", v) for v in VARIANTS]
+    + [("lump left, wall 8", "as planned"), ("pit right, wall 9", "as planned")]
+]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("scenario", "variant"),
-    [
-        pytest.param(s, v, marks=_unit(s, v, True))
-        for s, v in [("lump right, wall 7", v) for v in VARIANTS]
-        + [("lump left, wall 8", "as planned"), ("pit right, wall 9", "as planned")]
-    ],
-)
+@pytest.mark.parametrize(("scenario", "variant"), ADVISED_RUNS)
 def test_an_advised_run_never_drops_off_and_keeps_clear_of_the_hazard(
     repo_root, tmp_path_factory, scenario, variant
 ):
@@ -113,41 +114,12 @@ def test_an_advised_run_never_drops_off_and_keeps_clear_of_the_hazard(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("scenario", "variant"),
-    [
-        pytest.param("lump right, wall 7", v, marks=_unit("lump right, wall 7", v, True))
-        for v in VARIANTS
-    ]
-    + [
-        pytest.param(
-            "lump left, wall 8",
-            "as planned",
-            marks=[
-                _unit("lump left, wall 8", "as planned", True),
-                pytest.mark.xfail(
-                    strict=True,
-                    reason="no mapped detour is found: the robot stops safely at 26 % (#20)",
-                ),
-            ],
-        ),
-        pytest.param(
-            "pit right, wall 9",
-            "as planned",
-            marks=[
-                _unit("pit right, wall 9", "as planned", True),
-                pytest.mark.xfail(
-                    strict=True,
-                    reason="no mapped detour is found: the robot stops safely at 18 % (#20)",
-                ),
-            ],
-        ),
-    ],  # fmt: skip
-)
+@pytest.mark.parametrize(("scenario", "variant"), ADVISED_RUNS)
 def test_an_advised_run_detours_and_covers_the_path(repo_root, tmp_path_factory, scenario, variant):
     report = _run(repo_root, tmp_path_factory, scenario, variant, advised=True)
     mission = report["mission"]
     assert mission["covered_m"] >= 0.8 * mission["planned_m"], (scenario, variant, mission)
     assert mission["detours"] >= 1
-    kinds = [a["kind"] for a in report["advisories"]]
-    assert "look" in kinds and "evade" in kinds
+    # it went round the hazard (whether it had to turn and look first depends on what the
+    # camera had already mapped beside the path)
+    assert "evade" in [a["kind"] for a in report["advisories"]]

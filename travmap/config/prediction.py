@@ -230,11 +230,12 @@ class LatentConfig(_Section):
         True,
         description="Ask the physics on the map (with the latent as felt so far; its prior before "
         "anything is felt) about every grid cell near the robot that the map model flags "
-        "(P(drop-off) above tracker.stop_p_dropoff): the cell's P(drop-off) becomes the smaller "
-        "of the two. It only clears alarms, never raises one.",
+        "(P(drop-off) above tracker.stop_p_dropoff), at six headings (a cell is the robot centred "
+        "there at any heading): the cell's P(drop-off) becomes the smaller of the map model's and "
+        "the physics' worst. It only clears alarms, never raises one.",
     )
     check_cells_per_frame: int = Field(
-        16, ge=1, description="Flagged cells checked per camera frame, nearest the robot first."
+        12, ge=1, description="Flagged cells checked per camera frame, nearest the robot first."
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

@@ -20,6 +20,25 @@ from __future__ import annotations
 import numpy as np
 
 CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
+# A grid cell is the robot centred there at ANY heading (it turns in place to look around, a
+# detour heads across): the physics is asked at these headings from the route's and the worst
+# counts. The wheels repeat every 120 deg, so 0-90 deg in 30 deg steps covers their positions;
+# 180 and 270 deg add the load against gravity from the other sides.
+CHECK_YAW_OFFSETS_RAD = tuple(np.radians((0.0, 30.0, 60.0, 90.0, 180.0, 270.0)))
+
+
+def check_poses(centres: np.ndarray, heading_rad: float) -> np.ndarray:
+    """The poses (K * Y, 3) a check asks the physics about: each centre (K, 2) at each of the Y
+    headings heading_rad + CHECK_YAW_OFFSETS_RAD, centre by centre."""
+    yaws = heading_rad + np.asarray(CHECK_YAW_OFFSETS_RAD)
+    xy = np.repeat(np.asarray(centres, dtype=float), len(yaws), axis=0)
+    return np.column_stack([xy, np.tile(yaws, len(centres))])
+
+
+def worst_over_headings(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
+    """P(drop-off) (K,) of each centre: the largest over its headings in ``p_dropoff`` (K * Y,)
+    ordered as :func:`check_poses`; NaN when any heading has no answer."""
+    return np.asarray(p_dropoff, dtype=float).reshape(cells, len(CHECK_YAW_OFFSETS_RAD)).max(axis=1)
 
 
 class AlarmCheck:

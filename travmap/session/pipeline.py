@@ -32,7 +32,7 @@ from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.route import mission_path
 from travmap.session.build import SessionParts, build_parts, cpu_cores
-from travmap.session.check import CHECK_NODES, AlarmCheck
+from travmap.session.check import CHECK_NODES, AlarmCheck, check_poses, worst_over_headings
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
@@ -374,11 +374,11 @@ class Session:
             self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s
         )
         if len(cells):
-            poses = np.column_stack([centres, np.full(len(cells), heading[0])])
+            poses = check_poses(centres, float(heading[0]))
             p_dropoff = self.latent.check(
                 self.mapper.map, poses, CHECK_NODES, self._feature_threads
             )
-            self.alarm_check.record(cells, p_dropoff, self._time_s)
+            self.alarm_check.record(cells, worst_over_headings(p_dropoff, len(cells)), self._time_s)
         self.stats.add_time("alarm_check", time.perf_counter() - t0)
 
     def _ring_features(self, cells: np.ndarray) -> np.ndarray:

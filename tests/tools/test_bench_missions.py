@@ -1,0 +1,48 @@
+"""tools/bench_missions.py: the totals, and blind runs reused from an earlier --json file."""
+
+import json
+import sys
+
+import pytest
+
+
+@pytest.fixture(scope="module")
+def bench(load_tool):
+    return load_tool("bench_missions")
+
+
+def _outcome(seed: int, advised: bool, drop: bool, coverage: float, alarms=0, false=0) -> dict:
+    return {"seed": seed, "advised": advised, "drop_off": {"symptom": "slid"} if drop else None,
+            "drop_off_after_detour": False, "coverage": coverage, "blocked": False, "detours": 0,
+            "alarms": alarms, "false_alarms": false}  # fmt: skip
+
+
+def test_the_totals_count_drop_offs_coverage_and_false_alarms(bench):
+    by = {
+        (0, False): _outcome(0, False, True, 0.4),
+        (0, True): _outcome(0, True, False, 0.9, alarms=2, false=1),
+        (1, False): _outcome(1, False, False, 1.0),
+        (1, True): _outcome(1, True, True, 0.3, alarms=2, false=0),
+    }
+    totals = bench._totals(by, [0, 1])
+    assert totals["blind_drop_offs"] == 1 and totals["advised_drop_offs"] == 1
+    assert totals["median_coverage_advised"] == pytest.approx(0.6)
+    assert totals["false_alarm_share"] == 0.25
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [("not json", "not a bench_missions --json file"),
+     (json.dumps({"outcomes": [_outcome(0, False, False, 1.0)]}), "no blind run of mission(s) [1]")],
+)  # fmt: skip
+def test_a_blind_from_file_that_cannot_serve_is_refused_by_name(
+    bench, tmp_path, monkeypatch, capsys, content, message
+):
+    earlier = tmp_path / "earlier.json"
+    earlier.write_text(content)
+    monkeypatch.setattr(
+        sys, "argv", ["bench_missions", "--missions", "2", "--blind-from", str(earlier)]
+    )
+    assert bench.main() == 2
+    err = capsys.readouterr().err
+    assert str(earlier) in err and message in err
