@@ -302,7 +302,13 @@ class Mapper:
         from travmap.mapping.registration import register
         from travmap.sensing.camera import depth_to_points
 
-        points_cam, _ = depth_to_points(frame.depth_m, frame.K, stride=3)
+        points_cam, depth = depth_to_points(frame.depth_m, frame.K, stride=3)
+        # only what the camera can measure: a corrupt frame's absurd depths or intrinsics would
+        # otherwise reach open3d's voxel grid (whose index overflows) and the ICP
+        c = self.config.camera
+        reach = (depth >= c.min_depth_m) & (depth <= c.max_depth_m)
+        reach &= np.linalg.norm(points_cam, axis=1) <= 2.0 * c.max_depth_m
+        points_cam = points_cam[reach]
         mount = self.camera.T_body_cam
         cloud = points_cam @ mount[:3, :3].T + mount[:3, 3]  # in the body frame
         previous = self._keyframe_cloud
