@@ -254,3 +254,18 @@ def test_threads_split_the_poses_without_changing_the_prediction():
     np.testing.assert_array_equal(one.p_dropoff, three.p_dropoff)
     for a, b in zip(dataclasses.astuple(one), dataclasses.astuple(three), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)  # the reductions' last bits
+
+
+def test_the_physics_counts_every_pose_it_evaluates_whatever_the_threads():
+    """The frame's work budget charges the seal physics per pose evaluated (latent updates and
+    alarm checks alike): readings at K nodes are K poses, a prediction N poses per node."""
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    window, _ = physics.window(np.zeros((200, 200)), 0.005, (-0.5, -0.5))
+    pose = np.array([0.0, 0.0, math.pi / 2])
+    physics.readings(window, pose, np.geomspace(1e-5, 1e-3, 4))
+    assert physics.poses_evaluated == 4
+    poses = np.tile(pose, (3, 1))
+    predict_with_latent(physics, window, poses, LatentRoughnessFilter(), n_nodes=5, threads=2)
+    assert physics.poses_evaluated == 4 + 5 * 3
+    p = p_dropoff_with_latent(physics, window, poses, LatentRoughnessFilter(), n_nodes=5)
+    assert np.all(p == 0.0) and physics.poses_evaluated == 4 + 15 + 3  # one node: all held

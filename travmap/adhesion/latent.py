@@ -104,6 +104,7 @@ class MapPhysics:
 
     def __init__(self, geometry, params, inclination_rad: float, downhill_map=(0.0, -1.0)):
         self.geometry, self.params = geometry, params
+        self.poses_evaluated = 0  # pose evaluations so far (the frame's work budget counts them)
         self.inclination_rad = float(inclination_rad)
         self.downhill_map = tuple(float(v) for v in downhill_map)
 
@@ -173,6 +174,7 @@ class MapPhysics:
         """What the seal would measure at one pose (3,) if the latent were each Sq_sub node (K,)."""
         pose = np.asarray(pose, dtype=float)[None, :]
         flow, u, s_a = (np.empty(len(nodes_m)) for _ in range(3))
+        self.poses_evaluated += len(nodes_m)
         for k, s in enumerate(nodes_m):  # K physics calls (K ~ 8), each a compiled kernel
             r = self.at(prepared, pose, float(s))
             flow[k] = math.log(max(float(r.total_leak[0]), 1e-12))
@@ -296,7 +298,9 @@ def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: i
     """(S_A, drop-off as the label defines it) at poses (N, 3) under one Sq_sub (m), the poses
     split over ``threads`` threads of ``pool`` (the compiled kernel releases the GIL)."""
     chunks = np.array_split(poses, max(min(threads, len(poses)), 1))
-    results = list(pool.map(lambda c: physics.at(prepared, c, sq_sub_m), chunks))
+    run = pool.map if len(chunks) > 1 else map
+    results = list(run(lambda c: physics.at(prepared, c, sq_sub_m), chunks))
+    physics.poses_evaluated += len(poses)  # counted here, on the calling thread
     s_a = np.concatenate([r.s_a for r in results])
     drop = np.concatenate([r.drop_off for r in results]) | (
         s_a > physics.params.score_dropoff_above

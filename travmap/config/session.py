@@ -55,8 +55,7 @@ class MissionConfig(_Section):
 WORK_IN_FEATURE_CELLS = {
     "refused_frame": 75,
     "registration": 520,
-    "latent_update": 1150,
-    "alarm_check": 240,
+    "physics_pose": 48,  # one pose of the seal physics on the map (latent update, alarm check)
 }
 
 
@@ -100,9 +99,8 @@ class SessionConfig(_Section):
         "(about 0.16 ms a cell on one core). The frame's other heavy work since the last frame "
         "takes its share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
-        f"{WORK_IN_FEATURE_CELLS['registration']}, a latent update "
-        f"{WORK_IN_FEATURE_CELLS['latent_update']}, a physics check of an alarm "
-        f"{WORK_IN_FEATURE_CELLS['alarm_check']}); the rest goes to features, the corridor's cells first. The corridor's "
+        f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the seal physics (the latent's "
+        f"updates, the alarm checks) {WORK_IN_FEATURE_CELLS['physics_pose']}); the rest goes to features, the corridor's cells first. The corridor's "
         "cells are predicted every frame, from their latest features. 0: features only at the "
         "end of the session.",
     )

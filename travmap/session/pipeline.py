@@ -310,10 +310,9 @@ class Session:
     def _feature_budget(self) -> int:
         """What the frame's other work since the last frame left of the feature budget (cells)."""
         mapper = self.mapper.stats
-        latent_updates = self.latent.filter.updates if self.latent is not None else 0
-        checks = self.alarm_check.checked if self.alarm_check is not None else 0
+        physics = self.latent.physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
-                "latent_update": latent_updates, "alarm_check": checks}  # fmt: skip
+                "physics_pose": physics}  # fmt: skip
         last, self._work_done = self._work_done, done
         spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
         return max(self.config.session.feature_cells_per_frame - spent, 0)
