@@ -1,3 +1,4 @@
+import os
 from pathlib import Path
 
 import pytest
@@ -58,13 +59,29 @@ def tiny_dataset_dict():
 
 
 @pytest.fixture(scope="session")
-def tiny_dataset():
-    """A five-run dataset (four normed training runs, one realistic test run), made in-process."""
+def tiny_dataset(tmp_path_factory):
+    """A five-run dataset (four normed training runs, one realistic test run), made in-process
+    once per test session: the first pytest-xdist worker to need it writes it to the session's
+    shared temporary folder (under a file lock), the others read that file."""
+    import fcntl
+
     from travmap.config import config_from_dict
-    from travmap.learning.dataset import generate_dataset
+    from travmap.learning.dataset import generate_dataset, read_dataset, write_dataset
 
     config = config_from_dict(TINY_DATASET)
-    return config, *generate_dataset(config, workers=0)
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        shared = shared.parent  # the same for every worker of this session, and only of it
+    path = shared / "tiny_dataset.parquet"
+    with open(shared / "tiny_dataset.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.exists():
+            table, metadata = generate_dataset(config, workers=0)
+            write_dataset(table, metadata, path)
+            back, _, _ = read_dataset(path)
+            assert back.equals(table), "the dataset file does not give back the rows it was given"
+    table, metadata, _ = read_dataset(path)
+    return config, table, metadata
 
 
 @pytest.fixture()

@@ -8,6 +8,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 
 import pytest
 import yaml
@@ -172,8 +173,7 @@ def test_a_full_disk_while_saving_keeps_the_old_files_whole(
     import travmap.io.files as files
 
     out = tmp_path / "out"
-    assert main(["replay", str(recorded.log), "--out", str(out), "--quiet"]) == 0
-    capsys.readouterr()
+    shutil.copytree(recorded.run_dir, out)  # the outputs of an earlier run in the folder
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     real_fdopen = os.fdopen
     monkeypatch.setattr(files.os, "fdopen", lambda fd, mode: _FullDisk(real_fdopen(fd, mode), 1000))

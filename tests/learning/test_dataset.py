@@ -87,12 +87,18 @@ def test_bad_layout_is_named(tiny_dataset_dict):
 
 
 @pytest.mark.slow
-def test_one_and_two_dask_workers_give_the_same_rows(tiny_dataset):
-    config, table, _ = tiny_dataset
-    one, _ = generate_dataset(config, workers=1)
+def test_one_process_and_two_dask_workers_give_the_same_rows(tiny_dataset_dict):
+    # two short runs (one a split): each of the two workers makes one
+    data = {**tiny_dataset_dict["dataset"], "path_length_m": 0.8, "samples_per_run": 8}
+    data["splits"] = {
+        "train": {**data["splits"]["train"], "runs": 1},
+        "test": data["splits"]["test"],
+    }
+    config = config_from_dict({**tiny_dataset_dict, "dataset": data})
+    here, _ = generate_dataset(config, workers=0)
     two, _ = generate_dataset(config, workers=2)
-    assert one.equals(table)
-    assert two.equals(table)
+    assert len(here) == 2 * 8 and set(here["split"]) == {"train", "test"}
+    assert two.equals(here)
 
 
 def test_a_run_whose_robot_cannot_move_ends_at_the_stall_timeout(tiny_dataset_dict):

@@ -161,16 +161,7 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys, load
         assert replayed["latent"][key] == latent[key], key
     assert replayed["calibration"] == report["calibration"]
     assert report["calibration"]["calibration_pairs"] > 5
-
-    # a run killed part-way leaves a log that still replays
-    raw = (run_dir / "mission.mcap").read_bytes()
-    cut = tmp_path / "cut.mcap"
-    cut.write_bytes(raw[: int(len(raw) * 0.6)])
-    assert main(["replay", str(cut), "--out", str(tmp_path / "cut"), "--json"]) == 0
-    capsys.readouterr()
-    rep = json.loads((tmp_path / "cut" / "report.json").read_text())
-    assert rep["mission"]["log_truncated"] is True
-    assert 0 < rep["frames"] < report["frames"]
+    # (a log cut part-way replays up to the cut: tests/faults/test_fault_files.py)
 
 
 def test_replay_errors_exit_2(tmp_path, capsys):

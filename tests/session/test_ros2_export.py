@@ -97,16 +97,16 @@ def test_the_ros2_source_replays_the_bag_into_the_native_replays_map_and_advisor
 
     root, run_dir = run
     config = str(run_dir / "config.yaml")
-    assert main(["replay", str(run_dir / "mission.mcap"), "--out", str(root / "native"), "-q"]) == 0
+    # the run's own outputs are its native replay's (tests/session/test_pipeline.py: bit-identical)
     assert main(["replay", str(root / "exported.mcap"), "--config", config,
                  "--out", str(root / "from_ros2"), "-q"]) == 0  # fmt: skip
-    native = ElevationMap.load(root / "native" / "map.npz")
+    native = ElevationMap.load(run_dir / "map.npz")
     again = ElevationMap.load(root / "from_ros2" / "map.npz")
     known = np.isfinite(native.elevation)
     np.testing.assert_array_equal(np.isfinite(again.elevation), known)
     rms = float(np.sqrt(np.mean((native.elevation[known] - again.elevation[known]) ** 2)))
     assert known.sum() > 5_000 and rms < 1e-4
-    a = json.loads((root / "native" / "report.json").read_text())
+    a = json.loads((run_dir / "report.json").read_text())
     b = json.loads((root / "from_ros2" / "report.json").read_text())
     assert [e["kind"] for e in a["advisories"]] == [e["kind"] for e in b["advisories"]]
     for x, y in zip(a["advisories"], b["advisories"], strict=True):

@@ -12,7 +12,8 @@ def test_the_protocol_runs_once_per_seed_and_reports_the_spread(
 ):
     tool = load_tool("reproduce_paper")
     config = tmp_path / "tiny.yaml"
-    config.write_text(yaml.safe_dump(tiny_dataset_dict))
+    data = {**tiny_dataset_dict["dataset"], "path_length_m": 0.8, "samples_per_run": 16}
+    config.write_text(yaml.safe_dump({**tiny_dataset_dict, "dataset": data}))  # five short runs
     out = tmp_path / "paper"
     argv = ["reproduce_paper.py", "--config", str(config), "--out", str(out), "--workers", "0"]
     monkeypatch.setattr(sys, "argv", [*argv, "--seeds", "5,6"])

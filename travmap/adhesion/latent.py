@@ -492,14 +492,25 @@ class LatentStage:
             return None
         origin = (elevation_map.origin_m[0] + c0 * res, elevation_map.origin_m[1] + r0 * res)
         prepared, _ = self.physics.window(heights, res, origin)
-        y = origin[1] + (np.arange(heights.shape[0]) + 0.5) * res
-        x = origin[0] + (np.arange(heights.shape[1]) + 0.5) * res
         known = np.isfinite(heights)
-        fractions = []
-        for px, py, _ in poses:  # a few poses (the seal and the points ahead)
-            disc = (x[None, :] - px) ** 2 + (y[:, None] - py) ** 2 <= self.radius_m**2
-            fractions.append(float(known[disc].mean()) if disc.any() else 0.0)
-        return prepared, np.asarray(fractions)
+        centres, index = np.unique(poses[:, :2], axis=0, return_inverse=True)
+        fractions = np.array([self._known_fraction(known, origin, res, c) for c in centres])
+        return prepared, fractions[index.ravel()]
+
+    def _known_fraction(self, known: np.ndarray, origin, res: float, centre: np.ndarray) -> float:
+        """The mapped fraction of the seal's disc at ``centre`` (x, y) m in a window's ``known``
+        cells [row, col] (the window's corner ``origin`` (x, y) m, cells ``res`` m)."""
+        col, row = (centre - np.asarray(origin)) / res
+        reach = int(math.ceil(self.radius_m / res)) + 1
+        r0, c0 = max(int(row) - reach, 0), max(int(col) - reach, 0)
+        r1, c1 = (
+            min(int(row) + reach + 1, known.shape[0]),
+            min(int(col) + reach + 1, known.shape[1]),
+        )
+        y = (np.arange(r0, r1) + 0.5) * res + origin[1]
+        x = (np.arange(c0, c1) + 0.5) * res + origin[0]
+        disc = (x[None, :] - centre[0]) ** 2 + (y[:, None] - centre[1]) ** 2 <= self.radius_m**2
+        return float(known[r0:r1, c0:c1][disc].mean()) if disc.any() else 0.0
 
     def check(
         self, elevation_map, poses: np.ndarray, n_nodes: int = 5, threads: int = 1

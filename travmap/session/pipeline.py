@@ -176,7 +176,7 @@ class Session:
         self._advisory = Advisory()
         self._pending_detour: Advisory | None = None
         self._truth: dict | None = None
-        self._time_s = 0.0  # of the latest frame: when its predictions were made
+        self._time_s = -math.inf  # of the latest frame that ran the steps: its predictions' time
         from scipy.stats import norm
 
         self._z = float(norm.ppf(0.5 + config.model.confidence_level / 2))
@@ -198,12 +198,24 @@ class Session:
             self.record.drop_offs.append({"time_s": time_s, **data})
 
     def on_frame(self, frame) -> None:
-        """A camera frame: the per-frame row of steps."""
-        self._time_s = float(frame.time_s)
+        """A camera frame: the per-frame row of steps.
+
+        The steps after the mapping run for a frame the mapper fused, and for a frame it left
+        out only when it is later than the last frame that ran them (with a broken camera the
+        advisory still follows the robot over the map it has); a repeated or out-of-order frame
+        runs nothing more."""
         t0 = time.perf_counter()
-        self.mapper.on_frame(frame)
+        fused = self.mapper.on_frame(frame)
         self.stats.add_time("mapping", time.perf_counter() - t0)
         self.stats.frames += 1
+        try:
+            time_s = float(frame.time_s)
+        except (TypeError, ValueError):
+            time_s = math.nan
+        fused = fused is not None and not fused.ignored
+        if not fused and not time_s > self._time_s:
+            return
+        self._time_s = time_s
         current = self.mapper.current_pose()
         if current is None:
             return
