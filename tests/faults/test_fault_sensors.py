@@ -60,6 +60,12 @@ def test_nan_inf_empty_misshaped_and_out_of_order_frames_change_nothing(
     assert sum(v for k, v in reasons.items() if k.startswith("depth image is not")) >= 3 * n
     assert sum(v for k, v in reasons.items() if k.startswith("principal point")) >= n
     assert faulty.mapper.map.warnings["empty_frame"] >= 2 * (n - 1)  # the NaN and inf copies
+    # the steps after the mapping ran for each fused frame and for the first bad copy, later than
+    # the frame before: a copy at the same time or earlier runs nothing more
+    steps = clean_replay.stats.predictions
+    assert (
+        steps > 10 and 2 * steps - 1 <= faulty.stats.predictions <= 2 * steps
+    )  # (the first: no pose)
     never_safe_when_unknown(faulty)
 
 
