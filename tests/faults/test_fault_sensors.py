@@ -61,11 +61,10 @@ def test_nan_inf_empty_misshaped_and_out_of_order_frames_change_nothing(
     assert sum(v for k, v in reasons.items() if k.startswith("principal point")) >= n
     assert faulty.mapper.map.warnings["empty_frame"] >= 2 * (n - 1)  # the NaN and inf copies
     # the steps after the mapping ran for each fused frame and for the first bad copy, later than
-    # the frame before: a copy at the same time or earlier runs nothing more
+    # the frame before (but the very first: no pose yet); a copy no later runs nothing more
     steps = clean_replay.stats.predictions
-    assert (
-        steps > 10 and 2 * steps - 1 <= faulty.stats.predictions <= 2 * steps
-    )  # (the first: no pose)
+    assert steps > 10
+    assert 2 * steps - 1 <= faulty.stats.predictions <= 2 * steps
     never_safe_when_unknown(faulty)
 
 

@@ -15,6 +15,7 @@ then swapped in (the frame step stays bounded; the map keeps its cells meanwhile
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from dataclasses import dataclass, field
 
@@ -434,14 +435,21 @@ def _vector3(values) -> list[float]:
     return [float(v) for v in values]
 
 
+def frame_time_s(frame: Frame) -> float:
+    """A frame's time (s), NaN when it is not a number."""
+    try:
+        return float(frame.time_s)
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def frame_fault(frame: Frame, last_time_s: float = -math.inf) -> str | None:
     """Why a camera frame cannot be fused (None when it can): bad time, order, image or intrinsics."""
-    try:
-        t = float(frame.time_s)
-    except (TypeError, ValueError):
-        return f"time {frame.time_s!r} is not a number"
+    t = frame_time_s(frame)
     if not math.isfinite(t):
-        return "time not finite"
+        if isinstance(frame.time_s, numbers.Real):
+            return "time not finite"
+        return f"time {frame.time_s!r} is not a number"
     if t < last_time_s:
         return "out of order (time before the previous frame)"
     K = np.asarray(frame.K) if frame.K is not None else None

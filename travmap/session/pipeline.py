@@ -30,6 +30,7 @@ from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.config.session import WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
+from travmap.mapping.mapper import frame_time_s
 from travmap.route import mission_path
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import CHECK_NODES, AlarmCheck, check_poses, worst_over_headings
@@ -205,15 +206,12 @@ class Session:
         advisory still follows the robot over the map it has); a repeated or out-of-order frame
         runs nothing more."""
         t0 = time.perf_counter()
-        fused = self.mapper.on_frame(frame)
+        fusion = self.mapper.on_frame(frame)
         self.stats.add_time("mapping", time.perf_counter() - t0)
         self.stats.frames += 1
-        try:
-            time_s = float(frame.time_s)
-        except (TypeError, ValueError):
-            time_s = math.nan
-        fused = fused is not None and not fused.ignored
-        if not fused and not time_s > self._time_s:
+        time_s = frame_time_s(frame)
+        fused = fusion is not None and not fusion.ignored
+        if not fused and not time_s > self._time_s:  # NaN is never later
             return
         self._time_s = time_s
         current = self.mapper.current_pose()
