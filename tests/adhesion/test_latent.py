@@ -239,7 +239,15 @@ def test_the_drop_off_is_monotone_in_sq_sub_and_the_short_cut_p_matches_the_full
         )
         assert np.all(np.diff(drops.astype(int), axis=0) >= 0), drops.astype(int)
         full = predict_with_latent(physics, window, poses, wide).p_dropoff
-        np.testing.assert_allclose(p_dropoff_with_latent(physics, window, poses, wide), full)
+        before = physics.poses_evaluated
+        np.testing.assert_array_equal(p_dropoff_with_latent(physics, window, poses, wide), full)
+        # the search: 1 physics call for a pose that holds at the largest node, 2 for one that
+        # drops at the smallest, at most 2 + ceil(log2(5 - 2)) = 4 for the others
+        calls = physics.poses_evaluated - before
+        holds, drops_all = np.sum(full == 0.0), np.sum(full == 1.0)
+        others = len(poses) - holds - drops_all
+        assert calls <= holds + 2 * drops_all + 4 * others, (calls, full)
+        assert calls >= holds + 2 * drops_all + 3 * others
 
 
 def test_threads_split_the_poses_without_changing_the_prediction():

@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from travmap.session.pipeline import WallBacklog
+from travmap.session.backlog import WallBacklog
 
 
 def _reaches(grid_cell: int, stride: int, reach: int, lo: int, hi: int) -> bool:
@@ -53,3 +53,17 @@ def test_the_corridor_cells_go_first_and_only_dirty_ones_are_taken():
     # the two dirty corridor cells, far from the robot, before the nearest other cell
     assert {tuple(c) for c in taken[:2]} == {(8, 9), (9, 8)} and tuple(taken[2]) == (0, 0)
     assert not backlog.dirty[8, 9] and not backlog.dirty[9, 8] and backlog.dirty[0, 1]
+
+
+def test_a_budget_smaller_than_the_change_still_reaches_every_cell_in_turn():
+    """Every corridor cell changes every frame, the budget takes 3 a frame: never-taken cells
+    first, then the longest waiting, so in 4 frames all 12 are taken once, the nearest first."""
+    backlog = WallBacklog((10, 10), 4, 0)
+    corridor = np.array([[r, c] for r in range(3, 7) for c in range(4, 7)])  # 12 cells
+    seen = []
+    for _ in range(5):
+        backlog.dirty[corridor[:, 0], corridor[:, 1]] = True
+        seen.append([tuple(c) for c in backlog.take(np.array([0, 5]), 3, first=corridor)])
+    assert seen[0] == [(3, 5), (3, 4), (3, 6)]  # the nearest row first
+    assert sorted(sum(seen[:4], [])) == sorted(map(tuple, corridor))  # each once in 4 frames
+    assert seen[4] == seen[0]  # then round again, the first taken first

@@ -52,8 +52,35 @@ def test_the_budget_goes_to_cells_never_checked_before_renewing_old_checks():
     assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 1.0)[0]] == [far]
     check.record(np.array([far]), np.array([0.4]), 1.0)
     assert len(check.due(p, pose, math.pi / 2, 3.9)[0]) == 0  # all fresh
+    check.map_changed((0, 100, 0, 100))  # the whole map moved on
+    assert len(check.due(p, pose, math.pi / 2, 3.9)[0]) == 0  # still too fresh
     assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 4.5)[0]] == [near, middle]
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 4.5, budget_cells=1)[0]] == [near]
     assert check.as_dict() == {"cells_checked": 3, "alarms_cleared": 2}
+
+
+def test_a_check_is_renewed_only_when_the_map_under_the_seal_or_the_posterior_moved():
+    """The physics' answer depends on the map under the seal and the posterior's nodes alone: a
+    check made under them stays valid however old it is, until one of them moves."""
+    stride, reach = 4, 12  # grid cell g centred on map cell 4 g + 2, its seal +- 12 map cells
+    check = AlarmCheck((100, 100), RES_M, ORIGIN_M, 0.05, Config().latent, stride, reach)
+    p = np.zeros((100, 100), dtype=np.float32)
+    a, b = _cell(0.01, 0.1), _cell(0.01, 0.5)  # 0.4 m apart: 80 map cells
+    p[a] = p[b] = 1.0
+    pose = np.array([0.0, 0.0, math.pi / 2])
+    nodes = np.array([1e-4, 2e-4, 4e-4])
+    check.record(np.array([a, b]), np.array([0.0, 0.0]), 0.0, nodes)
+    assert len(check.due(p, pose, math.pi / 2, 100.0, nodes)[0]) == 0
+    centre_row = a[0] * stride + stride // 2
+    check.map_changed((centre_row + reach, centre_row + reach + 1, 0, 400))  # a's seal's rim
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 100.0, nodes)[0]] == [a]
+    check.record(np.array([a]), np.array([0.0]), 100.0, nodes)
+    check.map_changed((centre_row + reach + 1, centre_row + reach + 2, 0, 400))  # just beyond
+    assert len(check.due(p, pose, math.pi / 2, 200.0, nodes)[0]) == 0
+    slightly = nodes * np.exp(0.04)  # below NODES_MOVED_LN
+    assert len(check.due(p, pose, math.pi / 2, 200.0, slightly)[0]) == 0
+    moved = nodes * np.array([1.0, 1.0, 1.2])  # the pessimistic node grew
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 200.0, moved)[0]] == [a, b]
 
 
 @settings(max_examples=50, deadline=None)

@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from travmap.cli import main
 from travmap.config import config_from_dict, load_config
@@ -245,8 +247,9 @@ def _flat_wall_session(config, predictor):
         stats=MapperStats(frames=1),
         current_pose=lambda: (pose, np.eye(6) * 1e-8),
         trajectory=lambda: np.zeros((1, 3)),
-        on_frame=lambda frame: None,
+        on_frame=lambda frame, refuse_frames=None: None,
         handle=lambda topic, time_s, data: None,
+        take_changed_window=lambda: None,  # the map never changes
     )
     parts = dataclasses.replace(build_parts(config, predictor=predictor), mapper=mapper)
     return Session(config, parts=parts)
@@ -276,9 +279,10 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
 
     from travmap.surface.matrix import FEATURE_COLUMNS
 
-    config = load_config(repo_root / "configs" / "default.yaml")
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["session"] = {"whole_wall": False}  # the corridor's cells, every frame
     constant = _Constant(0.01)
-    session = _flat_wall_session(config, constant)
+    session = _flat_wall_session(config_from_dict(data), constant)
     seen = constant.seen
     session.on_frame(SimpleNamespace(time_s=1.0))
     assert seen and seen[0].shape[1] == len(FEATURE_COLUMNS)
@@ -305,17 +309,23 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     np.testing.assert_allclose(seen[0][:, -1], estimate.sigma_ln)
 
 
-@pytest.mark.parametrize("check_alarms", [True, False])
+@pytest.mark.parametrize(("check_alarms", "paid_cells"), [(True, 5), (True, 2), (False, 0)])
 def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frames_budget(
-    repo_root, check_alarms
+    repo_root, check_alarms, paid_cells
 ):
     """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: each frame
-    the check clears check_cells_per_frame more of the flagged cells near the robot, the nearest
-    ahead first, and leaves every other cell's P as the map model said; off, nothing changes."""
+    the check clears more of the flagged cells near the robot, the nearest ahead first: as many
+    as its share of the frame's budget pays for (six headings at one node each), at most
+    check_cells_per_frame (5); it leaves every other cell's P as the map model said; off,
+    nothing changes."""
     from types import SimpleNamespace
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
     data["latent"] = {"check_alarms": check_alarms, "check_cells_per_frame": 5}
+    # the corridor's features every frame; half the budget pays for the checks' cells
+    per_cell = 6 * _flat_wall_session(config_from_dict(data), _Constant(0.5)).check_pose_cells
+    budget = 2 * (paid_cells * per_cell + per_cell // 2)  # half a cell's price left over
+    data["session"] = {"whole_wall": False, "feature_cells_per_frame": budget}
     config = config_from_dict(data)
     session = _flat_wall_session(config, _Constant(0.5))
     for frame in (1, 2):
@@ -323,11 +333,51 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
         grid = session.publisher.snapshot()
         p = grid.layers["p_dropoff"][grid.layers["known"]]
         assert np.all((p == 0.0) | (p == 0.5))
-        assert int(np.sum(p == 0.0)) == (5 * frame if check_alarms else 0)
+        assert int(np.sum(p == 0.0)) == paid_cells * frame
         assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == 0.0))
     if check_alarms:
         cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m
         assert np.all(np.hypot(centres[:, 0], centres[:, 1] - 0.6) < 0.06)  # the nearest
         assert np.all(centres[:, 1] >= 0.6)  # ahead of the robot
-        assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}
+        assert session.alarm_check.as_dict() == {
+            "cells_checked": 2 * paid_cells,
+            "alarms_cleared": 2 * paid_cells,
+        }
+
+
+_CORRIDOR_SESSION = []
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x0=st.floats(-0.3, 0.3),
+    y0=st.floats(-0.2, 0.4),
+    heading=st.floats(0.0, 2 * math.pi),
+    along=st.floats(0.0, 0.3),
+)
+def test_the_corridor_has_no_seam(x0, y0, heading, along):
+    """Every grid cell whose centre lies inside the corridor ahead (a cell in from its edges) is
+    one of its cells, at any heading: a sampling of one cell's spacing skipped a whole column
+    wherever its flooring rounded two samples into one cell (grid column 68 of the default map,
+    x = 0.36-0.38 m)."""
+    from travmap.config import Config
+    from travmap.session import Session
+
+    if not _CORRIDOR_SESSION:
+        _CORRIDOR_SESSION.append(Session(Config(session={"predict_ahead_m": 0.6})))
+    session = _CORRIDOR_SESSION[0]
+    direction = np.array([math.cos(heading), math.sin(heading)])
+    start = np.array([x0, y0 + 1.0])
+    session.route = np.array([start, start + 2.0 * direction])
+    pose = np.array([*(start + along * direction), heading])
+    cells = {tuple(c) for c in session.corridor_cells(pose)}
+    res, half = session.grid_resolution_m, session.config.session.corridor_width_m / 2
+    rows, cols = np.indices(session.grid_shape).reshape(2, -1)
+    centres = np.asarray(session.grid_origin_m) + (np.stack([cols, rows], axis=1) + 0.5) * res
+    offset = centres - start
+    s = offset @ direction - along
+    lateral = offset @ np.array([-direction[1], direction[0]])
+    inside = (s >= res) & (s <= 0.6 - res) & (np.abs(lateral) <= half - res)
+    missing = [(int(r), int(c)) for r, c in zip(rows[inside], cols[inside]) if (r, c) not in cells]
+    assert not missing, missing[:5]

@@ -27,6 +27,7 @@ Frames and units: poses (x_m, y_m, yaw_rad) in the map frame M; height windows [
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -36,7 +37,14 @@ from filterpy.discrete_bayes import normalize
 from filterpy.discrete_bayes import predict as bayes_predict
 
 from travmap import polyline
-from travmap.adhesion.physics import PreparedWall, conformed_envelope, evaluate, seal_on_wall
+from travmap.adhesion.physics import (
+    PreparedWall,
+    SealLayout,
+    conformed_envelope,
+    evaluate,
+    seal_on_wall,
+)
+from travmap.adhesion.physics.network import N_PRESSURE_LEVELS
 from travmap.frames import Georeference
 
 
@@ -108,6 +116,15 @@ class MapPhysics:
         self.inclination_rad = float(inclination_rad)
         self.downhill_map = tuple(float(v) for v in downhill_map)
 
+    @property
+    def work_per_pose(self) -> int:
+        """What one pose evaluation costs, in surface samples: the seal's lines x radii and the
+        wheel patches, plus the network's leak curves (lines x pressure levels x iterations)."""
+        layout = SealLayout.build(self.geometry, self.params)
+        lines = len(layout.line_angle_rad)
+        samples = lines * len(layout.radii_m) + 3 * len(layout.wheel_offsets_m)
+        return samples + lines * N_PRESSURE_LEVELS * int(self.params.network_iterations)
+
     def window(
         self, heights_m: np.ndarray, resolution_m: float, origin_m
     ) -> tuple[PreparedWall, float]:
@@ -169,17 +186,32 @@ class MapPhysics:
         )
 
     def readings(
-        self, prepared: PreparedWall, pose: np.ndarray, nodes_m: np.ndarray
+        self, prepared: PreparedWall, pose: np.ndarray, nodes_m: np.ndarray, threads: int = 1
     ) -> NodeReadings:
-        """What the seal would measure at one pose (3,) if the latent were each Sq_sub node (K,)."""
+        """What the seal would measure at one pose (3,) if the latent were each Sq_sub node (K,);
+        the nodes split over ``threads`` threads (each on its own copy of the window's fields:
+        a call writes its hypothesis into them)."""
         pose = np.asarray(pose, dtype=float)[None, :]
+        nodes_m = np.asarray(nodes_m, dtype=float)
         flow, u, s_a = (np.empty(len(nodes_m)) for _ in range(3))
-        self.poses_evaluated += len(nodes_m)
-        for k, s in enumerate(nodes_m):  # K physics calls (K ~ 8), each a compiled kernel
-            r = self.at(prepared, pose, float(s))
-            flow[k] = math.log(max(float(r.total_leak[0]), 1e-12))
-            u[k] = float(r.u_chamber[0, :-1].mean())
-            s_a[k] = float(r.s_a[0])
+        self.poses_evaluated += len(nodes_m)  # counted here, on the calling thread
+
+        def run(ks: np.ndarray) -> None:
+            window = prepared
+            if threads > 1:
+                window = dataclasses.replace(prepared, fields32=prepared.fields32.copy())
+            for k in ks:  # one compiled kernel call per node
+                r = self.at(window, pose, float(nodes_m[k]))
+                flow[k] = math.log(max(float(r.total_leak[0]), 1e-12))
+                u[k] = float(r.u_chamber[0, :-1].mean())
+                s_a[k] = float(r.s_a[0])
+
+        chunks = np.array_split(np.arange(len(nodes_m)), max(min(threads, len(nodes_m)), 1))
+        if len(chunks) == 1:
+            run(chunks[0])
+        else:
+            with ThreadPoolExecutor(len(chunks)) as pool:
+                list(pool.map(run, chunks))
         return NodeReadings(flow, u, s_a)
 
 
@@ -356,9 +388,12 @@ def p_dropoff_with_latent(
     """P(drop-off) alone (N,) of :func:`predict_with_latent`, with fewer physics calls.
 
     The drop-off is monotone in Sq_sub (a wider sub-grid gap only leaks more;
-    ``tests/adhesion/test_latent.py`` checks it), so a pose that holds under the posterior's
-    largest node holds under all of them: P = 0 from one physics call. The poses that drop
-    there go on to the next smaller node, and so on. Poses whose seal leaves the window: NaN.
+    ``tests/adhesion/test_latent.py`` checks it): a pose drops at every node from some node up,
+    so P is the weight of that suffix and a search finds where it starts. A pose is asked at the
+    largest node first (one that holds there holds everywhere: P = 0 from one physics call), then
+    at the smallest (one that drops there drops everywhere: P = 1 from two), then by bisection
+    in between: at most 2 + ceil(log2(n_nodes - 2)) calls a pose. Poses whose seal leaves the
+    window: NaN.
     """
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     out = np.full(len(poses), np.nan)
@@ -366,18 +401,34 @@ def p_dropoff_with_latent(
     if len(inside) == 0:
         return out
     nodes, weights = latent.quadrature(n_nodes)
-    p = np.zeros(len(inside))
-    dropping = np.arange(len(inside))  # rows of ``inside`` that dropped at every node so far
+    order = np.argsort(nodes, kind="stable")
+    nodes, weights = nodes[order], weights[order]
+    k = len(nodes)
+    # per pose: it holds at node index lo and drops at hi (lo = -1, hi = k: not yet asked)
+    lo = np.full(len(inside), -1)
+    hi = np.full(len(inside), k)
     with ThreadPoolExecutor(max(threads, 1)) as pool:
-        for k in np.argsort(nodes)[::-1]:  # the most pessimistic hypothesis first
-            _, drop = _physics_at_node(
-                physics, prepared, poses[inside[dropping]], float(nodes[k]), pool, threads
-            )
-            dropping = dropping[drop]  # what holds here holds at every smaller node
-            p[dropping] += weights[k]
-            if len(dropping) == 0:
+
+        def ask(rows: np.ndarray, at: np.ndarray) -> None:
+            for j in np.unique(at):
+                these = rows[at == j]
+                _, drop = _physics_at_node(
+                    physics, prepared, poses[inside[these]], float(nodes[j]), pool, threads
+                )
+                hi[these[drop]] = j
+                lo[these[~drop]] = j
+
+        ask(np.arange(len(inside)), np.full(len(inside), k - 1))
+        first = np.flatnonzero(hi == k - 1)
+        if k > 1 and len(first):
+            ask(first, np.zeros(len(first), dtype=int))
+        while True:
+            rows = np.flatnonzero((hi - lo > 1) & (lo >= 0) & (hi < k))
+            if len(rows) == 0:
                 break
-    out[inside] = p
+            ask(rows, (lo[rows] + hi[rows]) // 2)
+    tail = np.concatenate([np.cumsum(weights[::-1])[::-1], [0.0]])  # weight of nodes j..k-1
+    out[inside] = tail[hi]
     return out
 
 
@@ -410,11 +461,22 @@ class LatentStage:
     ``read(layer, r0, r1, c0, c1)``, ``resolution_m`` and ``origin_m`` (an ElevationMap).
     """
 
-    def __init__(self, config):
+    def __init__(self, config, threads: int = 1):
         self.settings = config.latent
+        self.threads = max(int(threads), 1)  # for the physics of the updates
         geo = Georeference.from_config(config.georeference)
         self.physics = MapPhysics(
             config.robot, config.adhesion, geo.inclination_rad, tuple(geo.downhill_direction_map)
+        )
+        # the alarm checks sample the seal as finely as the map carries (its own sampling)
+        check_params = config.adhesion.model_copy(
+            update={
+                "seal_line_spacing_m": config.latent.check_seal_line_spacing_m,
+                "seal_radial_spacing_m": config.latent.check_seal_radial_spacing_m,
+            }
+        )
+        self.check_physics = MapPhysics(
+            config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map)
         )
         self.filter = latent_filter(config.latent)
         self.radius_m = config.robot.outer_seal_outer_radius_m
@@ -464,7 +526,7 @@ class LatentStage:
             self._since_update_m = self.settings.update_spacing_m / 2
             return False
         prepared, known = window
-        nodes = self.physics.readings(prepared, pose, self.filter.nodes_m)
+        nodes = self.physics.readings(prepared, pose, self.filter.nodes_m, self.threads)
         self.filter.update(reading, nodes)
         self._track_bias(data.get("s_a"), self.filter.expected(nodes.s_a))
         self._since_update_m = 0.0
@@ -517,21 +579,26 @@ class LatentStage:
     ) -> np.ndarray:
         """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
         as it is now (the prior before anything is felt), on ``threads`` threads: a second
-        opinion on cells the map model flags. NaN where less than ``min_known_fraction`` of a
-        seal's disc is mapped."""
+        opinion on cells the map model flags, with the checks' seal sampling
+        (:attr:`check_physics`). NaN where less than ``min_known_fraction`` of a seal's disc is
+        mapped."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         window = self.window(elevation_map, poses)
         if window is None:
             return np.full(len(poses), np.nan)
         prepared, known = window
-        p = p_dropoff_with_latent(self.physics, prepared, poses, self.filter, n_nodes, threads)
+        p = p_dropoff_with_latent(
+            self.check_physics, prepared, poses, self.filter, n_nodes, threads
+        )
         return np.where(known >= self.settings.min_known_fraction, p, np.nan)
 
     def _predict_ahead(self, prepared, poses: np.ndarray, known: np.ndarray) -> None:
         if len(poses) == 0:
             return
         usable = known >= self.settings.min_known_fraction
-        prediction = predict_with_latent(self.physics, prepared, poses, self.filter)
+        prediction = predict_with_latent(
+            self.physics, prepared, poses, self.filter, threads=self.threads
+        )
         p = np.where(usable, prediction.p_dropoff, np.nan)
         s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)
         self.ahead = {

@@ -235,17 +235,38 @@ class LatentConfig(_Section):
         "the physics' worst. It only clears alarms, never raises one.",
     )
     check_cells_per_frame: int = Field(
-        12, ge=1, description="Flagged cells checked per camera frame, nearest the robot first."
+        12,
+        ge=1,
+        description="At most this many flagged cells checked per camera frame, nearest the robot "
+        "first.",
+    )
+    check_budget_share: Fraction = Field(
+        0.5,
+        description="The share of the frame's work budget (session.feature_cells_per_frame, after "
+        "the work since the last frame) kept for the checks, and what the features leave of the "
+        "rest: as many cells as that pays for at one physics node and six headings each; what a "
+        "check costs beyond it (more nodes) is taken from the next frame's budget.",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,
         description="Only flagged cells this close to the robot are checked (the lookahead, a "
         "detour's span and its offset) (m).",
     )
+    check_seal_line_spacing_m: PositiveFloat = Field(
+        0.005,
+        description="The checks' spacing of the radial lines that sample the outer seal, at its "
+        "outer edge (m): as fine as the map carries (the adhesion section's spacing is for the "
+        "simulator's 1 mm wall and costs about 3.6x more a pose).",
+    )
+    check_seal_radial_spacing_m: PositiveFloat = Field(
+        0.0025,
+        description="The checks' sample spacing along each radial line and in the wheel patches "
+        "(m).",
+    )
     check_again_after_s: PositiveFloat = Field(
         4.0,
-        description="A check is renewed this long after it was made (the map and the latent move "
-        "on) (s).",
+        description="A check is renewed no sooner than this after it was made, and only when the "
+        "map under the seal changed or the latent's posterior moved since (s).",
     )
 
     @model_validator(mode="after")

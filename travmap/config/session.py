@@ -84,25 +84,24 @@ class SessionConfig(_Section):
         1.0, description="Length of that corridor ahead of the robot's progress on the path (m)."
     )
     whole_wall: bool = Field(
-        False,
+        True,
         description="Predict every mapped cell, not only the corridor: a cell's ring features "
         "are computed again when the map under its ring changed (the corridor's cells first, "
         "then the nearest, within feature_cells_per_frame); the cells still waiting at the end "
-        "of the session are predicted then. false: the corridor's features every frame. Off by "
-        "default for now: beside the corridor the map-only model flags many cells as drop-off, "
-        "and the detour planner then finds no way round a hazard (see #21, #20).",
+        "of the session are predicted then. false: the corridor's features every frame, "
+        "whatever their cost.",
     )
     feature_cells_per_frame: int = Field(
         1200,
         ge=0,
-        description="With whole_wall: the frame step's work budget, in cells of ring features "
-        "(about 0.16 ms a cell on one core). The frame's other heavy work since the last frame "
-        "takes its share first (a re-fused frame "
-        f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
-        f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the seal physics (the latent's "
-        f"updates, the alarm checks) {WORK_IN_FEATURE_CELLS['physics_pose']}); the rest goes to features, the corridor's cells first. The corridor's "
-        "cells are predicted every frame, from their latest features. 0: features only at the "
-        "end of the session.",
+        description="The frame step's work budget, in cells of ring features (about 0.16 ms a "
+        "cell on one core). The work since the last frame takes its share first (a re-fused "
+        f"frame {WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
+        f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
+        f"{WORK_IN_FEATURE_CELLS['physics_pose']}); the alarm checks take "
+        "latent.check_budget_share of the rest, the features (with whole_wall) the remainder, "
+        "the corridor's cells first. The corridor's cells are predicted every frame, from their "
+        "latest features. 0: with whole_wall, features only at the end of the session.",
     )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."

@@ -219,11 +219,13 @@ class Mapper:
         if moved:
             self._refuse(set(moved))
 
-    def on_frame(self, frame: Frame) -> FuseStats | None:
+    def on_frame(self, frame: Frame, refuse_frames: int | None = None) -> FuseStats | None:
         """Fuse a camera frame at the smoothed pose, then take the next step of a scheduled
-        re-fusion; returns what the fusion did (None before any pose)."""
+        re-fusion: ``refuse_frames`` stored frames (None: ``map.refuse_frames_per_frame``, and
+        never more); returns what the fusion did (None before any pose)."""
         stats = self._fuse_frame(frame)
-        self.step_refusion(self._refuse_per_frame)
+        step = self._refuse_per_frame
+        self.step_refusion(step if refuse_frames is None else max(min(refuse_frames, step), 0))
         return stats
 
     def _fuse_frame(self, frame: Frame) -> FuseStats | None:

@@ -124,7 +124,9 @@ def build_parts(config, predictor=None) -> SessionParts:
         publisher=GridPublisher(),
         model_meta=meta,
         model_path=path,
-        latent=LatentStage(config) if config.latent.enabled else None,
+        latent=LatentStage(config, config.features.threads or cpu_cores())
+        if config.latent.enabled
+        else None,
         calibration=online_calibration(config),
         latent_predictor=load_latent_predictor(config, path),
     )

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from travmap.session.backlog import WallBacklog
+
 CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
 # A grid cell is the robot centred there at ANY heading (it turns in place to look around, a
 # detour heads across): the physics is asked at these headings from the route's and the worst
@@ -41,17 +43,38 @@ def worst_over_headings(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
     return np.asarray(p_dropoff, dtype=float).reshape(cells, len(CHECK_YAW_OFFSETS_RAD)).max(axis=1)
 
 
+# A check is renewed when the posterior's nodes it was made under moved this far (ln Sq_sub).
+NODES_MOVED_LN = 0.05
+
+
 class AlarmCheck:
-    """Per grid cell the physics' P(drop-off) of its latest check (NaN: none or not mappable)
-    and when that check was made (s, simulated or log time).
+    """Per grid cell the physics' P(drop-off) of its latest check (NaN: none or not mappable),
+    when that check was made (s, simulated or log time) and what it was made under.
 
     shape, resolution_m, origin_m: the prediction grid; threshold_p: a cell is an alarm above it
-    (``tracker.stop_p_dropoff``); settings: the ``latent`` section (its ``check_*`` fields).
+    (``tracker.stop_p_dropoff``); settings: the ``latent`` section (its ``check_*`` fields);
+    stride, reach_map_cells: grid cell g is centred on map cell g stride + stride // 2 and its
+    physics reads the map within reach_map_cells of that centre.
+
+    A check stays valid until the map under the seal changes (:meth:`map_changed`) or the
+    posterior's nodes move: only then, and no sooner than check_again_after_s after it, is the
+    cell due again. Nothing else enters the physics' answer.
     """
 
-    def __init__(self, shape, resolution_m: float, origin_m, threshold_p: float, settings):
+    def __init__(
+        self,
+        shape,
+        resolution_m: float,
+        origin_m,
+        threshold_p: float,
+        settings,
+        stride: int = 1,
+        reach_map_cells: int = 0,
+    ):
         self.p_dropoff = np.full(shape, np.nan)
         self.checked_at_s = np.full(shape, -np.inf)
+        self.nodes_ln = np.full((*shape, 2), np.nan)  # ln of the smallest and largest node then
+        self.changed = WallBacklog(shape, stride, reach_map_cells)  # map changed since the check
         self.resolution_m = float(resolution_m)
         self.origin_m = np.asarray(origin_m, dtype=float)
         self.threshold_p = float(threshold_p)
@@ -59,24 +82,54 @@ class AlarmCheck:
         self.checked = 0  # cell checks made
         self.cleared = 0  # of them, checks that did not confirm the map model's alarm
 
-    def due(self, p_dropoff: np.ndarray, pose: np.ndarray, heading_rad: float, time_s: float):
+    def map_changed(self, window: tuple[int, int, int, int]) -> None:
+        """Map cells rows [r0, r1) x cols [c0, c1) changed: the checks whose seal reads them
+        are to be renewed."""
+        self.changed.mark(window)
+
+    def due(
+        self,
+        p_dropoff: np.ndarray,
+        pose: np.ndarray,
+        heading_rad: float,
+        time_s: float,
+        nodes_m: np.ndarray | None = None,
+        budget_cells: int | None = None,
+        first: np.ndarray | None = None,
+    ):
         """The cells to check now: flagged in ``p_dropoff`` [row, col], within check_radius_m of
-        the robot at pose (x, y, ...), never checked or checked check_again_after_s ago or more;
-        the never checked before the others, then those ahead of the robot (along heading_rad),
-        each group nearest first, at most check_cells_per_frame. Returns (cells (K, 2)
-        [row, col], centres (K, 2) m)."""
+        the robot at pose (x, y, ...), never checked, or checked check_again_after_s ago or more
+        and since then the map under it changed or the posterior's nodes ``nodes_m`` (the
+        check's quadrature, m; None: not compared) moved. Those among ``first`` (N, 2)
+        [row, col] (the corridor the advice plans in) before the others, then the never
+        checked, then those ahead of the robot (along heading_rad), each group nearest first; at
+        most check_cells_per_frame and ``budget_cells``. Returns (cells (K, 2) [row, col],
+        centres (K, 2) m)."""
         s, res = self.settings, self.resolution_m
+        limit = (
+            s.check_cells_per_frame
+            if budget_cells is None
+            else min(s.check_cells_per_frame, budget_cells)
+        )
         reach = int(np.ceil(s.check_radius_m / res)) + 1
         col, row = ((np.asarray(pose[:2]) - self.origin_m) // res).astype(int)
         r0, c0 = max(row - reach, 0), max(col - reach, 0)
         r1 = min(row + reach + 1, p_dropoff.shape[0])
         c1 = min(col + reach + 1, p_dropoff.shape[1])
-        if r1 <= r0 or c1 <= c0:
+        if r1 <= r0 or c1 <= c0 or limit <= 0:
             return np.zeros((0, 2), dtype=int), np.zeros((0, 2))
         p = p_dropoff[r0:r1, c0:c1]
-        stale = time_s - self.checked_at_s[r0:r1, c0:c1] >= s.check_again_after_s
+        window = (slice(r0, r1), slice(c0, c1))
+        never = ~np.isfinite(self.checked_at_s[window])
+        renew = self.changed.dirty[window].copy()
+        if nodes_m is not None:
+            now = np.log([np.min(nodes_m), np.max(nodes_m)])
+            with np.errstate(invalid="ignore"):
+                renew |= (np.abs(self.nodes_ln[window] - now) > NODES_MOVED_LN).any(axis=-1)
+        old = time_s - self.checked_at_s[window] >= s.check_again_after_s
         with np.errstate(invalid="ignore"):
-            cells = np.argwhere((p > self.threshold_p) & stale) + np.array([r0, c0])
+            cells = np.argwhere((p > self.threshold_p) & (never | (old & renew)))
+        cells = cells + np.array([r0, c0])
         centres = self.origin_m + (cells[:, ::-1] + 0.5) * res
         offset = centres - np.asarray(pose[:2], dtype=float)
         distance = np.hypot(offset[:, 0], offset[:, 1])
@@ -89,15 +142,24 @@ class AlarmCheck:
         )
         behind = offset @ np.array([np.cos(heading_rad), np.sin(heading_rad)]) < 0
         again = np.isfinite(self.checked_at_s[cells[:, 0], cells[:, 1]])
-        order = np.lexsort((distance, behind, again))[: s.check_cells_per_frame]
+        outside = np.zeros(len(cells), dtype=bool)
+        if first is not None and len(first):
+            wanted = np.zeros(p_dropoff.shape, dtype=bool)
+            wanted[first[:, 0], first[:, 1]] = True
+            outside = ~wanted[cells[:, 0], cells[:, 1]]
+        order = np.lexsort((distance, behind, again, outside))[:limit]
         return cells[order], centres[order]
 
-    def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float) -> None:
-        """The physics' P(drop-off) (K,) at cells (K, 2), checked at time_s (NaN: the map under
-        the seal too unknown; such a cell keeps the map model's value until its next check)."""
+    def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float, nodes_m=None) -> None:
+        """The physics' P(drop-off) (K,) at cells (K, 2), checked at time_s under the posterior's
+        nodes ``nodes_m`` (m) (NaN: the map under the seal too unknown; such a cell keeps the
+        map model's value until its next check)."""
         r, c = cells[:, 0], cells[:, 1]
         self.p_dropoff[r, c] = p_dropoff
         self.checked_at_s[r, c] = time_s
+        self.changed.dirty[r, c] = False
+        if nodes_m is not None:
+            self.nodes_ln[r, c] = np.log([np.min(nodes_m), np.max(nodes_m)])
         self.checked += len(cells)
         self.cleared += int(np.sum(p_dropoff <= self.threshold_p))
 

@@ -27,13 +27,21 @@ import numpy as np
 
 from travmap import polyline
 from travmap.adhesion.advisory import Advisory, AdvisoryKind
+from travmap.adhesion.latent import WINDOW_MARGIN_M
 from travmap.config.session import WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.mapping.mapper import frame_time_s
 from travmap.route import mission_path
+from travmap.session.backlog import WallBacklog
 from travmap.session.build import SessionParts, build_parts, cpu_cores
-from travmap.session.check import CHECK_NODES, AlarmCheck, check_poses, worst_over_headings
+from travmap.session.check import (
+    CHECK_NODES,
+    CHECK_YAW_OFFSETS_RAD,
+    AlarmCheck,
+    check_poses,
+    worst_over_headings,
+)
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
@@ -87,46 +95,6 @@ class FeatureCache:
         return self.rows[cells[:, 0], cells[:, 1]]
 
 
-class WallBacklog:
-    """Grid cells [row, col] whose seal ring reaches map cells that changed since the cell was
-    last predicted: the whole-wall prediction's to-do list (the features of a cell depend only
-    on the map under its ring)."""
-
-    def __init__(self, shape: tuple[int, int], stride: int, ring_radius_map_cells: int):
-        self.dirty = np.zeros(shape, dtype=bool)
-        self.stride, self.reach = stride, ring_radius_map_cells
-
-    def mark(self, window: tuple[int, int, int, int]) -> None:
-        """Map cells rows [r0, r1) x cols [c0, c1) changed: every grid cell whose ring reaches
-        them is to be predicted again."""
-        r0, r1, c0, c1 = window
-        s, reach = self.stride, self.reach
-        ny, nx = self.dirty.shape
-        # grid cell g is centred on map cell g s + s // 2; its ring spans +- reach map cells
-        g_r0 = max((r0 - reach - s // 2 + s - 1) // s, 0)
-        g_r1 = min((r1 - 1 + reach - s // 2) // s + 1, ny)
-        g_c0 = max((c0 - reach - s // 2 + s - 1) // s, 0)
-        g_c1 = min((c1 - 1 + reach - s // 2) // s + 1, nx)
-        if g_r1 > g_r0 and g_c1 > g_c0:
-            self.dirty[g_r0:g_r1, g_c0:g_c1] = True
-
-    def take(
-        self, near_cell: np.ndarray | None, budget: int | None, first: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Up to ``budget`` dirty cells (all with None), the dirty ones among ``first`` (N, 2)
-        before the others, each group nearest ``near_cell`` first; they are no longer dirty."""
-        cells = np.argwhere(self.dirty)
-        if budget is not None and len(cells) > budget:
-            d2 = ((cells - near_cell) ** 2).sum(axis=1)
-            if first is not None and len(first):
-                priority = np.zeros(self.dirty.shape, dtype=bool)
-                priority[first[:, 0], first[:, 1]] = True
-                d2 = d2 + np.where(priority[cells[:, 0], cells[:, 1]], 0, d2.max() + 1)
-            cells = cells[np.argsort(d2, kind="stable")[:budget]]
-        self.dirty[cells[:, 0], cells[:, 1]] = False
-        return cells
-
-
 class Session:
     """The pipeline of one config; feed it with :meth:`on_message` and :meth:`on_frame`."""
 
@@ -154,6 +122,11 @@ class Session:
         self.layers = PredictionLayers(self.grid_shape)
         self.features = FeatureCache(self.grid_shape)
         self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
+        self._check_overrun = 0  # what the last check cost beyond its share (cells)
+        self.check_pose_cells = 0  # a check's pose, priced against a latent update's by its work
+        if self.latent is not None:
+            ratio = self.latent.check_physics.work_per_pose / self.latent.physics.work_per_pose
+            self.check_pose_cells = max(round(WORK_IN_FEATURE_CELLS["physics_pose"] * ratio), 1)
         self.backlog = (
             WallBacklog(self.grid_shape, self.stride, max(self.kernel.shape) // 2)
             if config.session.whole_wall
@@ -166,6 +139,8 @@ class Session:
                 self.grid_origin_m,
                 config.tracker.stop_p_dropoff,
                 config.latent,
+                self.stride,
+                math.ceil((self.latent.radius_m + WINDOW_MARGIN_M) / m.resolution_m),
             )
             if self.latent is not None and config.latent.check_alarms
             else None
@@ -206,7 +181,7 @@ class Session:
         advisory still follows the robot over the map it has); a repeated or out-of-order frame
         runs nothing more."""
         t0 = time.perf_counter()
-        fusion = self.mapper.on_frame(frame)
+        fusion = self.mapper.on_frame(frame, self._refusion_frames())
         self.stats.add_time("mapping", time.perf_counter() - t0)
         self.stats.frames += 1
         time_s = frame_time_s(frame)
@@ -219,8 +194,14 @@ class Session:
             return
         self.channels.pose(frame.time_s, *current)
         pose = transform_to_pose2(current[0])
-        self.predict_cells(*self.cells_to_predict(pose))
-        self.check_alarms(pose)
+        self._mark_changed()
+        budget = self._work_left()
+        allowance = int(budget * self.config.latent.check_budget_share)
+        corridor = self.corridor_cells(pose)
+        featured, predicted = self.cells_to_predict(pose, budget - allowance, corridor)
+        self.predict_cells(featured, predicted)
+        # what the features left of the budget goes to the checks
+        self.check_alarms(pose, max(allowance, budget - len(featured)), corridor)
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
@@ -287,11 +268,13 @@ class Session:
         progress to predict_ahead_m ahead."""
         s0 = polyline.progress(self.route, pose[:2])
         res = self.grid_resolution_m
+        # sampled at half a cell both ways: a sample spacing of one cell skips a whole row or
+        # column wherever the samples' flooring rounds two of them into one cell (a seam)
         centre, heading = polyline.points_between(
-            self.route, s0, s0 + self.config.session.predict_ahead_m, res
+            self.route, s0, s0 + self.config.session.predict_ahead_m, res / 2
         )
         half = self.config.session.corridor_width_m / 2
-        offsets = np.arange(-half, half + 1e-9, res)
+        offsets = np.arange(-half, half + 1e-9, res / 2)
         normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
         points = (centre[:, None, :] + offsets[None, :, None] * normal[:, None, :]).reshape(-1, 2)
         rows, cols = cells_of(points, self.grid_origin_m, res).T
@@ -300,38 +283,60 @@ class Session:
         )
         return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
 
-    def cells_to_predict(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def cells_to_predict(
+        self, pose: np.ndarray, budget_cells: int | None = None, corridor: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(cells whose ring features are computed now, cells predicted from their features).
 
         Corridor only: the corridor ahead, both. ``session.whole_wall``: features for at most
-        ``session.feature_cells_per_frame`` of the cells whose ring saw the map change, the
-        corridor's first, nearest the robot first (the others wait their turn); predictions for
-        those and for the whole corridor (its features from the cache: the latent and the
-        calibration move every cell's prediction)."""
-        cells = self.corridor_cells(pose)
+        ``budget_cells`` (None: all) of the cells whose ring saw the map change, the corridor's
+        first, nearest the robot first (the others wait their turn); predictions for those and
+        for the whole corridor (its features from the cache: the latent and the calibration
+        move every cell's prediction). ``corridor``: :meth:`corridor_cells` at pose, if known."""
+        cells = self.corridor_cells(pose) if corridor is None else corridor
         if self.backlog is None:
             return cells, cells
-        self._mark_changed()
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
-        featured = self.backlog.take(here, self._feature_budget(), first=cells)
+        featured = self.backlog.take(here, budget_cells, first=cells)
         predicted = np.unique(np.concatenate([cells, featured]), axis=0)
         return featured, predicted
 
-    def _feature_budget(self) -> int:
-        """What the frame's other work since the last frame left of the feature budget (cells)."""
+    def _work_left(self) -> int:
+        """The frame's work budget (cells of ring features) less what the work since the last
+        frame cost: re-fused frames, keyframe registrations, the latent's physics, and what the
+        last alarm check cost beyond its share."""
         mapper = self.mapper.stats
         physics = self.latent.physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
                 "physics_pose": physics}  # fmt: skip
         last, self._work_done = self._work_done, done
         spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
+        spent, self._check_overrun = spent + self._check_overrun, 0
         return max(self.config.session.feature_cells_per_frame - spent, 0)
 
+    def _refusion_frames(self) -> int:
+        """Stored frames a re-fusion under way may re-fuse this frame: half of what the frame's
+        budget has left after the latent's physics since the last frame pays for (at least one,
+        at most ``map.refuse_frames_per_frame``): a frame that follows a latent update re-fuses
+        fewer, so the two do not pile up in one frame step."""
+        if self.latent is None:
+            return self.config.map.refuse_frames_per_frame
+        since = self.latent.physics.poses_evaluated - self._work_done.get("physics_pose", 0)
+        left = (
+            self.config.session.feature_cells_per_frame
+            - since * WORK_IN_FEATURE_CELLS["physics_pose"]
+        )
+        return max(left // (2 * WORK_IN_FEATURE_CELLS["refused_frame"]), 1)
+
     def _mark_changed(self) -> None:
-        """Put the cells whose ring reaches what the mapper changed since last time in the backlog."""
+        """Hand what the mapper changed since last time to the backlog and the alarm check."""
         changed = self.mapper.take_changed_window()
-        if changed is not None:
+        if changed is None:
+            return
+        if self.backlog is not None:
             self.backlog.mark(changed)
+        if self.alarm_check is not None:
+            self.alarm_check.map_changed(changed)
 
     def finish_prediction(self, time_s: float) -> TraversabilityGrid:
         """Predict every cell still in the backlog (the end of a session: the final grid covers
@@ -373,21 +378,39 @@ class Session:
         self.stats.cells_predicted += len(predicted)
         self.stats.cells_featured += len(featured)
 
-    def check_alarms(self, pose: np.ndarray) -> None:
-        """The physics' second opinion on the flagged cells near the robot (a few per frame)."""
+    def check_alarms(
+        self, pose: np.ndarray, allowance_cells: int | None = None, first: np.ndarray | None = None
+    ) -> None:
+        """The physics' second opinion on the flagged cells near the robot, those among ``first``
+        (the corridor) first: as many as ``allowance_cells`` (the frame's budget share, in cells
+        of ring features; None: no limit) pays for at one physics node each; what it costs
+        beyond goes on the next frame."""
         if self.alarm_check is None or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
         _, heading = polyline.points_at(self.route, [polyline.progress(self.route, pose[:2])])
+        nodes, _ = self.latent.filter.quadrature(CHECK_NODES)
+        physics = self.latent.check_physics
+        per_pose = self.check_pose_cells
+        budget = None
+        if allowance_cells is not None:
+            budget = allowance_cells // (per_pose * len(CHECK_YAW_OFFSETS_RAD))
         cells, centres = self.alarm_check.due(
-            self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s
-        )
+            self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s, nodes, budget,
+            first,
+        )  # fmt: skip
         if len(cells):
             poses = check_poses(centres, float(heading[0]))
+            before = physics.poses_evaluated
             p_dropoff = self.latent.check(
                 self.mapper.map, poses, CHECK_NODES, self._feature_threads
             )
-            self.alarm_check.record(cells, worst_over_headings(p_dropoff, len(cells)), self._time_s)
+            if allowance_cells is not None:
+                cost = (physics.poses_evaluated - before) * per_pose
+                self._check_overrun = max(cost - allowance_cells, 0)
+            self.alarm_check.record(
+                cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes
+            )
         self.stats.add_time("alarm_check", time.perf_counter() - t0)
 
     def _ring_features(self, cells: np.ndarray) -> np.ndarray:
