@@ -379,5 +379,6 @@ def test_the_corridor_has_no_seam(x0, y0, heading, along):
     s = offset @ direction - along
     lateral = offset @ np.array([-direction[1], direction[0]])
     inside = (s >= res) & (s <= 0.6 - res) & (np.abs(lateral) <= half - res)
-    missing = [(int(r), int(c)) for r, c in zip(rows[inside], cols[inside]) if (r, c) not in cells]
+    inside_cells = zip(rows[inside], cols[inside], strict=True)
+    missing = [(int(r), int(c)) for r, c in inside_cells if (r, c) not in cells]
     assert not missing, missing[:5]
