@@ -309,41 +309,37 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     np.testing.assert_allclose(seen[0][:, -1], estimate.sigma_ln)
 
 
-@pytest.mark.parametrize(("check_alarms", "paid_cells"), [(True, 5), (True, 2), (False, 0)])
+@pytest.mark.parametrize("check_alarms", [True, False])
 def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frames_budget(
-    repo_root, check_alarms, paid_cells
+    repo_root, check_alarms
 ):
     """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: each frame
-    the check clears more of the flagged cells near the robot, the nearest ahead first: as many
-    as its share of the frame's budget pays for (six headings at one node each), at most
-    check_cells_per_frame (5); it leaves every other cell's P as the map model said; off,
-    nothing changes."""
+    the check clears check_cells_per_frame more of the flagged cells near the robot, the nearest
+    ahead first, and leaves every other cell's P as the map model said; off, nothing changes.
+    What the checks cost is taken from the next frame's budget for the whole wall's features."""
     from types import SimpleNamespace
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
     data["latent"] = {"check_alarms": check_alarms, "check_cells_per_frame": 5}
-    # the corridor's features every frame; half the budget pays for the checks' cells
-    per_cell = 6 * _flat_wall_session(config_from_dict(data), _Constant(0.5)).check_pose_cells
-    budget = 2 * (paid_cells * per_cell + per_cell // 2)  # half a cell's price left over
-    data["session"] = {"whole_wall": False, "feature_cells_per_frame": budget}
-    config = config_from_dict(data)
+    data["session"] = {"whole_wall": False}  # the stand-in map never changes: the corridor's
+    config = config_from_dict(data)  # features every frame
     session = _flat_wall_session(config, _Constant(0.5))
     for frame in (1, 2):
         session.on_frame(SimpleNamespace(time_s=float(frame)))
         grid = session.publisher.snapshot()
         p = grid.layers["p_dropoff"][grid.layers["known"]]
         assert np.all((p == 0.0) | (p == 0.5))
-        assert int(np.sum(p == 0.0)) == paid_cells * frame
+        assert int(np.sum(p == 0.0)) == (5 * frame if check_alarms else 0)
         assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == 0.0))
+    # five cells at six headings, each holding at the posterior's largest node: 30 poses
+    price = 30 * session.check_pose_cells if check_alarms else 0
+    assert session._work_left() == config.session.feature_cells_per_frame - price
     if check_alarms:
         cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m
         assert np.all(np.hypot(centres[:, 0], centres[:, 1] - 0.6) < 0.06)  # the nearest
         assert np.all(centres[:, 1] >= 0.6)  # ahead of the robot
-        assert session.alarm_check.as_dict() == {
-            "cells_checked": 2 * paid_cells,
-            "alarms_cleared": 2 * paid_cells,
-        }
+        assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}
 
 
 _CORRIDOR_SESSION = []

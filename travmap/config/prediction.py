@@ -237,15 +237,9 @@ class LatentConfig(_Section):
     check_cells_per_frame: int = Field(
         12,
         ge=1,
-        description="At most this many flagged cells checked per camera frame, nearest the robot "
-        "first.",
-    )
-    check_budget_share: Fraction = Field(
-        0.5,
-        description="The share of the frame's work budget (session.feature_cells_per_frame, after "
-        "the work since the last frame) kept for the checks, and what the features leave of the "
-        "rest: as many cells as that pays for at one physics node and six headings each; what a "
-        "check costs beyond it (more nodes) is taken from the next frame's budget.",
+        description="Flagged cells checked per camera frame (the corridor's first, then the never "
+        "checked, ahead, nearest); what they cost is taken from the next frame's budget for the "
+        "whole wall's features (session.feature_cells_per_frame).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

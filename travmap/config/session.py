@@ -86,22 +86,24 @@ class SessionConfig(_Section):
     whole_wall: bool = Field(
         True,
         description="Predict every mapped cell, not only the corridor: a cell's ring features "
-        "are computed again when the map under its ring changed (the corridor's cells first, "
-        "then the nearest, within feature_cells_per_frame); the cells still waiting at the end "
-        "of the session are predicted then. false: the corridor's features every frame, "
-        "whatever their cost.",
+        "are computed again when the map under its ring changed (they depend on nothing else): "
+        "every such cell of the corridor each frame, and of the rest of the wall the longest "
+        "waiting, then the nearest, within feature_cells_per_frame; the cells still waiting at "
+        "the end of the session are predicted then. false: the corridor only, all of its cells "
+        "every frame.",
     )
     feature_cells_per_frame: int = Field(
         1200,
         ge=0,
-        description="The frame step's work budget, in cells of ring features (about 0.16 ms a "
-        "cell on one core). The work since the last frame takes its share first (a re-fused "
-        f"frame {WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
+        description="With whole_wall: the frame's budget for the features beyond the corridor, in "
+        "cells of ring features (about 0.16 ms a cell on one core). The work since the last frame "
+        "takes its share first (a re-fused frame "
+        f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
-        f"{WORK_IN_FEATURE_CELLS['physics_pose']}); the alarm checks take "
-        "latent.check_budget_share of the rest, the features (with whole_wall) the remainder, "
-        "the corridor's cells first. The corridor's cells are predicted every frame, from their "
-        "latest features. 0: with whole_wall, features only at the end of the session.",
+        f"{WORK_IN_FEATURE_CELLS['physics_pose']}, the alarm checks' poses priced by their "
+        "sampling), then the corridor's changed cells. The corridor's cells are predicted every "
+        "frame, from their latest features. 0: the rest of the wall only at the end of the "
+        "session.",
     )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."

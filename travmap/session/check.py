@@ -94,7 +94,6 @@ class AlarmCheck:
         heading_rad: float,
         time_s: float,
         nodes_m: np.ndarray | None = None,
-        budget_cells: int | None = None,
         first: np.ndarray | None = None,
     ):
         """The cells to check now: flagged in ``p_dropoff`` [row, col], within check_radius_m of
@@ -103,14 +102,10 @@ class AlarmCheck:
         check's quadrature, m; None: not compared) moved. Those among ``first`` (N, 2)
         [row, col] (the corridor the advice plans in) before the others, then the never
         checked, then those ahead of the robot (along heading_rad), each group nearest first; at
-        most check_cells_per_frame and ``budget_cells``. Returns (cells (K, 2) [row, col],
+        most check_cells_per_frame. Returns (cells (K, 2) [row, col],
         centres (K, 2) m)."""
         s, res = self.settings, self.resolution_m
-        limit = (
-            s.check_cells_per_frame
-            if budget_cells is None
-            else min(s.check_cells_per_frame, budget_cells)
-        )
+        limit = s.check_cells_per_frame
         reach = int(np.ceil(s.check_radius_m / res)) + 1
         col, row = ((np.asarray(pose[:2]) - self.origin_m) // res).astype(int)
         r0, c0 = max(row - reach, 0), max(col - reach, 0)
@@ -121,14 +116,9 @@ class AlarmCheck:
         p = p_dropoff[r0:r1, c0:c1]
         window = (slice(r0, r1), slice(c0, c1))
         never = ~np.isfinite(self.checked_at_s[window])
-        renew = self.changed.dirty[window].copy()
-        if nodes_m is not None:
-            now = np.log([np.min(nodes_m), np.max(nodes_m)])
-            with np.errstate(invalid="ignore"):
-                renew |= (np.abs(self.nodes_ln[window] - now) > NODES_MOVED_LN).any(axis=-1)
-        old = time_s - self.checked_at_s[window] >= s.check_again_after_s
+        stale = ~self._valid(window, time_s, nodes_m)
         with np.errstate(invalid="ignore"):
-            cells = np.argwhere((p > self.threshold_p) & (never | (old & renew)))
+            cells = np.argwhere((p > self.threshold_p) & (never | stale))
         cells = cells + np.array([r0, c0])
         centres = self.origin_m + (cells[:, ::-1] + 0.5) * res
         offset = centres - np.asarray(pose[:2], dtype=float)
@@ -163,11 +153,32 @@ class AlarmCheck:
         self.checked += len(cells)
         self.cleared += int(np.sum(p_dropoff <= self.threshold_p))
 
-    def apply(self, layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The layers with each checked cell's p_dropoff the smaller of the map model's and the
-        physics'; copies only p_dropoff, the other layers pass through."""
+    def _valid(self, window, time_s: float, nodes_m) -> np.ndarray:
+        """Which checks of the cells in ``window`` (slices) still hold at time_s under the
+        posterior's nodes ``nodes_m`` (m; None: not compared): made less than
+        check_again_after_s ago, or with neither the map under the seal nor the nodes moved
+        since."""
+        moved = self.changed.dirty[window].copy()
+        if nodes_m is not None:
+            now = np.log([np.min(nodes_m), np.max(nodes_m)])
+            with np.errstate(invalid="ignore"):
+                moved |= (np.abs(self.nodes_ln[window] - now) > NODES_MOVED_LN).any(axis=-1)
+        with np.errstate(invalid="ignore"):  # never checked: -inf - -inf
+            fresh = time_s - self.checked_at_s[window] < self.settings.check_again_after_s
+        return fresh | ~moved
+
+    def apply(
+        self, layers: dict[str, np.ndarray], time_s: float = -np.inf, nodes_m=None
+    ) -> dict[str, np.ndarray]:
+        """The layers with each cell's p_dropoff the smaller of the map model's and the physics'
+        where the cell's check still holds at time_s under the posterior's nodes ``nodes_m``
+        (a check older than check_again_after_s made on a map or posterior that has moved
+        since no longer counts: the map model's value stands until the cell is checked again);
+        copies only p_dropoff, the other layers pass through."""
         p = layers["p_dropoff"]
-        checked = np.isfinite(self.p_dropoff) & np.isfinite(p)  # unknown cells stay unknown
+        every = (slice(None), slice(None))
+        # unknown cells stay unknown
+        checked = np.isfinite(self.p_dropoff) & np.isfinite(p) & self._valid(every, time_s, nodes_m)
         if not checked.any():
             return layers
         out = dict(layers)

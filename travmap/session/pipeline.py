@@ -37,7 +37,6 @@ from travmap.session.backlog import WallBacklog
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import (
     CHECK_NODES,
-    CHECK_YAW_OFFSETS_RAD,
     AlarmCheck,
     check_poses,
     worst_over_headings,
@@ -122,7 +121,7 @@ class Session:
         self.layers = PredictionLayers(self.grid_shape)
         self.features = FeatureCache(self.grid_shape)
         self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
-        self._check_overrun = 0  # what the last check cost beyond its share (cells)
+        self._check_cost = 0  # what the last alarm check cost (cells), charged to the next frame
         self.check_pose_cells = 0  # a check's pose, priced against a latent update's by its work
         if self.latent is not None:
             ratio = self.latent.check_physics.work_per_pose / self.latent.physics.work_per_pose
@@ -195,13 +194,9 @@ class Session:
         self.channels.pose(frame.time_s, *current)
         pose = transform_to_pose2(current[0])
         self._mark_changed()
-        budget = self._work_left()
-        allowance = int(budget * self.config.latent.check_budget_share)
         corridor = self.corridor_cells(pose)
-        featured, predicted = self.cells_to_predict(pose, budget - allowance, corridor)
-        self.predict_cells(featured, predicted)
-        # what the features left of the budget goes to the checks
-        self.check_alarms(pose, max(allowance, budget - len(featured)), corridor)
+        self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
+        self.check_alarms(pose, corridor)
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
@@ -288,30 +283,31 @@ class Session:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(cells whose ring features are computed now, cells predicted from their features).
 
-        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for at most
-        ``budget_cells`` (None: all) of the cells whose ring saw the map change, the corridor's
-        first, nearest the robot first (the others wait their turn); predictions for those and
-        for the whole corridor (its features from the cache: the latent and the calibration
-        move every cell's prediction). ``corridor``: :meth:`corridor_cells` at pose, if known."""
+        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for every
+        corridor cell whose ring saw the map change (the others' are what they would be again)
+        and for up to ``budget_cells`` (None: all) of the rest of the wall's, in the backlog's
+        order (the longest waiting, then the nearest the robot); predictions for those and for
+        the whole corridor (its features from the cache: the latent and the calibration move
+        every cell's prediction). ``corridor``: :meth:`corridor_cells` at pose, if known."""
         cells = self.corridor_cells(pose) if corridor is None else corridor
         if self.backlog is None:
             return cells, cells
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
-        featured = self.backlog.take(here, budget_cells, first=cells)
+        featured = self.backlog.take(here, budget_cells, first=cells, all_first=True)
         predicted = np.unique(np.concatenate([cells, featured]), axis=0)
         return featured, predicted
 
     def _work_left(self) -> int:
         """The frame's work budget (cells of ring features) less what the work since the last
-        frame cost: re-fused frames, keyframe registrations, the latent's physics, and what the
-        last alarm check cost beyond its share."""
+        frame cost: re-fused frames, keyframe registrations, the latent's physics and the last
+        alarm check."""
         mapper = self.mapper.stats
         physics = self.latent.physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
                 "physics_pose": physics}  # fmt: skip
         last, self._work_done = self._work_done, done
         spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
-        spent, self._check_overrun = spent + self._check_overrun, 0
+        spent, self._check_cost = spent + self._check_cost, 0
         return max(self.config.session.feature_cells_per_frame - spent, 0)
 
     def _refusion_frames(self) -> int:
@@ -378,36 +374,27 @@ class Session:
         self.stats.cells_predicted += len(predicted)
         self.stats.cells_featured += len(featured)
 
-    def check_alarms(
-        self, pose: np.ndarray, allowance_cells: int | None = None, first: np.ndarray | None = None
-    ) -> None:
-        """The physics' second opinion on the flagged cells near the robot, those among ``first``
-        (the corridor) first: as many as ``allowance_cells`` (the frame's budget share, in cells
-        of ring features; None: no limit) pays for at one physics node each; what it costs
-        beyond goes on the next frame."""
+    def check_alarms(self, pose: np.ndarray, first: np.ndarray | None = None) -> None:
+        """The physics' second opinion on up to ``latent.check_cells_per_frame`` flagged cells
+        near the robot, those among ``first`` (the corridor) first; what it costs (its poses,
+        priced by their sampling) is taken from the next frame's budget."""
         if self.alarm_check is None or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
         _, heading = polyline.points_at(self.route, [polyline.progress(self.route, pose[:2])])
         nodes, _ = self.latent.filter.quadrature(CHECK_NODES)
-        physics = self.latent.check_physics
-        per_pose = self.check_pose_cells
-        budget = None
-        if allowance_cells is not None:
-            budget = allowance_cells // (per_pose * len(CHECK_YAW_OFFSETS_RAD))
         cells, centres = self.alarm_check.due(
-            self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s, nodes, budget,
-            first,
+            self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s, nodes,
+            first=first,
         )  # fmt: skip
         if len(cells):
-            poses = check_poses(centres, float(heading[0]))
+            physics = self.latent.check_physics
             before = physics.poses_evaluated
             p_dropoff = self.latent.check(
-                self.mapper.map, poses, CHECK_NODES, self._feature_threads
-            )
-            if allowance_cells is not None:
-                cost = (physics.poses_evaluated - before) * per_pose
-                self._check_overrun = max(cost - allowance_cells, 0)
+                self.mapper.map, check_poses(centres, float(heading[0])), CHECK_NODES,
+                self._feature_threads,
+            )  # fmt: skip
+            self._check_cost = (physics.poses_evaluated - before) * self.check_pose_cells
             self.alarm_check.record(
                 cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes
             )
@@ -449,7 +436,8 @@ class Session:
         a = self.config.adhesion
         layers = self.layers.arrays
         if self.alarm_check is not None:
-            layers = self.alarm_check.apply(layers)
+            nodes, _ = self.latent.filter.quadrature(CHECK_NODES)
+            layers = self.alarm_check.apply(layers, time_s, nodes)
         layers = self.advice.mark_felt_hazards(layers, self.grid_resolution_m, self.grid_origin_m)
         grid = TraversabilityGrid.from_layers(
             self.grid_resolution_m,
