@@ -129,27 +129,3 @@ def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     assert per_heading[0, 0] == 0.0  # the route's heading: no wheel on the bump
     np.testing.assert_array_equal(per_heading[0, [2, 4]], 1.0)  # 60 and 180 deg: one is
     np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.0])  # far from it: holds
-
-
-def test_a_check_made_on_a_map_that_has_moved_on_stops_counting_once_it_is_due():
-    """A cleared alarm masks the map model's P only while the check holds: once it is older than
-    check_again_after_s on a map (or posterior) that has moved since, the map model's P stands
-    until the cell is checked again; a check on an unchanged map counts however old."""
-    check = AlarmCheck((100, 100), RES_M, ORIGIN_M, 0.05, Config().latent, 4, 12)
-    a, b = _cell(0.01, 0.1), _cell(0.01, 0.9)
-    nodes = np.array([1e-4, 4e-4])
-    check.record(np.array([a, b]), np.array([0.0, 0.0]), 0.0, nodes)
-    grid_p = np.full((100, 100), 1.0, dtype=np.float32)
-    centre_row = a[0] * 4 + 2
-    check.map_changed((centre_row, centre_row + 1, 0, 400))  # under a's seal only
-
-    def p_at(time_s, at_nodes=nodes):
-        out = check.apply({"p_dropoff": grid_p}, time_s, at_nodes)["p_dropoff"]
-        return out[a], out[b]
-
-    assert p_at(2.0) == (0.0, 0.0)  # changed, but the check is still fresh
-    assert p_at(5.0) == (1.0, 0.0)  # a's check is due: the map model's P stands
-    assert p_at(100.0) == (1.0, 0.0)
-    assert p_at(100.0, nodes * 1.5) == (1.0, 1.0)  # the posterior moved: b's too
-    check.record(np.array([a]), np.array([0.0]), 100.0, nodes)
-    assert p_at(101.0) == (0.0, 0.0)  # checked again

@@ -167,18 +167,12 @@ class AlarmCheck:
             fresh = time_s - self.checked_at_s[window] < self.settings.check_again_after_s
         return fresh | ~moved
 
-    def apply(
-        self, layers: dict[str, np.ndarray], time_s: float = -np.inf, nodes_m=None
-    ) -> dict[str, np.ndarray]:
-        """The layers with each cell's p_dropoff the smaller of the map model's and the physics'
-        where the cell's check still holds at time_s under the posterior's nodes ``nodes_m``
-        (a check older than check_again_after_s made on a map or posterior that has moved
-        since no longer counts: the map model's value stands until the cell is checked again);
-        copies only p_dropoff, the other layers pass through."""
+    def apply(self, layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The layers with each checked cell's p_dropoff the smaller of the map model's and the
+        physics' (a check counts until the cell is checked again); copies only p_dropoff, the
+        other layers pass through."""
         p = layers["p_dropoff"]
-        every = (slice(None), slice(None))
-        # unknown cells stay unknown
-        checked = np.isfinite(self.p_dropoff) & np.isfinite(p) & self._valid(every, time_s, nodes_m)
+        checked = np.isfinite(self.p_dropoff) & np.isfinite(p)  # unknown cells stay unknown
         if not checked.any():
             return layers
         out = dict(layers)

@@ -436,8 +436,7 @@ class Session:
         a = self.config.adhesion
         layers = self.layers.arrays
         if self.alarm_check is not None:
-            nodes, _ = self.latent.filter.quadrature(CHECK_NODES)
-            layers = self.alarm_check.apply(layers, time_s, nodes)
+            layers = self.alarm_check.apply(layers)
         layers = self.advice.mark_felt_hazards(layers, self.grid_resolution_m, self.grid_origin_m)
         grid = TraversabilityGrid.from_layers(
             self.grid_resolution_m,
