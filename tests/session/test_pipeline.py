@@ -247,7 +247,7 @@ def _flat_wall_session(config, predictor):
         stats=MapperStats(frames=1),
         current_pose=lambda: (pose, np.eye(6) * 1e-8),
         trajectory=lambda: np.zeros((1, 3)),
-        on_frame=lambda frame, refuse_frames=None: None,
+        on_frame=lambda frame, refuse_frames=None: SimpleNamespace(ignored=False),  # fused
         handle=lambda topic, time_s, data: None,
         take_changed_window=lambda: None,  # the map never changes
     )

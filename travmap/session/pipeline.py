@@ -177,8 +177,9 @@ class Session:
 
         The steps after the mapping run for a frame the mapper fused, and for a frame it left
         out only when it is later than the last frame that ran them (with a broken camera the
-        advisory still follows the robot over the map it has); a repeated or out-of-order frame
-        runs nothing more."""
+        advisory still follows the robot over the map it has: the corridor at the new pose is
+        predicted, but no backlog work or alarm check is taken, since the map did not change);
+        a repeated or out-of-order frame runs nothing more."""
         t0 = time.perf_counter()
         fusion = self.mapper.on_frame(frame, self._refusion_frames())
         self.stats.add_time("mapping", time.perf_counter() - t0)
@@ -193,10 +194,13 @@ class Session:
             return
         self.channels.pose(frame.time_s, *current)
         pose = transform_to_pose2(current[0])
-        self._mark_changed()
         corridor = self.corridor_cells(pose)
-        self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
-        self.check_alarms(pose, corridor)
+        if fused:
+            self._mark_changed()
+            self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
+            self.check_alarms(pose, corridor)
+        else:  # the map did not change: the corridor at the new pose, nothing of the backlog
+            self.predict_cells(*self.cells_to_predict(pose, 0, corridor))
         grid = self.publish_grid(frame.time_s)
         self.update_advisory(frame.time_s, pose, grid)
         self.channels.snapshot(frame.time_s, grid, self.mapper.map, self.mapper.trajectory)
