@@ -277,3 +277,17 @@ def test_the_physics_counts_every_pose_it_evaluates_whatever_the_threads():
     assert physics.poses_evaluated == 4 + 5 * 3
     p = p_dropoff_with_latent(physics, window, poses, LatentRoughnessFilter(), n_nodes=5)
     assert np.all(p == 0.0) and physics.poses_evaluated == 4 + 15 + 3  # one node: all held
+
+
+def test_readings_split_over_threads_are_the_readings_of_one_thread():
+    """Each thread writes its hypothesis into its own copy of the window's fields: no thread
+    reads another's Sq_sub."""
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    heights = np.random.default_rng(4).normal(0.0, 1.0e-3, (220, 220))
+    window, _ = physics.window(heights, 0.005, (-0.55, -0.55))
+    pose, nodes = np.array([0.0, 0.0, math.pi / 2]), np.geomspace(1e-5, 3e-3, 7)
+    one = physics.readings(window, pose, nodes, threads=1)
+    three = physics.readings(window, pose, nodes, threads=3)
+    for a, b in zip(dataclasses.astuple(one), dataclasses.astuple(three), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert len(set(np.round(one.ln_flow, 6))) > 1  # the nodes differ, so a mix-up would show

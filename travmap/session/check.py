@@ -102,16 +102,14 @@ class AlarmCheck:
         check's quadrature, m; None: not compared) moved. Those among ``first`` (N, 2)
         [row, col] (the corridor the advice plans in) before the others, then the never
         checked, then those ahead of the robot (along heading_rad), each group nearest first; at
-        most check_cells_per_frame. Returns (cells (K, 2) [row, col],
-        centres (K, 2) m)."""
+        most check_cells_per_frame. Returns (cells (K, 2) [row, col], centres (K, 2) m)."""
         s, res = self.settings, self.resolution_m
-        limit = s.check_cells_per_frame
         reach = int(np.ceil(s.check_radius_m / res)) + 1
         col, row = ((np.asarray(pose[:2]) - self.origin_m) // res).astype(int)
         r0, c0 = max(row - reach, 0), max(col - reach, 0)
         r1 = min(row + reach + 1, p_dropoff.shape[0])
         c1 = min(col + reach + 1, p_dropoff.shape[1])
-        if r1 <= r0 or c1 <= c0 or limit <= 0:
+        if r1 <= r0 or c1 <= c0:
             return np.zeros((0, 2), dtype=int), np.zeros((0, 2))
         p = p_dropoff[r0:r1, c0:c1]
         window = (slice(r0, r1), slice(c0, c1))
@@ -137,7 +135,7 @@ class AlarmCheck:
             wanted = np.zeros(p_dropoff.shape, dtype=bool)
             wanted[first[:, 0], first[:, 1]] = True
             outside = ~wanted[cells[:, 0], cells[:, 1]]
-        order = np.lexsort((distance, behind, again, outside))[:limit]
+        order = np.lexsort((distance, behind, again, outside))[: s.check_cells_per_frame]
         return cells[order], centres[order]
 
     def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float, nodes_m=None) -> None:

@@ -306,9 +306,8 @@ class Session:
         frame cost: re-fused frames, keyframe registrations, the latent's physics and the last
         alarm check."""
         mapper = self.mapper.stats
-        physics = self.latent.physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
-                "physics_pose": physics}  # fmt: skip
+                "physics_pose": self._latent_poses()}  # fmt: skip
         last, self._work_done = self._work_done, done
         spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
         spent, self._check_cost = spent + self._check_cost, 0
@@ -319,14 +318,16 @@ class Session:
         budget has left after the latent's physics since the last frame pays for (at least one,
         at most ``map.refuse_frames_per_frame``): a frame that follows a latent update re-fuses
         fewer, so the two do not pile up in one frame step."""
-        if self.latent is None:
-            return self.config.map.refuse_frames_per_frame
-        since = self.latent.physics.poses_evaluated - self._work_done.get("physics_pose", 0)
+        since = self._latent_poses() - self._work_done.get("physics_pose", 0)
         left = (
             self.config.session.feature_cells_per_frame
             - since * WORK_IN_FEATURE_CELLS["physics_pose"]
         )
         return max(left // (2 * WORK_IN_FEATURE_CELLS["refused_frame"]), 1)
+
+    def _latent_poses(self) -> int:
+        """Poses the latent's seal physics evaluated so far (its updates; 0 without a latent)."""
+        return self.latent.physics.poses_evaluated if self.latent is not None else 0
 
     def _mark_changed(self) -> None:
         """Hand what the mapper changed since last time to the backlog and the alarm check."""
