@@ -17,7 +17,7 @@ incrementally within the frame budget (``session.feature_cells_per_frame``).
 
     python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--camera 240x180]
                          [--corridor-width-m 0.8] [--predict-ahead-m 0.6] [--[no-]whole-wall]
-                         [--json FILE]
+                         [--set SECTION.KEY=VALUE ...] [--json FILE]
 
 The session settings change the work per frame (the ring features of the corridor cells are most
 of it), not what the soak watches: whether memory and latency stay flat over time.
@@ -45,7 +45,12 @@ LAP = [[-0.3, 0.4], [-0.3, 1.6], [0.3, 1.6], [0.3, 0.4], [-0.3, 0.4]]
 
 
 def lap_config(
-    repo: Path, camera_px=None, corridor_width_m=None, predict_ahead_m=None, whole_wall=None
+    repo: Path,
+    camera_px=None,
+    corridor_width_m=None,
+    predict_ahead_m=None,
+    whole_wall=None,
+    overrides=(),
 ):
     from travmap.config import load_config
 
@@ -60,7 +65,21 @@ def lap_config(
     if whole_wall is not None:
         base["session"]["whole_wall"] = whole_wall
     base["model"]["path"] = str(repo / "data" / "models" / "default.skops")
+    for key, value in overrides:
+        section, name = key.split(".", 1)
+        base[section][name] = value
     return config_from_dict(base, "soak lap")
+
+
+def override(text: str) -> tuple[str, object]:
+    """``section.key=value`` (value as JSON, else a string)."""
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected section.key=value")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        return key, value
 
 
 def record_lap(config, path: Path) -> None:
@@ -114,10 +133,19 @@ def main() -> None:
         default=None,
         help="session.whole_wall (default: the config's)",
     )
+    parser.add_argument(
+        "--set",
+        type=override,
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="any other config value of the session (JSON value), e.g. "
+        "--set session.feature_cells_per_frame=800 (the lap is recorded once per --work: a sim setting needs a fresh one)",
+    )
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
     config = lap_config(
-        repo, args.camera, args.corridor_width_m, args.predict_ahead_m, args.whole_wall
+        repo, args.camera, args.corridor_width_m, args.predict_ahead_m, args.whole_wall, args.set
     )
     name = "lap" if args.camera is None else f"lap_{args.camera[0]}x{args.camera[1]}"
     lap_log = args.work / f"{name}.mcap"

@@ -67,14 +67,3 @@ def test_a_budget_smaller_than_the_change_still_reaches_every_cell_in_turn():
     assert seen[0] == [(3, 5), (3, 4), (3, 6)]  # the nearest row first
     assert sorted(sum(seen[:4], [])) == sorted(map(tuple, corridor))  # each once in 4 frames
     assert seen[4] == seen[0]  # then round again, the first taken first
-
-
-def test_with_all_first_every_changed_corridor_cell_is_taken_and_the_budget_goes_to_the_rest():
-    backlog = WallBacklog((10, 10), 4, 0)
-    backlog.dirty[:, :] = True
-    corridor = np.array([[r, c] for r in range(5, 10) for c in range(5, 10)])  # 25 cells
-    backlog.dirty[9, 9] = False  # its ring saw no change
-    taken = backlog.take(np.array([0, 0]), 3, first=corridor, all_first=True)
-    assert len(taken) == 24 + 3
-    assert {tuple(c) for c in taken[:24]} == {tuple(c) for c in corridor} - {(9, 9)}
-    assert {tuple(c) for c in taken[24:]} == {(0, 0), (0, 1), (1, 0)}  # the nearest others

@@ -378,3 +378,17 @@ def test_the_corridor_has_no_seam(x0, y0, heading, along):
     inside_cells = zip(rows[inside], cols[inside], strict=True)
     missing = [(int(r), int(c)) for r, c in inside_cells if (r, c) not in cells]
     assert not missing, missing[:5]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    cells=st.lists(st.tuples(st.integers(-20, 60), st.integers(-20, 60)), min_size=0, max_size=80)
+)
+def test_unique_cells_are_numpys_unique_rows_in_row_major_order(cells):
+    from travmap.session.pipeline import unique_cells
+
+    cells = np.array(cells, dtype=np.int64).reshape(-1, 2)
+    got = unique_cells(cells)
+    expected = np.unique(cells, axis=0) if len(cells) else np.zeros((0, 2), dtype=np.int64)
+    assert got.dtype == np.int64
+    np.testing.assert_array_equal(got, expected)

@@ -457,7 +457,8 @@ class LatentStage:
     Per adhesion measurement that carries a pump flow: drive the filter by the distance the pose
     moved; every ``update_spacing_m`` take the map window under the seal and the route ahead,
     run the physics on it under the filter's hypotheses, fuse the reading, and predict
-    P(drop-off) and S_A at ``predict_ahead_m`` along the route. The map is any object with
+    P(drop-off) and S_A at ``predict_ahead_m`` along the route (:attr:`ahead`, for the log;
+    with the checks' sampling, :attr:`check_physics`). The map is any object with
     ``read(layer, r0, r1, c0, c1)``, ``resolution_m`` and ``origin_m`` (an ElevationMap).
     """
 
@@ -468,7 +469,8 @@ class LatentStage:
         self.physics = MapPhysics(
             config.robot, config.adhesion, geo.inclination_rad, tuple(geo.downhill_direction_map)
         )
-        # the alarm checks sample the seal as finely as the map carries (its own sampling)
+        # the alarm checks and the prediction ahead sample the seal as finely as the map
+        # carries (their own sampling)
         check_params = config.adhesion.model_copy(
             update={
                 "seal_line_spacing_m": config.latent.check_seal_line_spacing_m,
@@ -597,7 +599,7 @@ class LatentStage:
             return
         usable = known >= self.settings.min_known_fraction
         prediction = predict_with_latent(
-            self.physics, prepared, poses, self.filter, threads=self.threads
+            self.check_physics, prepared, poses, self.filter, threads=self.threads
         )
         p = np.where(usable, prediction.p_dropoff, np.nan)
         s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)

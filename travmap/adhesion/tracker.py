@@ -35,7 +35,7 @@ from filterpy.discrete_bayes import normalize
 from filterpy.discrete_bayes import predict as bayes_predict
 from filterpy.discrete_bayes import update as bayes_update
 from filterpy.kalman import KalmanFilter
-from scipy.stats import norm
+from scipy.special import ndtr
 
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.latent import LatentEstimate
@@ -145,14 +145,10 @@ class AdhesionTracker:
     def _likelihood(self, z: float) -> np.ndarray:
         """P(z | class): the measurement noise around each class's S_A range."""
         sigma = self.config.measurement_noise
-        edges = [
-            (-np.inf, self.safe_max),
-            (self.safe_max, self.dropoff_above),
-            (self.dropoff_above, np.inf),
-        ]
-        lik = np.array(
-            [norm.cdf((hi - z) / sigma) - norm.cdf((lo - z) / sigma) for lo, hi in edges]
-        )
+        lo = np.array([-np.inf, self.safe_max, self.dropoff_above])
+        hi = np.array([self.safe_max, self.dropoff_above, np.inf])
+        # the standard normal's cdf (ndtr, what scipy.stats.norm.cdf evaluates), per class range
+        lik = ndtr((hi - z) / sigma) - ndtr((lo - z) / sigma)
         return normalize(np.maximum(lik, 1e-9))
 
     def _clip(self) -> None:

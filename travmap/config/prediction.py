@@ -223,7 +223,8 @@ class LatentConfig(_Section):
     predict_ahead_m: tuple[NonNegativeFloat, ...] = Field(
         (0.2, 0.4, 0.6),
         description="Distances ahead on the route where each update also predicts with the physics "
-        "and the latent (P(drop-off), S_A given no drop-off); empty: none (m).",
+        "and the latent (P(drop-off), S_A given no drop-off; in the session's log, with the "
+        "checks' seal sampling check_seal_*); empty: none (m).",
     )
 
     check_alarms: bool = Field(

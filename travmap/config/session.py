@@ -86,24 +86,23 @@ class SessionConfig(_Section):
     whole_wall: bool = Field(
         True,
         description="Predict every mapped cell, not only the corridor: a cell's ring features "
-        "are computed again when the map under its ring changed (they depend on nothing else): "
-        "every such cell of the corridor each frame, and of the rest of the wall the longest "
-        "waiting, then the nearest, within feature_cells_per_frame; the cells still waiting at "
-        "the end of the session are predicted then. false: the corridor only, all of its cells "
-        "every frame.",
+        "are computed again when the map under its ring changed (they depend on nothing else), "
+        "within feature_cells_per_frame: the corridor's first, the never featured first, then "
+        "the longest waiting, then the nearest; the cells still waiting at the end of the "
+        "session are predicted then. The corridor's cells are predicted every frame from their "
+        "latest features. false: the corridor only, all of its cells every frame.",
     )
     feature_cells_per_frame: int = Field(
-        1200,
+        2000,
         ge=0,
-        description="With whole_wall: the frame's budget for the features beyond the corridor, in "
-        "cells of ring features (about 0.16 ms a cell on one core). The work since the last frame "
-        "takes its share first (a re-fused frame "
+        description="With whole_wall: the frame's budget for the ring features, in cells of ring "
+        "features (about 0.15 ms a cell on two cores). The work since the last frame takes its "
+        "share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
-        f"{WORK_IN_FEATURE_CELLS['physics_pose']}, the alarm checks' poses priced by their "
-        "sampling), then the corridor's changed cells. The corridor's cells are predicted every "
-        "frame, from their latest features. 0: the rest of the wall only at the end of the "
-        "session.",
+        f"{WORK_IN_FEATURE_CELLS['physics_pose']}, the alarm checks' and the prediction ahead's "
+        "poses priced by their sampling). 0: no features while driving (every cell stays unknown "
+        "until the end of the session).",
     )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."

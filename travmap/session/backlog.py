@@ -41,26 +41,23 @@ class WallBacklog:
         near_cell: np.ndarray | None,
         budget: int | None,
         first: np.ndarray | None = None,
-        all_first: bool = False,
     ) -> np.ndarray:
         """Up to ``budget`` dirty cells (all with None); they are no longer dirty. In order: the
         dirty ones among ``first`` (N, 2) never taken before, then the others among ``first``,
         then the rest never taken, then the rest; within each group the longest waiting first
         (the least recently taken), then the nearest ``near_cell``. So a budget smaller than what
-        changes every frame still reaches every cell in turn. ``all_first``: every dirty cell
-        among ``first``, and up to ``budget`` of the rest besides."""
+        changes every frame still reaches every cell in turn."""
         cells = np.argwhere(self.dirty)
         priority = np.zeros(self.dirty.shape, dtype=bool)
         if first is not None and len(first):
             priority[first[:, 0], first[:, 1]] = True
         if budget is not None:
             in_first = priority[cells[:, 0], cells[:, 1]]
-            limit = budget + (int(in_first.sum()) if all_first else 0)
-            if len(cells) > limit:
+            if len(cells) > budget:
                 d2 = ((cells - near_cell) ** 2).sum(axis=1)
                 last = self.taken_at[cells[:, 0], cells[:, 1]]
                 group = np.where(last < 0, 0, 1) + np.where(in_first, 0, 2)
-                cells = cells[np.lexsort((d2, last, group))[:limit]]
+                cells = cells[np.lexsort((d2, last, group))[:budget]]
         self.dirty[cells[:, 0], cells[:, 1]] = False
         self.taken_at[cells[:, 0], cells[:, 1]] = self._takes
         self._takes += 1

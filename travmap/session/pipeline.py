@@ -62,6 +62,18 @@ class SessionStats:
         self.timings_s[stage] = self.timings_s.get(stage, 0.0) + seconds
 
 
+def unique_cells(cells: np.ndarray) -> np.ndarray:
+    """The distinct grid cells of cells (N, 2) [row, col] in row-major order (np.unique(cells,
+    axis=0), without its sort: a mask over the cells' bounding box)."""
+    if len(cells) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    r0, c0 = cells.min(axis=0)
+    r1, c1 = cells.max(axis=0)
+    hit = np.zeros((r1 - r0 + 1, c1 - c0 + 1), dtype=bool)
+    hit[cells[:, 0] - r0, cells[:, 1] - c0] = True
+    return np.argwhere(hit) + np.array([r0, c0])
+
+
 class PredictionLayers:
     """The latest prediction per grid cell (NaN = never predicted), float32 [row, col]."""
 
@@ -121,7 +133,6 @@ class Session:
         self.layers = PredictionLayers(self.grid_shape)
         self.features = FeatureCache(self.grid_shape)
         self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
-        self._check_cost = 0  # what the last alarm check cost (cells), charged to the next frame
         self.check_pose_cells = 0  # a check's pose, priced against a latent update's by its work
         if self.latent is not None:
             ratio = self.latent.check_physics.work_per_pose / self.latent.physics.work_per_pose
@@ -280,37 +291,39 @@ class Session:
         inside = (
             (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
         )
-        return np.unique(np.stack([rows[inside], cols[inside]], axis=1), axis=0)
+        return unique_cells(np.stack([rows[inside], cols[inside]], axis=1))
 
     def cells_to_predict(
         self, pose: np.ndarray, budget_cells: int | None = None, corridor: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """(cells whose ring features are computed now, cells predicted from their features).
 
-        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for every
-        corridor cell whose ring saw the map change (the others' are what they would be again)
-        and for up to ``budget_cells`` (None: all) of the rest of the wall's, in the backlog's
-        order (the longest waiting, then the nearest the robot); predictions for those and for
-        the whole corridor (its features from the cache: the latent and the calibration move
-        every cell's prediction). ``corridor``: :meth:`corridor_cells` at pose, if known."""
+        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for up to
+        ``budget_cells`` (None: all) cells whose ring saw the map change since their features
+        (the others' are what they would be again), in the backlog's order: the corridor's
+        first, the never featured first, then the longest waiting, then the nearest the robot;
+        predictions for those and for the whole corridor (its features from the cache: the
+        latent and the calibration move every cell's prediction). ``corridor``:
+        :meth:`corridor_cells` at pose, if known."""
         cells = self.corridor_cells(pose) if corridor is None else corridor
         if self.backlog is None:
             return cells, cells
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
-        featured = self.backlog.take(here, budget_cells, first=cells, all_first=True)
-        predicted = np.unique(np.concatenate([cells, featured]), axis=0)
+        featured = self.backlog.take(here, budget_cells, first=cells)
+        predicted = unique_cells(np.concatenate([cells, featured]))
         return featured, predicted
 
     def _work_left(self) -> int:
         """The frame's work budget (cells of ring features) less what the work since the last
-        frame cost: re-fused frames, keyframe registrations, the latent's physics and the last
-        alarm check."""
+        frame cost: re-fused frames, keyframe registrations, the latent's physics (its updates'
+        poses, and the checks' and the prediction ahead's, priced by their sampling)."""
         mapper = self.mapper.stats
+        checks = self.latent.check_physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
-                "physics_pose": self._latent_poses()}  # fmt: skip
+                "physics_pose": self._latent_poses(), "check_pose": checks}  # fmt: skip
+        price = {**WORK_IN_FEATURE_CELLS, "check_pose": self.check_pose_cells}
         last, self._work_done = self._work_done, done
-        spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
-        spent, self._check_cost = spent + self._check_cost, 0
+        spent = sum(price[k] * (done[k] - last.get(k, 0)) for k in done)
         return max(self.config.session.feature_cells_per_frame - spent, 0)
 
     def _refusion_frames(self) -> int:
@@ -393,13 +406,10 @@ class Session:
             first=first,
         )  # fmt: skip
         if len(cells):
-            physics = self.latent.check_physics
-            before = physics.poses_evaluated
             p_dropoff = self.latent.check(
                 self.mapper.map, check_poses(centres, float(heading[0])), CHECK_NODES,
                 self._feature_threads,
             )  # fmt: skip
-            self._check_cost = (physics.poses_evaluated - before) * self.check_pose_cells
             self.alarm_check.record(
                 cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes
             )
