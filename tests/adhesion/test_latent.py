@@ -291,3 +291,21 @@ def test_readings_split_over_threads_are_the_readings_of_one_thread():
     for a, b in zip(dataclasses.astuple(one), dataclasses.astuple(three), strict=True):
         np.testing.assert_array_equal(a, b)
     assert len(set(np.round(one.ln_flow, 6))) > 1  # the nodes differ, so a mix-up would show
+
+
+def test_a_deferred_update_waits_for_the_next_measurement_and_the_filter_still_drives():
+    """While deferred (the session's next frame brings a keyframe's ICP) a due update does not
+    run, the filter only diffuses with the distance driven; the next measurement not deferred
+    updates it."""
+    flat = _MapWindow(np.zeros((400, 300)), 0.005, (-0.75, -1.0))
+    route = np.array([[0.0, -0.6], [0.0, 0.4]])
+    data = {"u_chamber_pa": [9000.0] * 6 + [8000.0], "pump_flow_m3_s": 0.001, "s_a": 0.3}
+    stage, driven_only = LatentStage(CONFIG), LatentStage(CONFIG).filter
+    for i, defer in enumerate((True, True, False)):
+        pose = np.array([0.0, -0.5 + 0.06 * i, math.pi / 2])
+        assert stage.on_measurement(data, pose, flat, route, defer=defer) is (not defer)
+        if defer:
+            if i:
+                driven_only.drive(0.06)
+            np.testing.assert_array_equal(stage.filter.belief, driven_only.belief)
+    assert stage.filter.updates == 1 and stage.ahead is not None

@@ -87,6 +87,23 @@ def test_a_tiled_map_replays_the_log_to_the_same_map(clean, tmp_path):
         np.testing.assert_array_equal(tiled.map.layer(name), live.map.layer(name))
 
 
+def test_a_pending_registration_is_the_one_the_next_fused_frame_makes(clean):
+    """registration_pending (the session defers the latent's update on it) says exactly which
+    camera frames bring a keyframe's ICP."""
+    _, _, log = clean
+    mapper = Mapper(config())
+    said, made = [], []
+
+    def on_frame(frame):
+        said.append(mapper.registration_pending)
+        before = mapper.stats.registrations
+        mapper.on_frame(frame)
+        made.append(mapper.stats.registrations - before == 1)
+
+    replay_log(LogReader(log), mapper.handle, on_frame)
+    assert sum(made) >= 5 and said == made
+
+
 def _replay_refusing(log, frames_per_frame: int):
     """The log replayed with re-fusion thresholds low enough to re-fuse often; per camera frame:
     the stored frames re-fused, the known cells, whether a re-fusion was still under way."""

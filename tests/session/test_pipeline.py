@@ -250,6 +250,7 @@ def _flat_wall_session(config, predictor):
         on_frame=lambda frame, refuse_frames=None: SimpleNamespace(ignored=False),  # fused
         handle=lambda topic, time_s, data: None,
         take_changed_window=lambda: None,  # the map never changes
+        registration_pending=False,
     )
     parts = dataclasses.replace(build_parts(config, predictor=predictor), mapper=mapper)
     return Session(config, parts=parts)
@@ -313,10 +314,11 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
 def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frames_budget(
     repo_root, check_alarms
 ):
-    """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: each frame
-    the check clears check_cells_per_frame more of the flagged cells near the robot, the nearest
-    ahead first, and leaves every other cell's P as the map model said; off, nothing changes.
-    What the checks cost is taken from the next frame's budget for the whole wall's features."""
+    """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: from the
+    second frame on (the first has no grid to check yet) each frame the check clears
+    check_cells_per_frame more of the flagged cells near the robot, the nearest ahead first, and
+    leaves every other cell's P as the map model said; off, nothing changes. What the checks
+    cost is taken from the frame's budget for the features."""
     from types import SimpleNamespace
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
@@ -324,16 +326,25 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
     data["session"] = {"whole_wall": False}  # the stand-in map never changes: the corridor's
     config = config_from_dict(data)  # features every frame
     session = _flat_wall_session(config, _Constant(0.5))
-    for frame in (1, 2):
+    budgets = []
+    cells_to_predict = session.cells_to_predict
+    session.cells_to_predict = lambda pose, budget, corridor: (
+        budgets.append(budget) or cells_to_predict(pose, budget, corridor)
+    )
+    for frame in (1, 2, 3):
         session.on_frame(SimpleNamespace(time_s=float(frame)))
         grid = session.publisher.snapshot()
         p = grid.layers["p_dropoff"][grid.layers["known"]]
         assert np.all((p == 0.0) | (p == 0.5))
-        assert int(np.sum(p == 0.0)) == (5 * frame if check_alarms else 0)
+        assert int(np.sum(p == 0.0)) == (5 * (frame - 1) if check_alarms else 0)
         assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == 0.0))
-    # five cells at six headings, each holding at the posterior's largest node: 30 poses
-    price = 30 * session.check_pose_cells if check_alarms else 0
-    assert session._work_left() == config.session.feature_cells_per_frame - price
+    # five cells at six headings, each holding at the posterior's largest node: 30 poses, taken
+    # from the budget of the frame that checked them
+    from travmap.config.session import WORK_IN_FEATURE_CELLS
+
+    price = 30 * WORK_IN_FEATURE_CELLS["check_pose"] if check_alarms else 0
+    full = config.session.feature_cells_per_frame
+    assert budgets == [full, full - price, full - price]
     if check_alarms:
         cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m

@@ -39,12 +39,10 @@ from filterpy.discrete_bayes import predict as bayes_predict
 from travmap import polyline
 from travmap.adhesion.physics import (
     PreparedWall,
-    SealLayout,
     conformed_envelope,
     evaluate,
     seal_on_wall,
 )
-from travmap.adhesion.physics.network import N_PRESSURE_LEVELS
 from travmap.frames import Georeference
 
 
@@ -115,15 +113,6 @@ class MapPhysics:
         self.poses_evaluated = 0  # pose evaluations so far (the frame's work budget counts them)
         self.inclination_rad = float(inclination_rad)
         self.downhill_map = tuple(float(v) for v in downhill_map)
-
-    @property
-    def work_per_pose(self) -> int:
-        """What one pose evaluation costs, in surface samples: the seal's lines x radii and the
-        wheel patches, plus the network's leak curves (lines x pressure levels x iterations)."""
-        layout = SealLayout.build(self.geometry, self.params)
-        lines = len(layout.line_angle_rad)
-        samples = lines * len(layout.radii_m) + 3 * len(layout.wheel_offsets_m)
-        return samples + lines * N_PRESSURE_LEVELS * int(self.params.network_iterations)
 
     def window(
         self, heights_m: np.ndarray, resolution_m: float, origin_m
@@ -511,15 +500,20 @@ class LatentStage:
     def estimate(self) -> LatentEstimate:
         return self.filter.estimate()
 
-    def on_measurement(self, data: dict, pose: np.ndarray, elevation_map, route) -> bool:
-        """One measurement (a message dict) at the smoothed pose (3,); True when it updated."""
+    def on_measurement(
+        self, data: dict, pose: np.ndarray, elevation_map, route, defer: bool = False
+    ) -> bool:
+        """One measurement (a message dict) at the smoothed pose (3,); True when it updated.
+        ``defer``: drive the filter but leave a due update to a later measurement (the session
+        defers it while the mapper's next frame brings a keyframe's ICP, so the two heavy steps
+        do not fall into one frame step)."""
         if self._last_pose is not None:
             step = float(np.hypot(*(pose[:2] - self._last_pose[:2])))
             self.filter.drive(step)
             self._since_update_m += step
         self._last_pose = np.array(pose, dtype=float)
         reading = SealReading.from_measurement(data)
-        if reading is None or self._since_update_m < self.settings.update_spacing_m:
+        if reading is None or self._since_update_m < self.settings.update_spacing_m or defer:
             return False
         poses = np.vstack([pose[None, :], self._poses_ahead(pose, route)])
         window = self.window(elevation_map, poses)

@@ -49,13 +49,17 @@ class MissionConfig(_Section):
     )
 
 
-# The frame's other heavy work, in cells of ring features of about the same time (measured on one
-# core: a cell 0.16 ms, a stored frame re-fused 12 ms, a keyframe's ICP 85 ms, a latent update
-# with its physics ahead 185 ms): each takes its share of feature_cells_per_frame first.
+# The frame's other heavy work, in cells of ring features of about the same time (measured with
+# the default camera and map on two cores: a cell 0.2 ms, a stored frame re-fused 13 ms, a
+# keyframe's ICP 86 ms, a pose of the seal physics at the adhesion section's sampling, one pose a
+# call as a latent update asks, 10 ms with its window, and at the checks' sampling, many poses a
+# call as the alarm checks and the prediction ahead ask, 1.1 ms): each takes its share of
+# feature_cells_per_frame first.
 WORK_IN_FEATURE_CELLS = {
     "refused_frame": 75,
     "registration": 520,
-    "physics_pose": 48,  # one pose of the seal physics on the map (latent update, alarm check)
+    "physics_pose": 48,  # a latent update's pose (the adhesion section's seal sampling)
+    "check_pose": 6,  # an alarm check's or the prediction ahead's (latent.check_seal_*)
 }
 
 
@@ -93,16 +97,16 @@ class SessionConfig(_Section):
         "latest features. false: the corridor only, all of its cells every frame.",
     )
     feature_cells_per_frame: int = Field(
-        2000,
+        1700,
         ge=0,
         description="With whole_wall: the frame's budget for the ring features, in cells of ring "
-        "features (about 0.15 ms a cell on two cores). The work since the last frame takes its "
+        "features (about 0.2 ms a cell on two cores). The work since the last frame takes its "
         "share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
-        f"{WORK_IN_FEATURE_CELLS['physics_pose']}, the alarm checks' and the prediction ahead's "
-        "poses priced by their sampling). 0: no features while driving (every cell stays unknown "
-        "until the end of the session).",
+        f"{WORK_IN_FEATURE_CELLS['physics_pose']}, one of the alarm checks' and the prediction "
+        f"ahead's {WORK_IN_FEATURE_CELLS['check_pose']}). 0: no features while driving (every "
+        "cell stays unknown until the end of the session).",
     )
     snapshot_every_s: PositiveFloat = Field(
         5.0, description="Map and grid snapshots go to the log this often (s)."

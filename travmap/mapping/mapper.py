@@ -400,6 +400,12 @@ class Mapper:
     def refusion_pending(self) -> bool:
         return self._job is not None
 
+    @property
+    def registration_pending(self) -> bool:
+        """The newest keyframe's ICP registration runs with the next fused frame."""
+        keyframes = self.smoother.keyframes
+        return bool(self.config.map.icp and keyframes and keyframes[-1].fused_pose is None)
+
     def _note_change(self, r0: int, r1: int, c0: int, c1: int) -> None:
         if r1 <= r0 or c1 <= c0:
             return

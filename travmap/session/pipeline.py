@@ -133,10 +133,6 @@ class Session:
         self.layers = PredictionLayers(self.grid_shape)
         self.features = FeatureCache(self.grid_shape)
         self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
-        self.check_pose_cells = 0  # a check's pose, priced against a latent update's by its work
-        if self.latent is not None:
-            ratio = self.latent.check_physics.work_per_pose / self.latent.physics.work_per_pose
-            self.check_pose_cells = max(round(WORK_IN_FEATURE_CELLS["physics_pose"] * ratio), 1)
         self.backlog = (
             WallBacklog(self.grid_shape, self.stride, max(self.kernel.shape) // 2)
             if config.session.whole_wall
@@ -208,8 +204,8 @@ class Session:
         corridor = self.corridor_cells(pose)
         if fused:
             self._mark_changed()
+            self.check_alarms(pose, corridor)  # on the grid as last published; costs first
             self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
-            self.check_alarms(pose, corridor)
         else:  # the map did not change: the corridor at the new pose, nothing of the backlog
             self.predict_cells(*self.cells_to_predict(pose, 0, corridor))
         grid = self.publish_grid(frame.time_s)
@@ -223,7 +219,8 @@ class Session:
         pose = self.estimated_pose()
         if self.latent is not None and pose is not None and data is not None:
             t0 = time.perf_counter()
-            if self.latent.on_measurement(data, pose, self.mapper.map, self.route):
+            defer = self.mapper.registration_pending  # the next frame brings its ICP
+            if self.latent.on_measurement(data, pose, self.mapper.map, self.route, defer):
                 self.tracker.set_latent(self.latent.estimate())
             self.stats.add_time("latent", time.perf_counter() - t0)
         grid = self.publisher.snapshot()
@@ -315,26 +312,28 @@ class Session:
 
     def _work_left(self) -> int:
         """The frame's work budget (cells of ring features) less what the work since the last
-        frame cost: re-fused frames, keyframe registrations, the latent's physics (its updates'
-        poses, and the checks' and the prediction ahead's, priced by their sampling)."""
+        frame's features cost: re-fused frames, keyframe registrations, the latent's physics
+        (its updates' poses, and the poses of the prediction ahead and of this frame's alarm
+        checks, at their coarser sampling)."""
         mapper = self.mapper.stats
         checks = self.latent.check_physics.poses_evaluated if self.latent is not None else 0
         done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
                 "physics_pose": self._latent_poses(), "check_pose": checks}  # fmt: skip
-        price = {**WORK_IN_FEATURE_CELLS, "check_pose": self.check_pose_cells}
         last, self._work_done = self._work_done, done
-        spent = sum(price[k] * (done[k] - last.get(k, 0)) for k in done)
+        spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
         return max(self.config.session.feature_cells_per_frame - spent, 0)
 
     def _refusion_frames(self) -> int:
         """Stored frames a re-fusion under way may re-fuse this frame: half of what the frame's
-        budget has left after the latent's physics since the last frame pays for (at least one,
-        at most ``map.refuse_frames_per_frame``): a frame that follows a latent update re-fuses
-        fewer, so the two do not pile up in one frame step."""
+        budget has left after the latent's physics since the last frame and the keyframe ICP
+        the frame brings pay for (at least one, at most ``map.refuse_frames_per_frame``): a
+        frame that follows a latent update or registers a keyframe re-fuses fewer, so they do
+        not pile up in one frame step."""
         since = self._latent_poses() - self._work_done.get("physics_pose", 0)
         left = (
             self.config.session.feature_cells_per_frame
             - since * WORK_IN_FEATURE_CELLS["physics_pose"]
+            - self.mapper.registration_pending * WORK_IN_FEATURE_CELLS["registration"]
         )
         return max(left // (2 * WORK_IN_FEATURE_CELLS["refused_frame"]), 1)
 
@@ -393,9 +392,9 @@ class Session:
         self.stats.cells_featured += len(featured)
 
     def check_alarms(self, pose: np.ndarray, first: np.ndarray | None = None) -> None:
-        """The physics' second opinion on up to ``latent.check_cells_per_frame`` flagged cells
-        near the robot, those among ``first`` (the corridor) first; what it costs (its poses,
-        priced by their sampling) is taken from the next frame's budget."""
+        """The physics' second opinion on up to ``latent.check_cells_per_frame`` cells near the
+        robot that the grid as last published flags, those among ``first`` (the corridor)
+        first; what it costs (its poses) is taken from the frame's budget for the features."""
         if self.alarm_check is None or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
