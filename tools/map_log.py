@@ -19,7 +19,8 @@ from pathlib import Path
 
 import yaml
 
-from travmap.config import config_from_dict
+from travmap.config import apply_overrides, config_from_dict
+from travmap.errors import ConfigError
 from travmap.io.mcap_log import LogReader
 from travmap.mapping.mapper import Mapper, map_accuracy
 from travmap.sim.fields import downsample_mean
@@ -45,14 +46,10 @@ def main() -> None:
     warnings.simplefilter("ignore")
     reader = LogReader(args.log)
     data = yaml.safe_load(reader.config_yaml())
-    for item in args.set:
-        key, _, value = item.partition("=")
-        node = data
-        *parents, leaf = key.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = yaml.safe_load(value)
-    config = config_from_dict(data, f"{args.log} (metadata + --set)")
+    try:
+        config = config_from_dict(apply_overrides(data, args.set), f"{args.log} (metadata + --set)")
+    except ConfigError as exc:
+        parser.error(str(exc))
     mapper = Mapper(config)
     slip = tuple(float(v) for v in args.slip.split(",")) if args.slip else None
 

@@ -17,7 +17,7 @@ incrementally within the frame budget (``session.feature_cells_per_frame``).
 
     python tools/soak.py [--frames 20000] [--warmup 2000] [--work runs/soak] [--camera 240x180]
                          [--corridor-width-m 0.8] [--predict-ahead-m 0.6] [--[no-]whole-wall]
-                         [--set SECTION.KEY=VALUE ...] [--json FILE]
+                         [--set KEY=VALUE ...] [--json FILE]
 
 The session settings change the work per frame (the ring features of the corridor cells are most
 of it), not what the soak watches: whether memory and latency stay flat over time.
@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from travmap.config import config_from_dict
+from travmap.config import apply_overrides, config_from_dict
+from travmap.errors import ConfigError
 from travmap.io.mcap_log import LogReader
 from travmap.session import Session, load_predictor
 from travmap.sources import replay_log
@@ -65,21 +66,7 @@ def lap_config(
     if whole_wall is not None:
         base["session"]["whole_wall"] = whole_wall
     base["model"]["path"] = str(repo / "data" / "models" / "default.skops")
-    for key, value in overrides:
-        section, name = key.split(".", 1)
-        base[section][name] = value
-    return config_from_dict(base, "soak lap")
-
-
-def override(text: str) -> tuple[str, object]:
-    """``section.key=value`` (value as JSON, else a string)."""
-    key, sep, value = text.partition("=")
-    if not sep or "." not in key:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected section.key=value")
-    try:
-        return key, json.loads(value)
-    except json.JSONDecodeError:
-        return key, value
+    return config_from_dict(apply_overrides(base, list(overrides)), "soak lap (+ --set)")
 
 
 def record_lap(config, path: Path) -> None:
@@ -135,18 +122,25 @@ def main() -> None:
     )
     parser.add_argument(
         "--set",
-        type=override,
         action="append",
         default=[],
-        metavar="SECTION.KEY=VALUE",
-        help="any other config value of the session (JSON value), e.g. "
+        metavar="KEY=VALUE",
+        help="override a config key (dotted path, YAML value), e.g. "
         "--set session.feature_cells_per_frame=800 (the lap is recorded once per --work: a sim setting needs a fresh one)",
     )
     args = parser.parse_args()
     repo = Path(__file__).resolve().parents[1]
-    config = lap_config(
-        repo, args.camera, args.corridor_width_m, args.predict_ahead_m, args.whole_wall, args.set
-    )
+    try:
+        config = lap_config(
+            repo,
+            args.camera,
+            args.corridor_width_m,
+            args.predict_ahead_m,
+            args.whole_wall,
+            args.set,
+        )
+    except ConfigError as exc:
+        parser.error(str(exc))
     name = "lap" if args.camera is None else f"lap_{args.camera[0]}x{args.camera[1]}"
     lap_log = args.work / f"{name}.mcap"
     if not lap_log.exists():

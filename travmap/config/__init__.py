@@ -19,6 +19,7 @@ from travmap.config.base import Fraction, NonNegativeFloat, PositiveFloat
 from travmap.config.composed import MOVED_KEYS, Config
 from travmap.config.dataset import DEFECT_KIND_NAMES, DatasetConfig, DatasetSplitConfig
 from travmap.config.loading import (
+    apply_overrides,
     config_from_dict,
     config_json_schema,
     config_to_yaml,
@@ -39,6 +40,7 @@ from travmap.config.session import MissionConfig, ServerConfig, SessionConfig
 from travmap.config.sim import SensorNoiseConfig, SimConfig, WallConfig
 
 __all__ = [
+    "apply_overrides",
     "DEFECT_KIND_NAMES",
     "MOVED_KEYS",
     "AdhesionParams",

@@ -87,6 +87,24 @@ def config_from_dict(
     return config
 
 
+def apply_overrides(data: dict[str, Any], items: list[str]) -> dict[str, Any]:
+    """``data`` (a config as plain mappings) with each ``KEY=VALUE`` of items set in place: KEY a
+    dotted path (``sim.wall.seed``), VALUE parsed as YAML; returns data. An item without ``=`` or
+    with an empty key raises ConfigError naming it (the values are validated with the config)."""
+    for item in items:
+        key, sep, value = item.partition("=")
+        parts = key.split(".")
+        if not sep or not all(parts):
+            raise ConfigError(f"override {item!r}: expected KEY=VALUE, KEY a dotted path")
+        node = data
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {item!r}: {part!r} is not a section")
+        node[parts[-1]] = yaml.safe_load(value)
+    return data
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """Read a YAML config file; ``None`` gives the built-in defaults.
 
