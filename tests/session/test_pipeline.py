@@ -403,3 +403,33 @@ def test_unique_cells_are_numpys_unique_rows_in_row_major_order(cells):
     expected = np.unique(cells, axis=0) if len(cells) else np.zeros((0, 2), dtype=np.int64)
     assert got.dtype == np.int64
     np.testing.assert_array_equal(got, expected)
+
+
+def test_the_last_prediction_leaves_cells_over_unmapped_wall_unknown(repo_root):
+    """At the end of a session every cell still waiting is predicted, in chunks of the backlog's
+    order. A chunk whose rings reach only unmapped wall (the map changed in a window wider than
+    what the camera saw) gives unknown cells, not an error; the cells over the mapped part of the
+    map are predicted."""
+    from travmap.adhesion.models import AdhesionPrediction
+
+    class KnownRowsOnly(_Constant):  # as the real predictor: a row with NaN features is unknown
+        def predict_full(self, X, chunk_rows=4000):
+            answer = super().predict_full(X, chunk_rows)
+            unknown = ~np.isfinite(X).all(axis=1)
+            return AdhesionPrediction(*(np.where(unknown, np.nan, v) for v in (
+                answer.s_a, answer.lo, answer.hi, answer.p_dropoff)), answer.classes,
+                answer.novel)  # fmt: skip
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    session = _flat_wall_session(config_from_dict(data), KnownRowsOnly(0.01))
+    m = session.mapper.map
+    m.elevation[m.shape[0] // 4 :] = np.nan  # only the bottom quarter of the wall is mapped
+    m.variance[m.shape[0] // 4 :] = np.inf
+    windows = iter([(0, m.shape[0], 0, m.shape[1])])
+    session.mapper.take_changed_window = lambda: next(windows, None)
+    session.mapper.finish_refusion = lambda: None
+    grid = session.finish_prediction(1.0)
+    known = np.asarray(grid.layers["known"])
+    rows_known = np.flatnonzero(known.any(axis=1))
+    assert len(rows_known) and rows_known.max() < known.shape[0] // 4 + 1
+    assert known[known.shape[0] // 8].any()  # the middle of the mapped band

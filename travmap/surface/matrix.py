@@ -47,8 +47,13 @@ def feature_columns_at(
     minimum coverage, chunk size) asks; on ``threads`` threads (the values do not depend on it).
 
     heights: (ny, nx) m, [row = y, col = x], NaN = unknown; cells: (N, 2) [row, col], clipped
-    into the grid. Returns {column: (N,) values}; below the minimum coverage the values are NaN.
+    into the grid. Returns {column: (N,) values}; below the minimum coverage the values are NaN
+    (all of them where nothing under any of the rings is mapped).
     """
+    if not np.isfinite(heights).any():
+        out = {name: np.full(len(cells), np.nan) for name in SAMPLE_FEATURE_COLUMNS}
+        out["coverage"] = np.zeros(len(cells))
+        return out
     grid = feature_grid(
         heights,
         resolution_m,
