@@ -14,7 +14,7 @@ drop-off class) are marked: there the robot is in trouble before it moves, and t
 given over all missions and over those whose start holds.
 
     python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
-                                   [--blind-from earlier.json]
+                                   [--blind-from earlier.json] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -32,24 +32,27 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def base_config() -> dict:
+def base_config(overrides: list[str] = ()) -> dict:
+    """The default config as plain mappings, with ``--set`` overrides (dotted KEY=VALUE)."""
     import yaml
+
+    from travmap.config import apply_overrides
 
     data = yaml.safe_load((REPO / "configs" / "default.yaml").read_text())
     data["model"]["path"] = str(REPO / "data" / "models" / "default.skops")
     data.setdefault("features", {})["threads"] = 1  # one core per mission process
-    return data
+    return apply_overrides(data, list(overrides))
 
 
-def run_one(task: tuple[int, bool, str]) -> dict:
-    seed, advised, out_root = task
+def run_one(task: tuple[int, bool, str, list[str]]) -> dict:
+    seed, advised, out_root, overrides = task
     warnings.simplefilter("ignore")
     from travmap.session.missions import run_hazard_mission
     from travmap.sim.hazards import hazard_mission
 
     name = f"m{seed:03d}_{'advised' if advised else 'blind'}"
     outcome = run_hazard_mission(
-        hazard_mission(seed), base_config(), advised, Path(out_root) / name
+        hazard_mission(seed), base_config(overrides), advised, Path(out_root) / name
     )
     return outcome.as_dict()
 
@@ -93,9 +96,25 @@ def main() -> int:
         type=Path,
         default=None,
         help="take the blind runs from this earlier --json file instead of simulating them again "
-        "(a blind robot ignores the advice: a change to the advice does not change them)",
+        "(a blind robot ignores the advice: a change to the advice does not change them; a --set "
+        "of a sim key does)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key of every run (dotted path, YAML value), e.g. "
+        "--set tracker.look_around=false",
     )
     args = parser.parse_args()
+    from travmap.config import config_from_dict
+    from travmap.errors import ConfigError
+
+    try:
+        config_from_dict(base_config(args.set), "the benchmark's config (+ --set)")
+    except ConfigError as exc:
+        parser.error(str(exc))
 
     seeds = range(args.first_seed, args.first_seed + args.missions)
     earlier = {}
@@ -120,7 +139,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
         modes = (True,) if earlier else (False, True)
-        tasks = [(s, advised, str(root)) for s in seeds for advised in modes]
+        tasks = [(s, advised, str(root), args.set) for s in seeds for advised in modes]
         with ProcessPoolExecutor(args.workers) as pool:
             outcomes = list(pool.map(run_one, tasks))
     outcomes += [earlier[s] for s in seeds] if earlier else []

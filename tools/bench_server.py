@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 SERVER = textwrap.dedent("""
-    import asyncio, sys, numpy as np, uvicorn
+    import sys, threading, time, numpy as np, uvicorn
     from travmap.config import config_from_dict
     from travmap.server import create_app
     from travmap.traversability import GridPublisher, load_grid
@@ -35,13 +35,11 @@ SERVER = textwrap.dedent("""
     publisher = GridPublisher(grid)
     app = create_app(publisher, config_from_dict({"server": {"max_points_per_request": 200000,
                                                            "max_request_bytes": 4000000}}))
-    @app.on_event("startup")
-    async def republish():
-        async def loop():
-            while True:
-                await asyncio.sleep(0.05)
-                publisher.publish(grid)
-        asyncio.get_event_loop().create_task(loop())
+    def republish():
+        while True:
+            time.sleep(0.05)
+            publisher.publish(grid)
+    threading.Thread(target=republish, daemon=True).start()
     uvicorn.run(app, host="127.0.0.1", port=int(sys.argv[2]), log_level="warning")
 """)
 

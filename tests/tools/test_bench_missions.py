@@ -46,3 +46,14 @@ def test_a_blind_from_file_that_cannot_serve_is_refused_by_name(
     assert bench.main() == 2
     err = capsys.readouterr().err
     assert str(earlier) in err and message in err
+
+
+def test_a_set_override_reaches_every_run_and_a_bad_one_is_a_usage_error(
+    bench, monkeypatch, capsys
+):
+    data = bench.base_config(["tracker.look_around=false", "tracker.retreat_m=0.2"])
+    assert data["tracker"]["look_around"] is False and data["tracker"]["retreat_m"] == 0.2
+    monkeypatch.setattr(sys, "argv", ["bench_missions", "--set", "tracker.no_such_key=1"])
+    with pytest.raises(SystemExit) as exit_:
+        bench.main()
+    assert exit_.value.code == 2 and "no_such_key" in capsys.readouterr().err
