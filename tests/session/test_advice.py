@@ -219,3 +219,28 @@ def test_a_felt_hazard_at_the_start_holds_the_robot_still():
         kinds.append(policy.decide(route, start, grid, tracker, 0).advisory.kind)
     assert kinds[-1] == AdvisoryKind.STOP and AdvisoryKind.LOOK not in kinds
     assert AdvisoryKind.EVADE not in kinds and len(policy.felt_hazards) == 1  # felt once
+
+
+@pytest.mark.parametrize("look_around", [True, False])
+def test_a_hazard_with_no_mapped_detour_stops_the_robot_after_a_look_around_if_any(look_around):
+    """Drop-off cells across the whole corridor 0.1 m ahead: no detour can be mapped. With
+    ``look_around`` the robot first turns left, right and back to map beside the path; then (or at
+    once without it) the advice is a STOP, never an EVADE without a detour, which would send the
+    mission controller on to its next waypoint, over the hazard."""
+    ny, nx = 200, 100
+    yy, _ = np.mgrid[0:ny, 0:nx]
+    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.1) < 0.1, 1.0, 0.0))
+    config = TrackerConfig(look_around=look_around)
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    route, here = np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.95, math.pi / 2])
+    kinds, frame = [], 0
+    while len(kinds) < 60:
+        advice = policy.decide(route, here, grid, tracker, frame)
+        kinds.append(advice.advisory.kind)
+        assert advice.detour is None
+        if advice.advisory.kind == AdvisoryKind.LOOK:
+            here = np.array([0.0, 0.95, advice.advisory.look_yaw_rad])  # it turns there at once
+        frame += 1
+    assert (AdvisoryKind.LOOK in kinds) == look_around and AdvisoryKind.EVADE not in kinds
+    assert kinds[-1] == AdvisoryKind.STOP and "stopping here" in advice.advisory.reason

@@ -105,6 +105,11 @@ class TrackerConfig(_Section):
         0.15,
         description="With no safe detour mapped, slow down until the hazard is this close, then stop (m).",
     )
+    look_around: bool = Field(
+        True,
+        description="With no safe detour mapped when the hazard is stop_distance_m ahead, turn in "
+        "place left and right of the path to map beside it before stopping (false: stop there).",
+    )
     detour_p_dropoff_max: Fraction = Field(
         0.05,
         description="A detour is accepted only where P(drop-off) is at most this within the "

@@ -246,12 +246,14 @@ class AdvicePolicy:
             # a look-around once begun is finished
             reason += f"; no safe detour mapped yet, the hazard is {distance:.2f} m ahead"
             return Advice(Advisory(AdvisoryKind.SLOW_DOWN, reason))
-        look_yaw = self.look_around(route, pose, frame)
+        look_yaw = self.look_around(route, pose, frame) if self.tracker.look_around else None
         if look_yaw is not None:
             reason += "; no safe detour mapped yet: turning to map beside the path"
             return Advice(Advisory(AdvisoryKind.LOOK, reason, look_yaw_rad=look_yaw))
+        # a STOP, not the tracker's EVADE: an EVADE without a detour tells the mission controller
+        # to skip ahead to its next waypoint, over the hazard
         reason += "; no safe detour in the mapped corridor: stopping here"
-        return Advice(Advisory(kind, reason))
+        return Advice(Advisory(AdvisoryKind.STOP, reason))
 
     def look_around(self, route: np.ndarray, pose: np.ndarray, frame: int) -> float | None:
         """Before giving up at a hazard with no mapped detour: the heading to turn to next (left of
