@@ -89,8 +89,8 @@ def config_from_dict(
 
 def apply_overrides(data: dict[str, Any], items: list[str]) -> dict[str, Any]:
     """``data`` (a config as plain mappings) with each ``KEY=VALUE`` of items set in place: KEY a
-    dotted path (``sim.wall.seed``), VALUE parsed as YAML; returns data. An item without ``=`` or
-    with an empty key raises ConfigError naming it (the values are validated with the config)."""
+    dotted path (``sim.wall.seed``), VALUE parsed as YAML; returns data. An item without ``=``, with
+    an empty key or a value that is not YAML raises ConfigError naming it (the values are validated with the config)."""
     for item in items:
         key, sep, value = item.partition("=")
         parts = key.split(".")
@@ -101,7 +101,10 @@ def apply_overrides(data: dict[str, Any], items: list[str]) -> dict[str, Any]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"override {item!r}: {part!r} is not a section")
-        node[parts[-1]] = yaml.safe_load(value)
+        try:
+            node[parts[-1]] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"override {item!r}: the value is not YAML ({exc})") from None
     return data
 
 
