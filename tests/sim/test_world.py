@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from sim_walls import CFG, smooth_wall
 
+from travmap.config import config_from_dict
+from travmap.sim.hazards import hazard_mission
 from travmap.sim.world import World
 
 
@@ -54,3 +56,19 @@ def test_a_tethered_robot_is_held_where_the_untethered_one_drops_off():
         roped.command(0.05, 0.0, 0.0)
         roped.advance(3.0)
         assert roped.drop_off is None and roped.planar_pose()[1] > 0.65  # and it still drives
+
+
+def test_a_braked_robot_stays_put_on_a_rough_vertical_wall_where_its_friction_holds():
+    # Mission 14's wall (realistic C2, vertical) at its start: the seal holds with ~550 N of
+    # friction to spare. Bullet's contact friction drifted without its anchor: 6 mm in 10 s.
+    mission = hazard_mission(14)
+    config = config_from_dict(mission.config_data(CFG.model_dump(mode="json")), "mission 14")
+    with World(mission.wall(), config) as world:
+        x0, y0 = mission.route_m[0]
+        world.reset(x0, y0, math.pi / 2)
+        world.advance(1.0)
+        start = world.planar_pose()
+        assert float(world.adhesion.margins["slip_hold"][0]) > 300.0
+        world.advance(10.0)
+        assert world.drop_off is None
+        assert np.hypot(*(world.planar_pose()[:2] - start[:2])) < 0.001

@@ -37,7 +37,8 @@ model still runs at every adhesion step (:attr:`World.adhesion`). Each drop-off
 the untethered robot would have had (a slide, a tip, a lift, or the model's
 condition held for ``dropoff_persistence_s``, again every such span while it
 lasts) is counted in :attr:`World.rope_holds` instead of ending the mission, and
-:attr:`World.drop_off` stays None.
+:attr:`World.drop_off` stays None. A mission starts on the same rope until the runner
+lets go of it (:meth:`World.release_rope`, ``mission.release_check_s``).
 """
 
 from __future__ import annotations
@@ -238,6 +239,9 @@ class World:
                 lateralFriction=self.config.adhesion.wheel_friction,
                 spinningFriction=0.001,
                 rollingFriction=0.0,
+                # Bullet's friction drift correction: without it a braked robot whose friction
+                # holds with hundreds of N to spare crept down a vertical wall (1 cm in 17 s)
+                frictionAnchor=1,
                 physicsClientId=cid,
             )
         p.changeDynamics(
@@ -253,6 +257,22 @@ class World:
         for j in steer + wheels:
             p.setJointMotorControl2(robot, j, p.VELOCITY_CONTROL, force=0, physicsClientId=cid)
         return robot, steer, wheels
+
+    # ------------------------------------------------------------------ the rope
+
+    @property
+    def on_rope(self) -> bool:
+        """Whether the safety rope holds the robot (tethered, or not yet let go at the start)."""
+        return self._rope_suction is not None
+
+    def hold_on_rope(self) -> None:
+        """Hang the robot on the rope: it is held with a sound wall's suction from now on."""
+        self._rope_suction = self._sound_wall_suction()
+
+    def release_rope(self) -> None:
+        """Let go of the rope (not when the whole run is ``sim.tethered``)."""
+        if not self.sim.tethered:
+            self._rope_suction = None
 
     # ------------------------------------------------------------------ state
 
