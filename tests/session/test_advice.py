@@ -8,7 +8,7 @@ import pytest
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config import TrackerConfig
-from travmap.session.advice import AdvicePolicy
+from travmap.session.advice import STOP_HYSTERESIS_M, AdvicePolicy
 from travmap.traversability import TraversabilityGrid
 
 
@@ -244,3 +244,29 @@ def test_a_hazard_with_no_mapped_detour_stops_the_robot_after_a_look_around_if_a
         frame += 1
     assert (AdvisoryKind.LOOK in kinds) == look_around and AdvisoryKind.EVADE not in kinds
     assert kinds[-1] == AdvisoryKind.STOP and "stopping here" in advice.advisory.reason
+
+
+def test_once_stopped_at_a_hazard_the_robot_stays_stopped_while_its_distance_jitters():
+    """A hazard across the corridor with no detour: the robot slows down until it is
+    stop_distance_m away, then stops. The map refining the hazard's edge and the pose estimate
+    move that distance by a cell or two; within STOP_HYSTERESIS_M of it the advice stays a STOP
+    (it used to alternate stop / slow down at every tick), beyond it the robot moves on."""
+    ny, nx = 200, 100
+    yy, _ = np.mgrid[0:ny, 0:nx]
+    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.3) < 0.1, 1.0, 0.0))  # from y = 1.2 m
+    config = TrackerConfig(look_around=False)
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    stop_at = 1.2 - config.stop_distance_m
+
+    def kind_at(y: float) -> AdvisoryKind:
+        advice = policy.decide(route, np.array([0.0, y, math.pi / 2]), grid, tracker, 0)
+        assert advice.detour is None
+        return advice.advisory.kind
+
+    assert kind_at(stop_at - 0.1) == AdvisoryKind.SLOW_DOWN  # far: it may approach
+    assert kind_at(stop_at + 0.01) == AdvisoryKind.STOP
+    jitter = [stop_at - 0.02, stop_at + 0.01, stop_at - 0.03, stop_at]
+    assert [kind_at(y) for y in jitter] == [AdvisoryKind.STOP] * len(jitter)
+    assert kind_at(stop_at - STOP_HYSTERESIS_M - 0.03) == AdvisoryKind.SLOW_DOWN

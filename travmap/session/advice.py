@@ -34,6 +34,10 @@ LOOK_ANGLE_RAD = math.radians(90.0)  # sideways: the wall beside the robot, wher
 LOOK_TOLERANCE_RAD = math.radians(3.0)
 LOOK_FRAMES = 2
 LOOK_AGAIN_AFTER_M = 0.1
+# Once stopped at a hazard, the robot moves on toward it only when the hazard is this much further
+# than stop_distance_m (the map refining it, the pose estimate) (m): without it the advice
+# alternated stop / slow down at every tick while the distance hovered at stop_distance_m.
+STOP_HYSTERESIS_M = 0.05
 # A retreat begins after this many measurements in a row at or above tracker.retreat_s_a.
 RETREAT_AFTER_MEASUREMENTS = 2
 DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
@@ -118,6 +122,7 @@ class AdvicePolicy:
         self.detour_lo = np.array([x0, y0]) + margin
         self.detour_hi = np.array([x1, y1]) - margin
         self.look: LookAround | None = None
+        self.stopped_at_hazard = False  # the last decision was a STOP for a hazard ahead
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
         # retreat_s_a, the point a retreat goes to, and the places retreats began (felt hazards).
@@ -226,6 +231,7 @@ class AdvicePolicy:
             return Advice(Advisory(AdvisoryKind.STOP, "on a felt hazard with no room to back away"))
         ahead = self.ahead(route, pose, grid)
         kind, reason = tracker.advise(ahead.p_dropoff, ahead.s_a, ahead.known)
+        stopped, self.stopped_at_hazard = self.stopped_at_hazard, False
         if kind != AdvisoryKind.EVADE:
             return Advice(Advisory(kind, reason))
         detour, distance = self.plan_detour(route, pose, grid)
@@ -242,7 +248,8 @@ class AdvicePolicy:
                 detour=Advisory(AdvisoryKind.EVADE, reason, points),
                 route=new_route,
             )
-        if distance > self.tracker.stop_distance_m and self.look is None:
+        stop_distance = self.tracker.stop_distance_m + (STOP_HYSTERESIS_M if stopped else 0.0)
+        if distance > stop_distance and self.look is None:
             # a look-around once begun is finished
             reason += f"; no safe detour mapped yet, the hazard is {distance:.2f} m ahead"
             return Advice(Advisory(AdvisoryKind.SLOW_DOWN, reason))
@@ -253,6 +260,7 @@ class AdvicePolicy:
         # a STOP, not the tracker's EVADE: an EVADE without a detour tells the mission controller
         # to skip ahead to its next waypoint, over the hazard
         reason += "; no safe detour in the mapped corridor: stopping here"
+        self.stopped_at_hazard = True
         return Advice(Advisory(AdvisoryKind.STOP, reason))
 
     def look_around(self, route: np.ndarray, pose: np.ndarray, frame: int) -> float | None:
