@@ -72,3 +72,20 @@ def test_a_braked_robot_stays_put_on_a_rough_vertical_wall_where_its_friction_ho
         world.advance(10.0)
         assert world.drop_off is None
         assert np.hypot(*(world.planar_pose()[:2] - start[:2])) < 0.001
+
+
+def test_a_turn_on_the_spot_steers_first_and_does_not_shove_the_robot_downhill():
+    """From rest on a vertical wall, a turn in place needs the rear wheels steered by 60 deg:
+    driven while they still steered, the wheels scrubbed and shoved the robot 6 mm downhill in
+    the first 50 ms. It steers first (wheels braked), then turns at the commanded rate."""
+    with World(smooth_wall(), CFG) as world:
+        world.reset(0.0, 0.8, math.pi / 2)
+        world.advance(0.5)
+        start = world.planar_pose()
+        world.command(0.0, 0.0, 0.5)
+        world.advance(0.2)
+        assert np.hypot(*(world.planar_pose()[:2] - start[:2])) < 0.001
+        world.advance(1.0)
+        turned = world.planar_pose()[2] - start[2]
+        assert 0.3 < turned < 0.7  # turning, at about 0.5 rad/s once steered
+        assert world.drop_off is None

@@ -60,6 +60,7 @@ from travmap.sim.surfaces import Wall
 from travmap.sim.truth import TrueAdhesion
 
 SLIDE_THRESHOLD_M = 0.03
+STEER_FIRST_TOLERANCE_RAD = math.radians(10.0)
 TIP_THRESHOLD_RAD = math.radians(20.0)
 LIFT_THRESHOLD_M = 0.05
 SOUND_WALL_GAP_M = 50e-6  # the "smooth" reference scenario of specs/adhesion_model.md 5.12
@@ -122,6 +123,7 @@ class World:
         self._command = (0.0, 0.0, 0.0)
         self._velocity_integral = np.zeros(3)
         self._brake_angles: list[float | None] = [None, None, None]
+        self._steer_targets: list[float | None] = [None, None, None]  # last steering targets (rad)
         self._unexpected_downhill_m = 0.0
         self.drop_off: DropOffEvent | None = None
         self.n_adhesion_evaluations = 0
@@ -303,6 +305,7 @@ class World:
         self._unexpected_downhill_m = 0.0
         self._model_drop_since = None
         self.drop_off = None
+        self._brake_angles = [None, None, None]  # the joints were just reset to 0
         self.command(0.0, 0.0, 0.0)  # wheels braked
         self._update_adhesion()
 
@@ -355,20 +358,44 @@ class World:
         self._drive(*corrected)
 
     def _drive(self, vx_m_s: float, vy_m_s: float, omega_rad_s: float) -> None:
-        """Inverse kinematics of the swerve drive: steering angles and wheel speeds."""
+        """Inverse kinematics of the swerve drive: steering angles and wheel speeds.
+
+        Steer first: while any wheel's steering is more than STEER_FIRST_TOLERANCE_RAD from its
+        target, every wheel steers with its wheel braked (wheels driven while others still turn
+        scrub, and on a wall that shoves the robot downhill: 6 mm in the first 50 ms of a turn
+        in place); then each drives with cosine compensation (only along where it points)."""
         p, cid = self.p, self.client
         r_wheel = self.sim.wheel_radius_m
-        for k, (sj, wj) in enumerate(zip(self.steer_joints, self.wheel_joints, strict=True)):
+        plans = []  # (steering target or None (brake), wheel speed m/s, steering error rad)
+        for k, sj in enumerate(self.steer_joints):
             x, y = self.geometry.wheel_positions_m[k]
             vx, vy = vx_m_s - omega_rad_s * y, vy_m_s + omega_rad_s * x
             speed = math.hypot(vx, vy)
             current = p.getJointState(self.robot, sj, physicsClientId=cid)[0]
             if speed < 1e-6:
-                # Brake: hold the steering, lock the wheel at its angle (a velocity target of zero
-                # is a soft constraint in pybullet and lets a loaded robot creep down the wall).
+                plans.append((None, 0.0, 0.0, current))
+                continue
+            angle = math.atan2(vy, vx)
+            # The wheel rolls either way: of the two steering angles take the one nearer the
+            # last target (not the measured angle, which jitters).
+            reference = self._steer_targets[k]
+            reference = current if reference is None else reference
+            diff = angle_difference_rad(angle, reference)
+            if abs(diff) > math.pi / 2:
+                diff, speed = diff - math.copysign(math.pi, diff), -speed
+            target = reference + diff
+            plans.append((target, speed, target - current, current))
+        steering = any(abs(err) > STEER_FIRST_TOLERANCE_RAD for _, _, err, _ in plans)
+        for k, (sj, wj) in enumerate(zip(self.steer_joints, self.wheel_joints, strict=True)):
+            target, speed, err, current = plans[k]
+            if target is None or steering:
+                # Brake: lock the wheel at its angle (a velocity target of zero is a soft
+                # constraint in pybullet and lets a loaded robot creep down the wall).
+                steer_to = current if target is None else target
+                self._steer_targets[k] = steer_to
+                self._steer(sj, steer_to)
                 if self._brake_angles[k] is None:
                     self._brake_angles[k] = p.getJointState(self.robot, wj, physicsClientId=cid)[0]
-                self._steer(sj, current)
                 p.setJointMotorControl2(
                     self.robot,
                     wj,
@@ -379,20 +406,13 @@ class World:
                 )
                 continue
             self._brake_angles[k] = None
-            angle = math.atan2(vy, vx)
-            # Turn the short way: flip the wheel's direction rather than steer past 90 deg.
-            diff = angle_difference_rad(angle, current)
-            if abs(diff) > math.pi / 2:
-                angle, speed = angle - math.copysign(math.pi, diff), -speed
-            else:
-                angle = current + diff
-            drive = speed / r_wheel
-            self._steer(sj, angle)
+            self._steer_targets[k] = target
+            self._steer(sj, target)
             p.setJointMotorControl2(
                 self.robot,
                 wj,
                 p.VELOCITY_CONTROL,
-                targetVelocity=drive,
+                targetVelocity=speed * max(math.cos(err), 0.0) / r_wheel,
                 force=self.sim.wheel_torque_nm,
                 physicsClientId=cid,
             )
