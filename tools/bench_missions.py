@@ -11,7 +11,9 @@ detour), path coverage, detours, stops / detours / look-arounds where the route 
 lookahead was truly safe (false alarms, judged by the physics on the true wall), time. Missions
 whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
 drop-off class) are marked: there the robot is in trouble before it moves, and the totals are
-given over all missions and over those whose start holds.
+given over all missions and over those whose start holds. Every run starts on the safety rope
+(``mission.release_check_s``); an advised robot whose advice is still a stop then is never let
+go ("not released": it ends blocked there), a blind one is let go regardless.
 
     python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
                                    [--blind-from earlier.json] [--set KEY=VALUE ...]
@@ -77,6 +79,7 @@ def _totals(by: dict, seeds: list[int]) -> dict:
         "median_coverage_blind": median([o["coverage"] for o in blind]),
         "median_coverage_advised": median([o["coverage"] for o in advised]),
         "advised_blocked": sum(o["blocked"] for o in advised),
+        "advised_not_released": sum(not o.get("released", True) for o in advised),
         "advised_detours": sum(o["detours"] for o in advised),
         "alarms": alarms,
         "false_alarms": false,
@@ -160,6 +163,7 @@ def main() -> int:
             f"| {s}{'' if a['start_holds'] else ' (start does not hold)'} | "
             f"{a['roughness_class']} | {a['inclination_deg']:.0f} | {a['hazard']} | "
             f"{drop(b)} / {b['coverage']:.2f} | {drop(a)}{' after a detour' if a['drop_off_after_detour'] else ''}"
+            f"{'' if a.get('released', True) else ' (not released)'}"
             f" / {a['coverage']:.2f} / {a['detours']} / {a['alarms']} ({a['false_alarms']}) / "
             f"{a['wall_time_s']:.0f} |"
         )

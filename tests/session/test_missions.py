@@ -48,3 +48,30 @@ def test_roughness_ahead_makes_the_route_unsafe_but_not_the_start(config):
     assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
     assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 1.0)  # the seal all on it at 1.4 m
     assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.05)  # not within 5 cm
+
+
+def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(
+    repo_root, tmp_path
+):
+    """The real advice decides the release: on a wall whose seal cannot hold anywhere, the tracker
+    measures the drop-off state on the rope, the advice is a STOP, and the robot is never let go
+    (the run ends blocked after hold_limit_s, no drop-off); blind, the same start drops off."""
+    import yaml
+
+    from travmap.session.commands import run_session
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["model"]["path"] = str(repo_root / "data" / "models" / "default.skops")
+    data["map"].update(size_m=[1.4, 2.2], origin_m=[-0.7, -0.2])
+    data["sim"]["wall"].update(size_m=[1.4, 2.2], origin_m=[-0.7, -0.2])
+    data["mission"].update(waypoints_m=ROUTE.tolist(), hold_limit_s=3.0)
+    reports = {}
+    for advised in (True, False):
+        data["session"] = {"output_dir": str(tmp_path), "run_name": f"a{advised:d}",
+                           "advisories": advised}  # fmt: skip
+        config = config_from_dict(data, "rope test")
+        reports[advised] = run_session(config, tmp_path / f"a{advised:d}", wall=_wall(3e-3))
+    held, blind = reports[True]["mission"], reports[False]["mission"]
+    assert held["released_at_s"] is None and held["drop_off"] is None and held["blocked"]
+    assert held["rope_holds"] > 0  # the rope caught what would have been drop-offs
+    assert blind["released_at_s"] is not None and blind["drop_off"] is not None

@@ -5,6 +5,7 @@ import math
 import pytest
 from sim_walls import CFG, smooth_wall
 
+from travmap.adhesion.advisory import NO_ADVISORY, Advisory, AdvisoryKind
 from travmap.errors import TravmapError
 from travmap.io import topics
 from travmap.sim.defects import add_step
@@ -64,3 +65,36 @@ def test_a_route_that_puts_the_seal_off_the_wall_is_refused_with_the_waypoint():
         TravmapError, match=r"mission: waypoint \(0.600, 1.000\) m puts the seal off"
     ):
         run_mission(off, wall=smooth_wall())
+
+
+def _stop(t_s, pose):
+    return Advisory(AdvisoryKind.STOP, "the seal does not hold here")
+
+
+def test_a_start_that_does_not_hold_stays_on_the_rope_while_the_advice_is_a_stop():
+    """3 mm of sub-cell roughness everywhere: the seal cannot hold. Blind, the rope lets go after
+    release_check_s and the robot drops off; with a STOP it is never let go, the rope catches
+    what would have been drop-offs, and after hold_limit_s the mission ends blocked there."""
+    config = CFG.model_copy(
+        update={"mission": CFG.mission.model_copy(update={"hold_limit_s": 3.0})}
+    )
+    blind = run_mission(config, wall=smooth_wall(sq_sub=3e-3))
+    assert blind.released_at_s == pytest.approx(config.mission.release_check_s, abs=0.06)
+    assert blind.drop_off is not None and blind.drop_off["time_s"] > blind.released_at_s
+    held = run_mission(config, wall=smooth_wall(sq_sub=3e-3), advise=_stop)
+    assert held.released_at_s is None and held.drop_off is None
+    assert held.blocked and not held.finished and held.rope_holds > 0
+    assert held.sim_time_s == pytest.approx(3.0, abs=0.1) and held.covered_m < 0.01
+
+
+def test_the_rope_lets_go_once_the_check_is_done_and_the_advice_allows_it():
+    def stop_for_two_seconds(t_s, pose):
+        return _stop(t_s, pose) if t_s < 2.0 else NO_ADVISORY
+
+    summary = run_mission(CFG, wall=smooth_wall(), advise=stop_for_two_seconds)
+    assert summary.released_at_s == pytest.approx(2.0, abs=0.06)
+    assert summary.finished and summary.drop_off is None
+    no_check = CFG.model_copy(
+        update={"mission": CFG.mission.model_copy(update={"release_check_s": 0.0})}
+    )
+    assert run_mission(no_check, wall=smooth_wall()).released_at_s == 0.0

@@ -38,6 +38,15 @@ class MissionConfig(_Section):
         description="A robot held still by a stop advisory this long without a break ends its "
         "mission there, blocked (it waits for the operator) (simulated s).",
     )
+    release_check_s: float = Field(
+        1.0,
+        ge=0.0,
+        description="Simulation: the robot starts on the safety rope, held as on a sound wall, and "
+        "is let go after this long once the advice is not a stop (an operator checks the "
+        "vacuum before letting go: a start that does not hold stays on the rope, and after "
+        "hold_limit_s the mission ends there, blocked). Without advice it is let go after this "
+        "long regardless; 0: released at once (simulated s).",
+    )
     start_offset_m: tuple[float, float] = Field(
         (0.0, 0.0),
         description="Simulation: the robot is placed this far (x, y) from the route's first "

@@ -5,7 +5,9 @@ A false alarm is a stop, detour or look-around advisory where the planned route 
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
 finds no drop-off at any pose along it. A mission's start holds when that physics, at the start
 pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
-trouble before it moves and no advice can help (the benchmark reports those apart).
+trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
+(``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
+one is, regardless.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ class MissionOutcome:
     coverage: float
     finished: bool
     blocked: bool
+    released: bool  # the rope let go at the start (the advice allowed it)
     detours: int
     alarms: int
     false_alarms: int
@@ -106,6 +109,7 @@ def run_hazard_mission(
         coverage=float(summary["coverage"]),
         finished=bool(summary["finished"]),
         blocked=bool(summary["blocked"]),
+        released=summary.get("released_at_s") is not None,
         detours=int(summary["detours"]),
         alarms=len(alarms),
         false_alarms=int(false),

@@ -48,6 +48,7 @@ class MissionSummary:
     blocked: bool = False
     detours: int = 0
     rope_holds: int = 0  # tethered: times the rope caught the robot (World.rope_holds)
+    released_at_s: float | None = 0.0  # when the rope let go at the start (None: never)
 
     @property
     def real_time_factor(self) -> float:
@@ -82,6 +83,8 @@ class MissionSummary:
             "message_counts": self.message_counts,
             "blocked": self.blocked,
             "detours": self.detours,
+            "released_at_s": self.released_at_s,
+            "rope_holds": self.rope_holds,
         }
 
 
@@ -172,6 +175,12 @@ class MissionRun:
             yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
             x0, y0 = path[0] + np.asarray(m.start_offset_m, dtype=float)
             self.world.reset(x0, y0, yaw0 + math.radians(m.start_yaw_offset_deg))
+            # on the rope until the release check lets go (see MissionConfig.release_check_s)
+            self.released_at_s: float | None = None
+            if m.release_check_s > 0:
+                self.world.hold_on_rope()
+            else:
+                self.released_at_s = 0.0
             self.controller = PathController(
                 path,
                 m.speed_m_s,
@@ -232,8 +241,17 @@ class MissionRun:
     def control(self) -> Advisory:
         """Ask the controller (and through it the advice) for a command; step the physics."""
         pose = self.world.planar_pose()
-        vx, vy, omega = self.controller.command(self.world.time_s, pose, 1.0 / self.tick_hz)
+        t = self.world.time_s
+        vx, vy, omega = self.controller.command(t, pose, 1.0 / self.tick_hz)
         advisory = self.controller.last_advisory
+        if self.released_at_s is None:
+            # on the rope: let go once the check is done and the advice is not a stop (a STOP
+            # held for hold_limit_s ends the mission there, still on the rope)
+            if t >= self.config.mission.release_check_s and advisory.kind != AdvisoryKind.STOP:
+                self.world.release_rope()
+                self.released_at_s = t
+            else:
+                vx = vy = omega = 0.0
         if advisory.kind != AdvisoryKind.NONE:
             self.advisories[advisory.kind.value] = self.advisories.get(advisory.kind.value, 0) + 1
         self.world.command(vx, vy, omega)
@@ -353,6 +371,7 @@ class MissionRun:
             render_time_s=self.render_time_s,
             advisories=self.advisories,
             rope_holds=world.rope_holds,
+            released_at_s=self.released_at_s,
         )
 
     def close(self) -> None:
