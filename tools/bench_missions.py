@@ -53,9 +53,15 @@ def run_one(task: tuple[int, bool, str, list[str]]) -> dict:
     from travmap.sim.hazards import hazard_mission
 
     name = f"m{seed:03d}_{'advised' if advised else 'blind'}"
-    outcome = run_hazard_mission(
-        hazard_mission(seed), base_config(overrides), advised, Path(out_root) / name
-    )
+    try:
+        outcome = run_hazard_mission(
+            hazard_mission(seed), base_config(overrides), advised, Path(out_root) / name
+        )
+    except Exception as exc:  # one run's failure must not lose the others' outcomes
+        import traceback
+
+        return {"seed": seed, "advised": advised, "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc()}  # fmt: skip
     return outcome.as_dict()
 
 
@@ -147,6 +153,15 @@ def main() -> int:
             outcomes = list(pool.map(run_one, tasks))
     outcomes += [earlier[s] for s in seeds] if earlier else []
     wall_s = time.perf_counter() - started
+    failed = [o for o in outcomes if "error" in o]
+    for o in failed:
+        print(f"mission {o['seed']} {'advised' if o['advised'] else 'blind'} FAILED: "
+              f"{o['error']}\n{o['traceback']}", file=sys.stderr)  # fmt: skip
+    if failed:
+        if args.json:
+            args.json.write_text(json.dumps({"outcomes": outcomes}, indent=2))
+        print(f"{len(failed)} run(s) failed (above); the others are in --json", file=sys.stderr)
+        return 1
     by = {(o["seed"], o["advised"]): o for o in outcomes}
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
               "/ coverage / detours / alarms (false) / time s")  # fmt: skip

@@ -57,3 +57,34 @@ def test_a_set_override_reaches_every_run_and_a_bad_one_is_a_usage_error(
     with pytest.raises(SystemExit) as exit_:
         bench.main()
     assert exit_.value.code == 2 and "no_such_key" in capsys.readouterr().err
+
+
+def test_a_run_that_raises_is_reported_by_name_and_the_others_are_kept(
+    bench, tmp_path, monkeypatch, capsys
+):
+    import concurrent.futures
+
+    import travmap.session.missions
+
+    def broken(*args, **kwargs):
+        raise ValueError("heights has no finite value")
+
+    monkeypatch.setattr(travmap.session.missions, "run_hazard_mission", broken)
+    failed = bench.run_one((3, True, str(tmp_path), []))
+    assert failed["seed"] == 3 and failed["advised"] is True
+    assert "ValueError: heights has no finite value" in failed["error"]
+
+    def one_fails(task):
+        seed, advised, _, _ = task
+        return failed if (seed, advised) == (3, True) else _outcome(seed, advised, False, 1.0)
+
+    monkeypatch.setattr(bench, "run_one", one_fails)
+    monkeypatch.setattr(bench, "ProcessPoolExecutor", concurrent.futures.ThreadPoolExecutor)
+    out = tmp_path / "out.json"
+    argv = ["bench_missions", "--missions", "2", "--first-seed", "2", "--json", str(out)]
+    monkeypatch.setattr(sys, "argv", argv)
+    assert bench.main() == 1
+    err = capsys.readouterr().err
+    assert "mission 3 advised FAILED: ValueError" in err
+    kept = json.loads(out.read_text())["outcomes"]
+    assert len(kept) == 4 and sum("error" in o for o in kept) == 1
