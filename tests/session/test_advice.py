@@ -270,3 +270,40 @@ def test_once_stopped_at_a_hazard_the_robot_stays_stopped_while_its_distance_jit
     jitter = [stop_at - 0.02, stop_at + 0.01, stop_at - 0.03, stop_at]
     assert [kind_at(y) for y in jitter] == [AdvisoryKind.STOP] * len(jitter)
     assert kind_at(stop_at - STOP_HYSTERESIS_M - 0.03) == AdvisoryKind.SLOW_DOWN
+
+
+def _feel_and_back_away(policy, tracker, route, grid, at_y: float, x: float = 0.0):
+    """Drive up to (x, at_y) measuring 0.3, feel S_A 0.95 twice there, back away to where the
+    retreat sends the robot; returns the advice there."""
+    for y in np.arange(at_y - 0.3, at_y, 0.01):
+        tracker.apply_measurement(0.3)
+        policy.decide(route, np.array([x, y, math.pi / 2]), grid, tracker, 0)
+    here = np.array([x, at_y, math.pi / 2])
+    for _ in range(2):
+        tracker.apply_measurement(0.95)
+        advice = policy.decide(route, here, grid, tracker, 0)
+    assert advice.advisory.kind == AdvisoryKind.RETREAT
+    ((bx, by),) = advice.advisory.detour_m
+    tracker.apply_measurement(0.3)
+    return policy.decide(route, np.array([bx, by, math.pi / 2]), grid, tracker, 0)
+
+
+@pytest.mark.parametrize("apart_m, stops", [(0.1, True), (0.6, False)])
+def test_a_second_hazard_felt_near_the_first_stops_the_robot_for_good(apart_m, stops):
+    """The map said safe and the seal felt a hazard twice within felt_hazard_cluster_m: after
+    backing away from the second the robot stops (it waits for the operator) and stays stopped;
+    two felt hazards far apart do not stop it."""
+    config = TrackerConfig()
+    assert config.felt_hazards_to_stop == 2 and config.felt_hazard_cluster_m < 0.6
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    grid, route = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]])
+    first = _feel_and_back_away(policy, tracker, route, grid, 1.2)
+    assert first.advisory.kind != AdvisoryKind.STOP  # one felt hazard: it goes on (round it)
+    second = _feel_and_back_away(policy, tracker, route, grid, 1.2 + apart_m, x=0.05)
+    assert len(policy.felt_hazards) == 2
+    assert (second.advisory.kind == AdvisoryKind.STOP) == stops
+    if stops:
+        assert "waiting for the operator" in second.advisory.reason
+        later = policy.decide(route, np.array([0.05, 1.0, math.pi / 2]), grid, tracker, 0)
+        assert later.advisory.kind == AdvisoryKind.STOP

@@ -150,6 +150,19 @@ class TrackerConfig(_Section):
         description="Where a retreat began, robot positions within this are taken as drop-off "
         "(no route or detour goes through them) for the rest of the session (m).",
     )
+    felt_hazards_to_stop: int = Field(
+        2,
+        ge=0,
+        description="Once the seal has felt this many hazards within felt_hazard_cluster_m of "
+        "one another, the robot stops for good after backing away from the last (a STOP: it "
+        "waits for the operator and ends blocked after mission.hold_limit_s): the map said "
+        "safe there and was wrong that often, so no further detour there is trusted. 0: never.",
+    )
+    felt_hazard_cluster_m: NonNegativeFloat = Field(
+        0.3,
+        description="Felt hazards this close to one another count as one place for "
+        "felt_hazards_to_stop (m; about the seal's radius: the leak can be anywhere under it).",
+    )
 
     @model_validator(mode="after")
     def _detour_margin(self) -> TrackerConfig:

@@ -210,6 +210,16 @@ class AdvicePolicy:
             reason = f"the seal measures S_A {measured_s_a:.2f} >= {limit}: {reason}"
         return Advice(Advisory(AdvisoryKind.RETREAT, reason, ((float(x), float(y)),)))
 
+    def felt_too_often(self) -> bool:
+        """Whether the latest felt hazard has tracker.felt_hazards_to_stop of them (itself
+        included) within tracker.felt_hazard_cluster_m."""
+        limit = self.tracker.felt_hazards_to_stop
+        if limit <= 0 or len(self.felt_hazards) < limit:
+            return False
+        places = np.asarray(self.felt_hazards)
+        near = np.hypot(*(places - places[-1]).T) <= self.tracker.felt_hazard_cluster_m
+        return int(near.sum()) >= limit
+
     def back_along_driven(self, distance_m: float) -> np.ndarray:
         """The first point back along the driven path at least ``distance_m`` in a straight line
         from the robot's latest position (a path that curved back on itself is walked further);
@@ -227,6 +237,12 @@ class AdvicePolicy:
         felt = self.feel(pose, tracker.last_measured)
         if felt is not None:
             return felt
+        if self.felt_too_often():
+            tr = self.tracker
+            return Advice(Advisory(AdvisoryKind.STOP,
+                                   f"felt {tr.felt_hazards_to_stop} hazards within "
+                                   f"{tr.felt_hazard_cluster_m} m where the map said safe: "
+                                   "waiting for the operator"))  # fmt: skip
         if self.felt(pose[:2]).any():  # no room to back away (the route's start): hold still
             return Advice(Advisory(AdvisoryKind.STOP, "on a felt hazard with no room to back away"))
         ahead = self.ahead(route, pose, grid)
