@@ -55,7 +55,8 @@ def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hol
 ):
     """The real advice decides the release: on a wall whose seal cannot hold anywhere, the tracker
     measures the drop-off state on the rope, the advice is a STOP, and the robot is never let go
-    (the run ends blocked after hold_limit_s, no drop-off); blind, the same start drops off."""
+    (the run ends blocked after hold_limit_s, no drop-off). The same start driven blind drops off:
+    tests/sim/test_mission.py."""
     import yaml
 
     from travmap.session.commands import run_session
@@ -65,13 +66,9 @@ def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hol
     data["map"].update(size_m=[1.4, 2.2], origin_m=[-0.7, -0.2])
     data["sim"]["wall"].update(size_m=[1.4, 2.2], origin_m=[-0.7, -0.2])
     data["mission"].update(waypoints_m=ROUTE.tolist(), hold_limit_s=3.0)
-    reports = {}
-    for advised in (True, False):
-        data["session"] = {"output_dir": str(tmp_path), "run_name": f"a{advised:d}",
-                           "advisories": advised}  # fmt: skip
-        config = config_from_dict(data, "rope test")
-        reports[advised] = run_session(config, tmp_path / f"a{advised:d}", wall=_wall(3e-3))
-    held, blind = reports[True]["mission"], reports[False]["mission"]
+    data["session"] = {"output_dir": str(tmp_path), "run_name": "held", "advisories": True}
+    report = run_session(config_from_dict(data, "rope test"), tmp_path / "held", wall=_wall(3e-3))
+    held = report["mission"]
     assert held["released_at_s"] is None and held["drop_off"] is None and held["blocked"]
     assert held["rope_holds"] > 0  # the rope caught what would have been drop-offs
-    assert blind["released_at_s"] is not None and blind["drop_off"] is not None
+    assert any("drop-off state under the seal" in a["reason"] for a in report["advisories"])
