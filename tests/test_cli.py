@@ -28,7 +28,7 @@ def test_config_show_prints_full_config(repo_root, capsys):
     data = yaml.safe_load(capsys.readouterr().out)
     assert data["map"]["resolution_m"] == 0.005
     assert data["robot"]["outer_seal_outer_radius_m"] == 0.4  # a default filled in
-    assert set(data) >= {"robot", "adhesion", "camera", "map", "georeference", "server"}
+    assert set(data) >= {"robot", "adhesion", "cameras", "map", "georeference", "server"}
 
 
 def test_config_schema_is_json(capsys):

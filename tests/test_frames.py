@@ -120,3 +120,16 @@ def test_angle_difference_is_wrapped_and_equal_modulo_a_turn(a, b):
     assert -math.pi <= d <= math.pi
     turns = (a - b - d) / (2 * math.pi)
     assert abs(turns - round(turns)) < 1e-9
+
+
+@pytest.mark.parametrize("yaw_deg", [90.0, 180.0, -45.0])
+def test_a_yawed_camera_mount_meets_the_wall_as_far_away_in_the_turned_direction(yaw_deg):
+    T_bc = camera_mount_transform((0.1, 0.0, 0.5), math.radians(35.0), math.radians(yaw_deg))
+    origin, axis = T_bc[:3, 3], T_bc[:3, 2]
+    hit = origin + (-origin[2] / axis[2]) * axis
+    yaw = math.radians(yaw_deg)
+    np.testing.assert_allclose(
+        hit[:2] - origin[:2], 0.714 * np.array([math.cos(yaw), math.sin(yaw)]), atol=1e-3
+    )
+    # still a right-handed rotation, C x still horizontal (in the B x-y plane)
+    assert np.linalg.det(T_bc[:3, :3]) == pytest.approx(1.0) and T_bc[2, 0] == pytest.approx(0.0)

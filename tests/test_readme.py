@@ -130,3 +130,12 @@ def test_every_command_in_the_tables_exists_with_its_options():
             _help(["travmap"])
         else:
             _check_command(words, makefile)
+
+
+@pytest.mark.parametrize("index", range(len(_blocks("yaml"))))
+def test_every_yaml_block_is_a_valid_config(index):
+    import yaml
+
+    from travmap.config import config_from_dict
+
+    config_from_dict(yaml.safe_load(_blocks("yaml")[index]), f"README yaml block {index}")

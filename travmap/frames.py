@@ -123,16 +123,20 @@ def transform_to_pose2(T: np.ndarray) -> np.ndarray:
     return np.array([T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0])])
 
 
-def camera_mount_transform(position_m: Sequence[float], pitch_rad: float) -> np.ndarray:
-    """T_body_cam of a camera at ``position_m`` in B looking along B +x, pitched down.
+def camera_mount_transform(
+    position_m: Sequence[float], pitch_rad: float, yaw_rad: float = 0.0
+) -> np.ndarray:
+    """T_body_cam of a camera at ``position_m`` in B looking along B +x turned by ``yaw_rad``
+    about B z (toward B +y), pitched down.
 
-    Camera frame C is OpenCV's (x right, y down, z optical axis). With zero
+    Camera frame C is OpenCV's (x right, y down, z optical axis). With zero yaw and
     pitch the optical axis is B +x, C x is B -y and C y is B -z; the pitch then
-    turns the axis down toward the wall (toward B -z) by ``pitch_rad``.
+    turns the axis down toward the wall (toward B -z) by ``pitch_rad``, the yaw
+    turns the whole camera about B z.
     """
     level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
     # Pitching down = rotating about B +y by +pitch (x toward -z).
-    return make_transform(rot_y(pitch_rad) @ level, position_m)
+    return make_transform(rot_z(yaw_rad) @ rot_y(pitch_rad) @ level, position_m)
 
 
 def wall_transform(

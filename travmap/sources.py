@@ -8,6 +8,7 @@ both deliver ``on_message(topic, time_s, dict)`` for the JSON channels and
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +38,16 @@ def _matrix_from_pose(msg) -> np.ndarray:
     return T
 
 
+@dataclass
+class _CameraState:
+    """What a replay knows of one camera so far: intrinsics, baseline, mount, stereo images."""
+
+    K: np.ndarray | None = None
+    baseline_m: float = 0.0
+    T_body_cam: np.ndarray = field(default_factory=lambda: np.eye(4))
+    pending_stereo: dict[str, np.ndarray] = field(default_factory=dict)
+
+
 def replay_log(
     reader: LogReader,
     on_message: Callable[[str, float, dict], None] | None = None,
@@ -45,31 +56,41 @@ def replay_log(
 ) -> int:
     """Feed a log's messages to the callbacks in time order; returns the number of frames delivered.
 
-    A frame is emitted at each depth image, with the latest calibration, the
-    static camera mount and the latest true pose (when the log has one).
+    A frame is emitted at each depth image of each camera (the first on /camera/..., the others
+    on /cameras/NAME/..., see :mod:`travmap.io.topics`), with that camera's latest calibration,
+    its static mount and the latest true pose (when the log has one); ``Frame.camera`` names the
+    camera (None for the first).
     """
-    K = None
-    T_body_cam = np.eye(4)
+    cameras: dict[str | None, _CameraState] = {}
     T_true = None
     frames = 0
-    pending_stereo: dict[str, np.ndarray] = {}
+
+    def camera(name: str | None) -> _CameraState:
+        if name not in cameras:
+            cameras[name] = _CameraState(baseline_m=baseline_m)
+        return cameras[name]
+
     for msg in reader.messages():
         topic = msg.topic
-        if topic in (topics.CAMERA_CALIBRATION, topics.CAMERA_RIGHT_CALIBRATION):
-            if topic == topics.CAMERA_CALIBRATION:
-                K = np.asarray(msg.data.K, dtype=float).reshape(3, 3)
-            P = np.asarray(msg.data.P, dtype=float).reshape(3, 4)
-            if P[0, 0] != 0 and P[0, 3] != 0:  # the right camera (older logs: on the left's topic)
-                baseline_m = -P[0, 3] / P[0, 0]
-        elif topic == topics.TF_STATIC:
-            if msg.data.child_frame_id == topics.CAMERA_FRAME:
-                T_body_cam = _matrix_from_transform(msg.data)
+        part = topics.camera_of_topic(topic)
+        if topic == topics.TF_STATIC:
+            is_camera, name = topics.camera_of_frame_id(msg.data.child_frame_id)
+            if is_camera:
+                camera(name).T_body_cam = _matrix_from_transform(msg.data)
         elif topic == topics.TRUTH_POSE:
             T_true = _matrix_from_pose(msg.data)
-        elif topic in (topics.CAMERA_LEFT, topics.CAMERA_RIGHT):
-            pending_stereo[topic] = msg.image()
-        elif topic == topics.CAMERA_DEPTH:
-            if K is None:
+        elif part is not None and part[1] in ("calibration", "right/calibration"):
+            state = camera(part[0])
+            if part[1] == "calibration":
+                state.K = np.asarray(msg.data.K, dtype=float).reshape(3, 3)
+            P = np.asarray(msg.data.P, dtype=float).reshape(3, 4)
+            if P[0, 0] != 0 and P[0, 3] != 0:  # the right camera (older logs: on the left's topic)
+                state.baseline_m = -P[0, 3] / P[0, 0]
+        elif part is not None and part[1] in ("left", "right"):
+            camera(part[0]).pending_stereo[part[1]] = msg.image()
+        elif part is not None and part[1] == "depth":
+            state = camera(part[0])
+            if state.K is None:
                 continue
             frames += 1
             if on_frame is not None:
@@ -77,15 +98,16 @@ def replay_log(
                     Frame(
                         msg.time_s,
                         msg.image().copy(),
-                        pending_stereo.get(topics.CAMERA_LEFT),
-                        pending_stereo.get(topics.CAMERA_RIGHT),
-                        K,
-                        baseline_m,
-                        T_body_cam,
+                        state.pending_stereo.get("left"),
+                        state.pending_stereo.get("right"),
+                        state.K,
+                        state.baseline_m,
+                        state.T_body_cam,
                         None if T_true is None else T_true.copy(),
+                        camera=part[0],
                     )
                 )
-            pending_stereo = {}
+            state.pending_stereo = {}
         elif isinstance(msg.data, dict) and on_message is not None:
             on_message(topic, msg.time_s, msg.data)
     return frames

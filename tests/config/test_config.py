@@ -157,7 +157,34 @@ def test_the_smoother_takes_its_noise_from_localization_not_from_the_simulator()
 
 def test_every_section_is_its_own_model_and_unknown_keys_are_refused_everywhere():
     for name, field in Config.model_fields.items():
+        if name == "cameras":  # a list of sections: its items are checked below
+            continue
         section = field.annotation
         assert section.model_config["extra"] == "forbid", name
         with pytest.raises(ConfigError, match=rf"{name}\.not_a_key: unknown key"):
             config_from_dict({name: {"not_a_key": 1}})
+    with pytest.raises(ConfigError, match=r"camera\.not_a_key: unknown key"):
+        config_from_dict({"camera": {"not_a_key": 1}})
+    with pytest.raises(ConfigError, match=r"cameras\.1\.not_a_key: unknown key"):
+        config_from_dict({"cameras": [{"name": "a"}, {"name": "b", "not_a_key": 1}]})
+
+
+def test_camera_is_the_first_of_the_cameras_and_sets_its_keys_on_any_config():
+    one = config_from_dict({"camera": {"pitch_deg": 40}})
+    assert [c.name for c in one.cameras] == ["front"] and one.camera.pitch_deg == 40
+    two = config_from_dict(
+        {
+            "cameras": [{"name": "far"}, {"name": "near", "baseline_m": 0.018}],
+            "camera": {"pitch_deg": 41},
+        }  # fmt: skip
+    )
+    assert [(c.name, c.pitch_deg) for c in two.cameras] == [("far", 41.0), ("near", 35.0)]
+    assert two.camera is two.cameras[0] and two.cameras[1].baseline_m == 0.018
+    # the dump is a config that reads back the same
+    assert config_from_dict(two.model_dump(mode="json")) == two
+    with pytest.raises(ConfigError, match="a name of its own"):
+        config_from_dict({"cameras": [{"name": "a"}, {"name": "a"}]})
+    with pytest.raises(ConfigError, match="at least one camera"):
+        config_from_dict({"cameras": []})
+    with pytest.raises(ConfigError, match=r"cameras\.1\.name"):
+        config_from_dict({"cameras": [{}, {"name": "Near Field"}]})

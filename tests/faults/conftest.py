@@ -49,14 +49,31 @@ def mission_dict():
     return MISSION
 
 
-@pytest.fixture(scope="session")
-def recorded(tmp_path_factory) -> Recorded:
-    """The mission run once with `travmap run`'s session (about 25 s)."""
-    out = tmp_path_factory.mktemp("faults") / "run"
-    config = config_from_dict({**MISSION, "session": {"output_dir": str(out.parent)}})
+def record_mission(out: Path, **sections) -> Recorded:
+    """MISSION (with ``sections`` laid over it) run once with `travmap run`'s session into
+    ``out`` (about 25 s)."""
+    config = config_from_dict({**MISSION, **sections, "session": {"output_dir": str(out.parent)}})
     predictor, _, _ = load_predictor(config)
     report = run_session(config, out, predictor=predictor)
     return Recorded(config, out, report, predictor)
+
+
+@pytest.fixture(scope="session")
+def recorded(tmp_path_factory) -> Recorded:
+    """The mission run once with `travmap run`'s session (about 25 s)."""
+    return record_mission(tmp_path_factory.mktemp("faults") / "run")
+
+
+@pytest.fixture(scope="session")
+def recorder(tmp_path_factory):
+    """recorder(**sections) -> Recorded: MISSION with other sections, recorded once per call."""
+    return lambda **sections: record_mission(tmp_path_factory.mktemp("faults") / "run", **sections)
+
+
+@pytest.fixture(scope="session")
+def replay_of():
+    """replay_of(recorded, frames=..., messages=..., config=...) -> Session (see :func:`replay`)."""
+    return replay
 
 
 @pytest.fixture(scope="session")

@@ -32,6 +32,12 @@ def test_the_clean_replay_is_the_reference(
     never_safe_when_unknown(clean_replay)
 
 
+def _shift_cx(dx_px: float) -> np.ndarray:
+    shift = np.zeros((3, 3))
+    shift[0, 2] = dx_px
+    return shift
+
+
 def test_nan_inf_empty_misshaped_and_out_of_order_frames_change_nothing(
     recorded, clean_replay, replay_with, never_safe_when_unknown
 ):
@@ -43,7 +49,8 @@ def test_nan_inf_empty_misshaped_and_out_of_order_frames_change_nothing(
             replace(frame, depth_m=np.zeros((0, 0), np.float32)),
             replace(frame, depth_m=depth[..., None].repeat(2, axis=2)),
             replace(frame, depth_m=depth.ravel()),
-            replace(frame, depth_m=depth[:10, :10]),  # principal point outside the image
+            replace(frame, depth_m=depth[:10, :10]),  # not the camera's configured size
+            replace(frame, K=frame.K + _shift_cx(5000.0)),
             replace(frame, K=np.full((3, 3), np.nan)),
             replace(frame, time_s=float("nan")),
             frame,
@@ -59,6 +66,7 @@ def test_nan_inf_empty_misshaped_and_out_of_order_frames_change_nothing(
     assert reasons["intrinsics K not a finite 3x3 matrix with positive focal lengths"] >= n
     assert sum(v for k, v in reasons.items() if k.startswith("depth image is not")) >= 3 * n
     assert sum(v for k, v in reasons.items() if k.startswith("principal point")) >= n
+    assert reasons["images 10x10 px, not the 480x360 of camera 'front'"] >= n
     assert faulty.mapper.map.warnings["empty_frame"] >= 2 * (n - 1)  # the NaN and inf copies
     # the steps after the mapping ran for each fused frame and for the first bad copy, later than
     # the frame before (but the very first: no pose yet); a copy no later runs nothing more

@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from travmap.config.base import _Section
 from travmap.config.dataset import DatasetConfig
@@ -41,7 +41,12 @@ class Config(_Section):
 
     robot: RobotGeometry = RobotGeometry()
     adhesion: AdhesionParams = AdhesionParams()
-    camera: CameraConfig = CameraConfig()
+    cameras: tuple[CameraConfig, ...] = Field(
+        (CameraConfig(),),
+        description="The robot's cameras, each with its own name, intrinsics, mount, noise model "
+        "and frame rate; the first is the default camera (the one `camera` sets). A config may "
+        "give `camera:` (the first camera's keys) instead of, or on top of, `cameras:`.",
+    )
     map: MapConfig = MapConfig()
     localization: LocalizationConfig = LocalizationConfig()
     georeference: GeoreferenceConfig = GeoreferenceConfig()
@@ -56,6 +61,42 @@ class Config(_Section):
     server: ServerConfig = ServerConfig()
     ros2: Ros2Config = Ros2Config()
     dataset: DatasetConfig = DatasetConfig()
+
+    @property
+    def camera(self) -> CameraConfig:
+        """The first camera: the default one, which maps the wall for the planner."""
+        return self.cameras[0]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _first_camera(cls, data: Any) -> Any:
+        """``camera:`` holds keys of the first camera: the whole of it when ``cameras`` is not
+        given, else laid over ``cameras[0]`` (so ``--set camera.KEY=V`` works on any config)."""
+        if not isinstance(data, dict) or "camera" not in data:
+            return data
+        first = data["camera"]
+        if not isinstance(first, dict):
+            raise ValueError(f"camera must be a mapping of camera keys (got {first!r})")
+        data = {k: v for k, v in data.items() if k != "camera"}
+        cameras = data.get("cameras")
+        if cameras is None:
+            data["cameras"] = [first]
+            return data
+        if not isinstance(cameras, list | tuple) or not cameras or not isinstance(cameras[0], dict):
+            return {**data, "cameras": cameras}  # the field's own validation says what is wrong
+        data["cameras"] = [{**cameras[0], **first}, *cameras[1:]]
+        return data
+
+    @model_validator(mode="after")
+    def _camera_names(self) -> Config:
+        if not self.cameras:
+            raise ValueError("cameras: give at least one camera")
+        names = [c.name for c in self.cameras]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"cameras: each camera needs a name of its own ({', '.join(repeated)} "
+                             "given more than once)")  # fmt: skip
+        return self
 
     @model_validator(mode="before")
     @classmethod

@@ -19,6 +19,8 @@ def _section_at(loc: tuple) -> type[BaseModel] | None:
     """The config model that holds the key at ``loc[-1]`` (None when ``loc`` leaves the models)."""
     model: type[BaseModel] = Config
     for part in loc[:-1]:
+        if isinstance(part, int):  # an item of a list of sections (cameras.0.KEY)
+            continue
         field = model.model_fields.get(str(part))
         if field is None:
             return None
@@ -41,10 +43,26 @@ def _did_you_mean(loc: tuple) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _format_errors(source: str, exc: ValidationError) -> str:
+def _first_camera_keys(data: dict[str, Any]) -> set[str] | None:
+    """The keys a config gave under ``camera:`` (the first camera's), None without one; errors
+    in them are named as the user wrote them (camera.KEY, not cameras.0.KEY)."""
+    first = data.get("camera")
+    if not isinstance(first, dict):
+        return None
+    return set(map(str, first)) if "cameras" in data else {"*"}
+
+
+def _user_path(loc: tuple, camera_keys: set[str] | None) -> str:
+    if camera_keys and len(loc) >= 3 and loc[:2] == ("cameras", 0):
+        if "*" in camera_keys or str(loc[2]) in camera_keys:
+            loc = ("camera", *loc[2:])
+    return ".".join(str(p) for p in loc)
+
+
+def _format_errors(source: str, exc: ValidationError, camera_keys: set[str] | None = None) -> str:
     lines = []
     for err in exc.errors(include_url=False):
-        path = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        path = _user_path(err["loc"], camera_keys) or "(top level)"
         msg = err["msg"]
         if err["type"] == "value_error" and not err["loc"]:  # a whole-config rule: its own text
             lines.append(f"{source}: {err.get('ctx', {}).get('error', msg)}")
@@ -79,7 +97,7 @@ def config_from_dict(
             warnings.simplefilter("always", FutureWarning)
             config = Config.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(source, exc)) from None
+        raise ConfigError(_format_errors(source, exc, _first_camera_keys(data))) from None
     for notice in notices:  # a moved key: say so with the file's name, from the caller's line
         if recorded and "was removed (it did nothing)" in str(notice.message):
             continue

@@ -110,6 +110,12 @@ class MapConfig(_Section):
         description="The smoother reads back and watches for re-fusion only the latest keyframes; "
         "older ones keep their estimate (bounded work per update on long missions).",
     )
+    frame_max_age_s: PositiveFloat = Field(
+        0.25,
+        description="A camera frame older than the latest odometry by more than this is late: it "
+        "is left out and counted (fused at the robot's latest pose it would land where the robot "
+        "no longer was) (s).",
+    )
     odometry_max_speed_m_s: PositiveFloat = Field(
         0.5,
         description="An odometry step faster than this is a glitch (a jump the robot cannot make): it is "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import typing
 
 from pydantic import BaseModel
 
@@ -23,18 +24,37 @@ def _section_rows(model: type[BaseModel], prefix: str, out: list[str]) -> None:
     rows = []
     for name, field in model.model_fields.items():
         annotation = field.annotation
+        path = f"{prefix}.{name}" if prefix else name
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            nested.append((f"{prefix}.{name}" if prefix else name, annotation))
+            nested.append((path, annotation))
             continue
         description = (field.description or "").replace("|", "\\|")
+        item = _list_item_model(annotation)
+        if item is not None:  # a list of sections: each item's keys in a table of their own
+            nested.append((f"{path}[]", item))
+            names = ", ".join(str(getattr(v, "name", "?")) for v in field.default)
+            default = f"{len(field.default)} item(s): {names}"
+            rows.append(f"| `{name}` | {default} | {description} Keys: `{path}[]`. |")
+            continue
         rows.append(f"| `{name}` | `{_default_text(field.default)}` | {description} |")
     if rows:
         doc = (model.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
-        out += [f"## `{prefix}`", "", doc, "", "| key | default | meaning |", "|---|---|---|"]
+        heading = f"## `{prefix}`" if prefix else "## Top level"
+        out += [heading, "", doc, "", "| key | default | meaning |", "|---|---|---|"]
         out += rows
         out.append("")
     for path, sub in nested:
         _section_rows(sub, path, out)
+
+
+def _list_item_model(annotation) -> type[BaseModel] | None:
+    """The section type of a ``tuple[Section, ...]`` field, else None."""
+    if typing.get_origin(annotation) not in (tuple, list):
+        return None
+    args = [a for a in typing.get_args(annotation) if a is not Ellipsis]
+    if len(args) == 1 and isinstance(args[0], type) and issubclass(args[0], BaseModel):
+        return args[0]
+    return None
 
 
 def config_reference_markdown() -> str:

@@ -9,15 +9,24 @@ from pydantic import Field, field_validator, model_validator
 
 from travmap.config.base import NonNegativeFloat, PositiveFloat, _Section
 
+CAMERA_NAME_PATTERN = r"^[a-z][a-z0-9_]{0,31}$"
+
 
 class CameraConfig(_Section):
     """Stereo camera: pinhole intrinsics (OpenCV frame C), mount on the body, noise model.
 
     Camera frame C: x right, y down, z along the optical axis. The mount is given
-    in the body frame B; the optical axis looks along B +x, pitched down toward
-    the wall by ``pitch_deg``.
+    in the body frame B; the optical axis looks along B +x turned by ``yaw_deg``
+    about B z, pitched down toward the wall by ``pitch_deg``.
     """
 
+    name: str = Field(
+        "front",
+        pattern=CAMERA_NAME_PATTERN,
+        description="The camera's name (lower case, digits, _): its log topics "
+        "(/cameras/NAME/... for every camera but the first, which keeps /camera/...), its "
+        "frame id and its counts in the report.",
+    )
     width_px: int = Field(480, ge=16, description="Image width (px).")
     height_px: int = Field(360, ge=16, description="Image height (px).")
     vertical_fov_deg: float = Field(
@@ -35,6 +44,13 @@ class CameraConfig(_Section):
     )
     pitch_deg: float = Field(
         35.0, ge=0, le=90, description="Optical axis pitched down from the B x-y plane (deg)."
+    )
+    yaw_deg: float = Field(
+        0.0,
+        ge=-180,
+        le=180,
+        description="Optical axis turned about B z from B +x toward B +y before the pitch "
+        "(deg): 0 looks ahead, 180 behind.",
     )
     disparity_noise_px: PositiveFloat = Field(
         0.2, description="Disparity noise sigma_d of the stereo matcher (px)."

@@ -8,6 +8,8 @@ time; positions in the map frame M unless a name says otherwise.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 # --- inputs (what a robot records)
 # T_base_link_camera (the mount) and T_geo_map (frame "geo": the configured CRS, E N H),
 # foxglove.FrameTransform
@@ -39,6 +41,10 @@ ADVISORY = "/travmap/advisory"  # the one advisory channel: what the session tol
 GRID = "/travmap/grid"
 ELEVATION = "/travmap/elevation"
 
+# Every camera but the first has its own namespace: /cameras/NAME/{depth,left,right,calibration,
+# right/calibration}, frame id camera_NAME (the first keeps /camera/... and frame "camera").
+CAMERAS_PREFIX = "/cameras/"
+
 # Topics that make up a camera frame (images, calibration, mount, true pose), not JSON messages.
 FRAME_TOPICS = frozenset(
     {
@@ -51,6 +57,57 @@ FRAME_TOPICS = frozenset(
         TRUTH_POSE,
     }
 )
+
+
+@dataclass(frozen=True)
+class CameraTopics:
+    """The log topics and TF frame id of one camera (see CAMERAS_PREFIX)."""
+
+    depth: str
+    left: str
+    right: str
+    calibration: str
+    right_calibration: str
+    frame_id: str
+
+
+FIRST_CAMERA_TOPICS = CameraTopics(
+    CAMERA_DEPTH, CAMERA_LEFT, CAMERA_RIGHT, CAMERA_CALIBRATION, CAMERA_RIGHT_CALIBRATION,
+    CAMERA_FRAME,
+)  # fmt: skip
+
+
+def camera_topics(name: str, first: bool) -> CameraTopics:
+    """The topics of camera ``name``; ``first``: it is the config's first camera."""
+    if first:
+        return FIRST_CAMERA_TOPICS
+    base = f"{CAMERAS_PREFIX}{name}"
+    return CameraTopics(
+        f"{base}/depth", f"{base}/left", f"{base}/right", f"{base}/calibration",
+        f"{base}/right/calibration", f"{CAMERA_FRAME}_{name}",
+    )  # fmt: skip
+
+
+def camera_of_topic(topic: str) -> tuple[str | None, str] | None:
+    """(camera name, None for the first camera; the part: depth, left, right, calibration or
+    right/calibration) of a camera topic, None for any other topic."""
+    if topic.startswith(CAMERAS_PREFIX):
+        name, _, part = topic[len(CAMERAS_PREFIX) :].partition("/")
+        return (name, part) if name and part else None
+    for part in ("depth", "left", "right", "calibration", "right/calibration"):
+        if topic == f"/camera/{part}":
+            return None, part
+    return None
+
+
+def camera_of_frame_id(frame_id: str) -> tuple[bool, str | None]:
+    """(whether ``frame_id`` is a camera's, its name: None for the first camera)."""
+    if frame_id == CAMERA_FRAME:
+        return True, None
+    if frame_id.startswith(CAMERA_FRAME + "_"):
+        return True, frame_id[len(CAMERA_FRAME) + 1 :]
+    return False, None
+
 
 SCHEMAS = {
     ODOMETRY: "travmap.Odometry",

@@ -47,6 +47,7 @@ class StoredFrame:
         np.ndarray
     )  # the body at the frame, in the keyframe's body frame (from odometry)
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
+    camera: str = ""  # the name of the camera that took it
 
 
 @dataclass
@@ -78,6 +79,8 @@ class MapperStats:
     registrations: int = 0  # keyframes registered by ICP
     last_fuse: FuseStats | None = None
     ignored_reasons: dict[str, int] = field(default_factory=dict)  # frames left out, by reason
+    frames_by_camera: dict[str, int] = field(default_factory=dict)  # frames fused, by camera
+    ignored_by_camera: dict[str, int] = field(default_factory=dict)  # frames left out, by camera
     rejected_messages: dict[str, int] = field(default_factory=dict)  # "topic: why" -> count
     odometry_jumps: int = 0
     frames_dropped_from_refusion: int = 0  # older frames a capped re-fusion left out
@@ -93,14 +96,16 @@ class Mapper:
         self.smoother = PoseSmoother(
             SmootherParams.from_config(config), geo.T_geo_map, geo.gravity_direction_map
         )
-        self.camera = CameraModel(config.camera)
+        # every configured camera by name; the first maps for the planner and registers keyframes
+        self.cameras = {c.name: CameraModel(c) for c in config.cameras}
+        self.camera = self.cameras[config.camera.name]
         self.stats = MapperStats()
         self.history: list[StoredFrame] = []
         self.history_frames = history_frames
         self._odometry: np.ndarray | None = None
         self._odometry_time = 0.0
         self._keyframe_cloud: tuple[int, np.ndarray] | None = None
-        self._matcher = None
+        self._matchers: dict[str, object] = {}
         self._gravity: np.ndarray | None = None
         m = config.map
         self._kf_distance = m.keyframe_distance_m
@@ -115,7 +120,7 @@ class Mapper:
         self._max_speed = m.odometry_max_speed_m_s
         self._max_turn_rate = math.radians(m.odometry_max_turn_rate_deg_s)
         self._odometry_offset = np.eye(4)  # re-basing after rejected odometry jumps
-        self._last_frame_time = -math.inf
+        self._last_frame_time: dict[str, float] = {}  # by camera
 
     # --------------------------------------------------------------- inputs
 
@@ -228,33 +233,51 @@ class Mapper:
         self.step_refusion(step if refuse_frames is None else max(min(refuse_frames, step), 0))
         return stats
 
+    def camera_of(self, frame: Frame) -> CameraModel | None:
+        """The configured camera that took ``frame`` (None: no camera of that name)."""
+        if frame.camera is None:
+            return self.camera
+        return self.cameras.get(frame.camera) if isinstance(frame.camera, str) else None
+
     def _fuse_frame(self, frame: Frame) -> FuseStats | None:
         import time
 
-        fault = frame_fault(frame, self._last_frame_time)
-        if fault is not None:
-            self._ignore_frame(fault)
+        camera = self.camera_of(frame)
+        if camera is None:
+            known = ", ".join(self.cameras)
+            self._ignore_frame(f"camera {frame.camera!r} is not configured (cameras: {known})",
+                               str(frame.camera))  # fmt: skip
             return None
-        self._last_frame_time = float(frame.time_s)
+        name = camera.name
+        fault = frame_fault(frame, self._last_frame_time.get(name, -math.inf), camera)
+        if fault is None and self._odometry is not None:
+            age = self._odometry_time - frame_time_s(frame)
+            if age > self.config.map.frame_max_age_s:
+                fault = f"late ({age:.2f} s behind the odometry)"
+        if fault is not None:
+            self._ignore_frame(fault, name)
+            return None
+        self._last_frame_time[name] = float(frame.time_s)
         if frame.depth_m is None and frame.left is not None and frame.right is not None:
-            frame = self._stereo_depth(frame)
+            frame = self._stereo_depth(frame, camera)
         if self._odometry is None or not self.smoother.keyframes or frame.depth_m is None:
-            self._ignore_frame("no pose or depth")
+            self._ignore_frame("no pose or depth", name)
             return None
         started = time.perf_counter()
         T, cov = self.smoother.pose_at(self._odometry)
         # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
-        stats = self._fuse(frame.depth_m, frame.K, self.camera.T_body_cam, T, cov, frame.time_s)
+        stats = self._fuse(frame.depth_m, frame.K, camera, T, cov, frame.time_s)
         self.stats.last_fuse = stats
         if not stats.ignored:
             self._note_change(*stats.window)
         if stats.ignored:  # nothing of it in the map: keep it out of the history and the ICP too
-            self._ignore_frame(stats.ignored, warn=False)  # the map warned already
+            self._ignore_frame(stats.ignored, name, warn=False)  # the map warned already
             return stats
         index = len(self.smoother.keyframes) - 1
         kf = self.smoother.keyframes[index]
-        if kf.fused_pose is None:
+        # the first camera's frames set the pose a keyframe was fused at and register it
+        if kf.fused_pose is None and camera is self.camera:
             kf.fused_pose = self.smoother.estimate[index].copy()
             if self.config.map.icp:
                 icp_started = time.perf_counter()
@@ -267,10 +290,11 @@ class Mapper:
                 frame.time_s,
                 frame.depth_m,
                 frame.K,
-                self.camera.T_body_cam,
+                camera.T_body_cam,
                 index,
                 invert(kf.odometry) @ self._odometry,
                 stats.window,
+                name,
             )
         )
         if self._job is not None and _overlaps(stats.window, self._job.window):
@@ -278,27 +302,29 @@ class Mapper:
         if len(self.history) > self.history_frames:
             self.history.pop(0)
         self.stats.frames += 1
+        self.stats.frames_by_camera[name] = self.stats.frames_by_camera.get(name, 0) + 1
         self.stats.fuse_time_s += time.perf_counter() - started
         return stats
 
-    def _ignore_frame(self, reason: str, warn: bool = True) -> None:
+    def _ignore_frame(self, reason: str, camera: str, warn: bool = True) -> None:
         self.stats.frames_ignored += 1
         self.stats.ignored_reasons[reason] = self.stats.ignored_reasons.get(reason, 0) + 1
+        self.stats.ignored_by_camera[camera] = self.stats.ignored_by_camera.get(camera, 0) + 1
         if warn:
-            warnings.warn(f"camera frame ignored: {reason}", stacklevel=3)
+            where = "" if camera == self.camera.name else f" of camera {camera!r}"
+            warnings.warn(f"camera frame{where} ignored: {reason}", stacklevel=3)
 
-    def _stereo_depth(self, frame: Frame) -> Frame:
+    def _stereo_depth(self, frame: Frame, camera: CameraModel) -> Frame:
         """A stereo-only frame: depth from OpenCV SGBM on its rectified pair."""
         from dataclasses import replace
 
         from travmap.sensing.stereo import StereoMatcher
 
-        if self._matcher is None:
-            self._matcher = StereoMatcher(self.config.camera)
-        baseline = frame.baseline_m or self.camera.baseline_m
-        return replace(
-            frame, depth_m=self._matcher.depth(frame.left, frame.right, frame.K, baseline)
-        )
+        if camera.name not in self._matchers:
+            self._matchers[camera.name] = StereoMatcher(camera.config)
+        baseline = frame.baseline_m or camera.baseline_m
+        matcher = self._matchers[camera.name]
+        return replace(frame, depth_m=matcher.depth(frame.left, frame.right, frame.K, baseline))
 
     def _register_keyframe(self, index: int, frame: Frame) -> None:
         """ICP of this keyframe's first frame against the previous keyframe's; a factor when it converges."""
@@ -333,8 +359,8 @@ class Mapper:
             round(result.fitness, 6),
         )
 
-    def _fuse(self, depth, K, T_body_cam, T, cov, time_s) -> FuseStats:
-        points, variance = project_depth(depth, self.camera, T @ T_body_cam, K=K)
+    def _fuse(self, depth, K, camera: CameraModel, T, cov, time_s) -> FuseStats:
+        points, variance = project_depth(depth, camera, T @ camera.T_body_cam, K=K)
         return self.map.fuse_points(points, variance, T, cov, time_s)
 
     # --------------------------------------------------------------- re-fusion
@@ -379,7 +405,8 @@ class Mapper:
                 self.stats.frames_dropped_from_refusion += 1
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
-            points, variance = project_depth(f.depth_m, self.camera, T @ f.T_body_cam, K=f.K)
+            camera = self.cameras.get(f.camera, self.camera)
+            points, variance = project_depth(f.depth_m, camera, T @ f.T_body_cam, K=f.K)
             job.scratch.fuse_points(points, variance, T, cov, f.time_s)  # drops what is outside
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
@@ -451,8 +478,9 @@ def frame_time_s(frame: Frame) -> float:
         return math.nan
 
 
-def frame_fault(frame: Frame, last_time_s: float = -math.inf) -> str | None:
-    """Why a camera frame cannot be fused (None when it can): bad time, order, image or intrinsics."""
+def frame_fault(frame: Frame, last_time_s: float = -math.inf, camera=None) -> str | None:
+    """Why a camera frame cannot be fused (None when it can): bad time, order, image or
+    intrinsics, or (given the :class:`CameraModel` that took it) images not of its size."""
     t = frame_time_s(frame)
     if not math.isfinite(t):
         if isinstance(frame.time_s, numbers.Real):
@@ -478,6 +506,10 @@ def frame_fault(frame: Frame, last_time_s: float = -math.inf) -> str | None:
     if len(shapes) > 1:
         return f"images of different shapes {sorted(shapes)}"
     h, w = shapes.pop()
+    if camera is not None and (h, w) != (camera.height, camera.width):
+        return (
+            f"images {w}x{h} px, not the {camera.width}x{camera.height} of camera {camera.name!r}"
+        )
     if not (0 <= K[0, 2] <= w and 0 <= K[1, 2] <= h):
         return f"principal point ({K[0, 2]:.0f}, {K[1, 2]:.0f}) px outside the {w}x{h} image"
     return None

@@ -27,8 +27,9 @@ class CameraModel:
         self.height = config.height_px
         self.K = config.intrinsics
         self.baseline_m = config.baseline_m
+        self.name = config.name
         self.T_body_cam = camera_mount_transform(
-            config.mount_position_m, math.radians(config.pitch_deg)
+            config.mount_position_m, math.radians(config.pitch_deg), math.radians(config.yaw_deg)
         )
         # The right camera sits baseline_m along the left camera's +x.
         self.T_left_right = make_transform(np.eye(3), (config.baseline_m, 0.0, 0.0))

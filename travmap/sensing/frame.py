@@ -16,7 +16,8 @@ class Frame:
     left/right: (H, W) uint8 grey images or None; K: 3x3 intrinsics (px) of the
     left camera, OpenCV frame (x right, y down, z forward); baseline_m: stereo
     baseline; T_body_cam: the mount (4x4); T_map_body_true: the true pose when
-    the source knows it (simulation), else None.
+    the source knows it (simulation), else None; camera: the name of the camera
+    that took it (None: the config's first camera).
     """
 
     time_s: float
@@ -27,3 +28,4 @@ class Frame:
     baseline_m: float
     T_body_cam: np.ndarray
     T_map_body_true: np.ndarray | None = None
+    camera: str | None = None

@@ -63,6 +63,13 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "source": summary.get("source"),
         "mission": summary,
         "frames": session.stats.frames,
+        "cameras": {
+            name: {
+                "frames_fused": session.mapper.stats.frames_by_camera.get(name, 0),
+                "frames_left_out": session.mapper.stats.ignored_by_camera.get(name, 0),
+            }
+            for name in session.mapper.cameras
+        },
         "measurements": session.stats.measurements,
         "predictions": session.stats.predictions,
         "cells_predicted": session.stats.cells_predicted,
@@ -82,6 +89,7 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         },
         "inputs_left_out": {
             "frames_by_reason": dict(session.mapper.stats.ignored_reasons),
+            "frames_by_camera": dict(session.mapper.stats.ignored_by_camera),
             "messages_by_reason": dict(session.mapper.stats.rejected_messages),
             "odometry_jumps": session.mapper.stats.odometry_jumps,
             "fixes_rejected": session.mapper.smoother.stats.fixes_rejected,

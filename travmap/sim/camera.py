@@ -88,6 +88,17 @@ class Open3DRenderer:
         self.n_triangles = int(triangles.shape[0])
         self._max_depth_m = camera.config.max_depth_m * 1.01
 
+    def for_camera(self, camera: CameraModel) -> Open3DRenderer:
+        """A renderer of another camera on this one's wall mesh and texture (no copy of them)."""
+        import copy
+
+        other = copy.copy(self)
+        other.camera = camera
+        other.intrinsics = camera.K
+        other._rays_cam = camera.pixel_rays().astype(np.float64)
+        other._max_depth_m = camera.config.max_depth_m * 1.01
+        return other
+
     def _cast(self, T_map_cam: np.ndarray):
         """Cast the pixel rays that point toward the wall (d_z < 0); the others cannot hit.
 

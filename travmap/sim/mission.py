@@ -49,6 +49,7 @@ class MissionSummary:
     detours: int = 0
     rope_holds: int = 0  # tethered: times the rope caught the robot (World.rope_holds)
     released_at_s: float | None = 0.0  # when the rope let go at the start (None: never)
+    frames_by_camera: dict[str, int] | None = None  # frames rendered, by camera name
 
     @property
     def real_time_factor(self) -> float:
@@ -68,6 +69,7 @@ class MissionSummary:
             "wall_time_s": self.wall_time_s,
             "real_time_factor": self.real_time_factor,
             "frames": self.frames,
+            "frames_by_camera": self.frames_by_camera,
             "rendered_fps": self.rendered_fps,
             "planned_m": self.planned_m,
             "covered_m": self.covered_m,
@@ -138,6 +140,19 @@ class MissionHooks:
     on_writer: Callable | None = None
 
 
+@dataclass
+class SimCamera:
+    """One simulated camera: its config, model, renderer, noise stream, log topics and the
+    control ticks between its frames (set from its frame rate)."""
+
+    config: object
+    model: object
+    renderer: object
+    rng: np.random.Generator
+    topics: topics.CameraTopics
+    every: int = 1
+
+
 class MissionRun:
     """One simulated mission in progress: world, renderer, sensors, controller and log writer.
 
@@ -149,7 +164,6 @@ class MissionRun:
     def __init__(self, config, wall, log_path: Path | None, hooks: MissionHooks):
         from travmap.frames import Georeference
         from travmap.io.mcap_log import LogWriter
-        from travmap.sim.camera import CameraModel, Open3DRenderer, PyBulletRenderer
         from travmap.sim.world import World
 
         self.started_s = time.perf_counter()
@@ -160,17 +174,11 @@ class MissionRun:
         self.rng = np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2024])
         # the pump's flow meter has a stream of its own: adding a sensor changes no other's noise
         self.flow_rng = np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2025])
-        self.camera = CameraModel(config.camera)
         self.world = World(wall, config)
         self.writer = None
         try:
-            self.renderer = (
-                Open3DRenderer(
-                    wall, self.camera, self.sim.render_resolution_m, self.sim.texture_seed
-                )
-                if self.sim.renderer == "open3d"
-                else PyBulletRenderer(self.world.client, self.camera)
-            )
+            self.cameras = self._build_cameras(config)
+            self.camera, self.renderer = self.cameras[0].model, self.cameras[0].renderer
             m = config.mission
             yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
             x0, y0 = path[0] + np.asarray(m.start_offset_m, dtype=float)
@@ -200,13 +208,14 @@ class MissionRun:
                 )
                 if hooks.on_writer is not None:
                     hooks.on_writer(self.writer)
-                self.writer.write_transform(
-                    topics.TF_STATIC,
-                    0,
-                    self.camera.T_body_cam,
-                    topics.BODY_FRAME,
-                    topics.CAMERA_FRAME,
-                )
+                for cam in self.cameras:
+                    self.writer.write_transform(
+                        topics.TF_STATIC,
+                        0,
+                        cam.model.T_body_cam,
+                        topics.BODY_FRAME,
+                        cam.topics.frame_id,
+                    )
                 self.writer.write_transform(
                     topics.TF_STATIC,
                     0,
@@ -219,10 +228,12 @@ class MissionRun:
             raise
         self.tick_hz = self.sim.adhesion_rate_hz
         self.steps_per_tick = max(int(round(self.sim.physics_rate_hz / self.tick_hz)), 1)
-        self.camera_every = max(int(round(self.tick_hz / config.camera.frame_rate_hz)), 1)
+        for cam in self.cameras:
+            cam.every = max(int(round(self.tick_hz / cam.config.frame_rate_hz)), 1)
         fix_hz = self.sim.sensors.fix_rate_hz
         self.fix_every = max(int(round(self.tick_hz / fix_hz)), 1) if fix_hz > 0 else 0
         self.frames, self.render_time_s, self.ticks = 0, 0.0, 0
+        self.frames_by_camera = {cam.config.name: 0 for cam in self.cameras}
         self.advisories: dict[str, int] = {}
 
     # ------------------------------------------------------------------ one tick
@@ -234,9 +245,36 @@ class MissionRun:
         T_mb = self.world.T_map_body()
         self.log_pose(t, T_mb)
         self.emit_sensors(t, T_mb, advisory)
-        if self.ticks % self.camera_every == 0:
-            self.camera_frame(t, T_mb)
+        for cam in self.cameras:
+            if self.ticks % cam.every == 0:
+                self.camera_frame(t, T_mb, cam)
         return self.ended(t)
+
+    def _build_cameras(self, config) -> list[SimCamera]:
+        """One :class:`SimCamera` per configured camera; open3d renderers share one wall mesh.
+        The first camera draws its noise from the mission's stream (as with one camera), every
+        other from a stream of its own: adding a camera changes no other sensor's noise."""
+        from travmap.sim.camera import CameraModel, Open3DRenderer, PyBulletRenderer
+
+        out, mesh = [], None
+        for i, cam_config in enumerate(config.cameras):
+            model = CameraModel(cam_config)
+            if self.sim.renderer == "open3d":
+                if mesh is None:
+                    mesh = Open3DRenderer(
+                        self.wall, model, self.sim.render_resolution_m, self.sim.texture_seed
+                    )
+                renderer = mesh.for_camera(model)
+            else:
+                renderer = PyBulletRenderer(self.world.client, model)
+            rng = (
+                self.rng
+                if i == 0
+                else np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2026, i])
+            )
+            out.append(SimCamera(cam_config, model, renderer, rng,
+                                 topics.camera_topics(cam_config.name, first=i == 0)))  # fmt: skip
+        return out
 
     def control(self) -> Advisory:
         """Ask the controller (and through it the advice) for a command; step the physics."""
@@ -302,9 +340,11 @@ class MissionRun:
                 t,
             )
 
-    def camera_frame(self, t: float, T_mb: np.ndarray) -> None:
-        """Render the camera at the true pose, add the sensor noise, log it and hand it over."""
-        sim, camera, renderer = self.sim, self.camera, self.renderer
+    def camera_frame(self, t: float, T_mb: np.ndarray, cam: SimCamera | None = None) -> None:
+        """Render a camera (the first by default) at the true pose, add the sensor noise, log
+        it on the camera's topics and hand it over."""
+        cam = self.cameras[0] if cam is None else cam
+        sim, camera, renderer, names = self.sim, cam.model, cam.renderer, cam.topics
         r0 = time.perf_counter()
         T_mc = T_mb @ camera.T_body_cam
         if sim.record_stereo:
@@ -314,22 +354,24 @@ class MissionRun:
             depth, left, right = renderer.depth(T_mc), None, None
         self.render_time_s += time.perf_counter() - r0
         if sim.sensors.depth_noise:
-            noisy = sensors.noisy_depth(depth, camera, self.rng, self.config.camera)
+            noisy = sensors.noisy_depth(depth, camera, cam.rng, cam.config)
         else:
-            noisy = sensors.sensor_depth(depth, self.config.camera)
+            noisy = sensors.sensor_depth(depth, cam.config)
         self.frames += 1
+        self.frames_by_camera[cam.config.name] += 1
         if self.writer is not None:
             t_ns = int(round(t * 1e9))
             K, w, h = renderer.intrinsics, camera.width, camera.height
-            self.writer.write_calibration(topics.CAMERA_CALIBRATION, t_ns, K, w, h)
+            self.writer.write_calibration(names.calibration, t_ns, K, w, h,
+                                          frame_id=names.frame_id)  # fmt: skip
             self.writer.write_calibration(
-                topics.CAMERA_RIGHT_CALIBRATION, t_ns, K, w, h, camera.baseline_m
+                names.right_calibration, t_ns, K, w, h, camera.baseline_m, frame_id=names.frame_id
             )
             if sim.record_depth:
-                self.writer.write_image(topics.CAMERA_DEPTH, t_ns, noisy)
+                self.writer.write_image(names.depth, t_ns, noisy, names.frame_id)
             if sim.record_stereo:
-                self.writer.write_image(topics.CAMERA_LEFT, t_ns, left, "camera")
-                self.writer.write_image(topics.CAMERA_RIGHT, t_ns, right, "camera_right")
+                self.writer.write_image(names.left, t_ns, left, names.frame_id)
+                self.writer.write_image(names.right, t_ns, right, f"{names.frame_id}_right")
         if self.hooks.on_frame is not None:
             self.hooks.on_frame(
                 Frame(
@@ -341,6 +383,7 @@ class MissionRun:
                     camera.baseline_m,
                     camera.T_body_cam,
                     T_mb,
+                    camera=None if cam is self.cameras[0] else cam.config.name,
                 )
             )
 
@@ -362,6 +405,7 @@ class MissionRun:
             sim_time_s=world.time_s,
             wall_time_s=time.perf_counter() - self.started_s,
             frames=self.frames,
+            frames_by_camera=dict(self.frames_by_camera),
             planned_m=self.controller.planned_length_m,
             covered_m=self.controller.progress_m(world.planar_pose()),
             finished=st.finished and not st.blocked,
