@@ -2,8 +2,11 @@
 
 Replays LOG.mcap (the config and the wall's seed come from its metadata) into
 the mapper, then prints the height RMSE of measured and interpolated cells, the
-calibration (fractions of true heights within 1 and 2 sigma), the smoother's
-statistics and timings. With --slip T,DX,DY the odometry is shifted by (DX, DY)
+calibration (fractions of true heights within 1 and 2 sigma), the map as the ring
+features see it (``*_local``: on the seal ring centred every 2 cm along the route,
+each ring's best-fit plane removed from map and truth; ``sq_ratio_median``: the
+levelled map's Sq over the levelled truth's), the frames fused by camera, the
+smoother's statistics and timings. With --slip T,DX,DY the odometry is shifted by (DX, DY)
 from time T on, as a slip would.
 
     python tools/map_log.py LOG.mcap [--slip 60,0.1,0] [--set map.cell_sigma_floor_m=0.0007] [--out map.npz]
@@ -19,13 +22,16 @@ from pathlib import Path
 
 import yaml
 
+from travmap import polyline
 from travmap.config import apply_overrides, config_from_dict
 from travmap.errors import ConfigError
 from travmap.io.mcap_log import LogReader
-from travmap.mapping.mapper import Mapper, map_accuracy
+from travmap.mapping.mapper import Mapper, local_accuracy, map_accuracy
+from travmap.route import mission_path
 from travmap.sim.fields import downsample_mean
 from travmap.sim.surfaces import wall_from_config
 from travmap.sources import replay_log
+from travmap.surface.masks import seal_ring
 
 
 def main() -> None:
@@ -64,7 +70,17 @@ def main() -> None:
     elapsed = time.perf_counter() - started
     wall = wall_from_config(config.sim.wall)
     factor = int(round(config.map.resolution_m / wall.resolution_m))
-    accuracy = map_accuracy(mapper.map, downsample_mean(wall.heights_m, factor))
+    truth = downsample_mean(wall.heights_m, factor)
+    accuracy = map_accuracy(mapper.map, truth)
+    route = mission_path(config.mission)
+    centres, _ = polyline.points_between(route, 0.0, polyline.length(route), 0.02)
+    local = local_accuracy(
+        mapper.map,
+        truth,
+        seal_ring(config.robot, config.map.resolution_m),
+        mapper.map.cells_of(centres),
+        config.features.min_coverage,
+    )
     stats = mapper.smoother.stats
     print(
         json.dumps(
@@ -83,7 +99,9 @@ def main() -> None:
                 "fixes_rejected": stats.fixes_rejected,
                 "icp_used": stats.icp_used,
                 "refusions": mapper.stats.refusions,
+                "frames_by_camera": mapper.stats.frames_by_camera,
                 **accuracy,
+                **local,
             },
             indent=2,
         )

@@ -555,3 +555,57 @@ def map_accuracy(elevation_map: ElevationMap, truth_m: np.ndarray) -> dict:
             within_2_sigma_interpolated=float(np.mean(np.abs(e) <= 2 * s)),
         )
     return out
+
+
+def local_accuracy(
+    elevation_map: ElevationMap,
+    truth_m: np.ndarray,
+    mask: np.ndarray,
+    centres_rc: np.ndarray,
+    min_coverage: float = 0.9,
+) -> dict:
+    """The map as a region statistic sees it: at each centre (row, col) of ``centres_rc`` (N, 2),
+    over the cells of ``mask`` (a boolean window, odd sides, e.g. the seal ring at the map's
+    resolution) that are measured, the best-fit plane of map and of truth each removed (so the
+    absolute offset and tilt of the pose do not count).
+
+    Returns the pooled RMS of the levelled map minus the levelled truth (``rmse_local_m``), the
+    share of those residuals within 1 / 2 cell sigma, the median ratio of the levelled map's Sq
+    to the levelled truth's (``sq_ratio_median``, 1 when the map sees the roughness as it is)
+    and the centres used (those with at least ``min_coverage`` of the mask measured).
+    """
+    m = elevation_map
+    mask = np.asarray(mask, dtype=bool)
+    hy, hx = mask.shape[0] // 2, mask.shape[1] // 2
+    dy, dx = np.nonzero(mask)
+    offsets = np.stack([dy - hy, dx - hx], axis=1)
+    design = np.column_stack([np.ones(len(dy)), dx - hx, dy - hy]).astype(float)
+    residuals, sigmas, ratios = [], [], []
+    for r, c in np.asarray(centres_rc, dtype=int):
+        rows, cols = r + offsets[:, 0], c + offsets[:, 1]
+        inside = (rows >= 0) & (rows < m.shape[0]) & (cols >= 0) & (cols < m.shape[1])
+        if inside.mean() < min_coverage:
+            continue
+        rows, cols, a = rows[inside], cols[inside], design[inside]
+        height, truth = m.elevation[rows, cols], truth_m[rows, cols]
+        ok = m.known[rows, cols] & ~m.interpolated[rows, cols] & np.isfinite(truth)
+        if ok.sum() < min_coverage * len(dy):
+            continue
+        a, height, truth = a[ok], height[ok], truth[ok]
+        level_map = height - a @ np.linalg.lstsq(a, height, rcond=None)[0]
+        level_truth = truth - a @ np.linalg.lstsq(a, truth, rcond=None)[0]
+        residuals.append(level_map - level_truth)
+        sigmas.append(np.sqrt(m.variance[rows, cols][ok]))
+        sq_truth = float(np.sqrt(np.mean(level_truth**2)))
+        if sq_truth > 0:
+            ratios.append(float(np.sqrt(np.mean(level_map**2))) / sq_truth)
+    if not residuals:
+        return {"centres": 0}
+    e, s = np.concatenate(residuals), np.concatenate(sigmas)
+    return {
+        "centres": len(residuals),
+        "rmse_local_m": float(np.sqrt(np.mean(e**2))),
+        "within_1_sigma_local": float(np.mean(np.abs(e) <= s)),
+        "within_2_sigma_local": float(np.mean(np.abs(e) <= 2 * s)),
+        "sq_ratio_median": float(np.median(ratios)) if ratios else math.nan,
+    }
