@@ -58,7 +58,7 @@ def lap_config(
     base = load_config(repo / "configs" / "default.yaml").model_dump(mode="json")
     base["mission"] = {**base["mission"], "waypoints_m": LAP}
     if camera_px is not None:
-        base["camera"]["width_px"], base["camera"]["height_px"] = camera_px
+        base["camera"] = {"width_px": camera_px[0], "height_px": camera_px[1]}  # the first camera
     if corridor_width_m is not None:
         base["session"]["corridor_width_m"] = corridor_width_m
     if predict_ahead_m is not None:

@@ -6,6 +6,7 @@ import pytest
 import yaml
 
 from travmap.config import (
+    CameraConfig,
     Config,
     RobotGeometry,
     config_from_dict,
@@ -182,6 +183,11 @@ def test_camera_is_the_first_of_the_cameras_and_sets_its_keys_on_any_config():
     assert two.camera is two.cameras[0] and two.cameras[1].baseline_m == 0.018
     # the dump is a config that reads back the same
     assert config_from_dict(two.model_dump(mode="json")) == two
+    # laid over a section built in Python too, never dropped
+    built = Config(cameras=(CameraConfig(name="far"),), camera={"pitch_deg": 44})
+    assert (built.camera.name, built.camera.pitch_deg) == ("far", 44.0)
+    with pytest.raises(ConfigError, match="cameras has none"):
+        config_from_dict({"cameras": [], "camera": {"pitch_deg": 44}})
     with pytest.raises(ConfigError, match="a name of its own"):
         config_from_dict({"cameras": [{"name": "a"}, {"name": "a"}]})
     with pytest.raises(ConfigError, match="at least one camera"):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from travmap.adhesion.score import AdhesionClass
+from travmap.frames import cells_of
 
 # A rear camera looking steeply behind the robot: at the start, the wall behind it (y < 0) is
 # seen by it alone (the front camera's view begins about 0.2 m ahead).
@@ -21,30 +22,37 @@ def two_cameras(recorder):
     return recorder(cameras=CAMERAS)
 
 
+def _window(layer: np.ndarray, origin_m, resolution_m: float) -> np.ndarray:
+    """The cells of a [row = y, col = x] layer over BEHIND_M."""
+    (r0, c0), (r1, c1) = cells_of(np.array(BEHIND_M), origin_m[:2], resolution_m)
+    return layer[r0:r1, c0:c1]
+
+
 def _behind(session) -> tuple[np.ndarray, np.ndarray]:
     """(map cells known, grid cells' classes) over BEHIND_M."""
-    m = session.mapper.map
-    (x0, y0), (x1, y1) = BEHIND_M
-    res, (ox, oy) = m.resolution_m, m.origin_m[:2]
-    rows = slice(int((y0 - oy) / res), int((y1 - oy) / res))
-    cols = slice(int((x0 - ox) / res), int((x1 - ox) / res))
-    grid = session.publisher.snapshot()
-    g, (gx, gy) = grid.resolution_m, grid.origin_m[:2]
-    g_rows = slice(int((y0 - gy) / g), int((y1 - gy) / g))
-    g_cols = slice(int((x0 - gx) / g), int((x1 - gx) / g))
-    return m.known[rows, cols], grid.layers["cls"][g_rows, g_cols]
+    m, grid = session.mapper.map, session.publisher.snapshot()
+    return (_window(m.known, m.origin_m, m.resolution_m),
+            _window(grid.layers["cls"], grid.origin_m, grid.resolution_m))  # fmt: skip
+
+
+def _frames(recorded) -> int:
+    """Frames each camera took in the recorded mission (both run at the same rate)."""
+    by_camera = recorded.report["mission"]["frames_by_camera"]
+    assert by_camera["front"] == by_camera["rear"] >= 20
+    return by_camera["front"]
 
 
 def test_the_second_camera_maps_what_the_first_never_sees(two_cameras, replay_of):
-    report = two_cameras.report
-    assert report["cameras"]["rear"]["frames_fused"] == report["cameras"]["front"]["frames_fused"]
-    assert report["cameras"]["rear"]["frames_fused"] >= 20
-    assert report["mission"]["frames_by_camera"] == {"front": 30, "rear": 30}
+    n = _frames(two_cameras)
+    cameras = two_cameras.report["cameras"]
+    assert cameras == {
+        name: {"frames_fused": n, "frames_left_out": 0} for name in ("front", "rear")
+    }
     clean = replay_of(two_cameras)
     known, cls = _behind(clean)
     assert known.mean() > 0.9
     assert np.mean(cls != AdhesionClass.UNKNOWN) > 0.1  # the grid there is predicted
-    assert clean.mapper.stats.frames_by_camera == {"front": 30, "rear": 30}
+    assert clean.mapper.stats.frames_by_camera == {"front": n, "rear": n}
 
 
 def _resized(frame):
@@ -56,21 +64,22 @@ def _late(frame):
 
 
 @pytest.mark.parametrize(
-    ("fault", "rewrite", "left_out"),
+    ("fault", "rewrite"),
     [
-        ("missing", lambda f: [], 0),
-        ("wrong size", lambda f: [_resized(f)], 30),
-        ("late", lambda f: [_late(f)], 30),
+        ("missing", lambda f: []),
+        ("wrong size", lambda f: [_resized(f)]),
+        ("late", lambda f: [_late(f)]),
     ],
 )
 def test_a_camera_whose_frames_are_missing_late_or_misshaped_is_left_out_and_its_view_unknown(
-    two_cameras, replay_of, never_safe_when_unknown, fault, rewrite, left_out
+    two_cameras, replay_of, never_safe_when_unknown, fault, rewrite
 ):
+    n = _frames(two_cameras)
     session = replay_of(two_cameras, frames=lambda f: rewrite(f) if f.camera == "rear" else [f])
     stats = session.mapper.stats
-    assert stats.frames_by_camera == {"front": 30}, fault
-    assert stats.ignored_by_camera.get("rear", 0) == left_out
-    assert stats.ignored_by_camera.get("front", 0) == 0
+    assert stats.frames_by_camera == {"front": n}, fault
+    left_out = 0 if fault == "missing" else n
+    assert stats.ignored_by_camera == ({"rear": left_out} if left_out else {})
     if left_out:
         (reason,) = stats.ignored_reasons
         assert ("not the 480x360" in reason) if fault == "wrong size" else ("late" in reason)
@@ -83,6 +92,6 @@ def test_a_camera_whose_frames_are_missing_late_or_misshaped_is_left_out_and_its
 def test_a_frame_of_a_camera_the_config_does_not_have_is_left_out_and_named(two_cameras, replay_of):
     one_camera = two_cameras.config.model_copy(update={"cameras": two_cameras.config.cameras[:1]})
     session = replay_of(two_cameras, config=one_camera)
-    stats = session.mapper.stats
-    assert stats.frames_by_camera == {"front": 30} and stats.ignored_by_camera == {"rear": 30}
+    stats, n = session.mapper.stats, _frames(two_cameras)
+    assert stats.frames_by_camera == {"front": n} and stats.ignored_by_camera == {"rear": n}
     assert list(stats.ignored_reasons) == ["camera 'rear' is not configured (cameras: front)"]

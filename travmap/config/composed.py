@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from typing import Any
 
-from pydantic import Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from travmap.config.base import _Section
 from travmap.config.dataset import DatasetConfig
@@ -82,9 +82,13 @@ class Config(_Section):
         if cameras is None:
             data["cameras"] = [first]
             return data
-        if not isinstance(cameras, list | tuple) or not cameras or not isinstance(cameras[0], dict):
-            return {**data, "cameras": cameras}  # the field's own validation says what is wrong
-        data["cameras"] = [{**cameras[0], **first}, *cameras[1:]]
+        if not isinstance(cameras, list | tuple) or not cameras:
+            raise ValueError("camera: its keys are laid over the first of cameras, and cameras "
+                             f"has none (got {cameras!r})")  # fmt: skip
+        base = cameras[0].model_dump() if isinstance(cameras[0], BaseModel) else cameras[0]
+        if not isinstance(base, dict):
+            raise ValueError(f"cameras.0 must be a mapping of camera keys (got {base!r})")
+        data["cameras"] = [{**base, **first}, *cameras[1:]]
         return data
 
     @model_validator(mode="after")

@@ -43,23 +43,15 @@ def _did_you_mean(loc: tuple) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
-def _first_camera_keys(data: dict[str, Any]) -> set[str] | None:
-    """The keys a config gave under ``camera:`` (the first camera's), None without one; errors
-    in them are named as the user wrote them (camera.KEY, not cameras.0.KEY)."""
-    first = data.get("camera")
-    if not isinstance(first, dict):
-        return None
-    return set(map(str, first)) if "cameras" in data else {"*"}
-
-
-def _user_path(loc: tuple, camera_keys: set[str] | None) -> str:
-    if camera_keys and len(loc) >= 3 and loc[:2] == ("cameras", 0):
-        if "*" in camera_keys or str(loc[2]) in camera_keys:
-            loc = ("camera", *loc[2:])
+def _user_path(loc: tuple, camera_keys: set[str]) -> str:
+    """The dotted path of an error as the user wrote it: a key given under ``camera:`` (the
+    first camera's keys, ``camera_keys``) is camera.KEY, not cameras.0.KEY."""
+    if len(loc) >= 3 and loc[:2] == ("cameras", 0) and str(loc[2]) in camera_keys:
+        loc = ("camera", *loc[2:])
     return ".".join(str(p) for p in loc)
 
 
-def _format_errors(source: str, exc: ValidationError, camera_keys: set[str] | None = None) -> str:
+def _format_errors(source: str, exc: ValidationError, camera_keys: set[str] = frozenset()) -> str:
     lines = []
     for err in exc.errors(include_url=False):
         path = _user_path(err["loc"], camera_keys) or "(top level)"
@@ -97,7 +89,9 @@ def config_from_dict(
             warnings.simplefilter("always", FutureWarning)
             config = Config.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(source, exc, _first_camera_keys(data))) from None
+        first = data.get("camera")
+        camera_keys = set(map(str, first)) if isinstance(first, dict) else set()
+        raise ConfigError(_format_errors(source, exc, camera_keys)) from None
     for notice in notices:  # a moved key: say so with the file's name, from the caller's line
         if recorded and "was removed (it did nothing)" in str(notice.message):
             continue

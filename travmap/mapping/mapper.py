@@ -36,18 +36,18 @@ ODOMETRY_JUMP_SLACK_RAD = math.radians(2.0)
 
 @dataclass
 class StoredFrame:
-    """What re-fusion needs of a frame: its depth, its keyframe, and its offset from it."""
+    """What re-fusion needs of a frame: its depth, the camera that took it (its name: the mount and
+    noise model are the mapper's), its keyframe, and its offset from it."""
 
     time_s: float
     depth_m: np.ndarray
     K: np.ndarray
-    T_body_cam: np.ndarray
+    camera: str
     keyframe: int
     T_keyframe_body: (
         np.ndarray
     )  # the body at the frame, in the keyframe's body frame (from odometry)
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
-    camera: str = ""  # the name of the camera that took it
 
 
 @dataclass
@@ -290,11 +290,10 @@ class Mapper:
                 frame.time_s,
                 frame.depth_m,
                 frame.K,
-                camera.T_body_cam,
+                name,
                 index,
                 invert(kf.odometry) @ self._odometry,
                 stats.window,
-                name,
             )
         )
         if self._job is not None and _overlaps(stats.window, self._job.window):
@@ -405,8 +404,8 @@ class Mapper:
                 self.stats.frames_dropped_from_refusion += 1
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
-            camera = self.cameras.get(f.camera, self.camera)
-            points, variance = project_depth(f.depth_m, camera, T @ f.T_body_cam, K=f.K)
+            camera = self.cameras[f.camera]
+            points, variance = project_depth(f.depth_m, camera, T @ camera.T_body_cam, K=f.K)
             job.scratch.fuse_points(points, variance, T, cov, f.time_s)  # drops what is outside
             self.stats.frames_refused += 1
         if job.done < len(job.frames):

@@ -89,7 +89,6 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         },
         "inputs_left_out": {
             "frames_by_reason": dict(session.mapper.stats.ignored_reasons),
-            "frames_by_camera": dict(session.mapper.stats.ignored_by_camera),
             "messages_by_reason": dict(session.mapper.stats.rejected_messages),
             "odometry_jumps": session.mapper.stats.odometry_jumps,
             "fixes_rejected": session.mapper.smoother.stats.fixes_rejected,

@@ -24,6 +24,7 @@ from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.errors import TravmapError
 from travmap.io import topics
 from travmap.route import mission_path
+from travmap.sensing.camera import CameraModel
 from travmap.sensing.frame import Frame
 from travmap.sim import sensors
 from travmap.sim.controller import PathController
@@ -142,11 +143,10 @@ class MissionHooks:
 
 @dataclass
 class SimCamera:
-    """One simulated camera: its config, model, renderer, noise stream, log topics and the
-    control ticks between its frames (set from its frame rate)."""
+    """One simulated camera: its model (with its config), renderer, noise stream, log topics and
+    the control ticks between its frames (set from its frame rate)."""
 
-    config: object
-    model: object
+    model: CameraModel
     renderer: object
     rng: np.random.Generator
     topics: topics.CameraTopics
@@ -178,7 +178,6 @@ class MissionRun:
         self.writer = None
         try:
             self.cameras = self._build_cameras(config)
-            self.camera, self.renderer = self.cameras[0].model, self.cameras[0].renderer
             m = config.mission
             yaw0 = math.atan2(path[1, 1] - path[0, 1], path[1, 0] - path[0, 0])
             x0, y0 = path[0] + np.asarray(m.start_offset_m, dtype=float)
@@ -229,11 +228,11 @@ class MissionRun:
         self.tick_hz = self.sim.adhesion_rate_hz
         self.steps_per_tick = max(int(round(self.sim.physics_rate_hz / self.tick_hz)), 1)
         for cam in self.cameras:
-            cam.every = max(int(round(self.tick_hz / cam.config.frame_rate_hz)), 1)
+            cam.every = max(int(round(self.tick_hz / cam.model.config.frame_rate_hz)), 1)
         fix_hz = self.sim.sensors.fix_rate_hz
         self.fix_every = max(int(round(self.tick_hz / fix_hz)), 1) if fix_hz > 0 else 0
         self.frames, self.render_time_s, self.ticks = 0, 0.0, 0
-        self.frames_by_camera = {cam.config.name: 0 for cam in self.cameras}
+        self.frames_by_camera = {cam.model.name: 0 for cam in self.cameras}
         self.advisories: dict[str, int] = {}
 
     # ------------------------------------------------------------------ one tick
@@ -254,7 +253,7 @@ class MissionRun:
         """One :class:`SimCamera` per configured camera; open3d renderers share one wall mesh.
         The first camera draws its noise from the mission's stream (as with one camera), every
         other from a stream of its own: adding a camera changes no other sensor's noise."""
-        from travmap.sim.camera import CameraModel, Open3DRenderer, PyBulletRenderer
+        from travmap.sim.camera import Open3DRenderer, PyBulletRenderer
 
         out, mesh = [], None
         for i, cam_config in enumerate(config.cameras):
@@ -272,8 +271,7 @@ class MissionRun:
                 if i == 0
                 else np.random.default_rng([self.sim.wall.seed, self.sim.texture_seed, 2026, i])
             )
-            out.append(SimCamera(cam_config, model, renderer, rng,
-                                 topics.camera_topics(cam_config.name, first=i == 0)))  # fmt: skip
+            out.append(SimCamera(model, renderer, rng, topics.camera_topics(model.name, i == 0)))
         return out
 
     def control(self) -> Advisory:
@@ -340,10 +338,10 @@ class MissionRun:
                 t,
             )
 
-    def camera_frame(self, t: float, T_mb: np.ndarray, cam: SimCamera | None = None) -> None:
-        """Render a camera (the first by default) at the true pose, add the sensor noise, log
-        it on the camera's topics and hand it over."""
-        cam = self.cameras[0] if cam is None else cam
+    def camera_frame(self, t: float, T_mb: np.ndarray, cam: SimCamera) -> None:
+        """Render a camera at the true pose, add the sensor noise, log it on the camera's topics
+        and hand it over (Frame.camera: None for the first camera, as a replay of the log has
+        it: the first camera's topics do not carry its name)."""
         sim, camera, renderer, names = self.sim, cam.model, cam.renderer, cam.topics
         r0 = time.perf_counter()
         T_mc = T_mb @ camera.T_body_cam
@@ -354,11 +352,11 @@ class MissionRun:
             depth, left, right = renderer.depth(T_mc), None, None
         self.render_time_s += time.perf_counter() - r0
         if sim.sensors.depth_noise:
-            noisy = sensors.noisy_depth(depth, camera, cam.rng, cam.config)
+            noisy = sensors.noisy_depth(depth, camera, cam.rng, camera.config)
         else:
-            noisy = sensors.sensor_depth(depth, cam.config)
+            noisy = sensors.sensor_depth(depth, camera.config)
         self.frames += 1
-        self.frames_by_camera[cam.config.name] += 1
+        self.frames_by_camera[camera.name] += 1
         if self.writer is not None:
             t_ns = int(round(t * 1e9))
             K, w, h = renderer.intrinsics, camera.width, camera.height
@@ -383,7 +381,7 @@ class MissionRun:
                     camera.baseline_m,
                     camera.T_body_cam,
                     T_mb,
-                    camera=None if cam is self.cameras[0] else cam.config.name,
+                    camera=None if cam is self.cameras[0] else camera.name,
                 )
             )
 

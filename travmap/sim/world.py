@@ -366,7 +366,9 @@ class World:
         in place); then each drives with cosine compensation (only along where it points)."""
         p, cid = self.p, self.client
         r_wheel = self.sim.wheel_radius_m
-        plans = []  # (steering target or None (brake), wheel speed m/s, steering error rad)
+        # per wheel: (steering target or None (brake), wheel speed m/s, steering error rad,
+        # measured steering angle rad)
+        plans = []
         for k, sj in enumerate(self.steer_joints):
             x, y = self.geometry.wheel_positions_m[k]
             vx, vy = vx_m_s - omega_rad_s * y, vy_m_s + omega_rad_s * x
