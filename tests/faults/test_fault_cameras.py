@@ -46,13 +46,33 @@ def test_the_second_camera_maps_what_the_first_never_sees(two_cameras, replay_of
     n = _frames(two_cameras)
     cameras = two_cameras.report["cameras"]
     assert cameras == {
-        name: {"frames_fused": n, "frames_left_out": 0} for name in ("front", "rear")
-    }
+        name: {"frames_fused": n, "frames_left_out": 0, "frames_aligned": 0,
+               "alignments_rejected": 0}
+        for name in ("front", "rear")
+    }  # fmt: skip
     clean = replay_of(two_cameras)
     known, cls = _behind(clean)
     assert known.mean() > 0.9
     assert np.mean(cls != AdhesionClass.UNKNOWN) > 0.1  # the grid there is predicted
     assert clean.mapper.stats.frames_by_camera == {"front": n, "rear": n}
+
+
+def test_a_camera_set_to_align_to_the_map_aligns_its_frames_where_the_map_is_known(
+    two_cameras, replay_of
+):
+    n = _frames(two_cameras)
+    front, rear = two_cameras.config.cameras
+    config = two_cameras.config.model_copy(
+        update={"cameras": (front, rear.model_copy(update={"align_to_map": True}))}
+    )
+    session = replay_of(two_cameras, config=config)
+    stats = session.mapper.stats
+    # the rear camera looks at what the front one mapped on the way; its first frames (the wall
+    # behind the start, seen by it alone) have nothing to align to
+    assert "front" not in stats.aligned_by_camera
+    assert n // 2 <= stats.aligned_by_camera["rear"] < n
+    assert stats.alignment_rejected_by_camera == {}
+    assert stats.frames_by_camera == {"front": n, "rear": n}
 
 
 def _resized(frame):

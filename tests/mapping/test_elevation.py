@@ -71,6 +71,21 @@ def test_gate_uses_both_variances_inflates_then_resets():
     assert m.elevation[0, 0] == pytest.approx((1e-6 * 0.002 + s2 * 0.010) / (s2 + 1e-6))
 
 
+def test_the_floor_is_reported_but_does_not_raise_the_gain_of_a_noisier_frame():
+    # A precise frame (1e-10) then a noisy one (1e-6) under a 0.6 mm floor: the floor stands for
+    # an error the two frames share, so the gain is the filter's, 1e-10 / (1e-10 + 1e-6), not
+    # the floored 3.6e-7 / (3.6e-7 + 1e-6) = 0.26 that let a far camera overwrite a near one.
+    m = small_map(cell_sigma_floor_m=0.0006)
+    m.fuse_points(pts([0.005, 0.005, 0.000]), np.array([1e-10]), I4, None, 0.0)
+    assert m.variance[0, 0] == pytest.approx(3.6e-7)
+    m.fuse_points(pts([0.005, 0.005, 0.002]), np.array([1e-6]), I4, None, 1.0)
+    assert m.elevation[0, 0] == pytest.approx(0.002 * 1e-10 / (1e-10 + 1e-6), abs=1e-12)
+    assert m.variance[0, 0] == pytest.approx(3.6e-7)
+    # the gate still weighs the innovation against the reported variance: 2 mm against
+    # sqrt(3.6e-7 + 1e-6) = 1.17 mm is 1.7 sigma, accepted
+    assert m.count[0, 0] == 2 and m._disagree[0, 0] == 0
+
+
 def test_gate_resets_a_cell_after_k_disagreeing_frames():
     m = small_map(
         gate_sigma=3.0, gate_reset_frames=3, gate_inflation=0.0
@@ -169,6 +184,7 @@ def test_native_file_round_trip_is_lossless(tmp_path):
     back = ElevationMap.load(m.save(tmp_path / "map.npz"))
     for name in ("elevation", "variance", "count", "last_update", "interpolated"):
         np.testing.assert_array_equal(back.layer(name), m.layer(name))
+    np.testing.assert_array_equal(back._fusion_variance, m._fusion_variance)
     assert back.crs == m.crs and np.array_equal(back.T_geo_map, m.T_geo_map)
     with pytest.raises(TravmapError, match="map file not found"):
         ElevationMap.load(tmp_path / "none.npz")

@@ -110,6 +110,23 @@ class MapConfig(_Section):
         description="The smoother reads back and watches for re-fusion only the latest keyframes; "
         "older ones keep their estimate (bounded work per update on long missions).",
     )
+    alignment_min_cells: int = Field(
+        200,
+        ge=6,
+        description="A camera with align_to_map aligns a frame to the map only where it overlaps "
+        "at least this many measured cells; otherwise the frame is fused as it is.",
+    )
+    alignment_shift_prior_m: PositiveFloat = Field(
+        0.002,
+        description="Prior sigma of a frame's in-plane shift in the alignment (m): on a flat wall "
+        "the shift is not observable and stays near 0.",
+    )
+    alignment_max_correction_m: PositiveFloat = Field(
+        0.005,
+        description="An alignment that would move a frame's points by more than this (height "
+        "offset plus tilt over the frame, or shift) is not applied and is counted (m): a pose "
+        "error that large is the smoother's to fix, not the map's.",
+    )
     frame_max_age_s: PositiveFloat = Field(
         0.25,
         description="A camera frame older than the latest odometry by more than this is late: it "

@@ -72,6 +72,13 @@ class CameraConfig(_Section):
         96, ge=16, description="SGBM disparity range (px), multiple of 16."
     )
     sgbm_block_size: int = Field(5, ge=1, description="SGBM block size (px), odd.")
+    align_to_map: bool = Field(
+        False,
+        description="Align each frame to the map's measured cells it overlaps before fusing it "
+        "(a height offset, a tilt and an in-plane shift by weighted least squares; "
+        "map.alignment_*): the pose error that differs from frame to frame then does not blur "
+        "the fine detail. For a near-field camera over a map a far camera has started.",
+    )
 
     @field_validator("sgbm_num_disparities")
     @classmethod

@@ -22,7 +22,12 @@ Fusion of one frame (specs/mapping.md section 2):
    s^2 <- s^2 s_f^2 / (s^2 + s_f^2); an empty or interpolated cell takes h_f, s_f^2;
    The variance never falls below cell_sigma_floor_m^2: the irreducible error of
    a cell's mean, since a frame's points do not sample the cell uniformly and
-   the same surface detail repeats in every frame (it does not average out);
+   the same surface detail repeats in every frame (it does not average out).
+   That error is common to the cell's frames, so it cancels in the innovation
+   h_f - h: the gain uses the filter's own variance (the internal layer
+   ``fusion_variance``), the floor only what the map reports (``variance``);
+   otherwise a noisy far camera keeps a floored cell's gain high and overwrites
+   what a near camera measured;
 4. the gate: d = |h_f - h| / sqrt(s^2 + s_f^2). When d > gate, the cell keeps
    its value, its variance grows by gate_inflation (h_f - h)^2, and after
    gate_reset_frames consecutive disagreeing frames it is re-initialised.
@@ -45,6 +50,7 @@ import numpy as np
 from travmap.errors import TravmapError
 from travmap.frames import cells_of
 from travmap.mapping import fusion
+from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
 from travmap.mapping.fusion import pose_height_variance
 
 LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
@@ -56,7 +62,9 @@ STORED_LAYERS = {
     "last_update": (np.float32, np.nan),
     "interpolated": (np.bool_, False),
     "disagree": (np.uint8, 0),
+    "fusion_variance": (np.float32, np.inf),
 }
+INTERNAL_LAYERS = ("disagree", "fusion_variance")
 MAP_FORMAT = "travmap-elevation-map"
 MAP_FORMAT_VERSION = 1
 
@@ -71,6 +79,8 @@ class FuseStats:
     cells_gated: int = 0
     cells_reset: int = 0
     cells_interpolated: int = 0
+    alignment: FrameAlignment | None = None  # the fine-scale correction applied, if any
+    alignment_rejected: str | None = None  # why a solved correction was not applied
     ignored: str | None = None  # why the frame was ignored, if it was
     window: tuple[int, int, int, int] = (
         0,
@@ -108,6 +118,9 @@ class MapParams:
     cell_sigma_floor_m: float = 0.0
     subcell_variance_gain: float = 0.0
     pose_floor_gain: float = 0.0
+    alignment_min_cells: int = 200
+    alignment_shift_prior_m: float = 0.002
+    alignment_max_correction_m: float = 0.005
 
     @classmethod
     def from_config(cls, map_config) -> MapParams:
@@ -121,6 +134,9 @@ class MapParams:
             cell_sigma_floor_m=map_config.cell_sigma_floor_m,
             subcell_variance_gain=map_config.subcell_variance_gain,
             pose_floor_gain=map_config.pose_floor_gain,
+            alignment_min_cells=map_config.alignment_min_cells,
+            alignment_shift_prior_m=map_config.alignment_shift_prior_m,
+            alignment_max_correction_m=map_config.alignment_max_correction_m,
         )
 
 
@@ -285,6 +301,7 @@ class ElevationMap:
         pose_covariance: np.ndarray | None,
         time_s: float,
         interpolate: bool = True,
+        align: bool = False,
     ) -> FuseStats:
         """Fuse one frame's points (N, 3) in M with their sensor height variances (N,) (m^2).
 
@@ -292,6 +309,8 @@ class ElevationMap:
         6x6 covariance on the tangent space (omega, rho), right perturbation (as
         gtsam's Pose3 marginals), or None for a perfectly known pose. A frame
         with no finite point is ignored with a counted warning (map unchanged).
+        align: first align the frame to the map's measured cells it overlaps
+        (:mod:`travmap.mapping.alignment`; ``stats.alignment`` says what was applied).
         """
         points = np.asarray(points_map, dtype=np.float64)
         var = np.asarray(sensor_variance_m2, dtype=np.float64)
@@ -308,6 +327,8 @@ class ElevationMap:
         frame = self._frame_cells(points, var, stats)  # 1. per cell, inverse-variance combination
         if frame is None:
             return stats
+        if align:
+            frame = self._align(points, var, frame, stats)  # 1b. fine-scale alignment to the map
         var_f, floor = self._with_pose_variance(frame, T_map_body, pose_covariance)  # 2.
         w = self.window(*stats.window)
         self._update_cells(w, frame, var_f, floor, float(time_s), stats)  # 3.-4. gated update
@@ -351,6 +372,59 @@ class ElevationMap:
         )
         return _FrameCells(r0, c0, sum_w.shape, cells, rows, cols, h_f, var_f)
 
+    def _align(self, points, var, frame: _FrameCells, stats: FuseStats) -> _FrameCells:
+        """Step 1b: the frame's cells after aligning its points to the map's measured cells (two
+        Gauss-Newton steps); the unaligned cells when too few overlap or the correction exceeds
+        alignment_max_correction_m (counted in ``stats.alignment_rejected``)."""
+        p, res = self.params, self.resolution_m
+        original = (frame, stats.window, stats.points_used)
+        total: FrameAlignment | None = None
+        moved = points
+        for _ in range(2):
+            w = self.window(*stats.window)
+            usable = np.isfinite(w["elevation"]) & ~w["interpolated"] & np.isfinite(w["variance"])
+            rr, cc = frame.rows - frame.r0, frame.cols - frame.c0
+            # the gradient of the frame's own heights: of the two, the less noisy one where a
+            # near camera aligns to what a far camera mapped
+            own = np.full(frame.window_shape, np.nan)
+            own[rr, cc] = frame.h_f
+            gx, gy = height_gradient(own, np.isfinite(own), res)
+            seen = usable[rr, cc]
+            step = align_to_map(
+                self.origin_m[0] + (frame.cols + 0.5) * res,
+                self.origin_m[1] + (frame.rows + 0.5) * res,
+                frame.h_f,
+                frame.var_f,
+                np.where(seen, w["elevation"][rr, cc], np.nan),
+                np.where(seen, w["variance"][rr, cc], np.nan),
+                gx[rr, cc],
+                gy[rr, cc],
+                p.alignment_shift_prior_m,
+                p.alignment_min_cells,
+            )
+            if step is None:
+                break
+            total = step if total is None else total.then(step)
+            moved = step.apply(moved)
+            aligned = self._frame_cells(moved, var, stats)
+            if aligned is None:  # the correction moved every point off the map
+                stats.ignored, total = None, None
+                break
+            frame = aligned
+        if total is None:
+            frame, stats.window, stats.points_used = original
+            return frame
+        half_extent = 0.5 * res * max(frame.window_shape)
+        if total.largest_correction_m(half_extent) > p.alignment_max_correction_m:
+            stats.alignment_rejected = (
+                f"correction {1e3 * total.largest_correction_m(half_extent):.1f} mm > "
+                f"{1e3 * p.alignment_max_correction_m:.1f} mm"
+            )
+            frame, stats.window, stats.points_used = original
+            return frame
+        stats.alignment = total
+        return frame
+
     def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance):
         """Step 2: the pose part, once per cell at its centre and frame height; returns the cells'
         measurement variances and the variance floor each cell keeps (m^2)."""
@@ -380,6 +454,7 @@ class ElevationMap:
             w["last_update"],
             w["interpolated"],
             w["disagree"],
+            w["fusion_variance"],
             frame.rows - frame.r0,
             frame.cols - frame.c0,
             frame.h_f,
@@ -403,6 +478,7 @@ class ElevationMap:
                 w["elevation"],
                 w["variance"],
                 w["interpolated"],
+                w["fusion_variance"],
                 seen,
                 0,
                 0,
@@ -430,7 +506,7 @@ class ElevationMap:
         from travmap.io.files import save_npz
 
         arrays = {name: self.layer(name) for name in LAYER_NAMES}
-        arrays["disagree"] = self._disagree
+        arrays.update({name: getattr(self, _attribute(name)) for name in INTERNAL_LAYERS})
         return save_npz(path, MAP_FORMAT, MAP_FORMAT_VERSION, self.metadata(), arrays)
 
     @classmethod
@@ -449,6 +525,10 @@ class ElevationMap:
         for name in LAYER_NAMES:
             getattr(m, name)[...] = data[name]
         m._disagree[...] = data["disagree"]
+        # a map saved before the filter's own variance was kept: the reported one
+        m._fusion_variance[...] = (
+            data["fusion_variance"] if "fusion_variance" in data else m.variance
+        )
         m.warnings = dict(meta.get("warnings", {}))
         return m
 
@@ -500,4 +580,4 @@ def geotiff_layers(layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def _attribute(layer: str) -> str:
-    return "_disagree" if layer == "disagree" else layer
+    return f"_{layer}" if layer in INTERNAL_LAYERS else layer

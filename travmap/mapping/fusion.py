@@ -175,6 +175,7 @@ def kalman_update(
     last,
     interp,
     disagree,
+    fvar,
     rows,
     cols,
     h_f,
@@ -186,6 +187,10 @@ def kalman_update(
     q,
     floor,
 ):  # pragma: no cover - compiled; tested through fuse_points
+    """The gated update; ``var`` is what the map reports (floored), ``fvar`` the filter's own
+    variance that sets the gain (the floored part is common to the frames and cancels in h_f - h).
+    The gate compares the innovation with the reported variance: errors that do not cancel
+    between frames taken from elsewhere must not reset a cell."""
     gated = 0
     reset = 0
     for k in range(rows.shape[0]):
@@ -194,29 +199,31 @@ def kalman_update(
         h = elev[r, c]
         if not np.isfinite(h) or interp[r, c]:
             elev[r, c] = h_f[k]
-            var[r, c] = var_f[k]
+            fvar[r, c] = var_f[k]
             interp[r, c] = False
             disagree[r, c] = 0
         else:
-            s2 = var[r, c]
+            dt = 0.0
             if q > 0.0 and np.isfinite(last[r, c]):
-                s2 += q * max(t - last[r, c], 0.0)
+                dt = q * max(t - last[r, c], 0.0)
+            s2 = var[r, c] + dt
+            f2 = fvar[r, c] + dt
             d = abs(h_f[k] - h) / math.sqrt(s2 + var_f[k])
             if d <= gate:
-                elev[r, c] = (var_f[k] * h + s2 * h_f[k]) / (s2 + var_f[k])
-                var[r, c] = s2 * var_f[k] / (s2 + var_f[k])
+                elev[r, c] = (var_f[k] * h + f2 * h_f[k]) / (f2 + var_f[k])
+                fvar[r, c] = f2 * var_f[k] / (f2 + var_f[k])
                 disagree[r, c] = 0
             else:
                 gated += 1
                 disagree[r, c] = min(disagree[r, c] + 1, 255)
                 if disagree[r, c] >= reset_after:
                     elev[r, c] = h_f[k]
-                    var[r, c] = var_f[k]
+                    fvar[r, c] = var_f[k]
                     disagree[r, c] = 0
                     reset += 1
                 else:
-                    var[r, c] = s2 + inflation * (h_f[k] - h) ** 2
-        var[r, c] = max(var[r, c], floor[k])
+                    fvar[r, c] = f2 + inflation * (h_f[k] - h) ** 2
+        var[r, c] = max(float(fvar[r, c]), floor[k])
         count[r, c] = min(count[r, c] + 1, 65535)
         last[r, c] = t
     return gated, reset
@@ -224,7 +231,7 @@ def kalman_update(
 
 @numba.njit(cache=True, nogil=True)
 def interpolate_window(
-    elev, var, interp, seen, r0, c0, max_gap, res, gain
+    elev, var, interp, fvar, seen, r0, c0, max_gap, res, gain
 ):  # pragma: no cover - compiled
     """Fill unmeasured cells between this frame's measured cells along rows and columns.
 
@@ -274,6 +281,7 @@ def interpolate_window(
                 continue  # never overwrite a measured cell
             elev[R, C] = acc_h[rr, cc] / n
             var[R, C] = acc_v[rr, cc] / n
+            fvar[R, C] = var[R, C]
             interp[R, C] = True
             filled += 1
     return filled

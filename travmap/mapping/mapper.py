@@ -84,6 +84,17 @@ class MapperStats:
     rejected_messages: dict[str, int] = field(default_factory=dict)  # "topic: why" -> count
     odometry_jumps: int = 0
     frames_dropped_from_refusion: int = 0  # older frames a capped re-fusion left out
+    aligned_by_camera: dict[str, int] = field(default_factory=dict)  # frames aligned to the map
+    alignment_rejected_by_camera: dict[str, int] = field(default_factory=dict)  # over the bound
+
+    def count_alignment(self, camera: str, stats: FuseStats) -> None:
+        """Count a fused frame's fine-scale alignment (applied or rejected) for its camera."""
+        for counts, happened in (
+            (self.aligned_by_camera, stats.alignment is not None),
+            (self.alignment_rejected_by_camera, stats.alignment_rejected is not None),
+        ):
+            if happened:
+                counts[camera] = counts.get(camera, 0) + 1
 
 
 class Mapper:
@@ -360,7 +371,11 @@ class Mapper:
 
     def _fuse(self, depth, K, camera: CameraModel, T, cov, time_s) -> FuseStats:
         points, variance = project_depth(depth, camera, T @ camera.T_body_cam, K=K)
-        return self.map.fuse_points(points, variance, T, cov, time_s)
+        stats = self.map.fuse_points(
+            points, variance, T, cov, time_s, align=camera.config.align_to_map
+        )
+        self.stats.count_alignment(camera.name, stats)
+        return stats
 
     # --------------------------------------------------------------- re-fusion
 
@@ -406,7 +421,9 @@ class Mapper:
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             camera = self.cameras[f.camera]
             points, variance = project_depth(f.depth_m, camera, T @ camera.T_body_cam, K=f.K)
-            job.scratch.fuse_points(points, variance, T, cov, f.time_s)  # drops what is outside
+            job.scratch.fuse_points(points, variance, T, cov, f.time_s,
+                                    align=camera.config.align_to_map)  # fmt: skip
+            # (the scratch window drops what falls outside it)
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
             return

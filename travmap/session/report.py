@@ -67,6 +67,10 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
             name: {
                 "frames_fused": session.mapper.stats.frames_by_camera.get(name, 0),
                 "frames_left_out": session.mapper.stats.ignored_by_camera.get(name, 0),
+                "frames_aligned": session.mapper.stats.aligned_by_camera.get(name, 0),
+                "alignments_rejected": session.mapper.stats.alignment_rejected_by_camera.get(
+                    name, 0
+                ),
             }
             for name in session.mapper.cameras
         },
