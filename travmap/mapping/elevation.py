@@ -6,7 +6,8 @@ it, heights z toward the robot. Grids are indexed [row, col] = [iy, ix]; cell
 unobserved cell has NaN elevation and infinite variance: unknown, never zero.
 
 Layers (by name, never by index): ``elevation`` (m), ``variance`` (m^2),
-``count`` (frames fused), ``last_update`` (s), ``interpolated`` (bool).
+``count`` (frames fused), ``last_update`` (s), ``interpolated`` (bool), ``censored`` (bool: a
+camera ray passed below what the cell's points said, so its height is that upper bound).
 
 Fusion of one frame (specs/mapping.md section 2):
 
@@ -36,6 +37,12 @@ Occluded cells (behind bumps, matching holes) between measured cells of the
 same frame are filled by linear interpolation along the rows and the columns
 of the frame's footprint, across gaps up to interpolation_max_gap_m, flagged
 ``interpolated``, with variance s^2 = s_neighbours^2 + (g Sdq_local d)^2.
+
+Occlusion as a bound (map.occlusion_bound): a camera sees a bug hole's rim and upper side, never
+its bottom, so the points in a cell over a deep narrow defect sit above the cell's mean. A ray
+that passed over the cell on its way to a hit beyond says the wall there is below the ray. A
+known cell more than occlusion_bound_sigma sigmas above such a ray takes the ray's height, is
+flagged ``censored``, and its variance grows by (occlusion_bound_gain * excess)^2.
 """
 
 from __future__ import annotations
@@ -53,7 +60,7 @@ from travmap.mapping import fusion
 from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
 from travmap.mapping.fusion import pose_height_variance
 
-LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated")
+LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated", "censored")
 # Every stored layer (the public ones and the gate's counter) with its dtype and its "unknown" value.
 STORED_LAYERS = {
     "elevation": (np.float64, np.nan),
@@ -61,6 +68,7 @@ STORED_LAYERS = {
     "count": (np.uint16, 0),
     "last_update": (np.float32, np.nan),
     "interpolated": (np.bool_, False),
+    "censored": (np.bool_, False),
     "disagree": (np.uint8, 0),
     "fusion_variance": (np.float32, np.inf),
 }
@@ -79,6 +87,7 @@ class FuseStats:
     cells_gated: int = 0
     cells_reset: int = 0
     cells_interpolated: int = 0
+    cells_censored: int = 0  # cells a ray of this frame bounded from above
     alignment: FrameAlignment | None = None  # the fine-scale correction applied, if any
     alignment_rejected: str | None = None  # why a solved correction was not applied
     ignored: str | None = None  # why the frame was ignored, if it was
@@ -121,6 +130,10 @@ class MapParams:
     alignment_min_cells: int = 200
     alignment_shift_prior_m: float = 0.002
     alignment_max_correction_m: float = 0.005
+    occlusion_bound: bool = False
+    occlusion_bound_sigma: float = 3.0
+    occlusion_bound_gain: float = 1.0
+    occlusion_bound_max_rise_m: float = 0.03
 
     @classmethod
     def from_config(cls, map_config) -> MapParams:
@@ -137,6 +150,10 @@ class MapParams:
             alignment_min_cells=map_config.alignment_min_cells,
             alignment_shift_prior_m=map_config.alignment_shift_prior_m,
             alignment_max_correction_m=map_config.alignment_max_correction_m,
+            occlusion_bound=map_config.occlusion_bound,
+            occlusion_bound_sigma=map_config.occlusion_bound_sigma,
+            occlusion_bound_gain=map_config.occlusion_bound_gain,
+            occlusion_bound_max_rise_m=map_config.occlusion_bound_max_rise_m,
         )
 
 
@@ -155,6 +172,7 @@ class ElevationMap:
     count: np.ndarray = field(init=False)
     last_update: np.ndarray = field(init=False)
     interpolated: np.ndarray = field(init=False)
+    censored: np.ndarray = field(init=False)
     warnings: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -302,6 +320,7 @@ class ElevationMap:
         time_s: float,
         interpolate: bool = True,
         align: bool = False,
+        camera_origin_m: np.ndarray | None = None,
     ) -> FuseStats:
         """Fuse one frame's points (N, 3) in M with their sensor height variances (N,) (m^2).
 
@@ -311,6 +330,8 @@ class ElevationMap:
         with no finite point is ignored with a counted warning (map unchanged).
         align: first align the frame to the map's measured cells it overlaps
         (:mod:`travmap.mapping.alignment`; ``stats.alignment`` says what was applied).
+        camera_origin_m: the camera centre in M (3,); with params.occlusion_bound the rays from
+        it to the points bound the cells they passed over (see the module docstring).
         """
         points = np.asarray(points_map, dtype=np.float64)
         var = np.asarray(sensor_variance_m2, dtype=np.float64)
@@ -334,6 +355,11 @@ class ElevationMap:
         self._update_cells(w, frame, var_f, floor, float(time_s), stats)  # 3.-4. gated update
         if interpolate and self.params.interpolation_max_gap_m > 0:
             stats.cells_interpolated = self._interpolate(w, frame)
+        if self.params.occlusion_bound and camera_origin_m is not None:
+            origin = np.asarray(camera_origin_m, dtype=np.float64).reshape(1, 3)
+            if stats.alignment is not None:  # the rays of the aligned frame
+                points, origin = stats.alignment.apply(points), stats.alignment.apply(origin)
+            stats.cells_censored = self._bound_by_rays(w, frame, points, var, origin[0])
         self.store_window(stats.window[0], stats.window[2], w)
         return stats
 
@@ -488,6 +514,38 @@ class ElevationMap:
             )
         )
 
+    def _bound_by_rays(self, w, frame: _FrameCells, points, var, camera_origin_m) -> int:
+        """Step 5: the frame's rays bound the cells of its window they passed over."""
+        p = self.params
+        ny, nx = frame.window_shape
+        known = np.isfinite(w["elevation"])
+        if not known.any():
+            return 0
+        bound, bound_var = fusion.occlusion_bounds(
+            points,
+            var,
+            np.ascontiguousarray(camera_origin_m, dtype=np.float64),
+            self.origin_m[0] + frame.c0 * self.resolution_m,
+            self.origin_m[1] + frame.r0 * self.resolution_m,
+            self.resolution_m,
+            ny,
+            nx,
+            p.occlusion_bound_max_rise_m,
+            float(w["elevation"][known].max()),
+        )
+        return int(
+            fusion.apply_occlusion_bounds(
+                w["elevation"],
+                w["variance"],
+                w["fusion_variance"],
+                w["censored"],
+                bound,
+                bound_var,
+                p.occlusion_bound_sigma,
+                p.occlusion_bound_gain,
+            )
+        )
+
     # ------------------------------------------------------------------ files
 
     def metadata(self) -> dict:
@@ -523,6 +581,8 @@ class ElevationMap:
             None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
         )
         for name in LAYER_NAMES:
+            if name == "censored" and name not in data:
+                continue  # a map saved before the occlusion bound: nothing censored
             getattr(m, name)[...] = data[name]
         m._disagree[...] = data["disagree"]
         # a map saved before the filter's own variance was kept: the reported one

@@ -285,3 +285,78 @@ def interpolate_window(
             interp[R, C] = True
             filled += 1
     return filled
+
+
+@numba.njit(cache=True, nogil=True)
+def occlusion_bounds(
+    points, var, origin, x0, y0, res, ny, nx, max_rise, ceiling
+):  # pragma: no cover - compiled; tested through fuse_points
+    """Per cell of a window (ny, nx) whose corner is at (x0, y0) in M: the lowest height (m) at
+    which a ray from the camera centre ``origin`` (3,) to one of ``points`` (N, 3) passed over
+    the cell's central half before it hit the wall elsewhere, and that point's height variance.
+
+    A height field cannot rise through a ray that went past it, so the wall there is below the
+    ray: an upper bound (inf where no ray passed). Rays are traced back from the hit in steps of
+    res / 4 until they are ``max_rise`` above it or above ``ceiling`` (the highest known cell of
+    the window: above it a ray can bound nothing)."""
+    bound = np.full((ny, nx), np.inf)
+    bound_var = np.zeros((ny, nx))
+    inv = 1.0 / res
+    step = 0.25 * res
+    for k in range(points.shape[0]):
+        px, py, pz = points[k, 0], points[k, 1], points[k, 2]
+        if not (np.isfinite(px) and np.isfinite(py) and np.isfinite(pz) and var[k] > 0):
+            continue
+        dx, dy, dz = px - origin[0], py - origin[1], pz - origin[2]
+        length = math.sqrt(dx * dx + dy * dy)
+        if length < step or dz >= 0.0:
+            continue  # along the normal (it passes over no other cell) or looking away
+        rise = -dz / length  # the ray's height gain per metre back toward the camera
+        ux, uy = dx / length, dy / length
+        hit_c = int(math.floor((px - x0) * inv))
+        hit_r = int(math.floor((py - y0) * inv))
+        s = step
+        top = min(pz + max_rise, ceiling)
+        while s < length and pz + rise * s <= top:
+            fc = (px - ux * s - x0) * inv
+            fr = (py - uy * s - y0) * inv
+            c = int(math.floor(fc))
+            r = int(math.floor(fr))
+            if r < 0 or r >= ny or c < 0 or c >= nx:
+                break
+            if (
+                (r != hit_r or c != hit_c)
+                and abs(fc - c - 0.5) <= 0.25
+                and abs(fr - r - 0.5) <= 0.25
+            ):
+                z = pz + rise * s
+                if z < bound[r, c]:
+                    bound[r, c] = z
+                    bound_var[r, c] = var[k]
+            s += step
+    return bound, bound_var
+
+
+@numba.njit(cache=True, nogil=True)
+def apply_occlusion_bounds(
+    elev, var, fvar, censored, bound, bound_var, margin_sigma, gain
+):  # pragma: no cover - compiled; tested through fuse_points
+    """Cells known above a ray's bound by more than margin_sigma sigmas take the bound, are
+    flagged censored, and their variance grows by (gain * excess)^2 (the wall may lie that much
+    deeper again); returns the number of cells bounded."""
+    n = 0
+    for r in range(elev.shape[0]):
+        for c in range(elev.shape[1]):
+            b = bound[r, c]
+            h = elev[r, c]
+            if not (np.isfinite(b) and np.isfinite(h)):
+                continue
+            excess = h - b
+            if excess > margin_sigma * math.sqrt(var[r, c] + bound_var[r, c]):
+                v = max(var[r, c], bound_var[r, c]) + (gain * excess) ** 2
+                elev[r, c] = b
+                var[r, c] = v
+                fvar[r, c] = v
+                censored[r, c] = True
+                n += 1
+    return n

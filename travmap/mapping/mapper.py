@@ -370,10 +370,11 @@ class Mapper:
         )
 
     def _fuse(self, depth, K, camera: CameraModel, T, cov, time_s) -> FuseStats:
-        points, variance = project_depth(depth, camera, T @ camera.T_body_cam, K=K)
-        stats = self.map.fuse_points(
-            points, variance, T, cov, time_s, align=camera.config.align_to_map
-        )
+        T_map_cam = T @ camera.T_body_cam
+        points, variance = project_depth(depth, camera, T_map_cam, K=K)
+        stats = self.map.fuse_points(points, variance, T, cov, time_s,
+                                     align=camera.config.align_to_map,
+                                     camera_origin_m=T_map_cam[:3, 3])  # fmt: skip
         self.stats.count_alignment(camera.name, stats)
         return stats
 
@@ -420,9 +421,11 @@ class Mapper:
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             camera = self.cameras[f.camera]
-            points, variance = project_depth(f.depth_m, camera, T @ camera.T_body_cam, K=f.K)
+            T_map_cam = T @ camera.T_body_cam
+            points, variance = project_depth(f.depth_m, camera, T_map_cam, K=f.K)
             job.scratch.fuse_points(points, variance, T, cov, f.time_s,
-                                    align=camera.config.align_to_map)  # fmt: skip
+                                    align=camera.config.align_to_map,
+                                    camera_origin_m=T_map_cam[:3, 3])  # fmt: skip
             # (the scratch window drops what falls outside it)
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
