@@ -104,11 +104,11 @@ def test_a_pending_registration_is_the_one_the_next_fused_frame_makes(clean):
     assert sum(made) >= 5 and said == made
 
 
-def _replay_refusing(log, frames_per_frame: int):
+def _replay_refusing(log, frames_per_frame: int, **map_settings):
     """The log replayed with re-fusion thresholds low enough to re-fuse often; per camera frame:
     the stored frames re-fused, the known cells, whether a re-fusion was still under way."""
     touchy = {"refuse_translation_m": 0.0003, "refuse_rotation_deg": 0.01}
-    mapper = Mapper(config(refuse_frames_per_frame=frames_per_frame, **touchy))
+    mapper = Mapper(config(refuse_frames_per_frame=frames_per_frame, **touchy, **map_settings))
     steps, known, pending = [], [], []
 
     def on_frame(frame):
@@ -138,6 +138,16 @@ def test_a_refusion_runs_a_few_frames_per_camera_frame_and_ends_where_one_at_onc
     assert both.sum() > 0.99 * at_once.map.known_cells()
     diff = np.abs(mapper.map.elevation[both] - at_once.map.elevation[both])
     assert np.median(diff) < 2e-4
+
+
+def test_a_capped_refusion_keeps_the_cells_only_the_frames_it_left_out_saw(clean):
+    mapper, _, log = clean
+    capped, _, known, _ = _replay_refusing(log, 10_000, refuse_max_frames=2)
+    capped.finish_refusion()
+    assert capped.stats.frames_dropped_from_refusion > 10 and capped.stats.refusions >= 3
+    # no re-fusion turns a known cell unknown, however few frames it re-fuses
+    assert np.all(np.diff(known) >= 0)
+    assert capped.map.known_cells() >= 0.999 * mapper.map.known_cells()
 
 
 @pytest.mark.slow

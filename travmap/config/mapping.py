@@ -101,8 +101,9 @@ class MapConfig(_Section):
         40,
         ge=1,
         description="A re-fusion re-fuses at most this many stored frames (the latest); older "
-        "contributions to the cleared cells are dropped (their variance grows, never shrinks), "
-        "which bounds the cost when the robot revisits a place.",
+        "contributions to the cells they see are dropped (their variance grows, never shrinks), "
+        "cells only older frames saw keep their values; this bounds the cost when the robot "
+        "revisits a place.",
     )
     smoother_window_keyframes: int = Field(
         300,

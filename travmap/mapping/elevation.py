@@ -295,14 +295,18 @@ class ElevationMap:
         origin = (self.origin_m[0] + c0 * res, self.origin_m[1] + r0 * res)
         return ElevationMap(res, (r1 - r0, c1 - c0), origin, self.params)
 
-    def replace_window(self, r0: int, c0: int, source: ElevationMap) -> None:
+    def replace_window(
+        self, r0: int, c0: int, source: ElevationMap, keep_unknown: bool = False
+    ) -> None:
         """Every stored layer of ``source`` (a :meth:`blank_window` filled since) replaces this
-        map's cells from row r0, col c0 on."""
+        map's cells from row r0, col c0 on; with ``keep_unknown``, only the cells ``source``
+        knows (the others keep what this map has)."""
         r1, c1 = r0 + source.shape[0], c0 + source.shape[1]
         layers = self.window(r0, r1, c0, c1)
         fresh = source.window(0, source.shape[0], 0, source.shape[1])
+        take = np.isfinite(fresh["elevation"]) if keep_unknown else slice(None)
         for name in STORED_LAYERS:
-            layers[name][...] = fresh[name]
+            layers[name][take] = fresh[name][take]
         self.store_window(r0, c0, layers)
 
     # ------------------------------------------------------------------ fusion

@@ -430,7 +430,9 @@ class Mapper:
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
             return
-        self.map.replace_window(job.window[0], job.window[2], job.scratch)
+        # cells only frames left out of the job saw (the cap, or keyframes gone from the
+        # smoother) keep what they had: a re-fusion never turns a known cell unknown
+        self.map.replace_window(job.window[0], job.window[2], job.scratch, keep_unknown=True)
         self._note_change(*job.window)
         self.stats.refusions += 1
         self._job = None
