@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
-from travmap.mapping.elevation import ElevationMap, MapParams
+from travmap.mapping.elevation import ElevationMap, FrameView, MapParams
 
 RES = 0.002
 I4 = np.eye(4)
@@ -104,7 +104,9 @@ def test_an_aligned_frame_with_a_pose_error_does_not_blur_the_map(align):
     m.fuse_points(*frame_points(), I4, None, 0.0)
     first = m.elevation.copy()
     # the next frame's pose is off by 0.8 mm along the wall and 1 mm off it
-    stats = m.fuse_points(*frame_points(8e-4, 0.0, 1e-3, seed=1), I4, None, 1.0, align=align)
+    stats = m.fuse_points(
+        *frame_points(8e-4, 0.0, 1e-3, seed=1), I4, None, 1.0, view=FrameView(align=align)
+    )
     inner = (slice(5, -5), slice(5, -5))
     change = np.sqrt(np.mean((m.elevation - first)[inner] ** 2))
     if align:
@@ -120,5 +122,5 @@ def test_an_alignment_larger_than_the_bound_is_not_applied_and_is_said():
     m = ElevationMap(RES, (60, 60), (0.0, 0.0),
                      MapParams(interpolation_max_gap_m=0.0, alignment_max_correction_m=0.002))  # fmt: skip
     m.fuse_points(*frame_points(), I4, None, 0.0)
-    stats = m.fuse_points(*frame_points(dz=4e-3, seed=1), I4, None, 1.0, align=True)
+    stats = m.fuse_points(*frame_points(dz=4e-3, seed=1), I4, None, 1.0, view=FrameView(align=True))
     assert stats.alignment is None and "4.0 mm > 2.0 mm" in stats.alignment_rejected

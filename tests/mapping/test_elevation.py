@@ -8,7 +8,7 @@ import rasterio
 
 from travmap.config import config_from_dict
 from travmap.errors import TravmapError
-from travmap.mapping.elevation import ElevationMap, MapParams, pose_height_variance
+from travmap.mapping.elevation import ElevationMap, FrameView, MapParams, pose_height_variance
 
 I4 = np.eye(4)
 
@@ -84,6 +84,31 @@ def test_the_floor_is_reported_but_does_not_raise_the_gain_of_a_noisier_frame():
     # the gate still weighs the innovation against the reported variance: 2 mm against
     # sqrt(3.6e-7 + 1e-6) = 1.17 mm is 1.7 sigma, accepted
     assert m.count[0, 0] == 2 and m._disagree[0, 0] == 0
+
+
+def test_the_shape_variance_carries_the_sensor_noise_without_the_pose_part():
+    # a pose sigma of 2 mm off the wall moves every cell of a frame together; two frames of
+    # 1 mm sensor noise: the gain is 5e-6 / (5e-6 + 5e-6) = 0.5 on the total variances, the
+    # height's variance 2.5e-6, its sensor part 0.5^2 * 1e-6 + 0.5^2 * 1e-6 = 5e-7
+    cov = np.diag([0.0, 0.0, 0.0, 0.0, 0.0, 4e-6])
+    m = small_map(cell_sigma_floor_m=0.0001)
+    m.fuse_points(pts([0.005, 0.005, 0.0]), np.array([1e-6]), I4, cov, 0.0)
+    assert m.variance[0, 0] == pytest.approx(5e-6) and m.shape_variance[0, 0] == pytest.approx(1e-6)
+    m.fuse_points(pts([0.005, 0.005, 0.001]), np.array([1e-6]), I4, cov, 1.0)
+    assert m.elevation[0, 0] == pytest.approx(0.0005)
+    assert m.variance[0, 0] == pytest.approx(2.5e-6)
+    assert m.shape_variance[0, 0] == pytest.approx(5e-7, rel=1e-6)
+    # and it keeps the camera's floor: 0.1 mm
+    m.fuse_points(pts([0.015, 0.005, 0.0]), np.array([1e-12]), I4, None, 2.0)
+    assert m.shape_variance[0, 1] == pytest.approx(1e-8)
+
+
+def test_a_camera_may_bring_its_own_sigma_floor():
+    m = small_map(cell_sigma_floor_m=0.0006)
+    m.fuse_points(pts([0.005, 0.005, 0.0]), np.array([1e-10]), I4, None, 0.0)
+    m.fuse_points(pts([0.015, 0.005, 0.0]), np.array([1e-10]), I4, None, 0.0,
+                  view=FrameView(cell_sigma_floor_m=0.0002))  # fmt: skip
+    assert m.variance[0, 0] == pytest.approx(3.6e-7) and m.variance[0, 1] == pytest.approx(4e-8)
 
 
 def test_gate_resets_a_cell_after_k_disagreeing_frames():

@@ -20,7 +20,8 @@ def _maps(noise_sigma_m: float, seed: int = 0):
     pose_error = 0.004 + 1e-4 * cols - 2e-4 * rows  # an offset and a tilt: the pose's, not shape
     m = ElevationMap(RES_M, shape, (0.0, 0.0))
     m.elevation[:] = truth + pose_error + rng.normal(0.0, noise_sigma_m, shape)
-    m.variance[:] = noise_sigma_m**2 if noise_sigma_m > 0 else 1e-12
+    m.variance[:] = (noise_sigma_m**2 if noise_sigma_m > 0 else 1e-12) + 0.003**2  # + the pose's
+    m.shape_variance[:] = noise_sigma_m**2 if noise_sigma_m > 0 else 1e-12
     m.count[:] = 1
     return m, truth
 
@@ -33,7 +34,7 @@ def test_an_offset_and_a_tilt_of_the_pose_do_not_count_and_the_roughness_is_seen
     assert out["sq_ratio_median"] == pytest.approx(1.0, abs=1e-9)
 
 
-def test_white_map_noise_shows_as_itself_with_its_calibration_and_raises_the_perceived_sq():
+def test_white_map_noise_shows_as_itself_with_its_shape_calibration_and_raises_the_perceived_sq():
     m, truth = _maps(0.001)
     centres = np.array([[r, c] for r in (45, 60, 75) for c in (45, 60, 75)])
     out = local_accuracy(m, truth, ring(0.1, 0.2, RES_M), centres)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from travmap.mapping.elevation import ElevationMap, MapParams
+from travmap.mapping.elevation import ElevationMap, FrameView, MapParams
 
 RES = 0.002
 I4 = np.eye(4)
@@ -23,7 +23,7 @@ def fused(occlusion_bound=True, with_deep=True):
     m.fuse_points(plane(), np.full(40_000, 1e-8), I4, None, 0.0)
     points = np.vstack([plane(seed=1), DEEP]) if with_deep else plane(seed=1)
     stats = m.fuse_points(points, np.full(len(points), 1e-8), I4, None, 1.0,
-                          camera_origin_m=ORIGIN)  # fmt: skip
+                          view=FrameView(ORIGIN))  # fmt: skip
     return m, stats
 
 

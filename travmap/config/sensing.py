@@ -79,6 +79,12 @@ class CameraConfig(_Section):
         "map.alignment_*): the pose error that differs from frame to frame then does not blur "
         "the fine detail. For a near-field camera over a map a far camera has started.",
     )
+    cell_sigma_floor_m: NonNegativeFloat | None = Field(
+        None,
+        description="This camera's floor of a cell's height sigma (m; null: "
+        "map.cell_sigma_floor_m): the error of a cell's mean that does not average out depends "
+        "on how finely the camera samples the cell.",
+    )
 
     @field_validator("sgbm_num_disparities")
     @classmethod

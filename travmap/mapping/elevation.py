@@ -6,6 +6,8 @@ it, heights z toward the robot. Grids are indexed [row, col] = [iy, ix]; cell
 unobserved cell has NaN elevation and infinite variance: unknown, never zero.
 
 Layers (by name, never by index): ``elevation`` (m), ``variance`` (m^2),
+``shape_variance`` (m^2: the part a levelled region sees, the sensor noise without the pose
+error that moves a frame's cells together, floored at the camera's cell sigma floor),
 ``count`` (frames fused), ``last_update`` (s), ``interpolated`` (bool), ``censored`` (bool: a
 camera ray passed below what the cell's points said, so its height is that upper bound).
 
@@ -60,19 +62,30 @@ from travmap.mapping import fusion
 from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
 from travmap.mapping.fusion import pose_height_variance
 
-LAYER_NAMES = ("elevation", "variance", "count", "last_update", "interpolated", "censored")
+LAYER_NAMES = (
+    "elevation",
+    "variance",
+    "shape_variance",
+    "count",
+    "last_update",
+    "interpolated",
+    "censored",
+)
 # Every stored layer (the public ones and the gate's counter) with its dtype and its "unknown" value.
 STORED_LAYERS = {
     "elevation": (np.float64, np.nan),
     "variance": (np.float64, np.inf),
+    "shape_variance": (np.float32, np.inf),
     "count": (np.uint16, 0),
     "last_update": (np.float32, np.nan),
     "interpolated": (np.bool_, False),
     "censored": (np.bool_, False),
     "disagree": (np.uint8, 0),
     "fusion_variance": (np.float32, np.inf),
+    "shape_sensor_variance": (np.float32, np.inf),
+    "shape_floor_sigma": (np.float32, 0.0),
 }
-INTERNAL_LAYERS = ("disagree", "fusion_variance")
+INTERNAL_LAYERS = ("disagree", "fusion_variance", "shape_sensor_variance", "shape_floor_sigma")
 MAP_FORMAT = "travmap-elevation-map"
 MAP_FORMAT_VERSION = 1
 
@@ -97,6 +110,17 @@ class FuseStats:
         0,
         0,
     )  # rows [r0, r1) x cols [c0, c1) the frame touched
+
+
+@dataclass(frozen=True)
+class FrameView:
+    """How the camera of a frame saw the wall, beyond its points: its centre in M (3,) (m; for
+    the occlusion bound), whether to align the frame to the map first, and its own cell sigma
+    floor (m; None: the map's ``cell_sigma_floor_m``)."""
+
+    origin_m: np.ndarray | None = None
+    align: bool = False
+    cell_sigma_floor_m: float | None = None
 
 
 @dataclass
@@ -169,6 +193,7 @@ class ElevationMap:
     T_geo_map: np.ndarray | None = None
     elevation: np.ndarray = field(init=False)
     variance: np.ndarray = field(init=False)
+    shape_variance: np.ndarray = field(init=False)
     count: np.ndarray = field(init=False)
     last_update: np.ndarray = field(init=False)
     interpolated: np.ndarray = field(init=False)
@@ -323,8 +348,7 @@ class ElevationMap:
         pose_covariance: np.ndarray | None,
         time_s: float,
         interpolate: bool = True,
-        align: bool = False,
-        camera_origin_m: np.ndarray | None = None,
+        view: FrameView = FrameView(),
     ) -> FuseStats:
         """Fuse one frame's points (N, 3) in M with their sensor height variances (N,) (m^2).
 
@@ -332,10 +356,10 @@ class ElevationMap:
         6x6 covariance on the tangent space (omega, rho), right perturbation (as
         gtsam's Pose3 marginals), or None for a perfectly known pose. A frame
         with no finite point is ignored with a counted warning (map unchanged).
-        align: first align the frame to the map's measured cells it overlaps
-        (:mod:`travmap.mapping.alignment`; ``stats.alignment`` says what was applied).
-        camera_origin_m: the camera centre in M (3,); with params.occlusion_bound the rays from
-        it to the points bound the cells they passed over (see the module docstring).
+        view: the camera's part (:class:`FrameView`): with ``view.align`` the frame is first
+        aligned to the map's measured cells it overlaps (:mod:`travmap.mapping.alignment`;
+        ``stats.alignment`` says what was applied); with params.occlusion_bound, the rays from
+        ``view.origin_m`` to the points bound the cells they passed over (module docstring).
         """
         points = np.asarray(points_map, dtype=np.float64)
         var = np.asarray(sensor_variance_m2, dtype=np.float64)
@@ -352,15 +376,17 @@ class ElevationMap:
         frame = self._frame_cells(points, var, stats)  # 1. per cell, inverse-variance combination
         if frame is None:
             return stats
-        if align:
+        if view.align:
             frame = self._align(points, var, frame, stats)  # 1b. fine-scale alignment to the map
-        var_f, floor = self._with_pose_variance(frame, T_map_body, pose_covariance)  # 2.
-        w = self.window(*stats.window)
-        self._update_cells(w, frame, var_f, floor, float(time_s), stats)  # 3.-4. gated update
+        var_f, floor, shape_floor = self._with_pose_variance(
+            frame, T_map_body, pose_covariance, view
+        )
+        w = self.window(*stats.window)  # 2. above; 3.-4. the gated update:
+        self._update_cells(w, frame, var_f, floor, shape_floor, float(time_s), stats)
         if interpolate and self.params.interpolation_max_gap_m > 0:
             stats.cells_interpolated = self._interpolate(w, frame)
-        if self.params.occlusion_bound and camera_origin_m is not None:
-            origin = np.asarray(camera_origin_m, dtype=np.float64).reshape(1, 3)
+        if self.params.occlusion_bound and view.origin_m is not None:
+            origin = np.asarray(view.origin_m, dtype=np.float64).reshape(1, 3)
             if stats.alignment is not None:  # the rays of the aligned frame
                 points, origin = stats.alignment.apply(points), stats.alignment.apply(origin)
             stats.cells_censored = self._bound_by_rays(w, frame, points, var, origin[0])
@@ -455,12 +481,16 @@ class ElevationMap:
         stats.alignment = total
         return frame
 
-    def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance):
+    def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance, view):
         """Step 2: the pose part, once per cell at its centre and frame height; returns the cells'
-        measurement variances and the variance floor each cell keeps (m^2)."""
-        floor = np.full(frame.h_f.shape, self.params.cell_sigma_floor_m**2)
+        measurement variances, the variance floor each cell keeps and the floor of its shape
+        variance (m^2)."""
+        sigma_floor = view.cell_sigma_floor_m
+        if sigma_floor is None:
+            sigma_floor = self.params.cell_sigma_floor_m
+        floor = np.full(frame.h_f.shape, sigma_floor**2)
         if pose_covariance is None:
-            return frame.var_f, floor
+            return frame.var_f, floor, sigma_floor**2
         res = self.resolution_m
         centres = np.column_stack(
             [
@@ -472,9 +502,10 @@ class ElevationMap:
         pose_var = pose_height_variance(centres, T_map_body, pose_covariance)
         # Consecutive frames share nearly the same pose error, so its part must not average
         # down with the number of frames: the cell keeps at least this share of it.
-        return frame.var_f + pose_var, np.maximum(floor, self.params.pose_floor_gain * pose_var)
+        pose_floor = np.maximum(floor, self.params.pose_floor_gain * pose_var)
+        return frame.var_f + pose_var, pose_floor, sigma_floor**2
 
-    def _update_cells(self, w, frame: _FrameCells, var_f, floor, time_s, stats) -> None:
+    def _update_cells(self, w, frame: _FrameCells, var_f, floor, shape_floor, time_s, stats):
         """Steps 3-4: the gated Kalman update of the frame's cells on the window's layers."""
         p = self.params
         gated, reset = fusion.kalman_update(
@@ -485,16 +516,21 @@ class ElevationMap:
             w["interpolated"],
             w["disagree"],
             w["fusion_variance"],
+            w["shape_variance"],
+            w["shape_sensor_variance"],
+            w["shape_floor_sigma"],
             frame.rows - frame.r0,
             frame.cols - frame.c0,
             frame.h_f,
             var_f,
+            frame.var_f,
             time_s,
             p.gate_sigma,
             p.gate_reset_frames,
             p.gate_inflation,
             p.process_noise_m2_per_s,
             floor,
+            float(shape_floor) ** 0.5,
         )
         stats.cells_updated = int(frame.cells.size)
         stats.cells_gated, stats.cells_reset = int(gated), int(reset)
@@ -509,6 +545,8 @@ class ElevationMap:
                 w["variance"],
                 w["interpolated"],
                 w["fusion_variance"],
+                w["shape_variance"],
+                w["shape_sensor_variance"],
                 seen,
                 0,
                 0,
@@ -542,6 +580,8 @@ class ElevationMap:
                 w["elevation"],
                 w["variance"],
                 w["fusion_variance"],
+                w["shape_variance"],
+                w["shape_sensor_variance"],
                 w["censored"],
                 bound,
                 bound_var,
@@ -585,14 +625,20 @@ class ElevationMap:
             None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
         )
         for name in LAYER_NAMES:
-            if name == "censored" and name not in data:
-                continue  # a map saved before the occlusion bound: nothing censored
+            if name not in data and name in ("censored", "shape_variance"):
+                continue  # a map saved before these layers: filled below
             getattr(m, name)[...] = data[name]
+        if "shape_variance" not in data:
+            m.shape_variance[...] = m.variance
         m._disagree[...] = data["disagree"]
-        # a map saved before the filter's own variance was kept: the reported one
-        m._fusion_variance[...] = (
-            data["fusion_variance"] if "fusion_variance" in data else m.variance
-        )
+        # a map saved before these internal layers: from the reported variances
+        fallback = {
+            "fusion_variance": m.variance,
+            "shape_sensor_variance": m.shape_variance,
+            "shape_floor_sigma": np.zeros(m.shape),
+        }
+        for name, values in fallback.items():
+            getattr(m, _attribute(name))[...] = data[name] if name in data else values
         m.warnings = dict(meta.get("warnings", {}))
         return m
 

@@ -176,21 +176,31 @@ def kalman_update(
     interp,
     disagree,
     fvar,
+    svar,
+    ssens,
+    sfloor,
     rows,
     cols,
     h_f,
     var_f,
+    s_f,
     t,
     gate,
     reset_after,
     inflation,
     q,
     floor,
+    shape_floor,
 ):  # pragma: no cover - compiled; tested through fuse_points
     """The gated update; ``var`` is what the map reports (floored), ``fvar`` the filter's own
     variance that sets the gain (the floored part is common to the frames and cancels in h_f - h).
     The gate compares the innovation with the reported variance: errors that do not cancel
-    between frames taken from elsewhere must not reset a cell."""
+    between frames taken from elsewhere must not reset a cell. ``svar`` is the variance of the
+    cell's height from the sensor noise alone (``ssens``; ``s_f``: the frame's, without the pose
+    part, which moves a region as a whole), propagated through the gains used, at least the
+    square of ``sfloor``: the cell sigma floors of the frames' cameras (``shape_floor``: this
+    one's), combined linearly through the same gains (a camera's floor is common to its frames).
+    That is what a statistic of a levelled region sees."""
     gated = 0
     reset = 0
     for k in range(rows.shape[0]):
@@ -200,6 +210,8 @@ def kalman_update(
         if not np.isfinite(h) or interp[r, c]:
             elev[r, c] = h_f[k]
             fvar[r, c] = var_f[k]
+            ssens[r, c] = s_f[k]
+            sfloor[r, c] = shape_floor
             interp[r, c] = False
             disagree[r, c] = 0
         else:
@@ -210,8 +222,11 @@ def kalman_update(
             f2 = fvar[r, c] + dt
             d = abs(h_f[k] - h) / math.sqrt(s2 + var_f[k])
             if d <= gate:
-                elev[r, c] = (var_f[k] * h + f2 * h_f[k]) / (f2 + var_f[k])
+                gain = f2 / (f2 + var_f[k])
+                elev[r, c] = (1.0 - gain) * h + gain * h_f[k]
                 fvar[r, c] = f2 * var_f[k] / (f2 + var_f[k])
+                ssens[r, c] = (1.0 - gain) ** 2 * ssens[r, c] + gain**2 * s_f[k]
+                sfloor[r, c] = (1.0 - gain) * sfloor[r, c] + gain * shape_floor
                 disagree[r, c] = 0
             else:
                 gated += 1
@@ -219,11 +234,15 @@ def kalman_update(
                 if disagree[r, c] >= reset_after:
                     elev[r, c] = h_f[k]
                     fvar[r, c] = var_f[k]
+                    ssens[r, c] = s_f[k]
+                    sfloor[r, c] = shape_floor
                     disagree[r, c] = 0
                     reset += 1
                 else:
                     fvar[r, c] = f2 + inflation * (h_f[k] - h) ** 2
+                    ssens[r, c] = ssens[r, c] + inflation * (h_f[k] - h) ** 2
         var[r, c] = max(float(fvar[r, c]), floor[k])
+        svar[r, c] = max(ssens[r, c], sfloor[r, c] ** 2)
         count[r, c] = min(count[r, c] + 1, 65535)
         last[r, c] = t
     return gated, reset
@@ -231,7 +250,7 @@ def kalman_update(
 
 @numba.njit(cache=True, nogil=True)
 def interpolate_window(
-    elev, var, interp, fvar, seen, r0, c0, max_gap, res, gain
+    elev, var, interp, fvar, svar, ssens, seen, r0, c0, max_gap, res, gain
 ):  # pragma: no cover - compiled
     """Fill unmeasured cells between this frame's measured cells along rows and columns.
 
@@ -282,6 +301,8 @@ def interpolate_window(
             elev[R, C] = acc_h[rr, cc] / n
             var[R, C] = acc_v[rr, cc] / n
             fvar[R, C] = var[R, C]
+            svar[R, C] = var[R, C]
+            ssens[R, C] = var[R, C]
             interp[R, C] = True
             filled += 1
     return filled
@@ -339,7 +360,7 @@ def occlusion_bounds(
 
 @numba.njit(cache=True, nogil=True)
 def apply_occlusion_bounds(
-    elev, var, fvar, censored, bound, bound_var, margin_sigma, gain
+    elev, var, fvar, svar, ssens, censored, bound, bound_var, margin_sigma, gain
 ):  # pragma: no cover - compiled; tested through fuse_points
     """Cells known above a ray's bound by more than margin_sigma sigmas take the bound, are
     flagged censored, and their variance grows by (gain * excess)^2 (the wall may lie that much
@@ -357,6 +378,8 @@ def apply_occlusion_bounds(
                 elev[r, c] = b
                 var[r, c] = v
                 fvar[r, c] = v
+                svar[r, c] = v
+                ssens[r, c] = v
                 censored[r, c] = True
                 n += 1
     return n

@@ -23,7 +23,7 @@ import numpy as np
 
 from travmap.frames import Georeference, invert
 from travmap.io import topics
-from travmap.mapping.elevation import ElevationMap, FuseStats
+from travmap.mapping.elevation import ElevationMap, FrameView, FuseStats
 from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
 from travmap.mapping.tiles import map_from_config
 from travmap.sensing.camera import CameraModel, project_depth
@@ -373,8 +373,7 @@ class Mapper:
         T_map_cam = T @ camera.T_body_cam
         points, variance = project_depth(depth, camera, T_map_cam, K=K)
         stats = self.map.fuse_points(points, variance, T, cov, time_s,
-                                     align=camera.config.align_to_map,
-                                     camera_origin_m=T_map_cam[:3, 3])  # fmt: skip
+                                     view=frame_view(camera, T_map_cam))  # fmt: skip
         self.stats.count_alignment(camera.name, stats)
         return stats
 
@@ -424,8 +423,7 @@ class Mapper:
             T_map_cam = T @ camera.T_body_cam
             points, variance = project_depth(f.depth_m, camera, T_map_cam, K=f.K)
             job.scratch.fuse_points(points, variance, T, cov, f.time_s,
-                                    align=camera.config.align_to_map,
-                                    camera_origin_m=T_map_cam[:3, 3])  # fmt: skip
+                                    view=frame_view(camera, T_map_cam))  # fmt: skip
             # (the scratch window drops what falls outside it)
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
@@ -482,6 +480,12 @@ class Mapper:
             return np.zeros((0, 3))
         T = np.stack(poses)
         return np.stack([T[:, 0, 3], T[:, 1, 3], np.arctan2(T[:, 1, 0], T[:, 0, 0])], axis=1)
+
+
+def frame_view(camera: CameraModel, T_map_cam: np.ndarray) -> FrameView:
+    """What the fusion needs of the camera beyond the points (its centre, alignment, floor)."""
+    c = camera.config
+    return FrameView(T_map_cam[:3, 3].copy(), c.align_to_map, c.cell_sigma_floor_m)
 
 
 def _vector3(values) -> list[float]:
@@ -591,7 +595,8 @@ def local_accuracy(
     absolute offset and tilt of the pose do not count).
 
     Returns the pooled RMS of the levelled map minus the levelled truth (``rmse_local_m``), the
-    share of those residuals within 1 / 2 cell sigma, the median ratio of the levelled map's Sq
+    share of those residuals within 1 / 2 cell shape sigma (``shape_variance``: the pose error
+    that levelling removes is not in it), the median ratio of the levelled map's Sq
     to the levelled truth's (``sq_ratio_median``, 1 when the map sees the roughness as it is)
     and the centres used (those with at least ``min_coverage`` of the mask measured).
     """
@@ -616,7 +621,7 @@ def local_accuracy(
         level_map = height - a @ np.linalg.lstsq(a, height, rcond=None)[0]
         level_truth = truth - a @ np.linalg.lstsq(a, truth, rcond=None)[0]
         residuals.append(level_map - level_truth)
-        sigmas.append(np.sqrt(m.variance[rows, cols][ok]))
+        sigmas.append(np.sqrt(m.shape_variance[rows, cols][ok]))
         sq_truth = float(np.sqrt(np.mean(level_truth**2)))
         if sq_truth > 0:
             ratios.append(float(np.sqrt(np.mean(level_map**2))) / sq_truth)
