@@ -10,7 +10,14 @@ covariance the fusion is told): RMSE of measured cells and the fraction of true
 heights within 1 and 2 sigma, which mapping.md section 5 asks to be 0.683 and
 0.954 within 3 points.
 
-    python tools/bench_mapping.py [--frames 30]
+Then two cameras on a 2 mm map, as #19's near-field set-up has them: the default front camera
+(480x360, 2 Hz) and a near-field stereo pair (640x480, 18 mm baseline, 0.15 m above the wall
+ahead of the seal, pitched 60 deg, 4 Hz) whose frames are aligned to the map and whose rays
+bound the cells they pass over; the near camera renders from a mesh at the truth's 1 mm. Per camera: the
+render time (frames/s; target >= 10) and the fusion time per frame (projection .. occlusion
+bound; target <= 30 ms), and the fusion time per second of driving at the cameras' rates.
+
+    python tools/bench_mapping.py [--frames 30] [--no-two-cameras]
 """
 
 from __future__ import annotations
@@ -27,8 +34,8 @@ import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.frames import make_transform, pose2_to_transform, so3_exp  # noqa: E402
-from travmap.mapping.elevation import ElevationMap  # noqa: E402
-from travmap.mapping.mapper import map_accuracy  # noqa: E402
+from travmap.mapping.elevation import STORED_LAYERS, ElevationMap  # noqa: E402
+from travmap.mapping.mapper import frame_view, map_accuracy  # noqa: E402
 from travmap.sensing.camera import project_depth  # noqa: E402
 from travmap.sim.camera import CameraModel, Open3DRenderer  # noqa: E402
 from travmap.sim.fields import downsample_mean
@@ -56,6 +63,12 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--frames", type=int, default=30)
+    parser.add_argument(
+        "--two-cameras",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also the front + near-field cameras on a 2 mm map",
+    )
     args = parser.parse_args()
     cfg = config_from_dict({"map": {"size_m": [2.0, 3.0], "origin_m": [-1.0, -0.5]}})
     camera = CameraModel(cfg.camera)
@@ -94,11 +107,8 @@ def main() -> None:
     per_point_loop(loop_map, p, v)
     slow = time.perf_counter() - t0
     big = ElevationMap(0.005, (2000, 2000), (0.0, 0.0))
-    layer_bytes = sum(
-        big.layer(n).nbytes
-        for n in ("elevation", "variance", "count", "last_update", "interpolated")
-    )
-    layer_bytes += big._disagree.nbytes
+    layer_bytes = sum(part.nbytes for part in big.window(0, 2000, 0, 2000).values())
+    assert len(big.window(0, 1, 0, 1)) == len(STORED_LAYERS)
     per_frame_points = points / len(frames)
     print(
         f"Fusing 480x360 depth frames into a 5 mm map, one core ({len(frames)} frames, "
@@ -120,6 +130,90 @@ def main() -> None:
         f"{accuracy['rmse_measured_m'] * 1e3:.2f} mm, within 1 / 2 sigma "
         f"{accuracy['within_1_sigma']:.3f} / {accuracy['within_2_sigma']:.3f} "
         "(mapping.md: 0.683 / 0.954 within 0.03)"
+    )
+    if args.two_cameras:
+        two_cameras(wall, cov, args.frames)
+
+
+NEAR_FIELD = {
+    "name": "near",
+    "width_px": 640,
+    "height_px": 480,
+    "vertical_fov_deg": 58.0,
+    "baseline_m": 0.018,
+    "mount_position_m": [0.45, 0.0, 0.15],
+    "pitch_deg": 60.0,
+    "min_depth_m": 0.07,
+    "max_depth_m": 0.5,
+    "frame_rate_hz": 4.0,
+    "disparity_noise_px": 0.1,
+    "align_to_map": True,
+    "occlusion_bound": True,
+    "cell_sigma_floor_m": 0.00025,
+}
+
+
+def two_cameras(wall, cov, n_frames: int) -> None:
+    """The front and the near-field camera fusing into one 2 mm map along a straight drive."""
+    cfg = config_from_dict(
+        {
+            "map": {
+                "size_m": [2.0, 3.0],
+                "origin_m": [-1.0, -0.5],
+                "resolution_m": 0.002,
+            },
+            "cameras": [{"name": "front"}, NEAR_FIELD],
+        }
+    )
+    front, near = (CameraModel(c) for c in cfg.cameras)
+    renderers = {
+        "front": Open3DRenderer(wall, front, 0.003),
+        "near": Open3DRenderer(wall, near, 0.001),  # a mesh at the truth's resolution
+    }
+    m = ElevationMap.from_config(cfg)
+    rng = np.random.default_rng(1)
+    speed_m_s = 0.05
+    timings = {"front": ([], []), "near": ([], [])}
+    events = sorted(
+        [(k / cam.config.frame_rate_hz, cam) for cam in (front, near) for k in range(n_frames)],
+        key=lambda e: (e[0], e[1].name),
+    )
+    for t, cam in events:
+        T = pose2_to_transform(0.0, 0.4 + speed_m_s * t, math.pi / 2)
+        T_cam = T @ cam.T_body_cam
+        r0 = time.perf_counter()
+        depth = renderers[cam.name].depth(T_cam)
+        r1 = time.perf_counter()
+        depth = noisy_depth(depth, cam, rng, cam.config)
+        xi = rng.multivariate_normal(np.zeros(6), cov)
+        T_believed = T @ make_transform(so3_exp(xi[:3]), xi[3:])
+        T_cam = T_believed @ cam.T_body_cam
+        f0 = time.perf_counter()
+        p, v = project_depth(depth, cam, T_cam)
+        m.fuse_points(p, v, T_believed, cov, t, view=frame_view(cam, T_cam))
+        f1 = time.perf_counter()
+        timings[cam.name][0].append(r1 - r0)
+        timings[cam.name][1].append(f1 - f0)
+    print()
+    print(
+        "Two cameras on a 2 mm map, one core (front 480x360 at 2 Hz, 3 mm render mesh; near-field "
+        "640x480 at 4 Hz, aligned, occlusion bound, 1 mm mesh)"
+    )
+    print(
+        f"{'camera':<10}{'frames':>8}{'render ms':>11}{'render fps':>12}{'fuse ms p50':>13}{'fuse ms p90':>13}"
+    )
+    per_second = 0.0
+    for cam in (front, near):
+        render, fuse = (np.array(x[1:]) for x in timings[cam.name])  # the first warms up
+        per_second += cam.config.frame_rate_hz * float(np.median(fuse))
+        print(
+            f"{cam.name:<10}{len(fuse):>8}{np.median(render) * 1e3:>11.1f}"
+            f"{1.0 / np.median(render):>12.1f}{np.median(fuse) * 1e3:>13.1f}"
+            f"{np.percentile(fuse, 90) * 1e3:>13.1f}"
+        )
+    print(
+        f"fusion per second of driving at those rates: {per_second * 1e3:.0f} ms "
+        "(targets: <= 30 ms per frame, >= 10 render frames/s per camera)"
     )
 
 

@@ -18,12 +18,16 @@ def plane(z=0.0, n=40_000, seed=0):
 
 
 def fused(occlusion_bound=True, with_deep=True):
-    m = ElevationMap(RES, (50, 50), (0.0, 0.0),
-                     MapParams(interpolation_max_gap_m=0.0, occlusion_bound=occlusion_bound))  # fmt: skip
+    m = ElevationMap(
+        RES,
+        (50, 50),
+        (0.0, 0.0),
+        MapParams(interpolation_max_gap_m=0.0, occlusion_bound_ray_step=1),
+    )
     m.fuse_points(plane(), np.full(40_000, 1e-8), I4, None, 0.0)
     points = np.vstack([plane(seed=1), DEEP]) if with_deep else plane(seed=1)
     stats = m.fuse_points(points, np.full(len(points), 1e-8), I4, None, 1.0,
-                          view=FrameView(ORIGIN))  # fmt: skip
+                          view=FrameView(ORIGIN, occlusion_bound=occlusion_bound))  # fmt: skip
     return m, stats
 
 

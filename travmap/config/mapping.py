@@ -128,13 +128,6 @@ class MapConfig(_Section):
         "offset plus tilt over the frame, or shift) is not applied and is counted (m): a pose "
         "error that large is the smoother's to fix, not the map's.",
     )
-    occlusion_bound: bool = Field(
-        False,
-        description="Treat what the cameras' rays pass over as an upper bound: a known cell "
-        "more than occlusion_bound_sigma sigmas above a ray that went past it to hit the wall "
-        "beyond takes the ray's height and is flagged censored (the camera sees a bug hole's rim "
-        "and upper side, never its bottom). For a fine map; it costs a ray trace per point.",
-    )
     occlusion_bound_sigma: PositiveFloat = Field(
         3.0,
         description="How far above a ray (in sigmas of the cell and the ray's point) a cell must "
@@ -144,6 +137,12 @@ class MapConfig(_Section):
         1.0,
         description="A bounded cell's variance grows by (this * how far it was above the ray)^2: "
         "the wall may lie that much deeper again.",
+    )
+    occlusion_bound_ray_step: int = Field(
+        4,
+        ge=1,
+        description="The occlusion bound traces every n-th point's ray: it needs a few rays per "
+        "cell, and a near-field camera has tens.",
     )
     occlusion_bound_max_rise_m: PositiveFloat = Field(
         0.03,

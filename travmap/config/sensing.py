@@ -79,6 +79,14 @@ class CameraConfig(_Section):
         "map.alignment_*): the pose error that differs from frame to frame then does not blur "
         "the fine detail. For a near-field camera over a map a far camera has started.",
     )
+    occlusion_bound: bool = Field(
+        False,
+        description="Treat what this camera's rays pass over as an upper bound: a known cell "
+        "more than map.occlusion_bound_sigma sigmas above a ray that went past it to hit the "
+        "wall beyond takes the ray's height and is flagged censored (a camera sees a bug hole's "
+        "rim and upper side, never its bottom). For a near-field camera looking steeply at a "
+        "fine map; a ray trace per point.",
+    )
     cell_sigma_floor_m: NonNegativeFloat | None = Field(
         None,
         description="This camera's floor of a cell's height sigma (m; null: "

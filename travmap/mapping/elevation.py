@@ -40,7 +40,7 @@ same frame are filled by linear interpolation along the rows and the columns
 of the frame's footprint, across gaps up to interpolation_max_gap_m, flagged
 ``interpolated``, with variance s^2 = s_neighbours^2 + (g Sdq_local d)^2.
 
-Occlusion as a bound (map.occlusion_bound): a camera sees a bug hole's rim and upper side, never
+Occlusion as a bound (a camera's ``occlusion_bound``): a camera sees a bug hole's rim and upper side, never
 its bottom, so the points in a cell over a deep narrow defect sit above the cell's mean. A ray
 that passed over the cell on its way to a hit beyond says the wall there is below the ray. A
 known cell more than occlusion_bound_sigma sigmas above such a ray takes the ray's height, is
@@ -114,12 +114,14 @@ class FuseStats:
 
 @dataclass(frozen=True)
 class FrameView:
-    """How the camera of a frame saw the wall, beyond its points: its centre in M (3,) (m; for
-    the occlusion bound), whether to align the frame to the map first, and its own cell sigma
-    floor (m; None: the map's ``cell_sigma_floor_m``)."""
+    """How the camera of a frame saw the wall, beyond its points: its centre in M (3,) (m),
+    whether to align the frame to the map first, whether its rays bound the cells they pass
+    over (needs the centre), and its own cell sigma floor (m; None: the map's
+    ``cell_sigma_floor_m``)."""
 
     origin_m: np.ndarray | None = None
     align: bool = False
+    occlusion_bound: bool = False
     cell_sigma_floor_m: float | None = None
 
 
@@ -154,10 +156,10 @@ class MapParams:
     alignment_min_cells: int = 200
     alignment_shift_prior_m: float = 0.002
     alignment_max_correction_m: float = 0.005
-    occlusion_bound: bool = False
     occlusion_bound_sigma: float = 3.0
     occlusion_bound_gain: float = 1.0
     occlusion_bound_max_rise_m: float = 0.03
+    occlusion_bound_ray_step: int = 4
 
     @classmethod
     def from_config(cls, map_config) -> MapParams:
@@ -174,10 +176,10 @@ class MapParams:
             alignment_min_cells=map_config.alignment_min_cells,
             alignment_shift_prior_m=map_config.alignment_shift_prior_m,
             alignment_max_correction_m=map_config.alignment_max_correction_m,
-            occlusion_bound=map_config.occlusion_bound,
             occlusion_bound_sigma=map_config.occlusion_bound_sigma,
             occlusion_bound_gain=map_config.occlusion_bound_gain,
             occlusion_bound_max_rise_m=map_config.occlusion_bound_max_rise_m,
+            occlusion_bound_ray_step=map_config.occlusion_bound_ray_step,
         )
 
 
@@ -358,7 +360,7 @@ class ElevationMap:
         with no finite point is ignored with a counted warning (map unchanged).
         view: the camera's part (:class:`FrameView`): with ``view.align`` the frame is first
         aligned to the map's measured cells it overlaps (:mod:`travmap.mapping.alignment`;
-        ``stats.alignment`` says what was applied); with params.occlusion_bound, the rays from
+        ``stats.alignment`` says what was applied); with ``view.occlusion_bound``, the rays from
         ``view.origin_m`` to the points bound the cells they passed over (module docstring).
         """
         points = np.asarray(points_map, dtype=np.float64)
@@ -385,7 +387,7 @@ class ElevationMap:
         self._update_cells(w, frame, var_f, floor, shape_floor, float(time_s), stats)
         if interpolate and self.params.interpolation_max_gap_m > 0:
             stats.cells_interpolated = self._interpolate(w, frame)
-        if self.params.occlusion_bound and view.origin_m is not None:
+        if view.occlusion_bound and view.origin_m is not None:
             origin = np.asarray(view.origin_m, dtype=np.float64).reshape(1, 3)
             if stats.alignment is not None:  # the rays of the aligned frame
                 points, origin = stats.alignment.apply(points), stats.alignment.apply(origin)
@@ -563,9 +565,10 @@ class ElevationMap:
         known = np.isfinite(w["elevation"])
         if not known.any():
             return 0
+        step = p.occlusion_bound_ray_step
         bound, bound_var = fusion.occlusion_bounds(
-            points,
-            var,
+            np.ascontiguousarray(points[::step]),
+            np.ascontiguousarray(var[::step]),
             np.ascontiguousarray(camera_origin_m, dtype=np.float64),
             self.origin_m[0] + frame.c0 * self.resolution_m,
             self.origin_m[1] + frame.r0 * self.resolution_m,

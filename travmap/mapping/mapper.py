@@ -485,7 +485,9 @@ class Mapper:
 def frame_view(camera: CameraModel, T_map_cam: np.ndarray) -> FrameView:
     """What the fusion needs of the camera beyond the points (its centre, alignment, floor)."""
     c = camera.config
-    return FrameView(T_map_cam[:3, 3].copy(), c.align_to_map, c.cell_sigma_floor_m)
+    return FrameView(
+        T_map_cam[:3, 3].copy(), c.align_to_map, c.occlusion_bound, c.cell_sigma_floor_m
+    )
 
 
 def _vector3(values) -> list[float]:
