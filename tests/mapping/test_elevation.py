@@ -215,6 +215,31 @@ def test_native_file_round_trip_is_lossless(tmp_path):
         ElevationMap.load(tmp_path / "none.npz")
 
 
+def test_a_map_file_saved_before_the_shape_and_censored_layers_loads(tmp_path):
+    from travmap.io.files import load_npz, save_npz
+    from travmap.mapping.elevation import MAP_FORMAT, MAP_FORMAT_VERSION
+
+    m = small_map(cell_sigma_floor_m=0.0006)
+    m.fuse_points(pts([0.005, 0.005, 0.001], [0.025, 0.015, -0.002]), np.array([1e-8, 1e-8]),
+                  I4, None, 0.0)  # fmt: skip
+    meta, arrays = load_npz(m.save(tmp_path / "new.npz"), MAP_FORMAT, MAP_FORMAT_VERSION, "map")
+    new_layers = ("shape_variance", "censored", "fusion_variance", "shape_sensor_variance",
+                  "shape_floor_sigma")  # fmt: skip
+    old_params = {k: v for k, v in meta.pop("params").items()
+                  if not k.startswith(("alignment_", "occlusion_bound_"))}  # fmt: skip
+    meta = {k: v for k, v in meta.items() if k not in ("format", "version")}
+    old = {k: v for k, v in arrays.items() if k not in new_layers}
+    path = save_npz(tmp_path / "old.npz", MAP_FORMAT, MAP_FORMAT_VERSION,
+                    {**meta, "params": old_params}, old)  # fmt: skip
+    back = ElevationMap.load(path)
+    np.testing.assert_array_equal(back.elevation, m.elevation)
+    np.testing.assert_allclose(back.shape_variance, back.variance, rtol=1e-6)  # all it can know
+    assert not back.censored.any()
+    # and it fuses on: a second frame updates the cell with the filter's own variance
+    back.fuse_points(pts([0.005, 0.005, 0.001]), np.array([1e-8]), I4, None, 1.0)
+    assert back.count[0, 0] == 2 and back.elevation[0, 0] == pytest.approx(0.001)
+
+
 def _geotiff_map(inclination_deg):
     cfg = config_from_dict(
         {
