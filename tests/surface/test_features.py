@@ -37,13 +37,21 @@ def rough_map(shape, seed=0):
     return h + 2e-4 * x - 1e-4 * y
 
 
+# The absolute floor of each parameter's comparison: the rounding error of the difference it
+# is computed from. Ssk and Sku divide a third or fourth moment by Sq^3 or Sq^4, so a skewness
+# near 0 carries about n * eps of it (1e-13 seen); Sdr is 100 * (area ratio - 1) (2e-14 seen).
+CANCELLATION_FLOOR = {"Ssk": 1e-11, "Sku": 1e-11, "Sdr": 1e-12}
+
+
 def assert_same(values, expected):
-    """Equal to 1e-9 relative; values at cancellation level (|v| ~ 1e-16, e.g. the skewness of a
-    symmetric sample) are compared with an absolute floor of 1e-14 instead."""
+    """Equal to 1e-9 relative; values at cancellation level (a skewness or an Sdr near 0) are
+    compared with their parameter's absolute floor instead (:data:`CANCELLATION_FLOOR`; 1e-14
+    for the rest)."""
     both_nan = np.isnan(values) & np.isnan(expected)
     assert not np.any(np.isnan(values) ^ np.isnan(expected))
     rel = np.abs(values - expected) / np.maximum(np.abs(expected), 1e-300)
-    assert np.all(both_nan | (rel <= 1e-9) | (np.abs(values - expected) < 1e-14))
+    floor = np.array([CANCELLATION_FLOOR.get(name, 1e-14) for name in PARAMETER_NAMES])
+    assert np.all(both_nan | (rel <= 1e-9) | (np.abs(values - expected) < floor))
 
 
 def test_matches_reference_with_holes_borders_and_low_coverage():
