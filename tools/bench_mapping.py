@@ -34,8 +34,8 @@ import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.frames import make_transform, pose2_to_transform, so3_exp  # noqa: E402
-from travmap.mapping.elevation import STORED_LAYERS, ElevationMap  # noqa: E402
-from travmap.mapping.mapper import frame_view, map_accuracy  # noqa: E402
+from travmap.mapping.elevation import ElevationMap  # noqa: E402
+from travmap.mapping.mapper import fuse_depth, map_accuracy  # noqa: E402
 from travmap.sensing.camera import project_depth  # noqa: E402
 from travmap.sim.camera import CameraModel, Open3DRenderer  # noqa: E402
 from travmap.sim.fields import downsample_mean
@@ -108,7 +108,6 @@ def main() -> None:
     slow = time.perf_counter() - t0
     big = ElevationMap(0.005, (2000, 2000), (0.0, 0.0))
     layer_bytes = sum(part.nbytes for part in big.window(0, 2000, 0, 2000).values())
-    assert len(big.window(0, 1, 0, 1)) == len(STORED_LAYERS)
     per_frame_points = points / len(frames)
     print(
         f"Fusing 480x360 depth frames into a 5 mm map, one core ({len(frames)} frames, "
@@ -187,10 +186,8 @@ def two_cameras(wall, cov, n_frames: int) -> None:
         depth = noisy_depth(depth, cam, rng, cam.config)
         xi = rng.multivariate_normal(np.zeros(6), cov)
         T_believed = T @ make_transform(so3_exp(xi[:3]), xi[3:])
-        T_cam = T_believed @ cam.T_body_cam
         f0 = time.perf_counter()
-        p, v = project_depth(depth, cam, T_cam)
-        m.fuse_points(p, v, T_believed, cov, t, view=frame_view(cam, T_cam))
+        fuse_depth(m, depth, None, cam, T_believed, cov, t)
         f1 = time.perf_counter()
         timings[cam.name][0].append(r1 - r0)
         timings[cam.name][1].append(f1 - f0)

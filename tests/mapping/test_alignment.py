@@ -81,11 +81,10 @@ def test_apply_removes_the_correction_and_corrections_compose():
     np.testing.assert_allclose(both.apply(p), d.apply(c.apply(p)), atol=5e-7)
 
 
-def test_height_gradient_is_nan_next_to_unusable_cells():
+def test_height_gradient_is_nan_next_to_unknown_cells():
     h = np.add.outer(np.arange(4.0), 2 * np.arange(5.0)) * RES  # g_y = 1, g_x = 2
-    usable = np.ones(h.shape, bool)
-    usable[2, 2] = False
-    gx, gy = height_gradient(h, usable, RES)
+    h[2, 2] = np.nan
+    gx, gy = height_gradient(h, RES)
     assert gx[1, 2] == pytest.approx(2.0) and gy[1, 1] == pytest.approx(1.0)
     assert np.isnan(gx[2, 1]) and np.isnan(gy[1, 2]) and np.isnan(gx[0, 0])
 

@@ -223,8 +223,7 @@ def test_a_map_file_saved_before_the_shape_and_censored_layers_loads(tmp_path):
     m.fuse_points(pts([0.005, 0.005, 0.001], [0.025, 0.015, -0.002]), np.array([1e-8, 1e-8]),
                   I4, None, 0.0)  # fmt: skip
     meta, arrays = load_npz(m.save(tmp_path / "new.npz"), MAP_FORMAT, MAP_FORMAT_VERSION, "map")
-    new_layers = ("shape_variance", "censored", "fusion_variance", "shape_sensor_variance",
-                  "shape_floor_sigma")  # fmt: skip
+    new_layers = ("shape_variance", "censored", "fusion_variance", "shape_floor_sigma")
     old_params = {k: v for k, v in meta.pop("params").items()
                   if not k.startswith(("alignment_", "occlusion_bound_"))}  # fmt: skip
     meta = {k: v for k, v in meta.items() if k not in ("format", "version")}
@@ -238,6 +237,11 @@ def test_a_map_file_saved_before_the_shape_and_censored_layers_loads(tmp_path):
     # and it fuses on: a second frame updates the cell with the filter's own variance
     back.fuse_points(pts([0.005, 0.005, 0.001]), np.array([1e-8]), I4, None, 1.0)
     assert back.count[0, 0] == 2 and back.elevation[0, 0] == pytest.approx(0.001)
+    without_count = {k: v for k, v in old.items() if k != "count"}
+    broken = save_npz(tmp_path / "broken.npz", MAP_FORMAT, MAP_FORMAT_VERSION,
+                      {**meta, "params": old_params}, without_count)  # fmt: skip
+    with pytest.raises(TravmapError, match="broken.npz: map file has no layer 'count'"):
+        ElevationMap.load(broken)
 
 
 def _geotiff_map(inclination_deg):

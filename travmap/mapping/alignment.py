@@ -49,7 +49,7 @@ class FrameAlignment:
             self.dy_m + other.dy_m,
             other.centre_m,
             other.cells,
-            self.rms_before_m if np.isfinite(self.rms_before_m) else other.rms_before_m,
+            self.rms_before_m,
             other.rms_after_m,
         )
 
@@ -68,10 +68,9 @@ class FrameAlignment:
         return p
 
 
-def height_gradient(elevation: np.ndarray, usable: np.ndarray, resolution_m: float):
+def height_gradient(h: np.ndarray, resolution_m: float):
     """Central-difference gradient (g_x, g_y) of a [row = y, col = x] height window (m/m), NaN
-    where a neighbour is not ``usable``."""
-    h = np.where(usable, elevation, np.nan)
+    where a neighbour is NaN or off the window."""
     gx = np.full(h.shape, np.nan)
     gy = np.full(h.shape, np.nan)
     gx[:, 1:-1] = (h[:, 2:] - h[:, :-2]) / (2 * resolution_m)

@@ -82,10 +82,16 @@ STORED_LAYERS = {
     "censored": (np.bool_, False),
     "disagree": (np.uint8, 0),
     "fusion_variance": (np.float32, np.inf),
-    "shape_sensor_variance": (np.float32, np.inf),
     "shape_floor_sigma": (np.float32, 0.0),
 }
-INTERNAL_LAYERS = ("disagree", "fusion_variance", "shape_sensor_variance", "shape_floor_sigma")
+INTERNAL_LAYERS = ("disagree", "fusion_variance", "shape_floor_sigma")
+# What a map file saved before a layer existed loads it from (the map being loaded -> array).
+LOAD_FALLBACKS = {
+    "shape_variance": lambda m: m.variance,
+    "censored": lambda m: np.zeros(m.shape, dtype=bool),
+    "fusion_variance": lambda m: m.variance,
+    "shape_floor_sigma": lambda m: np.zeros(m.shape),
+}
 MAP_FORMAT = "travmap-elevation-map"
 MAP_FORMAT_VERSION = 1
 
@@ -123,6 +129,10 @@ class FrameView:
     align: bool = False
     occlusion_bound: bool = False
     cell_sigma_floor_m: float | None = None
+
+    def __post_init__(self):
+        if self.occlusion_bound and self.origin_m is None:
+            raise ValueError("FrameView: occlusion_bound needs the camera centre origin_m")
 
 
 @dataclass
@@ -378,8 +388,8 @@ class ElevationMap:
         frame = self._frame_cells(points, var, stats)  # 1. per cell, inverse-variance combination
         if frame is None:
             return stats
-        if view.align:
-            frame = self._align(points, var, frame, stats)  # 1b. fine-scale alignment to the map
+        if view.align:  # 1b. fine-scale alignment to the map
+            frame, points = self._align(points, var, frame, stats)
         var_f, floor, shape_floor = self._with_pose_variance(
             frame, T_map_body, pose_covariance, view
         )
@@ -387,10 +397,10 @@ class ElevationMap:
         self._update_cells(w, frame, var_f, floor, shape_floor, float(time_s), stats)
         if interpolate and self.params.interpolation_max_gap_m > 0:
             stats.cells_interpolated = self._interpolate(w, frame)
-        if view.occlusion_bound and view.origin_m is not None:
+        if view.occlusion_bound:
             origin = np.asarray(view.origin_m, dtype=np.float64).reshape(1, 3)
             if stats.alignment is not None:  # the rays of the aligned frame
-                points, origin = stats.alignment.apply(points), stats.alignment.apply(origin)
+                origin = stats.alignment.apply(origin)
             stats.cells_censored = self._bound_by_rays(w, frame, points, var, origin[0])
         self.store_window(stats.window[0], stats.window[2], w)
         return stats
@@ -430,10 +440,10 @@ class ElevationMap:
         )
         return _FrameCells(r0, c0, sum_w.shape, cells, rows, cols, h_f, var_f)
 
-    def _align(self, points, var, frame: _FrameCells, stats: FuseStats) -> _FrameCells:
-        """Step 1b: the frame's cells after aligning its points to the map's measured cells (two
-        Gauss-Newton steps); the unaligned cells when too few overlap or the correction exceeds
-        alignment_max_correction_m (counted in ``stats.alignment_rejected``)."""
+    def _align(self, points, var, frame: _FrameCells, stats: FuseStats):
+        """Step 1b: the frame's cells and points after aligning them to the map's measured cells
+        (two Gauss-Newton steps); the unaligned ones when too few overlap or the correction
+        exceeds alignment_max_correction_m (counted in ``stats.alignment_rejected``)."""
         p, res = self.params, self.resolution_m
         original = (frame, stats.window, stats.points_used)
         total: FrameAlignment | None = None
@@ -446,7 +456,7 @@ class ElevationMap:
             # near camera aligns to what a far camera mapped
             own = np.full(frame.window_shape, np.nan)
             own[rr, cc] = frame.h_f
-            gx, gy = height_gradient(own, np.isfinite(own), res)
+            gx, gy = height_gradient(own, res)
             seen = usable[rr, cc]
             step = align_to_map(
                 self.origin_m[0] + (frame.cols + 0.5) * res,
@@ -471,7 +481,7 @@ class ElevationMap:
             frame = aligned
         if total is None:
             frame, stats.window, stats.points_used = original
-            return frame
+            return frame, points
         half_extent = 0.5 * res * max(frame.window_shape)
         if total.largest_correction_m(half_extent) > p.alignment_max_correction_m:
             stats.alignment_rejected = (
@@ -479,9 +489,9 @@ class ElevationMap:
                 f"{1e3 * p.alignment_max_correction_m:.1f} mm"
             )
             frame, stats.window, stats.points_used = original
-            return frame
+            return frame, points
         stats.alignment = total
-        return frame
+        return frame, moved
 
     def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance, view):
         """Step 2: the pose part, once per cell at its centre and frame height; returns the cells'
@@ -519,7 +529,6 @@ class ElevationMap:
             w["disagree"],
             w["fusion_variance"],
             w["shape_variance"],
-            w["shape_sensor_variance"],
             w["shape_floor_sigma"],
             frame.rows - frame.r0,
             frame.cols - frame.c0,
@@ -548,7 +557,6 @@ class ElevationMap:
                 w["interpolated"],
                 w["fusion_variance"],
                 w["shape_variance"],
-                w["shape_sensor_variance"],
                 seen,
                 0,
                 0,
@@ -584,7 +592,6 @@ class ElevationMap:
                 w["variance"],
                 w["fusion_variance"],
                 w["shape_variance"],
-                w["shape_sensor_variance"],
                 w["censored"],
                 bound,
                 bound_var,
@@ -627,21 +634,11 @@ class ElevationMap:
             meta["crs"],
             None if meta["T_geo_map"] is None else np.asarray(meta["T_geo_map"]),
         )
-        for name in LAYER_NAMES:
-            if name not in data and name in ("censored", "shape_variance"):
-                continue  # a map saved before these layers: filled below
-            getattr(m, name)[...] = data[name]
-        if "shape_variance" not in data:
-            m.shape_variance[...] = m.variance
-        m._disagree[...] = data["disagree"]
-        # a map saved before these internal layers: from the reported variances
-        fallback = {
-            "fusion_variance": m.variance,
-            "shape_sensor_variance": m.shape_variance,
-            "shape_floor_sigma": np.zeros(m.shape),
-        }
-        for name, values in fallback.items():
-            getattr(m, _attribute(name))[...] = data[name] if name in data else values
+        for name in STORED_LAYERS:  # in order: a fallback reads only layers loaded before it
+            if name not in data and name not in LOAD_FALLBACKS:
+                raise TravmapError(f"{path}: map file has no layer {name!r}")
+            values = data[name] if name in data else LOAD_FALLBACKS[name](m)
+            getattr(m, _attribute(name))[...] = values
         m.warnings = dict(meta.get("warnings", {}))
         return m
 

@@ -177,7 +177,6 @@ def kalman_update(
     disagree,
     fvar,
     svar,
-    ssens,
     sfloor,
     rows,
     cols,
@@ -196,11 +195,11 @@ def kalman_update(
     variance that sets the gain (the floored part is common to the frames and cancels in h_f - h).
     The gate compares the innovation with the reported variance: errors that do not cancel
     between frames taken from elsewhere must not reset a cell. ``svar`` is the variance of the
-    cell's height from the sensor noise alone (``ssens``; ``s_f``: the frame's, without the pose
-    part, which moves a region as a whole), propagated through the gains used, at least the
-    square of ``sfloor``: the cell sigma floors of the frames' cameras (``shape_floor``: this
-    one's), combined linearly through the same gains (a camera's floor is common to its frames).
-    That is what a statistic of a levelled region sees."""
+    cell's height from the sensor noise alone (``s_f``: the frame's, without the pose part, which
+    moves a region as a whole), propagated through the gains used and kept at least the square
+    of ``sfloor``: the cell sigma floors of the frames' cameras (``shape_floor``: this one's),
+    combined linearly through the same gains (a camera's floor is common to its frames). That
+    is what a statistic of a levelled region sees."""
     gated = 0
     reset = 0
     for k in range(rows.shape[0]):
@@ -210,7 +209,7 @@ def kalman_update(
         if not np.isfinite(h) or interp[r, c]:
             elev[r, c] = h_f[k]
             fvar[r, c] = var_f[k]
-            ssens[r, c] = s_f[k]
+            svar[r, c] = s_f[k]
             sfloor[r, c] = shape_floor
             interp[r, c] = False
             disagree[r, c] = 0
@@ -225,7 +224,7 @@ def kalman_update(
                 gain = f2 / (f2 + var_f[k])
                 elev[r, c] = (1.0 - gain) * h + gain * h_f[k]
                 fvar[r, c] = f2 * var_f[k] / (f2 + var_f[k])
-                ssens[r, c] = (1.0 - gain) ** 2 * ssens[r, c] + gain**2 * s_f[k]
+                svar[r, c] = (1.0 - gain) ** 2 * svar[r, c] + gain**2 * s_f[k]
                 sfloor[r, c] = (1.0 - gain) * sfloor[r, c] + gain * shape_floor
                 disagree[r, c] = 0
             else:
@@ -234,15 +233,15 @@ def kalman_update(
                 if disagree[r, c] >= reset_after:
                     elev[r, c] = h_f[k]
                     fvar[r, c] = var_f[k]
-                    ssens[r, c] = s_f[k]
+                    svar[r, c] = s_f[k]
                     sfloor[r, c] = shape_floor
                     disagree[r, c] = 0
                     reset += 1
                 else:
                     fvar[r, c] = f2 + inflation * (h_f[k] - h) ** 2
-                    ssens[r, c] = ssens[r, c] + inflation * (h_f[k] - h) ** 2
+                    svar[r, c] = svar[r, c] + inflation * (h_f[k] - h) ** 2
         var[r, c] = max(float(fvar[r, c]), floor[k])
-        svar[r, c] = max(ssens[r, c], sfloor[r, c] ** 2)
+        svar[r, c] = max(svar[r, c], sfloor[r, c] ** 2)
         count[r, c] = min(count[r, c] + 1, 65535)
         last[r, c] = t
     return gated, reset
@@ -250,7 +249,7 @@ def kalman_update(
 
 @numba.njit(cache=True, nogil=True)
 def interpolate_window(
-    elev, var, interp, fvar, svar, ssens, seen, r0, c0, max_gap, res, gain
+    elev, var, interp, fvar, svar, seen, r0, c0, max_gap, res, gain
 ):  # pragma: no cover - compiled
     """Fill unmeasured cells between this frame's measured cells along rows and columns.
 
@@ -302,7 +301,6 @@ def interpolate_window(
             var[R, C] = acc_v[rr, cc] / n
             fvar[R, C] = var[R, C]
             svar[R, C] = var[R, C]
-            ssens[R, C] = var[R, C]
             interp[R, C] = True
             filled += 1
     return filled
@@ -360,7 +358,7 @@ def occlusion_bounds(
 
 @numba.njit(cache=True, nogil=True)
 def apply_occlusion_bounds(
-    elev, var, fvar, svar, ssens, censored, bound, bound_var, margin_sigma, gain
+    elev, var, fvar, svar, censored, bound, bound_var, margin_sigma, gain
 ):  # pragma: no cover - compiled; tested through fuse_points
     """Cells known above a ray's bound by more than margin_sigma sigmas take the bound, are
     flagged censored, and their variance grows by (gain * excess)^2 (the wall may lie that much
@@ -379,7 +377,6 @@ def apply_occlusion_bounds(
                 var[r, c] = v
                 fvar[r, c] = v
                 svar[r, c] = v
-                ssens[r, c] = v
                 censored[r, c] = True
                 n += 1
     return n

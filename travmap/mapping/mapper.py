@@ -370,10 +370,7 @@ class Mapper:
         )
 
     def _fuse(self, depth, K, camera: CameraModel, T, cov, time_s) -> FuseStats:
-        T_map_cam = T @ camera.T_body_cam
-        points, variance = project_depth(depth, camera, T_map_cam, K=K)
-        stats = self.map.fuse_points(points, variance, T, cov, time_s,
-                                     view=frame_view(camera, T_map_cam))  # fmt: skip
+        stats = fuse_depth(self.map, depth, K, camera, T, cov, time_s)
         self.stats.count_alignment(camera.name, stats)
         return stats
 
@@ -420,11 +417,8 @@ class Mapper:
                 continue
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             camera = self.cameras[f.camera]
-            T_map_cam = T @ camera.T_body_cam
-            points, variance = project_depth(f.depth_m, camera, T_map_cam, K=f.K)
-            job.scratch.fuse_points(points, variance, T, cov, f.time_s,
-                                    view=frame_view(camera, T_map_cam))  # fmt: skip
             # (the scratch window drops what falls outside it)
+            fuse_depth(job.scratch, f.depth_m, f.K, camera, T, cov, f.time_s)
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
             return
@@ -488,6 +482,17 @@ def frame_view(camera: CameraModel, T_map_cam: np.ndarray) -> FrameView:
     return FrameView(
         T_map_cam[:3, 3].copy(), c.align_to_map, c.occlusion_bound, c.cell_sigma_floor_m
     )
+
+
+def fuse_depth(
+    elevation_map: ElevationMap, depth_m, K, camera: CameraModel, T_map_body, cov, time_s
+) -> FuseStats:
+    """Project a depth image [row, col] (m) of ``camera`` at body pose T_map_body (covariance
+    ``cov``) and fuse it into ``elevation_map`` with what the camera's config asks for."""
+    T_map_cam = T_map_body @ camera.T_body_cam
+    points, variance = project_depth(depth_m, camera, T_map_cam, K=K)
+    return elevation_map.fuse_points(points, variance, T_map_body, cov, time_s,
+                                     view=frame_view(camera, T_map_cam))  # fmt: skip
 
 
 def _vector3(values) -> list[float]:
