@@ -81,6 +81,23 @@ def test_cross_field_rule_is_reported(tmp_path):
         load_config(path)
 
 
+def test_an_sgbm_correction_table_needs_sixteen_sub_pixel_values_or_none():
+    with pytest.raises(ConfigError, match="camera.sgbm_subpixel_correction_px.*give 16 values"):
+        config_from_dict({"camera": {"sgbm_subpixel_correction_px": [0.1, 0.2, 0.3]}})
+    with pytest.raises(ConfigError, match="below 1 px"):
+        config_from_dict({"camera": {"sgbm_subpixel_correction_px": [2.0] * 16}})
+    with pytest.raises(ConfigError, match="camera.sgbm_correlated_pixels.*at least 1"):
+        config_from_dict({"camera": {"sgbm_correlated_pixels": 0.5}})
+    assert (
+        config_from_dict(
+            {"camera": {"sgbm_subpixel_correction_px": []}}
+        ).camera.sgbm_subpixel_correction_px
+        == ()
+    )
+    camera = config_from_dict({"camera": {"sgbm_block_size": 7}}).camera
+    assert camera.sgbm_correlated_points == 49.0  # null: the matching window's area
+
+
 def test_chambers_that_do_not_fit_the_seal_are_rejected():
     with pytest.raises(ConfigError, match="robot.*inner_seal_radius_m"):
         config_from_dict({"robot": {"inner_seal_radius_m": 0.35}})

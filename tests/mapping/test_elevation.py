@@ -42,6 +42,21 @@ def test_inverse_variance_combination_within_a_frame():
     assert m.count[0, 0] == 1 and m.last_update[0, 0] == 0.0
 
 
+@pytest.mark.parametrize(("correlated", "expected"), [(1.0, 2.5e-7), (2.0, 5e-7), (25.0, 1e-6)])
+def test_points_that_share_one_error_count_as_fewer_measurements_of_a_cell(correlated, expected):
+    # four points of 1e-6 m^2 in one cell, one in the next; n points sharing errors in groups of
+    # `correlated` are max(n / correlated, 1) measurements
+    m = small_map()
+    four = pts(*[[0.002 + 0.002 * i, 0.005, 1.0] for i in range(4)], [0.015, 0.005, 1.0])
+    m.fuse_points(four, np.full(5, 1e-6), I4, None, 0.0,
+                  view=FrameView(correlated_points=correlated))  # fmt: skip
+    assert m.variance[0, 0] == pytest.approx(expected)
+    assert m.variance[0, 1] == pytest.approx(1e-6)  # one point is one measurement
+    assert m.elevation[0, 0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="correlated_points must be >= 1"):
+        FrameView(correlated_points=0.5)
+
+
 def test_kalman_update_across_frames():
     m = small_map()
     m.fuse_points(pts([0.005, 0.005, 0.010]), np.array([4e-6]), I4, None, 0.0)

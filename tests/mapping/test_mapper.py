@@ -163,13 +163,15 @@ def test_a_10cm_odometry_slip_the_guard_misses_is_corrected_by_the_fixes(clean, 
     assert abs(pose[0, 3]) < 0.01  # the fixes pulled the trajectory back from the 10 cm slip
 
 
-def test_stereo_only_frames_are_matched_with_sgbm(wall):
+def test_stereo_only_frames_are_matched_with_sgbm_and_the_map_is_calibrated(wall):
     base = config().model_dump(mode="json")
     base["sim"].update({"record_depth": False, "record_stereo": True})
-    base["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 0.7]]
+    base["mission"]["waypoints_m"] = [[0.0, 0.4], [0.0, 1.0]]
     cfg = config_from_dict(base)
     mapper, acc = run(cfg, wall)
-    assert mapper.stats.frames >= 5 and acc["measured_cells"] > 20_000
-    assert (
-        acc["rmse_measured_m"] < 0.005
-    )  # SGBM (sub-pixel bias ~0.07 px) is noisier than the depth model
+    assert mapper.stats.frames >= 20 and acc["measured_cells"] > 90_000
+    # with SGBM's sub-pixel correction, the edge erosion and its correlated errors counted, as
+    # accurate and calibrated as the depth model's map (1.9 mm; 2.7 mm and 34 % / 74 % without)
+    assert acc["rmse_measured_m"] < 0.0022
+    assert 0.63 <= acc["within_1_sigma"] <= 0.73
+    assert 0.92 <= acc["within_2_sigma"] <= 0.98

@@ -8,7 +8,7 @@ import pytest
 from travmap.config import config_from_dict
 from travmap.frames import pose2_to_transform
 from travmap.sensing.camera import CameraModel, depth_to_points, project_depth
-from travmap.sensing.stereo import StereoMatcher, disparity_noise
+from travmap.sensing.stereo import StereoMatcher, apply_subpixel_correction, disparity_noise
 from travmap.sim.camera import Open3DRenderer
 from travmap.sim.surfaces import WallSpec, generate_wall
 
@@ -41,18 +41,68 @@ def test_projected_height_variance_is_the_rotated_camera_covariance():
     )
 
 
-def test_sgbm_on_a_rendered_pair_shows_the_configured_disparity_noise():
+@pytest.fixture(scope="module")
+def rendered_pair():
+    """A frame of a wall the default sub-pixel table was not fitted on (tools/calibrate_sgbm.py
+    fits on wall seeds 11-13), looking past the wall's top edge: (camera, true depth, left,
+    right)."""
     cam = CameraModel(CFG.camera)
     wall = generate_wall(WallSpec("realistic", "C1", 3, (2.0, 2.5), (-1.0, -0.5), 0.002))
     renderer = Open3DRenderer(wall, cam, 0.002)
-    T = pose2_to_transform(0.0, 0.5, math.pi / 2) @ cam.T_body_cam
+    T = pose2_to_transform(0.0, 1.2, math.pi / 2) @ cam.T_body_cam
     truth, left = renderer.depth_and_grey(T)
     right = renderer.grey(T @ cam.T_left_right)
-    estimate = StereoMatcher(CFG.camera).depth(left, right, cam.K, cam.baseline_m)
-    stats = disparity_noise(estimate, truth, cam.K, cam.baseline_m)
-    # The configured sigma_d (0.2 px) is what SGBM shows on simulated frames.
+    assert np.isnan(truth).mean() > 0.3  # the wall ends within the view
+    return cam, truth, left, right
+
+
+RAW_SGBM = {"sgbm_subpixel_correction_px": (), "sgbm_edge_erosion_px": 0}
+
+
+def _sgbm(rendered_pair, **settings):
+    cam, truth, left, right = rendered_pair
+    matcher = StereoMatcher(CFG.camera.model_copy(update=settings))
+    estimate = matcher.depth(left, right, cam.K, cam.baseline_m)
+    return estimate, disparity_noise(estimate, truth, cam.K, cam.baseline_m)
+
+
+def test_sgbm_without_its_correction_shows_the_configured_noise_and_a_sub_pixel_bias(
+    rendered_pair,
+):
+    _, stats = _sgbm(rendered_pair, **RAW_SGBM)
+    # The configured sigma_d (0.2 px) is what raw SGBM shows on simulated frames, and its
+    # sub-pixel interpolation is biased by about -0.07 px (about 1 mm of depth at 0.8 m).
     assert stats["sigma_d_px"] == pytest.approx(CFG.camera.disparity_noise_px, abs=0.06)
+    assert -0.10 < stats["median_error_px"] < -0.04
     assert stats["matched_fraction"] > 0.6 and stats["gross_error_fraction"] < 0.01
+
+
+def test_the_sub_pixel_correction_takes_out_the_bias_and_most_of_the_locking(rendered_pair):
+    _, raw = _sgbm(rendered_pair, **RAW_SGBM)
+    _, corrected = _sgbm(rendered_pair, sgbm_edge_erosion_px=0)
+    assert abs(corrected["median_error_px"]) < 0.03
+    assert corrected["sigma_d_px"] < 0.75 * raw["sigma_d_px"]  # 0.12 against 0.20 px
+    assert corrected["matched_fraction"] == raw["matched_fraction"]  # it moves, never drops
+
+
+def test_matches_at_the_wall_edge_are_dropped_not_dragged_beyond_it(rendered_pair):
+    _, truth, _, _ = rendered_pair
+    kept, _ = _sgbm(rendered_pair, sgbm_edge_erosion_px=0)
+    eroded, stats = _sgbm(rendered_pair)
+    beyond = ~np.isfinite(truth)  # no wall there: a match is the window dragging the wall on
+    assert np.sum(np.isfinite(eroded) & beyond) < 0.4 * np.sum(np.isfinite(kept) & beyond)
+    assert np.isfinite(eroded).mean() > np.isfinite(kept).mean() - 0.03  # little else is lost
+    assert stats["gross_error_fraction"] < 1e-4
+
+
+def test_the_sub_pixel_correction_is_looked_up_by_sixteenths_of_a_pixel():
+    offsets = np.arange(16) / 100.0  # 0.00 .. 0.15
+    d = np.array([3.0, 4.0, 2.9375, 10.5, np.nan, 7.0625])
+    np.testing.assert_allclose(
+        apply_subpixel_correction(d, offsets),
+        [3.0, 4.0, 2.9375 + 0.15, 10.5 + 0.08, np.nan, 7.0625 + 0.01],
+        rtol=0, atol=1e-6,
+    )  # fmt: skip
 
 
 def test_stereo_input_errors():

@@ -10,6 +10,13 @@ from pydantic import Field, field_validator, model_validator
 from travmap.config.base import NonNegativeFloat, PositiveFloat, _Section
 
 CAMERA_NAME_PATTERN = r"^[a-z][a-z0-9_]{0,31}$"
+SUBPIXEL_STEPS = 16  # OpenCV's SGBM disparity: fixed point with 4 fractional bits
+# median (true - measured) disparity per sixteenth of a pixel of the measured one, default
+# matcher (5 px block, 3-way) on the simulator's frames: tools/calibrate_sgbm.py
+SGBM_SUBPIXEL_CORRECTION_PX = (
+    0.105, 0.225, 0.257, 0.251, 0.220, 0.182, 0.136, 0.092,
+    0.042, -0.012, -0.058, -0.091, -0.108, -0.107, -0.069, -0.018,
+)  # fmt: skip
 
 
 class CameraConfig(_Section):
@@ -72,6 +79,32 @@ class CameraConfig(_Section):
         96, ge=16, description="SGBM disparity range (px), multiple of 16."
     )
     sgbm_block_size: int = Field(5, ge=1, description="SGBM block size (px), odd.")
+    sgbm_subpixel_correction_px: tuple[float, ...] = Field(
+        SGBM_SUBPIXEL_CORRECTION_PX,
+        description="Added to an SGBM disparity by its fractional part in sixteenths of a pixel "
+        "(16 values, for fractions 0/16 .. 15/16; empty: none): SGBM's sub-pixel interpolation "
+        "locks toward whole pixels, -0.26 to +0.08 px by the fraction, -0.065 px on average "
+        "(about 1 mm of depth at 0.8 m with the default camera). The default is measured on the "
+        "simulator's frames with the default matcher settings (tools/calibrate_sgbm.py); "
+        "calibrate it for another block size or a real camera.",
+    )
+    sgbm_edge_erosion_px: int = Field(
+        3,
+        ge=0,
+        description="SGBM matches within this many pixels of an unmatched one are dropped: a "
+        "matching window that straddles an edge (the wall's end, a hole SGBM cannot match) "
+        "drags the near side's disparity across it. On the simulator's frames the wall's edge "
+        "otherwise maps up to 10 mm off (0: keep them).",
+    )
+    sgbm_correlated_pixels: PositiveFloat | None = Field(
+        None,
+        description="Neighbouring SGBM pixels that share one matching error (the matching window "
+        "and the smoothing make it spread; null: sgbm_block_size^2): a cell's points from one "
+        "matched frame count as max(n / this, 1) measurements, not n. Measured on the "
+        "simulator's frames after the sub-pixel correction: about 40 px for the 5 px block "
+        "(tools/calibrate_sgbm.py --check); a 5 mm cell holds fewer pixels of a frame than "
+        "either, so its points count as one.",
+    )
     align_to_map: bool = Field(
         False,
         description="Align each frame to the map's measured cells it overlaps before fusing it "
@@ -100,6 +133,33 @@ class CameraConfig(_Section):
         if v % 16:
             raise ValueError(f"must be a multiple of 16 (got {v})")
         return v
+
+    @field_validator("sgbm_subpixel_correction_px")
+    @classmethod
+    def _sixteen(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if len(v) not in (0, SUBPIXEL_STEPS):
+            raise ValueError(
+                f"give {SUBPIXEL_STEPS} values (one per sixteenth of a pixel) or none, got {len(v)}"
+            )
+        if any(not (math.isfinite(x) and abs(x) < 1.0) for x in v):
+            raise ValueError(
+                f"each correction must be finite and below 1 px in size, got {list(v)}"
+            )
+        return v
+
+    @field_validator("sgbm_correlated_pixels")
+    @classmethod
+    def _at_least_one(cls, v: float | None) -> float | None:
+        if v is not None and v < 1.0:
+            raise ValueError(f"must be at least 1 (one pixel shares its own error), got {v}")
+        return v
+
+    @property
+    def sgbm_correlated_points(self) -> float:
+        """sgbm_correlated_pixels, or the block's area when it is not given (px)."""
+        if self.sgbm_correlated_pixels is not None:
+            return float(self.sgbm_correlated_pixels)
+        return float(self.sgbm_block_size**2)
 
     @field_validator("sgbm_block_size")
     @classmethod

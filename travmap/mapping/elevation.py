@@ -122,17 +122,23 @@ class FuseStats:
 class FrameView:
     """How the camera of a frame saw the wall, beyond its points: its centre in M (3,) (m),
     whether to align the frame to the map first, whether its rays bound the cells they pass
-    over (needs the centre), and its own cell sigma floor (m; None: the map's
-    ``cell_sigma_floor_m``)."""
+    over (needs the centre), its own cell sigma floor (m; None: the map's
+    ``cell_sigma_floor_m``), and how many neighbouring points share one error
+    (``correlated_points``, >= 1; a stereo matcher's window: see :func:`fusion.frame_cells`)."""
 
     origin_m: np.ndarray | None = None
     align: bool = False
     occlusion_bound: bool = False
     cell_sigma_floor_m: float | None = None
+    correlated_points: float = 1.0
 
     def __post_init__(self):
         if self.occlusion_bound and self.origin_m is None:
             raise ValueError("FrameView: occlusion_bound needs the camera centre origin_m")
+        if not self.correlated_points >= 1.0:
+            raise ValueError(
+                f"FrameView: correlated_points must be >= 1, got {self.correlated_points}"
+            )
 
 
 @dataclass
@@ -385,11 +391,12 @@ class ElevationMap:
         stats.ignored = self._frame_fault(points, var, T_map_body, pose_covariance, time_s)
         if stats.ignored is not None:
             return stats
-        frame = self._frame_cells(points, var, stats)  # 1. per cell, inverse-variance combination
+        # 1. per cell, inverse-variance combination
+        frame = self._frame_cells(points, var, stats, view.correlated_points)
         if frame is None:
             return stats
         if view.align:  # 1b. fine-scale alignment to the map
-            frame, points = self._align(points, var, frame, stats)
+            frame, points = self._align(points, var, frame, stats, view.correlated_points)
         var_f, floor, shape_floor = self._with_pose_variance(
             frame, T_map_body, pose_covariance, view
         )
@@ -423,7 +430,9 @@ class ElevationMap:
             return "pose"
         return None
 
-    def _frame_cells(self, points, var, stats: FuseStats) -> _FrameCells | None:
+    def _frame_cells(
+        self, points, var, stats: FuseStats, correlated_points: float = 1.0
+    ) -> _FrameCells | None:
         """Step 1: the frame's per-cell heights h_f and sensor variances (one compiled pass); sets
         the stats' window and points used; None when no point falls on the map."""
         r0, c0, sum_w, sum_wh, sum_wh2, n_pts, used = fusion.accumulate(
@@ -436,11 +445,14 @@ class ElevationMap:
         r0, c0 = int(r0), int(c0)
         stats.window = (r0, r0 + sum_w.shape[0], c0, c0 + sum_w.shape[1])
         cells, rows, cols, h_f, var_f = fusion.frame_cells(
-            sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain
-        )
+            sum_w, sum_wh, sum_wh2, n_pts, r0, c0, self.params.subcell_variance_gain,
+            float(correlated_points),
+        )  # fmt: skip
         return _FrameCells(r0, c0, sum_w.shape, cells, rows, cols, h_f, var_f)
 
-    def _align(self, points, var, frame: _FrameCells, stats: FuseStats):
+    def _align(
+        self, points, var, frame: _FrameCells, stats: FuseStats, correlated_points: float = 1.0
+    ):
         """Step 1b: the frame's cells and points after aligning them to the map's measured cells
         (two Gauss-Newton steps); the unaligned ones when too few overlap or the correction
         exceeds alignment_max_correction_m (counted in ``stats.alignment_rejected``)."""
@@ -474,7 +486,7 @@ class ElevationMap:
                 break
             total = step if total is None else total.then(step)
             moved = step.apply(moved)
-            aligned = self._frame_cells(moved, var, stats)
+            aligned = self._frame_cells(moved, var, stats, correlated_points)
             if aligned is None:  # the correction moved every point off the map
                 stats.ignored, total = None, None
                 break

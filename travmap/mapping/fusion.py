@@ -74,10 +74,15 @@ def any_valid(points, var):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def frame_cells(sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain):  # pragma: no cover - compiled
+def frame_cells(
+    sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain, correlated_points=1.0
+):  # pragma: no cover - compiled
     """The frame's cells: flat window index, map row and column, h_f and its variance.
 
-    var_f = 1 / sum(1/var) plus subcell_gain times the points' spread beyond their noise.
+    var_f = min(n, correlated_points) / sum(1/var) for a cell's n points, plus subcell_gain
+    times the points' spread beyond their noise. ``correlated_points``: how many neighbouring
+    points share one error (1: independent; a stereo matcher's window makes it about its
+    area in pixels), so a cell's n points count as max(n / correlated_points, 1) measurements.
     """
     ny, nx = sum_w.shape
     m = 0
@@ -98,9 +103,12 @@ def frame_cells(sum_w, sum_wh, sum_wh2, n_pts, r0, c0, subcell_gain):  # pragma:
                 continue
             h = sum_wh[i, j] / w
             v = 1.0 / w
+            noise = v
+            if correlated_points > 1.0:
+                v *= min(n_pts[i, j], correlated_points)
             if subcell_gain > 0:
                 spread = sum_wh2[i, j] / w - h * h
-                v += subcell_gain * max(spread - n_pts[i, j] * v, 0.0)
+                v += subcell_gain * max(spread - n_pts[i, j] * noise, 0.0)
             cells[k] = i * nx + j
             rows[k] = r0 + i
             cols[k] = c0 + j

@@ -48,6 +48,7 @@ class StoredFrame:
         np.ndarray
     )  # the body at the frame, in the keyframe's body frame (from odometry)
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
+    stereo_matched: bool = False  # its depth came from SGBM on its pair (correlated errors)
 
 
 @dataclass
@@ -269,7 +270,10 @@ class Mapper:
             self._ignore_frame(fault, name)
             return None
         self._last_frame_time[name] = float(frame.time_s)
-        if frame.depth_m is None and frame.left is not None and frame.right is not None:
+        stereo_matched = (
+            frame.depth_m is None and frame.left is not None and frame.right is not None
+        )
+        if stereo_matched:
             frame = self._stereo_depth(frame, camera)
         if self._odometry is None or not self.smoother.keyframes or frame.depth_m is None:
             self._ignore_frame("no pose or depth", name)
@@ -278,7 +282,7 @@ class Mapper:
         T, cov = self.smoother.pose_at(self._odometry)
         # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
-        stats = self._fuse(frame.depth_m, frame.K, camera, T, cov, frame.time_s)
+        stats = self._fuse(frame.depth_m, frame.K, camera, T, cov, frame.time_s, stereo_matched)
         self.stats.last_fuse = stats
         if not stats.ignored:
             self._note_change(*stats.window)
@@ -305,6 +309,7 @@ class Mapper:
                 index,
                 invert(kf.odometry) @ self._odometry,
                 stats.window,
+                stereo_matched,
             )
         )
         if self._job is not None and _overlaps(stats.window, self._job.window):
@@ -369,8 +374,10 @@ class Mapper:
             round(result.fitness, 6),
         )
 
-    def _fuse(self, depth, K, camera: CameraModel, T, cov, time_s) -> FuseStats:
-        stats = fuse_depth(self.map, depth, K, camera, T, cov, time_s)
+    def _fuse(
+        self, depth, K, camera: CameraModel, T, cov, time_s, stereo_matched: bool = False
+    ) -> FuseStats:
+        stats = fuse_depth(self.map, depth, K, camera, T, cov, time_s, stereo_matched)
         self.stats.count_alignment(camera.name, stats)
         return stats
 
@@ -418,7 +425,7 @@ class Mapper:
             T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
             camera = self.cameras[f.camera]
             # (the scratch window drops what falls outside it)
-            fuse_depth(job.scratch, f.depth_m, f.K, camera, T, cov, f.time_s)
+            fuse_depth(job.scratch, f.depth_m, f.K, camera, T, cov, f.time_s, f.stereo_matched)
             self.stats.frames_refused += 1
         if job.done < len(job.frames):
             return
@@ -476,23 +483,38 @@ class Mapper:
         return np.stack([T[:, 0, 3], T[:, 1, 3], np.arctan2(T[:, 1, 0], T[:, 0, 0])], axis=1)
 
 
-def frame_view(camera: CameraModel, T_map_cam: np.ndarray) -> FrameView:
-    """What the fusion needs of the camera beyond the points (its centre, alignment, floor)."""
+def frame_view(
+    camera: CameraModel, T_map_cam: np.ndarray, stereo_matched: bool = False
+) -> FrameView:
+    """What the fusion needs of the camera beyond the points (its centre, alignment, floor, and
+    for a depth SGBM matched on the frame's pair, how many pixels share one error)."""
     c = camera.config
     return FrameView(
-        T_map_cam[:3, 3].copy(), c.align_to_map, c.occlusion_bound, c.cell_sigma_floor_m
+        T_map_cam[:3, 3].copy(),
+        c.align_to_map,
+        c.occlusion_bound,
+        c.cell_sigma_floor_m,
+        c.sgbm_correlated_points if stereo_matched else 1.0,
     )
 
 
 def fuse_depth(
-    elevation_map: ElevationMap, depth_m, K, camera: CameraModel, T_map_body, cov, time_s
+    elevation_map: ElevationMap,
+    depth_m,
+    K,
+    camera: CameraModel,
+    T_map_body,
+    cov,
+    time_s,
+    stereo_matched: bool = False,
 ) -> FuseStats:
     """Project a depth image [row, col] (m) of ``camera`` at body pose T_map_body (covariance
-    ``cov``) and fuse it into ``elevation_map`` with what the camera's config asks for."""
+    ``cov``) and fuse it into ``elevation_map`` with what the camera's config asks for
+    (``stereo_matched``: the depth is SGBM's on the frame's pair)."""
     T_map_cam = T_map_body @ camera.T_body_cam
     points, variance = project_depth(depth_m, camera, T_map_cam, K=K)
-    return elevation_map.fuse_points(points, variance, T_map_body, cov, time_s,
-                                     view=frame_view(camera, T_map_cam))  # fmt: skip
+    view = frame_view(camera, T_map_cam, stereo_matched)
+    return elevation_map.fuse_points(points, variance, T_map_body, cov, time_s, view=view)
 
 
 def _vector3(values) -> list[float]:

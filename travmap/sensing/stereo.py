@@ -4,6 +4,10 @@ Rectified pairs: the right camera is ``baseline_m`` along the left camera's +x
 with the same intrinsics (what the simulator renders, and what a calibrated,
 rectified real pair gives). Depth z = f b / d for disparity d (px); NaN where
 SGBM finds no match or the depth leaves [min_depth_m, max_depth_m].
+
+SGBM's sub-pixel interpolation is biased toward whole pixels (pixel locking): its error is a
+function of the disparity's fractional part, which the camera's
+``sgbm_subpixel_correction_px`` table takes out (:func:`apply_subpixel_correction`).
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ class StereoMatcher:
         )
 
     def disparity(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-        """Disparity (px, float32, sub-pixel), NaN where there is no match; [row, col] of the left image."""
+        """Disparity (px, float32, sub-pixel, with the camera's sub-pixel correction), NaN where
+        there is no match; [row, col] of the left image."""
         for name, image in (("left", left), ("right", right)):
             if image.ndim != 2 or image.dtype != np.uint8:
                 raise ValueError(
@@ -44,7 +49,16 @@ class StereoMatcher:
         raw = (
             self._sgbm.compute(left, right).astype(np.float32) / 16.0
         )  # OpenCV's fixed point, 4 bits
-        return np.where(raw > 0, raw, np.nan)
+        matched = raw > 0
+        if self.config.sgbm_edge_erosion_px > 0:  # a window across a match's edge fattens it
+            import cv2
+
+            size = 2 * self.config.sgbm_edge_erosion_px + 1
+            kernel = np.ones((size, size), np.uint8)
+            matched = cv2.erode(matched.astype(np.uint8), kernel, borderValue=1).astype(bool)
+        disparity = np.where(matched, raw, np.nan)
+        table = self.config.sgbm_subpixel_correction_px
+        return apply_subpixel_correction(disparity, table) if len(table) else disparity
 
     def depth(
         self, left: np.ndarray, right: np.ndarray, K: np.ndarray, baseline_m: float
@@ -55,6 +69,18 @@ class StereoMatcher:
             depth = K[0, 0] * baseline_m / disparity
         valid = (depth >= self.config.min_depth_m) & (depth <= self.config.max_depth_m)
         return np.where(valid, depth, np.nan).astype(np.float32)
+
+
+def apply_subpixel_correction(disparity: np.ndarray, offsets_px) -> np.ndarray:
+    """``disparity`` (px, any shape, NaN = no match) plus ``offsets_px[k]`` where its fractional
+    part is k / len(offsets_px) (SGBM's disparities are multiples of 1/16 px), float32."""
+    offsets = np.asarray(offsets_px, dtype=np.float32)
+    d = np.asarray(disparity, dtype=np.float32)
+    steps = len(offsets)
+    finite = np.isfinite(d)
+    k = np.zeros(d.shape, dtype=np.int64)
+    k[finite] = np.rint((d[finite] % 1.0) * steps).astype(np.int64) % steps
+    return np.where(finite, d + offsets[k], np.nan).astype(np.float32)
 
 
 def disparity_noise(
