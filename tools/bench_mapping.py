@@ -33,6 +33,7 @@ if hasattr(os, "sched_setaffinity"):
 import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
+from travmap.config.presets import NEAR_FIELD_CAMERA  # noqa: E402
 from travmap.frames import make_transform, pose2_to_transform, so3_exp  # noqa: E402
 from travmap.mapping.elevation import ElevationMap  # noqa: E402
 from travmap.mapping.mapper import fuse_depth, map_accuracy  # noqa: E402
@@ -134,24 +135,6 @@ def main() -> None:
         two_cameras(wall, cov, args.frames)
 
 
-NEAR_FIELD = {
-    "name": "near",
-    "width_px": 640,
-    "height_px": 480,
-    "vertical_fov_deg": 58.0,
-    "baseline_m": 0.018,
-    "mount_position_m": [0.45, 0.0, 0.15],
-    "pitch_deg": 60.0,
-    "min_depth_m": 0.07,
-    "max_depth_m": 0.5,
-    "frame_rate_hz": 4.0,
-    "disparity_noise_px": 0.1,
-    "align_to_map": True,
-    "occlusion_bound": True,
-    "cell_sigma_floor_m": 0.00025,
-}
-
-
 def two_cameras(wall, cov, n_frames: int) -> None:
     """The front and the near-field camera fusing into one 2 mm map along a straight drive."""
     cfg = config_from_dict(
@@ -161,7 +144,7 @@ def two_cameras(wall, cov, n_frames: int) -> None:
                 "origin_m": [-1.0, -0.5],
                 "resolution_m": 0.002,
             },
-            "cameras": [{"name": "front"}, NEAR_FIELD],
+            "cameras": [{"name": "front"}, NEAR_FIELD_CAMERA],
         }
     )
     front, near = (CameraModel(c) for c in cfg.cameras)

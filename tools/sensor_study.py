@@ -52,22 +52,6 @@ MIN_FELT_KNOWN = 0.6  # a felt pose informs the latent with this much of its rin
 # latent config's min_known_fraction)
 LATENT_TIE_MSE = 1e-6  # hypotheses whose fit differs by less than this fit equally well
 LATENT_GRID_M = np.geomspace(1e-5, 3e-3, 16)  # the latent's hypotheses (the latent config's range)
-NEAR_FIELD_CAMERA = {
-    "name": "near",
-    "width_px": 640,
-    "height_px": 480,
-    "vertical_fov_deg": 58.0,
-    "baseline_m": 0.018,
-    "mount_position_m": [0.45, 0.0, 0.15],
-    "pitch_deg": 60.0,
-    "min_depth_m": 0.07,
-    "max_depth_m": 0.5,
-    "frame_rate_hz": 4.0,
-    "disparity_noise_px": 0.1,
-    "align_to_map": True,
-    "occlusion_bound": True,
-    "cell_sigma_floor_m": 0.00025,
-}
 # name -> (map resolution (m), overrides of the first camera, with the near-field camera)
 SETUPS: dict[str, tuple[float, dict, bool]] = {
     "paper 480x360 / 5 mm map": (0.005, {}, False),
@@ -108,6 +92,7 @@ def setup_config(name: str, spec, seed: int, distance_m: float, stereo: bool):
     wall, inclination and direction, the first ``distance_m`` of its path, the set-up's
     camera(s) and map resolution, a render mesh as fine as the map."""
     from travmap.config import config_from_dict
+    from travmap.config.presets import NEAR_FIELD_CAMERA
     from travmap.learning.dataset import run_config
 
     resolution_m, camera, near = SETUPS[name]
