@@ -73,6 +73,7 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     advised = [by[(s, True)] for s in seeds]
     alarms = sum(o["alarms"] for o in advised)
     false = sum(o["false_alarms"] for o in advised)
+    no_hazard = sum(o.get("alarms_without_hazard", 0) for o in advised)
 
     def median(values: list[float]) -> float:
         return round(float(np.median(values)), 3) if values else float("nan")
@@ -90,6 +91,8 @@ def _totals(by: dict, seeds: list[int]) -> dict:
         "alarms": alarms,
         "false_alarms": false,
         "false_alarm_share": round(false / alarms, 3) if alarms else 0.0,
+        "alarms_without_hazard": no_hazard,
+        "alarms_without_hazard_share": round(no_hazard / alarms, 3) if alarms else 0.0,
     }
 
 

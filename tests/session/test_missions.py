@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from travmap.config import config_from_dict
-from travmap.session.missions import route_is_truly_safe, start_holds
+from travmap.session.missions import (
+    hazard_reach_m,
+    hazard_within_lookahead,
+    route_is_truly_safe,
+    start_holds,
+)
+from travmap.sim.hazards import Hazard
 from travmap.sim.surfaces import LinearDefects, Wall
 from travmap.sim.truth import TrueAdhesion
 
@@ -48,6 +54,21 @@ def test_roughness_ahead_makes_the_route_unsafe_but_not_the_start(config):
     assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
     assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 1.0)  # the seal all on it at 1.4 m
     assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.05)  # not within 5 cm
+
+
+def test_a_hazard_is_within_the_lookahead_where_it_reaches_under_the_seal_on_the_route():
+    pit = Hazard("pit", (0.2, 1.2), 0.1, -0.03)
+    np.testing.assert_allclose(hazard_reach_m(pit, [[0.2, 1.2], [0.2, 1.5], [0.5, 1.2]]),
+                               [0.0, 0.2, 0.2])  # fmt: skip
+    # from y = 0.5 the route's last sample within 0.6 m is y = 1.1: 0.2 m aside, 0.1 m from the
+    # pit's edge, under a 0.4 m seal
+    assert hazard_within_lookahead(pit, ROUTE, (0.0, 0.5), 0.6, 0.4)
+    assert not hazard_within_lookahead(pit, ROUTE, (0.0, 0.5), 0.2, 0.4)  # y <= 0.7: 0.42 m off
+    assert not hazard_within_lookahead(pit, ROUTE, (0.0, 0.5), 0.6, 0.05)  # a small seal clears it
+    joint = Hazard("joint", (0.0, 1.3), 0.5, -0.015, heading_rad=0.0)  # across the route
+    assert hazard_reach_m(joint, [[0.4, 1.3]])[0] == pytest.approx(0.0)
+    assert hazard_reach_m(joint, [[0.8, 1.3]])[0] == pytest.approx(0.3)
+    assert hazard_within_lookahead(joint, ROUTE, (0.0, 0.95), 0.0, 0.4)  # the robot's own seal
 
 
 def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(

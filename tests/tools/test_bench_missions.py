@@ -11,16 +11,19 @@ def bench(load_tool):
     return load_tool("bench_missions")
 
 
-def _outcome(seed: int, advised: bool, drop: bool, coverage: float, alarms=0, false=0) -> dict:
+def _outcome(
+    seed: int, advised: bool, drop: bool, coverage: float, alarms=0, false=0, no_hazard=0
+) -> dict:
     return {"seed": seed, "advised": advised, "drop_off": {"symptom": "slid"} if drop else None,
             "drop_off_after_detour": False, "coverage": coverage, "blocked": False, "detours": 0,
-            "alarms": alarms, "false_alarms": false}  # fmt: skip
+            "alarms": alarms, "false_alarms": false,
+            "alarms_without_hazard": no_hazard}  # fmt: skip
 
 
 def test_the_totals_count_drop_offs_coverage_and_false_alarms(bench):
     by = {
         (0, False): _outcome(0, False, True, 0.4),
-        (0, True): _outcome(0, True, False, 0.9, alarms=2, false=1),
+        (0, True): _outcome(0, True, False, 0.9, alarms=2, false=1, no_hazard=1),
         (1, False): _outcome(1, False, False, 1.0),
         (1, True): _outcome(1, True, True, 0.3, alarms=2, false=0),
     }
@@ -28,6 +31,7 @@ def test_the_totals_count_drop_offs_coverage_and_false_alarms(bench):
     assert totals["blind_drop_offs"] == 1 and totals["advised_drop_offs"] == 1
     assert totals["median_coverage_advised"] == pytest.approx(0.6)
     assert totals["false_alarm_share"] == 0.25
+    assert totals["alarms_without_hazard"] == 1 and totals["alarms_without_hazard_share"] == 0.25
 
 
 @pytest.mark.parametrize(

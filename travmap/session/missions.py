@@ -3,7 +3,9 @@ benchmark (``tools/bench_missions.py``) and the value tests use this.
 
 A false alarm is a stop, detour or look-around advisory where the planned route within the
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
-finds no drop-off at any pose along it. A mission's start holds when that physics, at the start
+finds no drop-off at any pose along it. Beside it, the looser count #20 names: an alarm with no
+hazard within the lookahead (:func:`hazard_within_lookahead`: the mission's hazard reaches
+under the seal somewhere on the route from the robot to the lookahead). A mission's start holds when that physics, at the start
 pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
 trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
 (``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
@@ -49,6 +51,7 @@ class MissionOutcome:
     false_alarms: int
     sim_time_s: float
     wall_time_s: float
+    alarms_without_hazard: int = 0  # alarms with no hazard within the lookahead
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -64,6 +67,30 @@ def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_
         return True
     result = truth.at(np.column_stack([points[on], heading[on]]))
     return not bool(result.drop_off.any())
+
+
+def hazard_reach_m(hazard, points_m: np.ndarray) -> np.ndarray:
+    """(N,) distance (m) from points (N, 2) to the hazard's footprint (0 inside): a disc of its
+    size for lumps, pits, spalls, rough patches and bug-hole fields; the circle round a ledge's
+    square panel; the segment of a joint (2 x size long, along its heading)."""
+    p = np.atleast_2d(np.asarray(points_m, dtype=float)) - np.asarray(hazard.centre_m, dtype=float)
+    if hazard.kind == "joint":
+        direction = np.array([np.cos(hazard.heading_rad), np.sin(hazard.heading_rad)])
+        along = np.clip(p @ direction, -hazard.size_m, hazard.size_m)
+        return np.hypot(*(p - along[:, None] * direction).T)
+    radius = hazard.size_m * (np.sqrt(2.0) if hazard.kind == "ledge" else 1.0)
+    return np.maximum(np.hypot(p[:, 0], p[:, 1]) - radius, 0.0)
+
+
+def hazard_within_lookahead(
+    hazard, route: np.ndarray, xy_m, lookahead_m: float, seal_radius_m: float
+) -> bool:
+    """Whether the hazard reaches under the seal (``seal_radius_m``) anywhere from the robot at
+    ``xy_m`` along ``route`` to ``lookahead_m`` ahead of its nearest point."""
+    s0 = polyline.progress(route, np.asarray(xy_m, dtype=float))
+    points, _ = polyline.points_between(route, s0, s0 + lookahead_m, ROUTE_SAMPLE_M)
+    points = np.vstack([np.asarray(xy_m, dtype=float)[None, :], points])
+    return bool(np.any(hazard_reach_m(hazard, points) <= seal_radius_m))
 
 
 def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
@@ -92,6 +119,11 @@ def run_hazard_mission(
     lookahead = config.tracker.lookahead_m
     alarms = [a for a in report["advisories"] if a["kind"] in ALARM_KINDS]
     false = sum(route_is_truly_safe(truth, route, (a["x_m"], a["y_m"]), lookahead) for a in alarms)
+    radius = config.robot.outer_seal_outer_radius_m
+    no_hazard = sum(
+        not hazard_within_lookahead(mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
+        for a in alarms
+    )
     drop = summary["drop_off"]
     detour_times = [a["time_s"] for a in report["advisories"] if a["kind"] == "evade"]
     after_detour = (
@@ -115,4 +147,5 @@ def run_hazard_mission(
         false_alarms=int(false),
         sim_time_s=float(summary["sim_time_s"]),
         wall_time_s=time.perf_counter() - started,
+        alarms_without_hazard=int(no_hazard),
     )
