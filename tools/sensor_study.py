@@ -18,7 +18,8 @@ normed, classes C0-C3, inclination 90 deg). Per set-up, averaged over the walls:
 
 Written: the table (markdown, on stdout), ``--json`` the numbers, ``--png`` the prediction
 quality (R^2 of the physics on the map) against the cost per frame (fusion + features of 100
-rings). The learned model (the SVR of ``travmap train``) is not retrained per set-up here.
+rings). The label's scores are over the poses every set-up maps, per wall (a set-up that maps
+less would otherwise be scored on other poses); ``poses`` says how many. The learned model (the SVR of ``travmap train``) is not retrained per set-up here.
 
     python tools/sensor_study.py [--setups NAME,NAME] [--walls 3] [--distance-m 0.6]
                                  [--stereo] [--workers 2] [--json F] [--png F] [--list]
@@ -281,7 +282,7 @@ def run_one(task) -> dict:
     ]
     usable = truth_physics.seal_on_wall(pose_xy) & (seal_known(m, pose_xy, ring) >= MIN_SEAL_KNOWN)
     poses = np.column_stack([pose_xy, pose_heading])[usable]
-    out["s_a"] = {k: [] for k in ("wall", "map", "ceiling", "wall_drop", "map_drop",
+    out["s_a"] = {k: [] for k in ("pose", "wall", "map", "ceiling", "wall_drop", "map_drop",
                                   "ceiling_drop")}  # fmt: skip
     if len(poses) and len(felt) >= 5:
         felt_poses = np.column_stack([felt, np.full(len(felt), heading[0])])
@@ -293,7 +294,7 @@ def run_one(task) -> dict:
         on_map = TrueAdhesion(with_latent(perceived, latents["map"]), config).at(poses)
         at_best = TrueAdhesion(with_latent(perfect, latents["ceiling"]), config).at(poses)
         out["latent_m"] = latents
-        out["s_a"] = {"wall": on_wall.s_a.tolist(), "map": on_map.s_a.tolist(),
+        out["s_a"] = {"pose": np.flatnonzero(usable).tolist(), "wall": on_wall.s_a.tolist(), "map": on_map.s_a.tolist(),
                       "ceiling": at_best.s_a.tolist(), "wall_drop": dropped(on_wall),
                       "map_drop": dropped(on_map), "ceiling_drop": dropped(at_best)}  # fmt: skip
     out["fuse_ms_per_frame"] = 1e3 * mapper.stats.fuse_time_s / max(mapper.stats.frames, 1)
@@ -312,9 +313,22 @@ def _mean(rows: list[dict], key: str) -> float:
     return float(np.mean(values)) if values else float("nan")
 
 
+def common_poses(results: list[dict]) -> dict[str, set]:
+    """Per wall: the poses ahead (indices into the study's candidate poses) that every set-up
+    with any pose there maps, so that set-ups are scored on the same poses (a set-up that maps
+    less of the wall would otherwise be scored on other, maybe easier, poses)."""
+    sets: dict[str, set] = {}
+    for r in results:
+        poses = set(r["s_a"]["pose"])
+        if poses:
+            sets[r["wall"]] = sets[r["wall"]] & poses if r["wall"] in sets else poses
+    return sets
+
+
 def summarise(results: list[dict]) -> list[dict]:
     """Per set-up: the walls' means of the map's figures and costs; the label's scores over the
-    poses of all its walls pooled."""
+    poses of all its walls pooled, on the poses every set-up maps (:func:`common_poses`)."""
+    common = common_poses(results)
     by: dict[str, list[dict]] = {}
     for r in results:
         by.setdefault(r["setup"], []).append(r)
@@ -324,8 +338,12 @@ def summarise(results: list[dict]) -> list[dict]:
         for r in rows:
             for cam, ms in r["render_ms"].items():
                 render.setdefault(cam, []).append(ms)
-        pooled = {k: np.concatenate([np.asarray(r["s_a"][k]) for r in rows])
-                  for k in rows[0]["s_a"]}  # fmt: skip
+        keep = [np.isin(r["s_a"]["pose"], sorted(common.get(r["wall"], ()))) for r in rows]
+        pooled = {
+            k: np.concatenate([np.asarray(r["s_a"][k])[kept]
+                               for r, kept in zip(rows, keep, strict=True)])
+            for k in rows[0]["s_a"] if k != "pose"
+        }  # fmt: skip
         on_map = label_scores(pooled["wall"], pooled["wall_drop"].astype(bool), pooled["map"],
                               pooled["map_drop"].astype(bool))  # fmt: skip
         ceiling = label_scores(pooled["wall"], pooled["wall_drop"].astype(bool),
@@ -383,12 +401,17 @@ def plot(table: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = plt.subplots(figsize=(9, 6))
+    labels: dict[tuple[float, float], list[str]] = {}  # set-ups on one point share a label
     for t in table:
         cost = t["fuse_ms"] + t["features_ms_100"]
+        if not (math.isfinite(cost) and math.isfinite(t["map_r2"])):
+            continue
         ax.scatter(cost, t["map_r2"], color="tab:blue")
         ax.scatter(cost, t["ceiling_r2"], color="tab:gray", marker="_", s=200)
-        ax.annotate(t["setup"], (cost, t["map_r2"]), fontsize=7, xytext=(4, 2),
+        labels.setdefault((round(cost, 0), round(t["map_r2"], 2)), []).append(t["setup"])
+    for (cost, r2), names in labels.items():
+        ax.annotate(" = ".join(names), (cost, r2), fontsize=7, xytext=(4, 2),
                     textcoords="offset points")  # fmt: skip
     ax.set_xscale("log")
     ax.set_xlabel("cost per frame on one core: fusion + features of 100 rings (ms)")

@@ -90,3 +90,23 @@ def test_one_set_up_maps_a_fresh_wall_end_to_end(study):
     assert len(out["s_a"]["wall"]) == len(out["s_a"]["map"]) > 0
     table = study.summarise([out])
     assert table[0]["poses"] == len(out["s_a"]["wall"]) and table[0]["walls"] == 1
+
+
+def test_set_ups_are_scored_on_the_poses_they_all_map(study):
+    def run(setup, wall, poses, truth, predicted):
+        n = len(poses)
+        return {"setup": setup, "wall": wall, "render_ms": {"front": 1.0},
+                "s_a": {"pose": poses, "wall": truth, "map": predicted, "ceiling": truth,
+                        "wall_drop": [False] * n, "map_drop": [False] * n,
+                        "ceiling_drop": [False] * n}}  # fmt: skip
+
+    results = [
+        run("a", "w", [0, 1, 2, 3], [0.1, 0.2, 0.3, 0.9], [0.1, 0.2, 0.3, 0.1]),  # wrong at 3
+        run("b", "w", [0, 1, 2], [0.1, 0.2, 0.3], [0.1, 0.2, 0.3]),  # does not map pose 3
+        run("c", "w", [], [], []),  # maps nothing: it does not shrink the others' poses
+    ]
+    assert study.common_poses(results) == {"w": {0, 1, 2}}
+    table = {t["setup"]: t for t in study.summarise(results)}
+    assert table["a"]["poses"] == table["b"]["poses"] == 3
+    assert table["a"]["map_mse"] == 0.0 == table["b"]["map_mse"]
+    assert table["c"]["poses"] == 0
