@@ -25,7 +25,8 @@ less would otherwise be scored on other poses); ``poses`` says how many. The lea
                                  [--stereo] [--workers 2] [--json F] [--png F] [--list]
 
 ``--stereo`` maps every set-up from rendered stereo pairs through SGBM instead of the depth noise
-model. About 1-4 min per set-up and wall on one core (1920x1200 and 1 mm maps are the slow ones).
+model (the far camera's disparity range scaled with its focal length and baseline from the
+default 96 px, so that it reaches the nearest wall it sees). About 1-4 min per set-up and wall on one core (1920x1200 and 1 mm maps are the slow ones).
 """
 
 from __future__ import annotations
@@ -107,7 +108,11 @@ def setup_config(name: str, spec, seed: int, distance_m: float, stereo: bool):
     if stereo:
         data["sim"].update(record_depth=False, record_stereo=True)
     data["map"]["resolution_m"] = resolution_m
-    data["cameras"] = [{"name": "front", **camera}] + ([dict(NEAR_FIELD_CAMERA)] if near else [])
+    front = {"name": "front", **camera}
+    if stereo:  # SGBM's disparity range must reach the nearest wall the camera sees
+        scale = front.get("width_px", 480) / 480 * front.get("baseline_m", 0.12) / 0.12
+        front["sgbm_num_disparities"] = int(16 * math.ceil(96 * scale / 16))
+    data["cameras"] = [front] + ([dict(NEAR_FIELD_CAMERA)] if near else [])
     data.pop("camera", None)
     data["features"]["threads"] = 1
     return config_from_dict(data, f"sensor study set-up {name!r}")
