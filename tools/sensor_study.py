@@ -1,32 +1,39 @@
 """The sensor study the paper asked for: which camera and map resolution carry what adhesion needs.
 
 Each set-up (``SETUPS``: camera resolution, baseline, mount, disparity noise, map resolution, the
-near-field camera on or off) maps a simulated mission on each of the study's walls (realistic and
-normed, classes C0-C3, inclination 90 deg). Per set-up, averaged over the walls:
+near-field camera on or off) maps the first ``--distance-m`` of the path of each study wall: the
+first ``--walls`` runs of the test split of the default dataset drawn with ``--seed`` (fresh
+realistic walls, classes C0-C3, inclinations 0-135 deg, as ``travmap dataset`` makes them).
+Per set-up:
 
-- the map against the true wall at the map's cells: absolute RMSE and the share of cells within
-  1 / 2 sigma; as the ring features see it (each seal ring levelled, ``local_accuracy``): RMS,
-  the perceived Sq over the true Sq, and within 1 / 2 shape sigma;
-- what the map carries of the adhesion label: the exact physics (``TrueAdhesion``) on the
-  perceived map against the same physics on the true wall, at poses every 1 cm along the route
-  and 0.6 m beyond its end, on it and 0.1 m either side, whose seal ring the map covers, with the true sub-grid roughness at the map's cells (the latent
-  taken as known, so that only the map decides): MSE, R^2, drop-off recall and precision. The
-  row ``ceiling`` beside it: the same physics on a noise-free map at that resolution
-  (the block means of the wall), what no camera at that resolution can beat;
+- the map against the true wall at the map's cells (the walls' mean): absolute RMSE and the share
+  of cells within 1 / 2 sigma; as the ring features see it (each seal ring levelled,
+  ``local_accuracy``): RMS, the perceived Sq over the true Sq, and within 1 / 2 shape sigma;
+- what the map carries of the adhesion label, as the robot would predict it in a mission: the
+  exact physics (``TrueAdhesion``) on the perceived map with one uniform sub-grid roughness
+  (the latent) fitted to the S_A felt along the driven route (the true S_A standing in for the
+  seal's measurements, as the latent filter uses them; :func:`fit_latent`), against the same
+  physics on the true wall, at the poses ahead: every 1 cm over the 0.6 m beyond the route's
+  end, on it and 0.1 m either side, whose seal ring the map covers. MSE, R^2, drop-off recall
+  and precision over the poses of all walls pooled, on the poses every set-up maps (per wall;
+  a set-up that maps less would otherwise be scored on other poses); ``poses`` says how many.
+  Beside it, ``ceiling``: the same on a noise-free map at that resolution (the wall's block
+  means), what no camera at that resolution can beat;
 - the cost per frame on one core: rendering (each camera, ms), fusion (ms per frame, all
   cameras), and the ring features (ms per 100 rings at the map's resolution).
 
 Written: the table (markdown, on stdout), ``--json`` the numbers, ``--png`` the prediction
 quality (R^2 of the physics on the map) against the cost per frame (fusion + features of 100
-rings). The label's scores are over the poses every set-up maps, per wall (a set-up that maps
-less would otherwise be scored on other poses); ``poses`` says how many. The learned model (the SVR of ``travmap train``) is not retrained per set-up here.
+rings). The learned model (the SVR of ``travmap train``) is not retrained per set-up here.
 
-    python tools/sensor_study.py [--setups NAME,NAME] [--walls 3] [--distance-m 0.6]
-                                 [--stereo] [--workers 2] [--json F] [--png F] [--list]
+    python tools/sensor_study.py [--setups NAME,NAME] [--walls 6] [--seed 101]
+                                 [--distance-m 0.6] [--stereo] [--workers 2] [--json F]
+                                 [--png F] [--list]
 
 ``--stereo`` maps every set-up from rendered stereo pairs through SGBM instead of the depth noise
 model (the far camera's disparity range scaled with its focal length and baseline from the
-default 96 px, so that it reaches the nearest wall it sees). About 1-4 min per set-up and wall on one core (1920x1200 and 1 mm maps are the slow ones).
+default 96 px, so that it reaches the nearest wall it sees). About 25 min for all set-ups on six
+walls on 2 cores (1920x1200 and the 1 mm maps are the slow ones).
 """
 
 from __future__ import annotations
