@@ -175,3 +175,17 @@ def test_stereo_only_frames_are_matched_with_sgbm_and_the_map_is_calibrated(wall
     assert acc["rmse_measured_m"] < 0.0022
     assert 0.63 <= acc["within_1_sigma"] <= 0.73
     assert 0.92 <= acc["within_2_sigma"] <= 0.98
+
+
+def test_an_sgbm_range_that_cannot_reach_the_wall_is_named_with_the_range_it_needs(wall):
+    import warnings
+
+    from travmap.sensing.camera import CameraModel
+
+    hires = config_from_dict({"camera": {"width_px": 1280, "height_px": 960}})
+    mapper = Mapper(hires)
+    with pytest.warns(UserWarning, match=r"sgbm_num_disparities 96 px .* at least 2[0-9]{2}"):
+        mapper._check_disparity_range(CameraModel(hires.camera))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the default camera's 96 px reach its nearest wall
+        Mapper(config())._check_disparity_range(CameraModel(config().camera))

@@ -111,3 +111,12 @@ def test_stereo_input_errors():
         m.disparity(np.zeros((10, 10), np.float32), np.zeros((10, 10), np.uint8))
     with pytest.raises(ValueError, match="differ in shape"):
         m.disparity(np.zeros((10, 10), np.uint8), np.zeros((10, 12), np.uint8))
+
+
+def test_the_nearest_wall_depth_is_where_the_lowest_ray_meets_the_wall():
+    cam = CameraModel(CFG.camera)  # 0.5 m above the wall, pitched 35 deg, 60 deg vertical fov
+    below = math.radians(35.0) + math.atan((cam.height - 1 - cam.K[1, 2]) / cam.K[1, 1])
+    expected = 0.5 / math.sin(below) * math.cos(below - math.radians(35.0))
+    assert cam.nearest_wall_depth_m() == pytest.approx(expected, rel=1e-3)
+    up = CameraModel(CFG.camera.model_copy(update={"pitch_deg": 0.0, "vertical_fov_deg": 2.0}))
+    assert up.nearest_wall_depth_m() > 10  # nearly level: it meets the wall far ahead

@@ -329,6 +329,23 @@ class Mapper:
             where = "" if camera == self.camera.name else f" of camera {camera!r}"
             warnings.warn(f"camera frame{where} ignored: {reason}", stacklevel=3)
 
+    def _check_disparity_range(self, camera: CameraModel) -> None:
+        """Warn when SGBM's disparity range cannot reach the nearest wall the camera sees: nearer
+        surfaces then mismatch (a 1280x960 camera with the default 96 px maps its frames
+        centimetres off), with no error to show for it."""
+        c = camera.config
+        nearest = camera.nearest_wall_depth_m()
+        needed = camera.K[0, 0] * camera.baseline_m / nearest if math.isfinite(nearest) else 0.0
+        if needed > c.sgbm_num_disparities:
+            reach = camera.K[0, 0] * camera.baseline_m / c.sgbm_num_disparities
+            warnings.warn(
+                f"camera {camera.name!r}: sgbm_num_disparities {c.sgbm_num_disparities} px reaches "
+                f"depths down to {reach:.2f} m, but the wall is {nearest:.2f} m away at the "
+                f"image's edge: set cameras[].sgbm_num_disparities to at least "
+                f"{16 * math.ceil(needed / 16)}",
+                stacklevel=3,
+            )
+
     def _stereo_depth(self, frame: Frame, camera: CameraModel) -> Frame:
         """A stereo-only frame: depth from OpenCV SGBM on its rectified pair."""
         from dataclasses import replace
@@ -337,6 +354,7 @@ class Mapper:
 
         if camera.name not in self._matchers:
             self._matchers[camera.name] = StereoMatcher(camera.config)
+            self._check_disparity_range(camera)
         baseline = frame.baseline_m or camera.baseline_m
         matcher = self._matchers[camera.name]
         return replace(frame, depth_m=matcher.depth(frame.left, frame.right, frame.K, baseline))

@@ -48,6 +48,16 @@ class CameraModel:
             [(cols - K[0, 2]) / K[0, 0], (rows - K[1, 2]) / K[1, 1], np.ones_like(cols)], axis=-1
         )
 
+    def nearest_wall_depth_m(self) -> float:
+        """The smallest depth (m, along the optical axis) at which a pixel's ray meets a flat wall
+        under the robot (the plane z = 0 of the body frame B); inf when no ray meets it."""
+        rays = self.pixel_rays().reshape(-1, 3)[:: max(1, self.width // 64)]
+        R, p = self.T_body_cam[:3, :3], self.T_body_cam[:3, 3]
+        down = rays @ R[2]  # each ray's z in B per unit of depth
+        with np.errstate(divide="ignore"):
+            depth = np.where(down < 0, -p[2] / down, np.inf)
+        return float(depth.min())
+
     def lateral_sigma(self, depth_m: np.ndarray) -> np.ndarray:
         """Lateral point noise sigma_lat = z sigma_px / f (m), per pixel."""
         return depth_m * self.config.pixel_noise_px / self.K[0, 0]
