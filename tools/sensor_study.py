@@ -31,8 +31,8 @@ rings). The learned model (the SVR of ``travmap train``) is not retrained per se
                                  [--png F] [--list]
 
 ``--stereo`` maps every set-up from rendered stereo pairs through SGBM instead of the depth noise
-model (the far camera's disparity range scaled with its focal length and baseline from the
-default 96 px, so that it reaches the nearest wall it sees). About 25 min for all set-ups on six
+model (the far camera's disparity range widened from the default where it cannot reach the
+nearest wall the camera sees: ``CameraModel.disparities_needed_px``). About 25 min for all set-ups on six
 walls on 2 cores (1920x1200 and the 1 mm maps are the slow ones).
 """
 
@@ -117,8 +117,11 @@ def setup_config(name: str, spec, seed: int, distance_m: float, stereo: bool):
     data["map"]["resolution_m"] = resolution_m
     front = {"name": "front", **camera}
     if stereo:  # SGBM's disparity range must reach the nearest wall the camera sees
-        scale = front.get("width_px", 480) / 480 * front.get("baseline_m", 0.12) / 0.12
-        front["sgbm_num_disparities"] = int(16 * math.ceil(96 * scale / 16))
+        from travmap.config import CameraConfig
+        from travmap.sensing.camera import CameraModel
+
+        needed = CameraModel(CameraConfig(**front)).disparities_needed_px()
+        front["sgbm_num_disparities"] = max(needed, CameraConfig().sgbm_num_disparities)
     data["cameras"] = [front] + ([dict(NEAR_FIELD_CAMERA)] if near else [])
     data.pop("camera", None)
     data["features"]["threads"] = 1

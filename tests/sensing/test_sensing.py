@@ -120,3 +120,8 @@ def test_the_nearest_wall_depth_is_where_the_lowest_ray_meets_the_wall():
     assert cam.nearest_wall_depth_m() == pytest.approx(expected, rel=1e-3)
     up = CameraModel(CFG.camera.model_copy(update={"pitch_deg": 0.0, "vertical_fov_deg": 2.0}))
     assert up.nearest_wall_depth_m() > 10  # nearly level: it meets the wall far ahead
+    # the SGBM range that reaches it: f b / z, up to the next 16 px
+    needed = cam.K[0, 0] * cam.baseline_m / expected
+    assert cam.disparities_needed_px() == 16 * math.ceil(needed / 16) <= 96  # the default's 96
+    hires = CameraModel(CFG.camera.model_copy(update={"width_px": 1280, "height_px": 960}))
+    assert hires.disparities_needed_px() == 16 * math.ceil(needed * 960 / 360 / 16)  # f x 8/3

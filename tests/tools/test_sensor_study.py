@@ -24,6 +24,14 @@ def test_every_set_up_is_a_valid_config_on_a_fresh_wall(study):
         assert x0 == x1 and abs(y1 - y0) == pytest.approx(0.6)
     stereo = study.setup_config(name, spec, study.FRESH_DATASET_SEED, 0.6, stereo=True)
     assert stereo.sim.record_stereo and not stereo.sim.record_depth
+    hires = study.setup_config("1280x960 / 5 mm map", spec, study.FRESH_DATASET_SEED, 0.6, True)
+    from travmap.sensing.camera import CameraModel
+
+    camera = CameraModel(hires.cameras[0])
+    reach_m = camera.K[0, 0] * camera.baseline_m / hires.cameras[0].sgbm_num_disparities
+    assert hires.cameras[0].sgbm_num_disparities > 96  # widened: 96 px stops at 1.04 m
+    assert reach_m <= camera.nearest_wall_depth_m() < reach_m * 1.1  # reaches it, just
+    assert stereo.cameras[0].sgbm_num_disparities == 96  # the default reaches it already
 
 
 def test_the_label_scores_of_a_perfect_and_of_a_constant_prediction(study):

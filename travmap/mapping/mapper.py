@@ -334,15 +334,14 @@ class Mapper:
         surfaces then mismatch (a 1280x960 camera with the default 96 px maps its frames
         centimetres off), with no error to show for it."""
         c = camera.config
-        nearest = camera.nearest_wall_depth_m()
-        needed = camera.K[0, 0] * camera.baseline_m / nearest if math.isfinite(nearest) else 0.0
+        needed = camera.disparities_needed_px()
         if needed > c.sgbm_num_disparities:
             reach = camera.K[0, 0] * camera.baseline_m / c.sgbm_num_disparities
             warnings.warn(
                 f"camera {camera.name!r}: sgbm_num_disparities {c.sgbm_num_disparities} px reaches "
-                f"depths down to {reach:.2f} m, but the wall is {nearest:.2f} m away at the "
-                f"image's edge: set cameras[].sgbm_num_disparities to at least "
-                f"{16 * math.ceil(needed / 16)}",
+                f"depths down to {reach:.2f} m, but the wall is {camera.nearest_wall_depth_m():.2f}"
+                f" m away at the image's edge: set cameras[].sgbm_num_disparities to at least "
+                f"{needed}",
                 stacklevel=3,
             )
 

@@ -58,6 +58,13 @@ class CameraModel:
             depth = np.where(down < 0, -p[2] / down, np.inf)
         return float(depth.min())
 
+    def disparities_needed_px(self) -> int:
+        """The SGBM disparity range (px, a multiple of 16) that reaches the nearest wall this
+        camera sees (:meth:`nearest_wall_depth_m`); 16 when it sees none."""
+        nearest = self.nearest_wall_depth_m()
+        needed = self.K[0, 0] * self.baseline_m / nearest if math.isfinite(nearest) else 0.0
+        return int(16 * max(math.ceil(needed / 16), 1))
+
     def lateral_sigma(self, depth_m: np.ndarray) -> np.ndarray:
         """Lateral point noise sigma_lat = z sigma_px / f (m), per pixel."""
         return depth_m * self.config.pixel_noise_px / self.K[0, 0]
