@@ -630,15 +630,23 @@ def evaluate_cmd(
 ) -> None:
     """Print the paper's comparison (per model, train and test: MSE, R2, class precision and
     recall, drop-off recall, interval coverage and width) and write the figures."""
-    from travmap.adhesion.models import check_features, load_model
+    from travmap.adhesion.models import check_features, load_model, map_resolution_mismatch
     from travmap.learning.dataset import read_dataset
-    from travmap.learning.training import evaluate_models, in_mission_metrics, write_figures
+    from travmap.learning.training import (
+        dataset_map_resolution_m,
+        evaluate_models,
+        in_mission_metrics,
+        write_figures,
+    )
     from travmap.surface.matrix import FEATURE_COLUMNS
 
     cfg = load_config(config)
     bundle, meta = load_model(model)
     check_features(meta, FEATURE_COLUMNS)
-    table, _, _ = read_dataset(data)
+    table, data_meta, _ = read_dataset(data)
+    mismatch = map_resolution_mismatch(meta, dataset_map_resolution_m(data_meta, cfg))
+    if mismatch is not None:
+        print(f"travmap: warning: {data}: {mismatch}", file=sys.stderr)
     metrics = evaluate_models(bundle, table, cfg)
     in_mission = in_mission_metrics(bundle, table, cfg)
     fig_dir = figures if figures is not None else model.parent / f"{model.stem}_figures"

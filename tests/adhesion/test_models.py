@@ -168,3 +168,13 @@ def test_rows_beyond_the_training_envelope_are_never_vouched_for():
     # above the range: novel; below on a magnitude column: not; below on a two-sided column: novel
     assert out.novel.tolist() == [True, False, True, False]
     assert out.p_dropoff[0] == 1.0 and out.hi[0] == 1.0 and out.classes[0] == AdhesionClass.DROP_OFF
+
+
+def test_a_model_says_when_a_maps_resolution_is_not_the_one_it_learnt_on():
+    from travmap.adhesion.models import map_resolution_mismatch
+
+    assert map_resolution_mismatch({"map_resolution_m": 0.005}, 0.005) is None
+    assert map_resolution_mismatch({"map_resolution_m": 0.005}, 0.00502) is None  # within 1 %
+    assert map_resolution_mismatch({}, 0.002) is None  # a file that does not say
+    message = map_resolution_mismatch({"map_resolution_m": 0.005}, 0.002)
+    assert message.startswith("map.resolution_m:") and "5 mm" in message and "2 mm" in message

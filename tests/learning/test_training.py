@@ -9,7 +9,9 @@ import yaml
 
 from travmap.adhesion.models import load_model
 from travmap.cli import main
-from travmap.learning.dataset import write_dataset
+from travmap.config import Config, config_from_dict
+from travmap.learning.dataset import read_dataset, write_dataset
+from travmap.learning.training import dataset_map_resolution_m
 from travmap.surface.matrix import FEATURE_COLUMNS
 
 
@@ -34,6 +36,7 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     bundle, info = load_model(model)
     assert info["feature_names"] == list(FEATURE_COLUMNS)
     assert info["data_sha256"] and info["training"]["samples"]["train"] > 0
+    assert info["map_resolution_m"] == config_from_dict(tiny_dataset_dict).map.resolution_m
     out = bundle["deployed"].predict_full(table[list(FEATURE_COLUMNS)].to_numpy(float))
     assert np.all((out.lo <= out.s_a + 1e-9) | np.isnan(out.s_a))
 
@@ -128,3 +131,5 @@ def test_shipped_model_matches_the_shipped_dataset(repo_root):
         (repo_root / "data" / "datasets" / "paper.parquet").read_bytes()
     ).hexdigest()
     assert meta["data_sha256"] == digest
+    _, dataset_meta, _ = read_dataset(repo_root / "data" / "datasets" / "paper.parquet")
+    assert meta["map_resolution_m"] == dataset_map_resolution_m(dataset_meta, Config()) == 0.005

@@ -226,6 +226,23 @@ def test_the_session_applies_the_configured_level_and_thresholds(repo_root):
         load_predictor(config_from_dict(data))
 
 
+def test_a_map_finer_than_the_models_warns_that_its_features_are_out_of_domain(repo_root):
+    """The shipped model learnt on 5 mm maps: a 2 mm session still runs, with a warning that
+    names the key and both resolutions; the default map loads silently."""
+    import warnings
+
+    from travmap.session import load_predictor
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_predictor(config_from_dict(data))
+    data["map"]["resolution_m"] = 0.002
+    with pytest.warns(UserWarning, match=r"map.resolution_m: .* 5 mm map and this map is 2 mm"):
+        predictor, meta, _ = load_predictor(config_from_dict(data))
+    assert meta["map_resolution_m"] == 0.005
+
+
 def _flat_wall_session(config, predictor):
     """A session on a flat, fully known map with the robot fixed at (0, 0.6) facing +y (up the
     wall), its mapper a stand-in; frames are SimpleNamespace(time_s=...)."""

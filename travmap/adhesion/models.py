@@ -21,6 +21,7 @@ inclination_deg); targets are S_A in [0, 1] or its class (0 safe, 1 risky,
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -520,6 +521,22 @@ def load_model(path: str | Path) -> tuple[dict, dict]:
             f"(this travmap reads version {MODEL_VERSION})"
         )
     return payload["models"], metadata
+
+
+def map_resolution_mismatch(metadata: dict, resolution_m: float) -> str | None:
+    """Why a model's inputs would be out of its domain on a map of ``resolution_m`` (m): the
+    ring features (heights, slopes, volumes of the map's cells) change with the cell size, so a
+    model learnt on another resolution sees features it never saw. None when they match or the
+    model file does not say (files made before it was recorded)."""
+    trained = metadata.get("map_resolution_m")
+    if trained is None or math.isclose(float(trained), float(resolution_m), rel_tol=0.01):
+        return None
+    return (
+        f"map.resolution_m: the model was trained on features of a {1e3 * float(trained):g} mm "
+        f"map and this map is {1e3 * float(resolution_m):g} mm; its predictions are out of "
+        f"its domain (train one on a dataset made with this config: travmap dataset, travmap "
+        f"train)"
+    )
 
 
 def check_features(metadata: dict, feature_names) -> None:

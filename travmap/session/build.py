@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,11 +28,14 @@ from travmap.traversability import GridPublisher
 def load_predictor(config):
     """The deployed predictor of ``config.model.path``, checked against this travmap's features and
     set to the configured confidence level and thresholds; returns (predictor, metadata, path)."""
-    from travmap.adhesion.models import check_features, load_model
+    from travmap.adhesion.models import check_features, load_model, map_resolution_mismatch
 
     path = resolve_model_path(Path(config.model.path))
     bundle, meta = load_model(path)
     check_features(meta, FEATURE_COLUMNS)
+    mismatch = map_resolution_mismatch(meta, config.map.resolution_m)
+    if mismatch is not None:
+        warnings.warn(f"{path}: {mismatch}", stacklevel=2)
     if "deployed" not in bundle:
         raise TravmapError(f"{path}: the model file has no deployed predictor")
     predictor = bundle["deployed"]
