@@ -309,3 +309,72 @@ def test_a_deferred_update_waits_for_the_next_measurement_and_the_filter_still_d
                 driven_only.drive(0.06)
             np.testing.assert_array_equal(stage.filter.belief, driven_only.belief)
     assert stage.filter.updates == 1 and stage.ahead is not None
+
+
+def _ln_moments(latent: LatentRoughnessFilter, belief: np.ndarray) -> tuple[float, float]:
+    mean = float(belief @ latent.ln_grid)
+    return mean, float(math.sqrt(belief @ (latent.ln_grid - mean) ** 2))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.05, 1.0), st.floats(1.2e-4, 2.5e-4), st.floats(0.1, 0.3))
+def test_the_belief_ahead_adds_the_drift_over_the_distance_in_closed_form(
+    distance_m, median_m, sigma_ln
+):
+    """A Gaussian belief in ln Sq_sub carried distance_m ahead: the same mean, variance
+    sigma^2 + drift^2 distance (the random walk the filter drives with), the belief here kept.
+    (Beliefs whose tails stay on the grid: the grid's ends truncate a wider one.)"""
+    latent = LatentRoughnessFilter(prior_median_m=median_m, prior_sigma_ln=sigma_ln)
+    here = latent.belief.copy()
+    ahead = latent.belief_at(distance_m)
+    np.testing.assert_array_equal(latent.belief, here)
+    mean0, sd0 = _ln_moments(latent, here)
+    mean1, sd1 = _ln_moments(latent, ahead)
+    expected = math.sqrt(sd0**2 + latent.drift_sigma_ln_per_sqrt_m**2 * distance_m)
+    assert ahead.sum() == pytest.approx(1.0)
+    assert mean1 == pytest.approx(mean0, abs=0.01)
+    assert sd1 == pytest.approx(expected, rel=0.03)
+    np.testing.assert_array_equal(latent.belief_at(0.0), here)
+
+
+def test_driving_there_and_looking_there_agree():
+    """The belief 0.8 m ahead is the belief after driving 0.8 m (without a reading between)."""
+    latent = LatentRoughnessFilter(prior_median_m=5e-4, prior_sigma_ln=0.2)
+    ahead = latent.belief_at(0.8)
+    latent.drive(0.8)
+    np.testing.assert_allclose(ahead, latent.belief, atol=1e-12)
+
+
+def test_a_pose_farther_ahead_is_less_certain_and_none_means_here():
+    """A latent felt just below the drop-off makes the physics hold here; 1 m on, the drift
+    makes a drop-off possible (P grows with the distance), and the S_A spread over the posterior
+    grows with it. No distance is the robot's own place."""
+    physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
+    heights = np.random.default_rng(5).normal(0.0, 1e-3, (240, 240))
+    window, _ = physics.window(heights, 0.005, (-0.6, -0.6))
+    pose = np.array([[0.0, 0.0, math.pi / 2]])
+    nodes = np.geomspace(1e-5, 3e-3, 40)
+    drops = [bool(physics.at(window, pose, float(s)).drop_off[0]) or
+             float(physics.at(window, pose, float(s)).s_a[0]) > CONFIG.adhesion.score_dropoff_above
+             for s in nodes]  # fmt: skip
+    assert any(drops) and not drops[0]
+    threshold = float(nodes[int(np.argmax(drops))])
+    latent = LatentRoughnessFilter(prior_median_m=threshold / 1.35, prior_sigma_ln=0.05)
+    poses = np.repeat(pose, 3, axis=0)
+    predicted = predict_with_latent(physics, window, poses, latent, ahead_m=[0.0, 0.3, 1.0])
+    assert predicted.p_dropoff[0] == 0.0
+    assert 0.0 < predicted.p_dropoff[1] <= predicted.p_dropoff[2] < 1.0
+    assert predicted.s_a_sd[0] < predicted.s_a_sd[2]
+    here = predict_with_latent(physics, window, pose, latent)
+    assert here.s_a[0] == predicted.s_a[0] and here.p_dropoff[0] == predicted.p_dropoff[0]
+    short_cut = p_dropoff_with_latent(physics, window, poses, latent, ahead_m=[0.0, 0.3, 1.0])
+    np.testing.assert_array_equal(short_cut, predicted.p_dropoff)
+
+
+def test_the_stage_measures_distances_from_where_it_last_felt_the_wall():
+    stage = LatentStage(CONFIG)
+    np.testing.assert_array_equal(stage.distance_from_robot(np.array([[1.0, 2.0]])), [0.0])
+    stage.on_measurement({"s_a": 0.3}, np.array([0.0, 1.0, 0.0]), None, np.array([[0, 0], [0, 3]]))
+    np.testing.assert_allclose(
+        stage.distance_from_robot(np.array([[0.0, 1.0], [0.3, 1.4]])), [0.0, 0.5]
+    )

@@ -17,8 +17,10 @@ turns those measurements into a posterior over Sq_sub and carries it to the cell
   each measurement multiplies in the likelihood of the measured pump flow (log-normal) and mean
   outer-chamber underpressure (normal) under each hypothesis.
 - :func:`predict_with_latent`: the model-based predictor of cells ahead: the physics on the
-  perceived map at those poses, with the posterior propagated through it at equal-mass
-  quadrature nodes; P(drop-off), the S_A mean and S_A given no drop-off.
+  perceived map at those poses, with the posterior carried to each pose's distance from the
+  robot by the same drift (a wall's finish changes in patches: a place 0.6 m on may differ
+  from the one the seal feels) and propagated through the physics at equal-mass quadrature
+  nodes; P(drop-off), the S_A mean and S_A given no drop-off.
 - :class:`LatentStage`: the three wired for a session or a dataset run, from the config.
 
 Frames and units: poses (x_m, y_m, yaw_rad) in the map frame M; height windows [row, col] =
@@ -252,16 +254,30 @@ class LatentRoughnessFilter:
             return
         self.driven_m += float(distance_m)
         self._undiffused_m += float(distance_m)
-        sigma_cells = self.drift_sigma_ln_per_sqrt_m * math.sqrt(self._undiffused_m) / self._step_ln
-        if sigma_cells < 0.5:  # below half a grid step: keep it until it adds up
-            return
+        diffused = self._diffused(self.belief, self._undiffused_m)
+        if diffused is not None:  # below half a grid step it waits until it adds up
+            self.belief = diffused
+            self._undiffused_m = 0.0
+
+    def _diffused(self, belief: np.ndarray, distance_m: float) -> np.ndarray | None:
+        """``belief`` after the latent's drift over distance_m; None below half a grid step."""
+        sigma_cells = (
+            self.drift_sigma_ln_per_sqrt_m * math.sqrt(max(distance_m, 0.0)) / self._step_ln
+        )
+        if sigma_cells < 0.5:
+            return None
         half = int(math.ceil(4 * sigma_cells))
         offsets = np.arange(-half, half + 1)
         kernel = np.exp(-0.5 * (offsets / sigma_cells) ** 2)
-        self.belief = normalize(
-            bayes_predict(self.belief, 0, kernel / kernel.sum(), mode="constant", cval=0.0)
-        )
-        self._undiffused_m = 0.0
+        return normalize(bayes_predict(belief, 0, kernel / kernel.sum(), mode="constant", cval=0.0))
+
+    def belief_at(self, distance_m: float = 0.0) -> np.ndarray:
+        """The belief about the latent distance_m (m) from where the robot is now: the drift of
+        the latent over that distance (and over what was driven since the last diffusion) added,
+        as the filter's own random-walk model has it. The latent is felt under the seal; a place
+        ahead may differ by drift sqrt(distance)."""
+        diffused = self._diffused(self.belief, self._undiffused_m + max(float(distance_m), 0.0))
+        return self.belief if diffused is None else diffused
 
     def log_likelihood(self, reading: SealReading, nodes: NodeReadings) -> np.ndarray:
         """ln P(reading | Sq_sub) on the grid, from the physics' readings at :attr:`nodes_m`."""
@@ -292,10 +308,11 @@ class LatentRoughnessFilter:
             quantile(0.5), sigma, quantile(0.025), quantile(0.975), self.updates, self.driven_m
         )
 
-    def quadrature(self, n: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    def quadrature(self, n: int = 5, ahead_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """n equal-mass nodes of the posterior (m) and their weights (sum 1): the conditional
-        median of each of n equal-probability slices."""
-        cdf = np.cumsum(self.belief)
+        median of each of n equal-probability slices; of the belief ``ahead_m`` (m) from the
+        robot (:meth:`belief_at`)."""
+        cdf = np.cumsum(self.belief if ahead_m <= 0 else self.belief_at(ahead_m))
         q = (np.arange(n) + 0.5) / n
         return np.exp(np.interp(q, cdf, self.ln_grid)), np.full(n, 1.0 / n)
 
@@ -329,6 +346,19 @@ def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: i
     return s_a, drop
 
 
+AHEAD_BAND_M = 0.05  # poses this close in distance from the robot share one diffused belief
+
+
+def ahead_bands(ahead_m, n: int) -> list[tuple[float, np.ndarray]]:
+    """Poses grouped by their distance from the robot (``ahead_m``: None = 0, a scalar, or
+    (n,) m), each band's distance rounded to AHEAD_BAND_M: [(distance_m, pose indices)]."""
+    if ahead_m is None:
+        return [(0.0, np.arange(n))]
+    d = np.broadcast_to(np.asarray(ahead_m, dtype=float), (n,))
+    band = np.round(np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0) / AHEAD_BAND_M).astype(int)
+    return [(b * AHEAD_BAND_M, np.flatnonzero(band == b)) for b in np.unique(band)]
+
+
 def predict_with_latent(
     physics: MapPhysics,
     prepared: PreparedWall,
@@ -336,33 +366,40 @@ def predict_with_latent(
     latent: LatentRoughnessFilter,
     n_nodes: int = 5,
     threads: int = 1,
+    ahead_m=None,
 ) -> LatentPrediction:
     """The physics on the perceived window at poses (N, 3), the latent posterior propagated
     through it at ``n_nodes`` equal-mass nodes; the poses of one node split over ``threads``
-    threads. Poses whose seal leaves the window: NaN."""
+    threads. ``ahead_m`` (None, a scalar or (N,), m): each pose's distance from the robot,
+    whose belief is diffused by the latent's drift over it (:meth:`LatentRoughnessFilter.
+    belief_at`): what is felt here says less about a place farther on. Poses whose seal
+    leaves the window: NaN."""
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     n = len(poses)
     out = {k: np.full(n, np.nan) for k in ("s_a", "p_dropoff", "s_a_no_drop", "s_a_sd")}
     inside = physics.fits(prepared, poses)
     if not inside.any():
         return LatentPrediction(**out)
-    nodes, weights = latent.quadrature(n_nodes)
-    s_a = np.empty((n_nodes, int(inside.sum())))
-    drop = np.empty_like(s_a)
     with ThreadPoolExecutor(max(threads, 1)) as pool:
-        for k, s in enumerate(nodes):
-            s_a[k], drop[k] = _physics_at_node(
-                physics, prepared, poses[inside], float(s), pool, threads
-            )
-    mean = weights @ s_a
-    p_drop = weights @ drop
-    keep = (1.0 - drop) * weights[:, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        no_drop = (keep * s_a).sum(axis=0) / keep.sum(axis=0)
-    out["s_a"][inside] = mean
-    out["p_dropoff"][inside] = p_drop
-    out["s_a_no_drop"][inside] = no_drop
-    out["s_a_sd"][inside] = np.sqrt(np.maximum(weights @ (s_a - mean) ** 2, 0.0))
+        for distance_m, band in ahead_bands(ahead_m, n):
+            rows = band[inside[band]]
+            if len(rows) == 0:
+                continue
+            nodes, weights = latent.quadrature(n_nodes, distance_m)
+            s_a = np.empty((n_nodes, len(rows)))
+            drop = np.empty_like(s_a)
+            for k, s in enumerate(nodes):
+                s_a[k], drop[k] = _physics_at_node(
+                    physics, prepared, poses[rows], float(s), pool, threads
+                )
+            mean = weights @ s_a
+            keep = (1.0 - drop) * weights[:, None]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                no_drop = (keep * s_a).sum(axis=0) / keep.sum(axis=0)
+            out["s_a"][rows] = mean
+            out["p_dropoff"][rows] = weights @ drop
+            out["s_a_no_drop"][rows] = no_drop
+            out["s_a_sd"][rows] = np.sqrt(np.maximum(weights @ (s_a - mean) ** 2, 0.0))
     return LatentPrediction(**out)
 
 
@@ -373,6 +410,7 @@ def p_dropoff_with_latent(
     latent: LatentRoughnessFilter,
     n_nodes: int = 5,
     threads: int = 1,
+    ahead_m=None,
 ) -> np.ndarray:
     """P(drop-off) alone (N,) of :func:`predict_with_latent`, with fewer physics calls.
 
@@ -381,33 +419,41 @@ def p_dropoff_with_latent(
     so P is the weight of that suffix and a search finds where it starts. A pose is asked at the
     largest node first (one that holds there holds everywhere: P = 0 from one physics call), then
     at the smallest (one that drops there drops everywhere: P = 1 from two), then by bisection
-    in between: at most 2 + ceil(log2(n_nodes - 2)) calls a pose. Poses whose seal leaves the
-    window: NaN.
+    in between: at most 2 + ceil(log2(n_nodes - 2)) calls a pose. ``ahead_m`` as in
+    :func:`predict_with_latent`. Poses whose seal leaves the window: NaN.
     """
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     out = np.full(len(poses), np.nan)
-    inside = np.flatnonzero(physics.fits(prepared, poses))
-    if len(inside) == 0:
-        return out
-    nodes, weights = latent.quadrature(n_nodes)
+    fits = physics.fits(prepared, poses)
+    for distance_m, band in ahead_bands(ahead_m, len(poses)):
+        rows = band[fits[band]]
+        if len(rows):
+            nodes, weights = latent.quadrature(n_nodes, distance_m)
+            out[rows] = _p_dropoff_at_nodes(physics, prepared, poses[rows], nodes, weights, threads)
+    return out
+
+
+def _p_dropoff_at_nodes(physics, prepared, poses, nodes, weights, threads: int) -> np.ndarray:
+    """P(drop-off) (N,) at poses (N, 3) that all fit the window, by the search of
+    :func:`p_dropoff_with_latent` over the quadrature ``nodes`` (m) and ``weights``."""
     order = np.argsort(nodes, kind="stable")
     nodes, weights = nodes[order], weights[order]
-    k = len(nodes)
+    k, n = len(nodes), len(poses)
     # per pose: it holds at node index lo and drops at hi (lo = -1, hi = k: not yet asked)
-    lo = np.full(len(inside), -1)
-    hi = np.full(len(inside), k)
+    lo = np.full(n, -1)
+    hi = np.full(n, k)
     with ThreadPoolExecutor(max(threads, 1)) as pool:
 
         def ask(rows: np.ndarray, at: np.ndarray) -> None:
             for j in np.unique(at):
                 these = rows[at == j]
                 _, drop = _physics_at_node(
-                    physics, prepared, poses[inside[these]], float(nodes[j]), pool, threads
+                    physics, prepared, poses[these], float(nodes[j]), pool, threads
                 )
                 hi[these[drop]] = j
                 lo[these[~drop]] = j
 
-        ask(np.arange(len(inside)), np.full(len(inside), k - 1))
+        ask(np.arange(n), np.full(n, k - 1))
         first = np.flatnonzero(hi == k - 1)
         if k > 1 and len(first):
             ask(first, np.zeros(len(first), dtype=int))
@@ -417,8 +463,7 @@ def p_dropoff_with_latent(
                 break
             ask(rows, (lo[rows] + hi[rows]) // 2)
     tail = np.concatenate([np.cumsum(weights[::-1])[::-1], [0.0]])  # weight of nodes j..k-1
-    out[inside] = tail[hi]
-    return out
+    return tail[hi]
 
 
 WINDOW_MARGIN_M = 0.03  # beyond the seal's outer radius: the bilinear samples and the envelope
@@ -500,6 +545,14 @@ class LatentStage:
     def estimate(self) -> LatentEstimate:
         return self.filter.estimate()
 
+    def distance_from_robot(self, xy_m: np.ndarray) -> np.ndarray:
+        """(N,) distance (m) of points (N, 2) in M from the robot's pose at the latest
+        measurement (0 before any): how far the latent felt there has to carry."""
+        xy_m = np.atleast_2d(np.asarray(xy_m, dtype=float))
+        if self._last_pose is None:
+            return np.zeros(len(xy_m))
+        return np.hypot(*(xy_m[:, :2] - self._last_pose[:2]).T)
+
     def on_measurement(
         self, data: dict, pose: np.ndarray, elevation_map, route, defer: bool = False
     ) -> bool:
@@ -574,7 +627,8 @@ class LatentStage:
         self, elevation_map, poses: np.ndarray, n_nodes: int = 5, threads: int = 1
     ) -> np.ndarray:
         """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
-        as it is now (the prior before anything is felt), on ``threads`` threads: a second
+        as it is now (the prior before anything is felt), diffused by each pose's distance from
+        the robot (:meth:`LatentRoughnessFilter.belief_at`), on ``threads`` threads: a second
         opinion on cells the map model flags, with the checks' seal sampling
         (:attr:`check_physics`). NaN where less than ``min_known_fraction`` of a seal's disc is
         mapped."""
@@ -584,7 +638,13 @@ class LatentStage:
             return np.full(len(poses), np.nan)
         prepared, known = window
         p = p_dropoff_with_latent(
-            self.check_physics, prepared, poses, self.filter, n_nodes, threads
+            self.check_physics,
+            prepared,
+            poses,
+            self.filter,
+            n_nodes,
+            threads,
+            ahead_m=self.distance_from_robot(poses),
         )
         return np.where(known >= self.settings.min_known_fraction, p, np.nan)
 
@@ -593,7 +653,12 @@ class LatentStage:
             return
         usable = known >= self.settings.min_known_fraction
         prediction = predict_with_latent(
-            self.check_physics, prepared, poses, self.filter, threads=self.threads
+            self.check_physics,
+            prepared,
+            poses,
+            self.filter,
+            threads=self.threads,
+            ahead_m=self.distance_from_robot(poses),
         )
         p = np.where(usable, prediction.p_dropoff, np.nan)
         s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)

@@ -202,7 +202,8 @@ def run_wall(config: Config, spec: RunSpec):
 
 
 def _in_mission_inputs(latent, elevation_map, xy: np.ndarray, yaw: np.ndarray) -> dict:
-    """The in-mission inputs of samples at (x, y, yaw) from the latent as it is NOW."""
+    """The in-mission inputs of samples at (x, y, yaw) from the latent as it is NOW, carried to
+    each sample's distance from the robot (the latent's drift over it)."""
     from travmap.adhesion.latent import predict_with_latent
 
     n = len(xy)
@@ -222,7 +223,13 @@ def _in_mission_inputs(latent, elevation_map, xy: np.ndarray, yaw: np.ndarray) -
     prepared, known = window
     usable = known >= latent.settings.min_known_fraction
     if usable.any():
-        predicted = predict_with_latent(latent.physics, prepared, poses[usable], latent.filter)
+        predicted = predict_with_latent(
+            latent.physics,
+            prepared,
+            poses[usable],
+            latent.filter,
+            ahead_m=latent.distance_from_robot(xy[usable]),
+        )
         for name, values in zip(
             names,
             (predicted.s_a, predicted.s_a_no_drop, predicted.s_a_sd, predicted.p_dropoff),
