@@ -2,6 +2,8 @@
 
 import math
 
+from pathlib import Path
+
 import pytest
 import yaml
 
@@ -41,10 +43,40 @@ def test_derived_chamber_geometry_matches_spec_table():
     assert wheels[0] == pytest.approx([0.0, 0.22], abs=1e-12)
 
 
-@pytest.mark.parametrize("name", ["default.yaml", "bridge_pier_inclined.yaml", "dam_overhang.yaml"])
+SHIPPED_CONFIGS = sorted(
+    p.name for p in (Path(__file__).resolve().parents[2] / "configs").glob("*.yaml")
+)
+
+
+def test_every_shipped_config_is_tested():
+    assert {"default.yaml", "near_field.yaml", "wide_baseline.yaml"} <= set(SHIPPED_CONFIGS)
+
+
+@pytest.mark.parametrize("name", SHIPPED_CONFIGS)
 def test_shipped_configs_load(repo_root, name):
     cfg = load_config(repo_root / "configs" / name)
     assert isinstance(cfg, Config)
+
+
+def test_the_near_field_config_carries_the_camera_the_studies_measured(repo_root):
+    """configs/near_field.yaml's second camera is the preset the sensor study and the mapping
+    benchmark measure (so what its header quotes is what it runs); the first stays default."""
+    from travmap.config import CameraConfig
+    from travmap.config.presets import NEAR_FIELD_CAMERA
+
+    cfg = load_config(repo_root / "configs" / "near_field.yaml")
+    front, near = cfg.cameras
+    assert near == CameraConfig(**NEAR_FIELD_CAMERA)
+    assert front == CameraConfig(name="front")
+
+
+def test_the_wide_baseline_config_reaches_the_nearest_wall_with_its_stereo_range(repo_root):
+    from travmap.sensing.camera import CameraModel
+
+    cfg = load_config(repo_root / "configs" / "wide_baseline.yaml")
+    camera = CameraModel(cfg.cameras[0])
+    assert cfg.cameras[0].baseline_m == 2 * Config().cameras[0].baseline_m
+    assert camera.disparities_needed_px() <= cfg.cameras[0].sgbm_num_disparities
 
 
 def test_yaml_round_trip_is_lossless():
