@@ -1,7 +1,6 @@
 """Config schema: defaults, YAML loading, error messages with file and dotted key path."""
 
 import math
-
 from pathlib import Path
 
 import pytest
