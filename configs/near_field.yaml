@@ -4,16 +4,16 @@
 # its frames is aligned to the map before it is fused, and what its rays pass over bounds the
 # cells below them (the map's `censored` layer). The front camera keeps mapping the wall.
 #
-# What it gives, measured (README "Cameras" and "Status"): in the band it sees, 0.16-0.33 mm
-# of local height error against 0.45 mm from the front camera alone. But the seal's ring
-# (0.36-0.40 m from its centre) lies mostly outside that band (about 0.26 m wide, straight
-# ahead), so the ring features and the physics still read the front camera's cells: on this
-# 5 mm map the ring's accuracy does not change, and on a 2 mm map (what the band is fine enough
-# for) the shipped model, learnt on 5 mm maps, is out of its domain (the session warns) and the
-# physics on the map does worse than at 5 mm (sensor study: R^2 0.35 against 0.83). This is
-# not the default for that reason; the cheapest set-up that meets the prediction targets the
-# study could meet is configs/wide_baseline.yaml. Rendering the near camera costs about 70 ms
-# a frame on one core (tools/bench_mapping.py measures the rest).
+# What it gives, measured (README "Cameras" and "Status"): in the band it sees, on a 2 mm
+# map, 0.16-0.33 mm of local height error against 0.45 mm from the front camera alone. But the
+# seal's ring (0.36-0.40 m from its centre) lies mostly outside that band (about 0.26 m wide,
+# straight ahead), so the ring features and the physics still read the front camera's cells:
+# on this 5 mm map the ring's accuracy does not change, and on a 2 mm map (what the band is
+# fine enough for) the shipped model, learnt on 5 mm maps, is out of its domain (the session
+# warns) and the physics on the map does worse than at 5 mm (sensor study: R^2 0.35 against
+# 0.83). This is not the default for that reason; the cheapest set-up that meets the
+# prediction targets the study could meet is configs/wide_baseline.yaml. Rendering the near
+# camera costs about 70 ms a frame on one core (tools/bench_mapping.py measures the rest).
 #   travmap run configs/near_field.yaml
 
 georeference:
