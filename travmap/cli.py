@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -644,9 +645,9 @@ def evaluate_cmd(
     bundle, meta = load_model(model)
     check_features(meta, FEATURE_COLUMNS)
     table, data_meta, _ = read_dataset(data)
-    mismatch = map_resolution_mismatch(meta, dataset_map_resolution_m(data_meta, cfg))
+    mismatch = map_resolution_mismatch(meta, dataset_map_resolution_m(data_meta))
     if mismatch is not None:
-        print(f"travmap: warning: {data}: {mismatch}", file=sys.stderr)
+        warnings.warn(f"{data}: {mismatch}", stacklevel=2)
     metrics = evaluate_models(bundle, table, cfg)
     in_mission = in_mission_metrics(bundle, table, cfg)
     fig_dir = figures if figures is not None else model.parent / f"{model.stem}_figures"
@@ -708,8 +709,6 @@ def _warning_line(message, category, filename, lineno, line=None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``travmap`` script."""
-    import warnings
-
     warnings.formatwarning = _warning_line
     command = typer.main.get_command(app)
     try:

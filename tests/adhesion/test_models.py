@@ -176,5 +176,6 @@ def test_a_model_says_when_a_maps_resolution_is_not_the_one_it_learnt_on():
     assert map_resolution_mismatch({"map_resolution_m": 0.005}, 0.005) is None
     assert map_resolution_mismatch({"map_resolution_m": 0.005}, 0.00502) is None  # within 1 %
     assert map_resolution_mismatch({}, 0.002) is None  # a file that does not say
+    assert map_resolution_mismatch({"map_resolution_m": 0.005}, None) is None  # nor a dataset
     message = map_resolution_mismatch({"map_resolution_m": 0.005}, 0.002)
     assert message.startswith("map.resolution_m:") and "5 mm" in message and "2 mm" in message

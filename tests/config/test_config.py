@@ -47,7 +47,7 @@ SHIPPED_CONFIGS = sorted(
 )
 
 
-def test_every_shipped_config_is_tested():
+def test_the_shipped_configs_are_found():
     assert {"default.yaml", "near_field.yaml", "wide_baseline.yaml"} <= set(SHIPPED_CONFIGS)
 
 

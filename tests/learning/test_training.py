@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
+import pytest
 import yaml
 
 from travmap.adhesion.models import load_model
 from travmap.cli import main
-from travmap.config import Config, config_from_dict
+from travmap.config import config_from_dict
 from travmap.learning.dataset import read_dataset, write_dataset
 from travmap.learning.training import dataset_map_resolution_m
 from travmap.surface.matrix import FEATURE_COLUMNS
@@ -92,6 +94,22 @@ def test_dataset_train_evaluate(tiny_dataset, tiny_dataset_dict, tmp_path, capsy
     for row in in_mission_table(result["in_mission"]):
         assert any(all(cell in line for cell in row) for line in lines), row
 
+    # a dataset of another map resolution is evaluated, with a warning that names it; one of
+    # the model's own resolution warns nothing
+    finer = yaml.safe_load(meta["config_yaml"])
+    finer["map"]["resolution_m"] = 0.002
+    other = write_dataset(table, {**meta, "config_yaml": yaml.safe_dump(finer)},
+                          tmp_path / "finer.parquet")  # fmt: skip
+    args = ["evaluate", str(model), "--figures", str(figures), "--json", "--data"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # its own resolution: no warning
+        assert main([*args, str(data)]) == 0
+    with pytest.warns(
+        UserWarning, match=rf"{other}: map.resolution_m: .* 5 mm map and this map is 2 mm"
+    ):
+        assert main([*args, str(other)]) == 0
+    capsys.readouterr()
+
 
 def test_train_on_a_dataset_without_a_test_split_fails_clearly(tiny_dataset, tmp_path, capsys):
     _, table, meta = tiny_dataset
@@ -132,4 +150,10 @@ def test_shipped_model_matches_the_shipped_dataset(repo_root):
     ).hexdigest()
     assert meta["data_sha256"] == digest
     _, dataset_meta, _ = read_dataset(repo_root / "data" / "datasets" / "paper.parquet")
-    assert meta["map_resolution_m"] == dataset_map_resolution_m(dataset_meta, Config()) == 0.005
+    assert meta["map_resolution_m"] == dataset_map_resolution_m(dataset_meta) == 0.005
+
+
+def test_a_datasets_map_resolution_is_the_one_its_recorded_config_says_or_unknown():
+    assert dataset_map_resolution_m({"config_yaml": "map:\n  resolution_m: 0.002\n"}) == 0.002
+    assert dataset_map_resolution_m({"config_yaml": "dataset: {}\n"}) is None
+    assert dataset_map_resolution_m({}) is None

@@ -312,7 +312,7 @@ class LatentRoughnessFilter:
         """n equal-mass nodes of the posterior (m) and their weights (sum 1): the conditional
         median of each of n equal-probability slices; of the belief ``ahead_m`` (m) from the
         robot (:meth:`belief_at`)."""
-        cdf = np.cumsum(self.belief if ahead_m <= 0 else self.belief_at(ahead_m))
+        cdf = np.cumsum(self.belief_at(ahead_m))
         q = (np.arange(n) + 0.5) / n
         return np.exp(np.interp(q, cdf, self.ln_grid)), np.full(n, 1.0 / n)
 
@@ -350,10 +350,8 @@ AHEAD_BAND_M = 0.05  # poses this close in distance from the robot share one dif
 
 
 def ahead_bands(ahead_m, n: int) -> list[tuple[float, np.ndarray]]:
-    """Poses grouped by their distance from the robot (``ahead_m``: None = 0, a scalar, or
-    (n,) m), each band's distance rounded to AHEAD_BAND_M: [(distance_m, pose indices)]."""
-    if ahead_m is None:
-        return [(0.0, np.arange(n))]
+    """Poses grouped by their distance from the robot (``ahead_m``: a scalar or (n,) m), each
+    band's distance rounded to AHEAD_BAND_M: [(distance_m, pose indices)]."""
     d = np.broadcast_to(np.asarray(ahead_m, dtype=float), (n,))
     band = np.round(np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0) / AHEAD_BAND_M).astype(int)
     return [(b * AHEAD_BAND_M, np.flatnonzero(band == b)) for b in np.unique(band)]
@@ -366,11 +364,11 @@ def predict_with_latent(
     latent: LatentRoughnessFilter,
     n_nodes: int = 5,
     threads: int = 1,
-    ahead_m=None,
+    ahead_m=0.0,
 ) -> LatentPrediction:
     """The physics on the perceived window at poses (N, 3), the latent posterior propagated
     through it at ``n_nodes`` equal-mass nodes; the poses of one node split over ``threads``
-    threads. ``ahead_m`` (None, a scalar or (N,), m): each pose's distance from the robot,
+    threads. ``ahead_m`` (a scalar or (N,), m): each pose's distance from the robot,
     whose belief is diffused by the latent's drift over it (:meth:`LatentRoughnessFilter.
     belief_at`): what is felt here says less about a place farther on. Poses whose seal
     leaves the window: NaN."""
@@ -410,7 +408,7 @@ def p_dropoff_with_latent(
     latent: LatentRoughnessFilter,
     n_nodes: int = 5,
     threads: int = 1,
-    ahead_m=None,
+    ahead_m=0.0,
 ) -> np.ndarray:
     """P(drop-off) alone (N,) of :func:`predict_with_latent`, with fewer physics calls.
 

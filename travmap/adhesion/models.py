@@ -523,13 +523,15 @@ def load_model(path: str | Path) -> tuple[dict, dict]:
     return payload["models"], metadata
 
 
-def map_resolution_mismatch(metadata: dict, resolution_m: float) -> str | None:
+def map_resolution_mismatch(metadata: dict, resolution_m: float | None) -> str | None:
     """Why a model's inputs would be out of its domain on a map of ``resolution_m`` (m): the
     ring features (heights, slopes, volumes of the map's cells) change with the cell size, so a
-    model learnt on another resolution sees features it never saw. None when they match or the
-    model file does not say (files made before it was recorded)."""
+    model learnt on another resolution sees features it never saw. None when they match or
+    either is unknown (a model file or dataset made before it was recorded)."""
     trained = metadata.get("map_resolution_m")
-    if trained is None or math.isclose(float(trained), float(resolution_m), rel_tol=0.01):
+    if trained is None or resolution_m is None:
+        return None
+    if math.isclose(float(trained), float(resolution_m), rel_tol=0.01):
         return None
     return (
         f"map.resolution_m: the model was trained on features of a {1e3 * float(trained):g} mm "

@@ -379,16 +379,16 @@ IN_MISSION_HEADER = [
 ]  # fmt: skip
 
 
-def dataset_map_resolution_m(dataset_meta: dict, config) -> float:
-    """The map resolution (m) the dataset's features were computed on: its recorded config's
-    ``map.resolution_m``, else ``config``'s (a dataset without its config)."""
+def dataset_map_resolution_m(dataset_meta: dict) -> float | None:
+    """The map resolution (m) the dataset's features were computed on, from the config it
+    recorded (``travmap dataset`` writes it); None when it recorded none: unknown, not guessed."""
     import yaml
 
     try:
         recorded = yaml.safe_load(dataset_meta.get("config_yaml") or "") or {}
         return float(recorded["map"]["resolution_m"])
     except (KeyError, TypeError, ValueError, yaml.YAMLError):
-        return float(config.map.resolution_m)
+        return None
 
 
 def model_metadata(
@@ -399,7 +399,7 @@ def model_metadata(
         "feature_names": list(FEATURE_COLUMNS),
         "feature_units": {k: FEATURE_UNITS[k] for k in FEATURE_COLUMNS},
         # the ring features depend on the map's cell size: a model knows which it learnt on
-        "map_resolution_m": dataset_map_resolution_m(dataset_meta, config),
+        "map_resolution_m": dataset_map_resolution_m(dataset_meta),
         "target": "S_A (paper eq. 1), in [0, 1]",
         "data_sha256": data_hash,
         "dataset_class_counts": dataset_meta.get("class_counts", {}),
