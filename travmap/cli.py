@@ -560,6 +560,7 @@ def train(
         evaluate_models,
         in_mission_metrics,
         model_metadata,
+        physics_calibration_prior,
         train_models,
     )
 
@@ -571,8 +572,9 @@ def train(
     with joblib_on_dask(scheduler):
         bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
-    in_mission = in_mission_metrics(bundle, table, cfg)
-    save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics, in_mission))
+    prior = physics_calibration_prior(table)
+    in_mission = in_mission_metrics(bundle, table, cfg, physics_prior=prior)
+    save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics, in_mission, prior))
     if not _printed_for_scripts(metrics, str(out), quiet, as_json):
         _print_metrics(metrics)
         _print_in_mission(in_mission)
@@ -649,7 +651,9 @@ def evaluate_cmd(
     if mismatch is not None:
         warnings.warn(f"{data}: {mismatch}", stacklevel=2)
     metrics = evaluate_models(bundle, table, cfg)
-    in_mission = in_mission_metrics(bundle, table, cfg)
+    in_mission = in_mission_metrics(
+        bundle, table, cfg, physics_prior=meta.get("physics_calibration_prior")
+    )
     fig_dir = figures if figures is not None else model.parent / f"{model.stem}_figures"
     written = write_figures(bundle, table, cfg, fig_dir)
     if as_json:

@@ -378,3 +378,34 @@ def test_the_stage_measures_distances_from_where_it_last_felt_the_wall():
     np.testing.assert_allclose(
         stage.distance_from_robot(np.array([[0.0, 1.0], [0.3, 1.4]])), [0.0, 0.5]
     )
+
+
+def _drive_straight(stage, flat, to_y_m: float, s_a_measured: float) -> None:
+    route = np.array([[0.0, -0.7], [0.0, 1.5]])
+    data = {"u_chamber_pa": [9000.0] * 6 + [8000.0], "pump_flow_m3_s": 0.001, "s_a": s_a_measured}
+    for y in np.arange(-0.7, to_y_m + 1e-9, 0.01):
+        stage.on_measurement(data, np.array([0.0, y, math.pi / 2]), flat, route)
+
+
+def test_the_prediction_ahead_is_paired_with_what_the_seal_measures_when_it_gets_there():
+    """Each update's farthest prediction (0.6 m on) waits for the seal; arriving there, the
+    measured S_A makes a pair of the physics' own calibration. Before its warm-up there is no
+    interval; a prior from other walls gives one at once, scaled by the physics' own spread."""
+    flat = _MapWindow(np.zeros((600, 300)), 0.005, (-0.75, -1.0))
+    stage = LatentStage(CONFIG)
+    _drive_straight(stage, flat, 0.7, 0.42)
+    # updates every 5 cm from -0.7 m; those up to 0.1 m predicted places the seal reached by 0.7
+    assert stage.calibration.pairs == pytest.approx(17, abs=1)
+    assert stage.ahead["physics_s_a_lo"] == [None] * 3  # 17 pairs < calibration.warmup_pairs
+
+    rng = np.random.default_rng(0)
+    predicted = rng.uniform(0.2, 0.5, 200)
+    prior = {"scale_floor": 0.06, "predicted": predicted, "scale": np.full(200, 0.06),
+             "measured": predicted + 0.06 * rng.normal(size=200)}  # fmt: skip
+    warm = LatentStage(CONFIG, physics_prior=prior)
+    _drive_straight(warm, flat, -0.5, 0.42)
+    ahead = warm.ahead
+    half = (np.array(ahead["physics_s_a_hi"]) - np.array(ahead["physics_s_a_lo"])) / 2
+    np.testing.assert_allclose(half, 1.645 * 0.06, rtol=0.2)  # a flat wall: every node agrees
+    assert all(lo <= s <= hi for lo, s, hi in zip(ahead["physics_s_a_lo"], ahead["physics_s_a"],
+                                                 ahead["physics_s_a_hi"], strict=True))  # fmt: skip

@@ -57,3 +57,53 @@ def test_a_warm_up_too_short_for_the_level_is_refused():
 def test_the_identity_regressor_returns_the_predictions_it_is_given():
     X = np.array([[0.1], [0.7]])
     np.testing.assert_array_equal(PredictedValue().fit(X).predict(X), [0.1, 0.7])
+
+
+def _scaled_stream(rng, n, noise):
+    """Predictions with their own scale and measurements off by scale * N(0, noise)."""
+    p, scale = rng.uniform(0.1, 0.6, n), rng.uniform(0.01, 0.2, n)
+    return p, p + noise * scale * rng.normal(size=n), scale
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_normalised_score_with_a_prior_is_warm_at_once_and_scales_with_the_predictor(seed):
+    rng = np.random.default_rng(seed)
+    c = OnlineCalibration(normalised=True, prior=_scaled_stream(rng, 400, 1.0), warmup_pairs=30)
+    assert c.pairs == 0  # the prior's pairs are not this wall's
+    lo, hi = c.interval(np.array([0.5, 0.5]), np.array([0.01, 0.1]))
+    q = (hi - lo) / 2 / np.array([0.01, 0.1])
+    np.testing.assert_allclose(q, 1.645, rtol=0.15)  # 90 % of |N(0, 1)|, at either scale
+    hits = []
+    for p, y, s in zip(*_scaled_stream(rng, 300, 1.0), strict=True):
+        lo, hi = c.interval(np.array([p]), s)
+        hits.append(lo[0] <= y <= hi[0])
+        c.observe(p, y, s)
+    assert 0.84 <= np.mean(hits) <= 0.96
+    # a wall where the predictor is three times too sure: its pairs replace the prior's
+    for p, y, s in zip(*_scaled_stream(rng, 500, 3.0), strict=True):
+        c.observe(p, y, s)
+    assert c.state().half_width == pytest.approx(3 * 1.645, rel=0.2)
+
+
+def test_a_prior_too_small_for_the_level_is_refused():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ValueError, match="prior has 5 usable pairs"):
+        OnlineCalibration(normalised=True, prior=_scaled_stream(rng, 5, 1.0))
+
+
+def test_a_run_of_misses_gives_the_whole_range_then_recovers():
+    """Once alpha_t falls below what the scores resolve, ACI's interval is the whole range
+    (MAPIE 1.6 raised there instead); hits bring it back."""
+    rng = np.random.default_rng(3)
+    c = OnlineCalibration(warmup_pairs=40)
+    for p, y in zip(*_stream(rng, 40, 0.01), strict=True):
+        c.observe(p, y)
+    whole = []
+    for p in rng.uniform(0.1, 0.6, 30):
+        c.observe(p, p + 0.5)  # the wall changes at once
+        lo, hi = c.interval(np.array([0.3]))
+        whole.append((lo[0], hi[0]) == (0.0, 1.0))
+    assert sum(whole) >= 10
+    for p, y in zip(*_stream(rng, 400, 0.01), strict=True):
+        c.observe(p, y)
+    assert c.state().half_width < 0.05

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from travmap.adhesion.latent import PHYSICS_SCALE_FLOOR
 from travmap.adhesion.models import load_model
 from travmap.cli import main
 from travmap.config import config_from_dict
@@ -157,3 +158,64 @@ def test_a_datasets_map_resolution_is_the_one_its_recorded_config_says_or_unknow
     assert dataset_map_resolution_m({"config_yaml": "map:\n  resolution_m: 0.002\n"}) == 0.002
     assert dataset_map_resolution_m({"config_yaml": "dataset: {}\n"}) is None
     assert dataset_map_resolution_m({}) is None
+
+
+def _physics_rows(rng, runs: int, per_run: int, noise: float = 1.0):
+    """In-mission rows of the physics predictor: samples every 7.5 cm from 0.7 m, featured
+    0.6 m short of them, felt once 0.1 m is driven, off by noise * scale * N(0, 1)."""
+    import pandas as pd
+
+    along = np.tile(0.7 + 0.075 * np.arange(per_run), runs)
+    n = len(along)
+    predicted = rng.uniform(0.2, 0.6, n)
+    sd = rng.uniform(0.01, 0.2, n)
+    driven = along - 0.6
+    return pd.DataFrame({
+        "split": "test", "run": np.repeat(np.arange(runs), per_run),
+        "driven_m": driven, "lookahead_at_m": along - driven,
+        "latent_updates": np.where(driven >= 0.1, 5.0, 0.0),
+        "physics_s_a": predicted, "physics_s_a_sd": sd,
+        "s_a": predicted + noise * np.maximum(sd, PHYSICS_SCALE_FLOOR) * rng.normal(size=n),
+    })  # fmt: skip
+
+
+def test_the_physics_online_intervals_cover_at_their_level_and_scale_with_its_spread():
+    from travmap.config import load_config
+    from travmap.learning.training import physics_calibration_prior, physics_online_intervals
+
+    rng = np.random.default_rng(0)
+    cfg = load_config(None)
+    prior = physics_calibration_prior(_physics_rows(rng, 20, 40).assign(split="train"))
+    rows = _physics_rows(rng, 20, 40)
+    lo, hi = physics_online_intervals(rows, prior, cfg)
+    felt = rows["latent_updates"].to_numpy() > 0
+    assert np.isnan(lo[~felt]).all() and np.isfinite(lo[felt]).all()  # unknown until felt
+    y = rows["s_a"].to_numpy()
+    assert 0.86 <= np.mean((y[felt] >= lo[felt]) & (y[felt] <= hi[felt])) <= 0.94
+    width = (hi - lo)[felt]
+    sd = np.maximum(rows["physics_s_a_sd"].to_numpy()[felt], PHYSICS_SCALE_FLOOR)
+    unclipped = (lo[felt] > 0) & (hi[felt] < 1)
+    assert np.corrcoef(width[unclipped], sd[unclipped])[0, 1] > 0.9
+    # without a prior, the first warmup_pairs passed samples of a run give no interval
+    lo0, _ = physics_online_intervals(rows, None, cfg)
+    assert np.isnan(lo0[rows["driven_m"].to_numpy() < 0.075 * cfg.calibration.warmup_pairs]).all()
+
+
+def test_nothing_measured_after_a_samples_feature_time_reaches_its_interval():
+    from travmap.config import load_config
+    from travmap.learning.training import physics_calibration_prior, physics_online_intervals
+
+    rng = np.random.default_rng(1)
+    cfg = load_config(None)
+    prior = physics_calibration_prior(_physics_rows(rng, 10, 40).assign(split="train"))
+    rows = _physics_rows(rng, 3, 40)
+    lo, hi = physics_online_intervals(rows, prior, cfg)
+    late = 25  # a sample of run 1; its label is known only once the robot has passed it
+    changed = rows.copy()
+    changed.loc[40 + late, "s_a"] += 0.7
+    lo2, hi2 = physics_online_intervals(changed, prior, cfg)
+    along = rows["driven_m"] + rows["lookahead_at_m"]
+    before = (rows["run"] != 1) | (rows["driven_m"] < along[40 + late])
+    np.testing.assert_array_equal(lo[before], lo2[before])
+    np.testing.assert_array_equal(hi[before], hi2[before])
+    assert not np.array_equal(lo[~before], lo2[~before], equal_nan=True)  # and later ones see it

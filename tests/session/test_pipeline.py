@@ -163,6 +163,10 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys, load
         assert replayed["latent"][key] == latent[key], key
     assert replayed["calibration"] == report["calibration"]
     assert report["calibration"]["calibration_pairs"] > 5
+    # the physics' prediction ahead paired with what the seal measured where it got to
+    physics = latent["physics_calibration"]
+    assert physics["calibration_pairs"] > 0
+    assert replayed["latent"]["physics_calibration"] == physics
     # (a log cut part-way replays up to the cut: tests/faults/test_fault_files.py)
 
 

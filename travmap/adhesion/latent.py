@@ -332,6 +332,43 @@ class LatentPrediction:
     s_a_sd: np.ndarray
 
 
+# S_A. The physics' spread over the latent posterior is 0 for about half the samples of the
+# training walls (every hypothesis agrees), where it still misses by the model's own error
+# (median 0.04, 90 % 0.13 with no drop-off predicted); where the posterior straddles a
+# drop-off it misses by about twice its spread. This floor balances the two (on the
+# training walls of configs/in_mission.yaml, seed 7: mean 90 % width 0.42 against 0.45 at 0.02).
+PHYSICS_SCALE_FLOOR = 0.06
+
+
+def physics_scale(s_a_sd, floor: float = PHYSICS_SCALE_FLOOR) -> np.ndarray:
+    """The model-based predictor's own scale (N,) for its normalised intervals: its S_A spread
+    over the latent posterior (``LatentPrediction.s_a_sd``), floored at ``floor``."""
+    return np.maximum(np.asarray(s_a_sd, dtype=float), floor)
+
+
+def physics_calibration(config, prior: dict | None = None):
+    """The online intervals of the model-based predictor (``calibration`` section, at
+    ``model.confidence_level``): MAPIE's ACI on residuals normalised by its own scale, warm
+    from ``prior`` (the training walls' pairs a model file carries, ``physics_calibration_prior``
+    in its metadata) or after ``calibration.warmup_pairs`` pairs of this wall; None when the
+    calibration is off."""
+    from travmap.adhesion.online import OnlineCalibration
+
+    c = config.calibration
+    if not c.enabled:
+        return None
+    pairs = None if prior is None else (prior["predicted"], prior["measured"], prior["scale"])
+    return OnlineCalibration(
+        confidence_level=config.model.confidence_level,
+        gamma=c.gamma,
+        warmup_pairs=c.warmup_pairs,
+        alarm_level=c.alarm_level,
+        alarm_burn_in=c.alarm_burn_in,
+        normalised=True,
+        prior=pairs,
+    )
+
+
 def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: int):
     """(S_A, drop-off as the label defines it) at poses (N, 3) under one Sq_sub (m), the poses
     split over ``threads`` threads of ``pool`` (the compiled kernel releases the GIL)."""
@@ -482,6 +519,10 @@ def latent_filter(latent) -> LatentRoughnessFilter:
     )
 
 
+ARRIVAL_RADIUS_M = 0.02  # a prediction ahead is paired once the seal's centre is this close
+MAX_AWAITING = 64  # predictions ahead waiting for the seal (0.6 m at 5 cm spacing: 12)
+
+
 class LatentStage:
     """The latent filter of one session or dataset run (config sections ``latent``, ``robot``,
     ``adhesion``, ``georeference``), fed with measurements at the smoothed pose.
@@ -494,7 +535,7 @@ class LatentStage:
     ``read(layer, r0, r1, c0, c1)``, ``resolution_m`` and ``origin_m`` (an ElevationMap).
     """
 
-    def __init__(self, config, threads: int = 1):
+    def __init__(self, config, threads: int = 1, physics_prior: dict | None = None):
         self.settings = config.latent
         self.threads = max(int(threads), 1)  # for the physics of the updates
         geo = Georeference.from_config(config.georeference)
@@ -520,6 +561,15 @@ class LatentStage:
         self.ahead: dict | None = None  # the latest physics prediction of the route ahead
         self._bias_sum = 0.0  # forgetting sums of (measured - physics) S_A under the seal
         self._bias_weight = 0.0
+        # the prediction ahead's own residuals: each update's farthest prediction waits until
+        # the seal gets there; what it measured then is the pair
+        self.calibration = physics_calibration(config, physics_prior)
+        self._scale_floor = (
+            PHYSICS_SCALE_FLOOR
+            if physics_prior is None
+            else float(physics_prior.get("scale_floor", PHYSICS_SCALE_FLOOR))
+        )
+        self._awaiting: list[tuple[np.ndarray, float, float]] = []  # (xy, S_A, scale)
 
     def _track_bias(self, measured, predicted: float) -> None:
         """What the physics on this map misses here: measured - predicted S_A under the seal,
@@ -563,6 +613,7 @@ class LatentStage:
             self.filter.drive(step)
             self._since_update_m += step
         self._last_pose = np.array(pose, dtype=float)
+        self._pair_arrivals(pose, data.get("s_a"))
         reading = SealReading.from_measurement(data)
         if reading is None or self._since_update_m < self.settings.update_spacing_m or defer:
             return False
@@ -579,6 +630,29 @@ class LatentStage:
         self._since_update_m = 0.0
         self._predict_ahead(prepared, poses[1:], known[1:])
         return True
+
+    def _pair_arrivals(self, pose: np.ndarray, measured) -> None:
+        """Pair the predictions ahead whose place the seal is now over (within
+        :data:`ARRIVAL_RADIUS_M`) with the S_A it measures there."""
+        if self.calibration is None or not self._awaiting:
+            return
+        try:
+            measured = float(measured)
+        except (TypeError, ValueError):
+            return
+        waiting = []
+        for xy, predicted, scale in self._awaiting:
+            if math.hypot(*(pose[:2] - xy)) <= ARRIVAL_RADIUS_M:
+                self.calibration.observe(predicted, measured, scale)
+            else:
+                waiting.append((xy, predicted, scale))
+        self._awaiting = waiting
+
+    def _await(self, xy: np.ndarray, predicted: float, scale: float) -> None:
+        if self.calibration is None or not math.isfinite(predicted):
+            return
+        # a detour leaves some places never driven: only the latest few wait
+        self._awaiting = [*self._awaiting[-(MAX_AWAITING - 1) :], (xy.copy(), predicted, scale)]
 
     def _poses_ahead(self, pose: np.ndarray, route) -> np.ndarray:
         distances = np.asarray(self.settings.predict_ahead_m, dtype=float)
@@ -660,8 +734,21 @@ class LatentStage:
         )
         p = np.where(usable, prediction.p_dropoff, np.nan)
         s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)
+        mean = np.where(usable, prediction.s_a, np.nan)
+        scale = physics_scale(prediction.s_a_sd, self._scale_floor)
+        interval = None if self.calibration is None else self.calibration.interval(mean, scale)
+        lo, hi = (np.full(len(poses), np.nan),) * 2 if interval is None else interval
+        farthest = int(np.argmax(self.settings.predict_ahead_m))
+        self._await(poses[farthest, :2], float(mean[farthest]), float(scale[farthest]))
+
+        def listed(values):
+            return [None if not math.isfinite(v) else float(v) for v in values]
+
         self.ahead = {
             "ahead_m": list(self.settings.predict_ahead_m),
-            "physics_p_dropoff": [None if not math.isfinite(v) else float(v) for v in p],
-            "physics_s_a_no_drop": [None if not math.isfinite(v) else float(v) for v in s],
+            "physics_p_dropoff": listed(p),
+            "physics_s_a_no_drop": listed(s),
+            "physics_s_a": listed(mean),
+            "physics_s_a_lo": listed(lo),
+            "physics_s_a_hi": listed(hi),
         }

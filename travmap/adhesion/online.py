@@ -16,10 +16,21 @@ the robot measures S_A. Each (predicted, measured) pair is a residual the model 
 
 The point prediction is the map's own; the estimator handed to MAPIE is the identity on a
 one-column X = [predicted S_A], so MAPIE does all the conformal arithmetic.
+
+Two options for a predictor that says how sure it is and was tried on other walls first:
+
+- ``normalised``: the conformity score is the residual over the predictor's own scale (MAPIE's
+  ``ResidualNormalisedScore`` with that scale as a prefit residual estimator, X = [predicted,
+  scale]), so the interval is p -/+ q_t * scale: narrow where the predictor is sure, wide where
+  it is not.
+- ``prior``: (predicted, measured[, scale]) pairs from other walls that ACI is fitted on at once
+  (warm from the first metre); each pair of this wall adapts alpha_t and replaces the oldest
+  conformity score, so after as many pairs as the prior held the scores are this wall's alone.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -29,14 +40,46 @@ from sklearn.base import BaseEstimator, RegressorMixin
 
 
 class PredictedValue(RegressorMixin, BaseEstimator):
-    """The identity regressor: X is (N, 1) of predictions already made; returns them."""
+    """The identity regressor: X is (N, C) of values already computed; returns column
+    ``column`` (the predictions, or the predictor's scale for a normalised score)."""
+
+    def __init__(self, column: int = 0):
+        self.column = column
 
     def fit(self, X, y=None):
         self.n_features_in_ = np.asarray(X).reshape(len(X), -1).shape[1]
         return self
 
     def predict(self, X):
-        return np.asarray(X, dtype=float).reshape(len(X), -1)[:, 0]
+        return np.asarray(X, dtype=float).reshape(len(X), -1)[:, self.column]
+
+
+@functools.cache
+def _unbounded_aci():
+    """The ACI class (built on first use: MAPIE takes seconds to import)."""
+    from mapie.regression import TimeSeriesRegressor
+
+    class UnboundedACI(TimeSeriesRegressor):
+        """MAPIE's TimeSeriesRegressor with ``allow_infinite_bounds`` honoured where a symmetric
+        score's quantile level passes 1 (alpha_t below 1 / (n + 1) after a run of misses):
+        MAPIE 1.6 raises there, also inside its own ``adapt_conformal_inference``, which asks
+        for infinite bounds. The interval is then the whole line, as ACI defines it."""
+
+        def predict(self, X, *args, allow_infinite_bounds: bool = False, **kwargs):
+            try:
+                return super().predict(
+                    X, *args, allow_infinite_bounds=allow_infinite_bounds, **kwargs
+                )
+            except ValueError as exc:
+                if not allow_infinite_bounds or "too low to reach" not in str(exc):
+                    raise
+            point = super().predict(X)
+            levels = np.atleast_1d(kwargs.get("confidence_level", 0.9))
+            bounds = np.empty((len(point), 2, len(levels)))
+            bounds[:, 0, :], bounds[:, 1, :] = -np.inf, np.inf
+            return point, bounds
+
+    return UnboundedACI
 
 
 @dataclass(frozen=True)
@@ -71,6 +114,8 @@ class OnlineCalibration:
         alarm_level: float = 0.01,
         alarm_burn_in: int = 40,
         random_state: int = 0,
+        normalised: bool = False,
+        prior: tuple | None = None,
     ):
         if not 0 < confidence_level < 1:
             raise ValueError(f"confidence_level must lie in (0, 1), got {confidence_level}")
@@ -83,7 +128,10 @@ class OnlineCalibration:
         self.confidence_level = float(confidence_level)
         self.gamma = float(gamma)
         self.warmup_pairs = int(warmup_pairs)
+        self.normalised = bool(normalised)
         self._pairs: list[tuple[float, float]] = []
+        self._rows: list[list[float]] = []  # ACI's X: [predicted] or [predicted, scale]
+        self._measured: list[float] = []
         self._aci = None
         self._half_width = math.nan
         from mapie.exchangeability_testing.martingales import OnlineMartingaleTest
@@ -97,21 +145,65 @@ class OnlineCalibration:
             burn_in=alarm_burn_in,
             random_state=random_state,
         )
+        if prior is not None:
+            self._fit_prior(prior, needed)
+
+    def _fit_prior(self, prior: tuple, needed: int) -> None:
+        predicted, measured = (np.asarray(v, dtype=float).ravel() for v in prior[:2])
+        scale = np.asarray(prior[2], float).ravel() if len(prior) > 2 else np.ones_like(predicted)
+        ok = np.isfinite(predicted) & np.isfinite(measured) & np.isfinite(scale) & (scale > 0)
+        if ok.sum() < needed:
+            raise ValueError(
+                f"the prior has {int(ok.sum())} usable pairs; a {self.confidence_level:.0%} "
+                f"interval needs at least {needed}"
+            )
+        X = self._x(predicted[ok], scale[ok])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            self._aci = self._make_aci(X)
+            self._aci.fit(X, measured[ok])
+            self._half_width = self._aci_half_width()
+
+    def _x(self, predicted, scale) -> np.ndarray:
+        predicted = np.atleast_1d(np.asarray(predicted, dtype=float))
+        if not self.normalised:
+            return predicted[:, None]
+        scale = np.broadcast_to(np.asarray(scale, dtype=float), predicted.shape)
+        return np.column_stack([predicted, scale])
+
+    def _make_aci(self, X: np.ndarray):
+        from mapie.conformity_scores import ResidualNormalisedScore
+
+        score = (
+            ResidualNormalisedScore(
+                residual_estimator=PredictedValue(column=1).fit(X), prefit=True, split_size=None
+            )
+            if self.normalised
+            else None
+        )
+        return _unbounded_aci()(
+            PredictedValue().fit(X), method="aci", cv="prefit", conformity_score=score
+        )
 
     @property
     def pairs(self) -> int:
         return len(self._pairs)
 
-    def observe(self, predicted_s_a: float, measured_s_a: float) -> None:
-        """One residual: the map predicted ``predicted_s_a`` where the seal measured
-        ``measured_s_a``. Non-finite values are ignored."""
+    def observe(self, predicted_s_a: float, measured_s_a: float, scale: float = 1.0) -> None:
+        """One residual: the map predicted ``predicted_s_a`` (with its own ``scale``, used when
+        ``normalised``) where the seal measured ``measured_s_a``. Non-finite values and a scale
+        <= 0 are ignored."""
         if not (math.isfinite(predicted_s_a) and math.isfinite(measured_s_a)):
             return
+        if self.normalised and not (math.isfinite(scale) and scale > 0):
+            return
         self._pairs.append((float(predicted_s_a), float(measured_s_a)))
-        X, y = np.array([[predicted_s_a]]), np.array([measured_s_a])
+        X, y = self._x(predicted_s_a, scale), np.array([measured_s_a])
+        self._rows.append(list(X[0]))
+        self._measured.append(float(measured_s_a))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # MAPIE warns on every update() about its API
-            self._monitor.update(X, y)
+            self._monitor.update(X[:, :1], y)
             if self._aci is None:
                 if len(self._pairs) >= self.warmup_pairs:
                     self._fit_aci()
@@ -124,25 +216,30 @@ class OnlineCalibration:
                 self._half_width = self._aci_half_width()
 
     def _fit_aci(self) -> None:
-        from mapie.regression import TimeSeriesRegressor
-
-        pairs = np.asarray(self._pairs)
-        aci = TimeSeriesRegressor(PredictedValue().fit(pairs[:, :1]), method="aci", cv="prefit")
-        aci.fit(pairs[:, :1], pairs[:, 1])
-        self._aci = aci
+        X, y = np.asarray(self._rows), np.asarray(self._measured)
+        self._aci = self._make_aci(X)
+        self._aci.fit(X, y)
 
     def _aci_half_width(self) -> float:
+        """The half-width at a scale of 1 (for a normalised score: the quantile q_t); infinite
+        once alpha_t is below what the scores can resolve (ACI's answer to a run of misses)."""
         _, bounds = self._aci.predict(
-            np.array([[0.5]]), confidence_level=self.confidence_level, allow_infinite_bounds=True
+            self._x(0.5, 1.0), confidence_level=self.confidence_level, allow_infinite_bounds=True
         )
         return float((bounds[0, 1, 0] - bounds[0, 0, 0]) / 2)
 
-    def interval(self, predicted_s_a: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-        """[lo, hi] of predictions (N,) clipped to [0, 1]; None before the warm-up."""
+    def interval(
+        self, predicted_s_a: np.ndarray, scale: np.ndarray | float = 1.0
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """[lo, hi] of predictions (N,) clipped to [0, 1] (``scale`` (N,) or scalar: the
+        predictor's own, when ``normalised``); None before the warm-up."""
         if math.isnan(self._half_width):
             return None
         p = np.asarray(predicted_s_a, dtype=float)
-        h = self._half_width if math.isfinite(self._half_width) else 1.0
+        h = self._half_width if math.isfinite(self._half_width) else math.inf
+        if self.normalised:
+            h = h * np.asarray(scale, dtype=float)
+        h = np.minimum(h, 1.0)
         return np.clip(p - h, 0.0, 1.0), np.clip(p + h, 0.0, 1.0)
 
     def state(self) -> CalibrationState:

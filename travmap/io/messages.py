@@ -100,8 +100,10 @@ class TrackerState(_Message):
     """The adhesion tracker after a measurement: the filtered S_A under the seal, its sigma, the
     class probabilities, and the map's prediction at the smoothed pose (x_m, y_m); with the
     latent stage, the wall's Sq_sub as felt (median and 95 % interval, m; sigma of ln Sq_sub)
-    and the physics' prediction at ``ahead_m`` along the route; with the online calibration, its
-    pairs, ACI's alpha_t and half-width, and the shift alarm's martingale and state."""
+    and the physics' prediction at ``ahead_m`` along the route (P(drop-off), S_A given no
+    drop-off, the S_A mean and its online interval, null before that calibration is warm);
+    with the online calibration, its pairs, ACI's alpha_t and half-width, and the shift
+    alarm's martingale and state."""
 
     time_s: float
     s_a: Number
@@ -126,6 +128,9 @@ class TrackerState(_Message):
     ahead_m: list[float] | None = None
     physics_p_dropoff: list[Number] | None = None
     physics_s_a_no_drop: list[Number] | None = None
+    physics_s_a: list[Number] | None = None
+    physics_s_a_lo: list[Number] | None = None
+    physics_s_a_hi: list[Number] | None = None
     calibration_pairs: int | None = None
     aci_alpha_t: Number = None
     aci_half_width: Number = None

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap import __version__
+from travmap.adhesion.latent import PHYSICS_SCALE_FLOOR, physics_calibration, physics_scale
 from travmap.adhesion.models import (
     AdhesionPredictor,
     TScaled,
@@ -271,7 +272,69 @@ def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
     }
 
 
-def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict | None:
+def physics_calibration_prior(table, splits=("train", "train_extra")) -> dict | None:
+    """The physics + latent predictor's (predicted, measured, scale) on the felt samples of the
+    training walls, the prior its online intervals start from on a new wall (JSON-able lists);
+    None when the table has no in-mission columns or too few such samples."""
+    if not {"physics_s_a", "physics_s_a_sd", "latent_updates"} <= set(table.columns):
+        return None
+    rows = table[table["split"].isin(splits)]
+    predicted = rows["physics_s_a"].to_numpy(float)
+    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
+    if felt.sum() < 20:
+        return None
+    return {
+        "scale_floor": PHYSICS_SCALE_FLOOR,
+        "predicted": predicted[felt].round(5).tolist(),
+        "measured": rows[LABEL_COLUMN].to_numpy(float)[felt].round(5).tolist(),
+        "scale": physics_scale(rows["physics_s_a_sd"].to_numpy(float))[felt].round(5).tolist(),
+    }
+
+
+def physics_online_intervals(rows, prior: dict | None, config):
+    """The physics + latent predictor's online intervals (lo, hi) (N,) of dataset rows, as the
+    robot would have them at each sample's feature time: per run, in the order the samples
+    were passed, the session's calibration of it (:func:`~travmap.adhesion.latent.
+    physics_calibration`: MAPIE's ACI normalised by the physics' own scale, the ``calibration``
+    section) starts from ``prior`` (other walls) and takes each earlier sample of
+    the run once the robot has driven past it (its label standing in for what the seal measured
+    there). Nothing measured after a sample's feature time reaches its interval. NaN where the
+    latent was not felt yet, or with no prior before the warm-up."""
+    n = len(rows)
+    lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+    predicted = rows["physics_s_a"].to_numpy(float)
+    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
+    measured = rows[LABEL_COLUMN].to_numpy(float)
+    floor = PHYSICS_SCALE_FLOOR if prior is None else prior["scale_floor"]
+    scale = physics_scale(rows["physics_s_a_sd"].to_numpy(float), floor)
+    driven = rows["driven_m"].to_numpy(float)
+    # where the sample lies along the path; an upper bound before the robot's start (driven 0),
+    # so a pair never becomes known before it was passed
+    along = driven + rows["lookahead_at_m"].to_numpy(float)
+    runs = (rows["split"].astype(str) + "/" + rows["run"].astype(str)).to_numpy()
+    for run in np.unique(runs):
+        index = np.flatnonzero(runs == run)
+        index = index[np.argsort(along[index], kind="stable")]
+        online = physics_calibration(config, prior)
+        if online is None:  # the calibration is off: no intervals
+            return lo, hi
+        pairs = index[felt[index]]
+        taken = 0
+        for j in index[np.argsort(driven[index], kind="stable")]:
+            while taken < len(pairs) and along[pairs[taken]] <= driven[j]:
+                i = pairs[taken]
+                online.observe(predicted[i], measured[i], scale[i])
+                taken += 1
+            if felt[j]:
+                interval = online.interval(predicted[j : j + 1], scale[j : j + 1])
+                if interval is not None:
+                    lo[j], hi[j] = interval[0][0], interval[1][0]
+    return lo, hi
+
+
+def in_mission_metrics(
+    bundle: dict, table, config, split: str = "test", physics_prior: dict | None = None
+) -> dict | None:
     """The in-mission protocol on ``split``: each sample predicted when the robot was
     ``lookahead_m`` short of it, from the map then AND what the robot had felt by then, by the
     distance already driven on the wall (:data:`DRIVEN_BINS_M`). None when the dataset has no
@@ -282,6 +345,8 @@ def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict
     corrected by the physics' S_A bias measured under the seal on this wall so far; the in-mission
     SVRs of :data:`IN_MISSION_MODELS` where the latent has been felt; and "in-mission", the
     richest of those available per sample (the deployed model before anything is felt).
+    The physics' intervals are online (:func:`physics_online_intervals`) from
+    ``physics_prior`` (the training walls', :func:`physics_calibration_prior`).
     """
     from sklearn.metrics import mean_squared_error, r2_score
 
@@ -313,7 +378,14 @@ def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict
     physics = rows["physics_s_a"].to_numpy(float)
     felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(physics)
     p_physics = rows["physics_p_dropoff"].to_numpy(float)
-    predictions["physics + latent"] = {"s_a": physics, "flagged": p_physics >= 0.5, "valid": felt}
+    physics_lo, physics_hi = physics_online_intervals(rows, physics_prior, config)
+    predictions["physics + latent"] = {
+        "s_a": physics,
+        "lo": physics_lo,
+        "hi": physics_hi,
+        "flagged": p_physics >= 0.5,
+        "valid": felt,
+    }
     corrected = np.clip(physics + rows["physics_bias"].to_numpy(float), 0.0, 1.0)
     predictions["physics + latent + bias"] = {
         "s_a": corrected,
@@ -343,11 +415,12 @@ def in_mission_metrics(bundle: dict, table, config, split: str = "test") -> dict
                     r2=float(r2_score(y[m], p["s_a"][m])) if np.ptp(y[m]) > 0 else float("nan"),
                     **_binary_scores(truth_drop[m], p["flagged"][m]),
                 )
-                if "lo" in p:
+                bounded = m & np.isfinite(p["lo"]) if "lo" in p else np.zeros(n, dtype=bool)
+                if bounded.any():
                     row["interval_coverage"] = float(
-                        np.mean((y[m] >= p["lo"][m]) & (y[m] <= p["hi"][m]))
+                        np.mean((y[bounded] >= p["lo"][bounded]) & (y[bounded] <= p["hi"][bounded]))
                     )
-                    row["interval_mean_width"] = float(np.mean(p["hi"][m] - p["lo"][m]))
+                    row["interval_mean_width"] = float(np.mean(p["hi"][bounded] - p["lo"][bounded]))
             entry[name] = row
         out["bins"][label] = entry
     return out
@@ -392,7 +465,13 @@ def dataset_map_resolution_m(dataset_meta: dict) -> float | None:
 
 
 def model_metadata(
-    config, dataset_meta: dict, data_hash: str, info: dict, metrics: dict, in_mission=None
+    config,
+    dataset_meta: dict,
+    data_hash: str,
+    info: dict,
+    metrics: dict,
+    in_mission=None,
+    physics_prior: dict | None = None,
 ) -> dict:
     return {
         "travmap_version": __version__,
@@ -415,6 +494,9 @@ def model_metadata(
         "training": info,
         "metrics": metrics,
         "in_mission_metrics": in_mission,
+        # the training walls' residuals of the physics + latent predictor: where its online
+        # intervals start on a new wall (physics_online_intervals)
+        "physics_calibration_prior": physics_prior,
     }
 
 

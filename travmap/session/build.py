@@ -128,7 +128,11 @@ def build_parts(config, predictor=None) -> SessionParts:
         publisher=GridPublisher(),
         model_meta=meta,
         model_path=path,
-        latent=LatentStage(config, config.features.threads or cpu_cores())
+        latent=LatentStage(
+            config,
+            config.features.threads or cpu_cores(),
+            physics_prior=meta.get("physics_calibration_prior"),
+        )
         if config.latent.enabled
         else None,
         calibration=online_calibration(config),

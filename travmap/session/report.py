@@ -23,6 +23,10 @@ def _latent_summary(session, truth_wall) -> dict | None:
     if stage is None:
         return None
     out = {**stage.estimate().as_dict(), "updates_skipped_unknown_map": stage.skipped_unknown}
+    # the online intervals of the physics' prediction ahead (its own residuals, MAPIE's ACI)
+    out["physics_calibration"] = (
+        None if stage.calibration is None else stage.calibration.state().as_dict()
+    )
     if truth_wall is not None:
         sub = truth_wall.sq_sub_m
         out["true_sq_sub_range_m"] = [float(sub.min()), float(sub.max())]
