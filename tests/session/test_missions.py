@@ -7,6 +7,7 @@ import pytest
 
 from travmap.config import config_from_dict
 from travmap.session.missions import (
+    alarm_without_hazard,
     hazard_reach_m,
     hazard_within_lookahead,
     route_is_truly_safe,
@@ -69,6 +70,19 @@ def test_a_hazard_is_within_the_lookahead_where_it_reaches_under_the_seal_on_the
     assert hazard_reach_m(joint, [[0.4, 1.3]])[0] == pytest.approx(0.0)
     assert hazard_reach_m(joint, [[0.8, 1.3]])[0] == pytest.approx(0.3)
     assert hazard_within_lookahead(joint, ROUTE, (0.0, 0.95), 0.0, 0.4)  # the robot's own seal
+
+
+def test_an_alarm_is_without_hazard_only_where_neither_the_placed_hazard_nor_the_wall_is_one(
+    config,
+):
+    pit = Hazard("pit", (0.2, 1.2), 0.1, -0.03)
+    radius = config.robot.outer_seal_outer_radius_m
+    smooth = TrueAdhesion(_wall(40e-6), config)
+    assert alarm_without_hazard(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius)  # 0.42 m short of it
+    assert not alarm_without_hazard(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius)  # the pit ahead
+    # a wall too rough to hold: an alarm anywhere on it has a hazard ahead, pit or no pit
+    rough = TrueAdhesion(_wall(3e-3), config)
+    assert not alarm_without_hazard(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius)
 
 
 def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(

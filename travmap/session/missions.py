@@ -4,8 +4,11 @@ benchmark (``tools/bench_missions.py``) and the value tests use this.
 A false alarm is a stop, detour or look-around advisory where the planned route within the
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
 finds no drop-off at any pose along it. Beside it, the looser count #20 names: an alarm with no
-hazard within the lookahead (:func:`hazard_within_lookahead`: the mission's hazard reaches
-under the seal somewhere on the route from the robot to the lookahead). A mission's start holds when that physics, at the start
+hazard within the lookahead (:func:`alarm_without_hazard`): neither does the mission's hazard
+reach under the seal somewhere on the route from the robot to the lookahead
+(:func:`hazard_within_lookahead`), nor is the wall there itself one (that physics finds a
+drop-off on the route within the lookahead: a wall too rough to hold is a hazard wherever it
+is, not only where the mission placed one). A mission's start holds when that physics, at the start
 pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
 trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
 (``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
@@ -93,6 +96,16 @@ def hazard_within_lookahead(
     return bool(np.any(hazard_reach_m(hazard, points) <= seal_radius_m))
 
 
+def alarm_without_hazard(
+    truth: TrueAdhesion, hazard, route: np.ndarray, xy_m, lookahead_m: float, seal_radius_m: float
+) -> bool:
+    """Whether an alarm at ``xy_m`` had no hazard within ``lookahead_m``: the mission's hazard
+    does not reach under the seal there, and the route there is truly safe."""
+    if hazard_within_lookahead(hazard, route, xy_m, lookahead_m, seal_radius_m):
+        return False
+    return route_is_truly_safe(truth, route, xy_m, lookahead_m)
+
+
 def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
     """Whether the robot holds at the route's first point, heading along it: the physics on the
     true wall finds no drop-off there and S_A at most ``dropoff_above``."""
@@ -121,7 +134,7 @@ def run_hazard_mission(
     false = sum(route_is_truly_safe(truth, route, (a["x_m"], a["y_m"]), lookahead) for a in alarms)
     radius = config.robot.outer_seal_outer_radius_m
     no_hazard = sum(
-        not hazard_within_lookahead(mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
+        alarm_without_hazard(truth, mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
         for a in alarms
     )
     drop = summary["drop_off"]
