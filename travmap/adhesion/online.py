@@ -129,7 +129,6 @@ class OnlineCalibration:
         self.gamma = float(gamma)
         self.warmup_pairs = int(warmup_pairs)
         self.normalised = bool(normalised)
-        self._pairs: list[tuple[float, float]] = []
         self._rows: list[list[float]] = []  # ACI's X: [predicted] or [predicted, scale]
         self._measured: list[float] = []
         self._aci = None
@@ -187,7 +186,7 @@ class OnlineCalibration:
 
     @property
     def pairs(self) -> int:
-        return len(self._pairs)
+        return len(self._measured)
 
     def observe(self, predicted_s_a: float, measured_s_a: float, scale: float = 1.0) -> None:
         """One residual: the map predicted ``predicted_s_a`` (with its own ``scale``, used when
@@ -197,7 +196,6 @@ class OnlineCalibration:
             return
         if self.normalised and not (math.isfinite(scale) and scale > 0):
             return
-        self._pairs.append((float(predicted_s_a), float(measured_s_a)))
         X, y = self._x(predicted_s_a, scale), np.array([measured_s_a])
         self._rows.append(list(X[0]))
         self._measured.append(float(measured_s_a))
@@ -205,7 +203,7 @@ class OnlineCalibration:
             warnings.simplefilter("ignore")  # MAPIE warns on every update() about its API
             self._monitor.update(X[:, :1], y)
             if self._aci is None:
-                if len(self._pairs) >= self.warmup_pairs:
+                if len(self._measured) >= self.warmup_pairs:
                     self._fit_aci()
             else:
                 self._aci.adapt_conformal_inference(
@@ -249,7 +247,7 @@ class OnlineCalibration:
             else 1.0 - self.confidence_level
         )
         return CalibrationState(
-            pairs=len(self._pairs),
+            pairs=len(self._measured),
             alpha_t=alpha,
             half_width=self._half_width,
             martingale=float(self._monitor.current_martingale_value),
