@@ -179,15 +179,22 @@ def _physics_rows(rng, runs: int, per_run: int, noise: float = 1.0):
     })  # fmt: skip
 
 
-def test_the_physics_online_intervals_cover_at_their_level_and_scale_with_its_spread():
+def _prior_rows_and_intervals(seed: int, prior_runs: int, runs: int):
+    """A prior from ``prior_runs`` training runs, ``runs`` test runs, their online intervals."""
     from travmap.config import load_config
     from travmap.learning.training import physics_calibration_prior, physics_online_intervals
 
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     cfg = load_config(None)
-    prior = physics_calibration_prior(_physics_rows(rng, 20, 40).assign(split="train"))
-    rows = _physics_rows(rng, 20, 40)
-    lo, hi = physics_online_intervals(rows, prior, cfg)
+    prior = physics_calibration_prior(_physics_rows(rng, prior_runs, 40).assign(split="train"))
+    rows = _physics_rows(rng, runs, 40)
+    return cfg, prior, rows, physics_online_intervals(rows, prior, cfg)
+
+
+def test_the_physics_online_intervals_cover_at_their_level_and_scale_with_its_spread():
+    from travmap.learning.training import physics_online_intervals
+
+    cfg, _, rows, (lo, hi) = _prior_rows_and_intervals(0, 20, 20)
     felt = rows["latent_updates"].to_numpy() > 0
     assert np.isnan(lo[~felt]).all() and np.isfinite(lo[felt]).all()  # unknown until felt
     y = rows["s_a"].to_numpy()
@@ -202,14 +209,9 @@ def test_the_physics_online_intervals_cover_at_their_level_and_scale_with_its_sp
 
 
 def test_nothing_measured_after_a_samples_feature_time_reaches_its_interval():
-    from travmap.config import load_config
-    from travmap.learning.training import physics_calibration_prior, physics_online_intervals
+    from travmap.learning.training import physics_online_intervals
 
-    rng = np.random.default_rng(1)
-    cfg = load_config(None)
-    prior = physics_calibration_prior(_physics_rows(rng, 10, 40).assign(split="train"))
-    rows = _physics_rows(rng, 3, 40)
-    lo, hi = physics_online_intervals(rows, prior, cfg)
+    cfg, prior, rows, (lo, hi) = _prior_rows_and_intervals(1, 10, 3)
     late = 25  # a sample of run 1; its label is known only once the robot has passed it
     changed = rows.copy()
     changed.loc[40 + late, "s_a"] += 0.7

@@ -352,21 +352,10 @@ def physics_calibration(config, prior: dict | None = None):
     from ``prior`` (the training walls' pairs a model file carries, ``physics_calibration_prior``
     in its metadata) or after ``calibration.warmup_pairs`` pairs of this wall; None when the
     calibration is off."""
-    from travmap.adhesion.online import OnlineCalibration
+    from travmap.adhesion.online import online_calibration
 
-    c = config.calibration
-    if not c.enabled:
-        return None
     pairs = None if prior is None else (prior["predicted"], prior["measured"], prior["scale"])
-    return OnlineCalibration(
-        confidence_level=config.model.confidence_level,
-        gamma=c.gamma,
-        warmup_pairs=c.warmup_pairs,
-        alarm_level=c.alarm_level,
-        alarm_burn_in=c.alarm_burn_in,
-        normalised=True,
-        prior=pairs,
-    )
+    return online_calibration(config, normalised=True, prior=pairs)
 
 
 def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: int):

@@ -253,3 +253,22 @@ class OnlineCalibration:
             martingale=float(self._monitor.current_martingale_value),
             shift_alarm=self._monitor.is_exchangeable is False,
         )
+
+
+def online_calibration(
+    config, normalised: bool = False, prior: tuple | None = None
+) -> OnlineCalibration | None:
+    """The online calibration of the ``calibration`` section at ``model.confidence_level``
+    (``normalised`` and ``prior``: see :class:`OnlineCalibration`); None when it is off."""
+    c = config.calibration
+    if not c.enabled:
+        return None
+    return OnlineCalibration(
+        confidence_level=config.model.confidence_level,
+        gamma=c.gamma,
+        warmup_pairs=c.warmup_pairs,
+        alarm_level=c.alarm_level,
+        alarm_burn_in=c.alarm_burn_in,
+        normalised=normalised,
+        prior=prior,
+    )

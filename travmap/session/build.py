@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from travmap.adhesion.latent import LatentStage
-from travmap.adhesion.online import OnlineCalibration
+from travmap.adhesion.online import OnlineCalibration, online_calibration
 from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config.prediction import resolve_model_path
@@ -137,20 +137,6 @@ def build_parts(config, predictor=None) -> SessionParts:
         else None,
         calibration=online_calibration(config),
         latent_predictor=load_latent_predictor(config, path),
-    )
-
-
-def online_calibration(config) -> OnlineCalibration | None:
-    """The online calibration of the ``calibration`` section at ``model.confidence_level``."""
-    c = config.calibration
-    if not c.enabled:
-        return None
-    return OnlineCalibration(
-        confidence_level=config.model.confidence_level,
-        gamma=c.gamma,
-        warmup_pairs=c.warmup_pairs,
-        alarm_level=c.alarm_level,
-        alarm_burn_in=c.alarm_burn_in,
     )
 
 
