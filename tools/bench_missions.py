@@ -10,7 +10,7 @@ Printed per mission and in total: drop-offs blind and advised (and whether one c
 detour), path coverage, detours, stops / detours / look-arounds where the route within the
 lookahead was truly safe (false alarms, judged by the physics on the true wall) and, looser,
 alarms with no hazard within the lookahead (neither the mission's hazard nor a wall that
-cannot hold there: ``travmap.session.missions.alarm_without_hazard``), time. Missions
+cannot hold there: ``travmap.session.missions.judge_alarm``), time. Missions
 whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
 drop-off class) are marked: there the robot is in trouble before it moves, and the totals are
 given over all missions and over those whose start holds. Every run starts on the safety rope

@@ -7,9 +7,9 @@ import pytest
 
 from travmap.config import config_from_dict
 from travmap.session.missions import (
-    alarm_without_hazard,
     hazard_reach_m,
     hazard_within_lookahead,
+    judge_alarm,
     route_is_truly_safe,
     start_holds,
 )
@@ -78,11 +78,12 @@ def test_an_alarm_is_without_hazard_only_where_neither_the_placed_hazard_nor_the
     pit = Hazard("pit", (0.2, 1.2), 0.1, -0.03)
     radius = config.robot.outer_seal_outer_radius_m
     smooth = TrueAdhesion(_wall(40e-6), config)
-    assert alarm_without_hazard(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius)  # 0.42 m short of it
-    assert not alarm_without_hazard(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius)  # the pit ahead
-    # a wall too rough to hold: an alarm anywhere on it has a hazard ahead, pit or no pit
+    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius) == (True, True)  # 0.42 m short
+    # the pit ahead (the mission's hazard; this test wall has no pit carved in it)
+    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius)[1] is False
+    # a wall too rough to hold: an alarm anywhere on it is neither false nor without hazard
     rough = TrueAdhesion(_wall(3e-3), config)
-    assert not alarm_without_hazard(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius)
+    assert judge_alarm(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius) == (False, False)
 
 
 def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(

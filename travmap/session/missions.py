@@ -4,7 +4,7 @@ benchmark (``tools/bench_missions.py``) and the value tests use this.
 A false alarm is a stop, detour or look-around advisory where the planned route within the
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
 finds no drop-off at any pose along it. Beside it, the looser count #20 names: an alarm with no
-hazard within the lookahead (:func:`alarm_without_hazard`): neither does the mission's hazard
+hazard within the lookahead (:func:`judge_alarm`): neither does the mission's hazard
 reach under the seal somewhere on the route from the robot to the lookahead
 (:func:`hazard_within_lookahead`), nor is the wall there itself one (that physics finds a
 drop-off on the route within the lookahead: a wall too rough to hold is a hazard wherever it
@@ -96,14 +96,15 @@ def hazard_within_lookahead(
     return bool(np.any(hazard_reach_m(hazard, points) <= seal_radius_m))
 
 
-def alarm_without_hazard(
+def judge_alarm(
     truth: TrueAdhesion, hazard, route: np.ndarray, xy_m, lookahead_m: float, seal_radius_m: float
-) -> bool:
-    """Whether an alarm at ``xy_m`` had no hazard within ``lookahead_m``: the mission's hazard
-    does not reach under the seal there, and the route there is truly safe."""
-    if hazard_within_lookahead(hazard, route, xy_m, lookahead_m, seal_radius_m):
-        return False
-    return route_is_truly_safe(truth, route, xy_m, lookahead_m)
+) -> tuple[bool, bool]:
+    """(false alarm, alarm without hazard) of an alarm at ``xy_m``: the route within
+    ``lookahead_m`` is truly safe (:func:`route_is_truly_safe`); and, besides, the mission's
+    hazard does not reach under the seal there (:func:`hazard_within_lookahead`)."""
+    truly_safe = route_is_truly_safe(truth, route, xy_m, lookahead_m)
+    placed = hazard_within_lookahead(hazard, route, xy_m, lookahead_m, seal_radius_m)
+    return truly_safe, truly_safe and not placed
 
 
 def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
@@ -131,12 +132,13 @@ def run_hazard_mission(
     route = np.asarray(mission.route_m, dtype=float)
     lookahead = config.tracker.lookahead_m
     alarms = [a for a in report["advisories"] if a["kind"] in ALARM_KINDS]
-    false = sum(route_is_truly_safe(truth, route, (a["x_m"], a["y_m"]), lookahead) for a in alarms)
     radius = config.robot.outer_seal_outer_radius_m
-    no_hazard = sum(
-        alarm_without_hazard(truth, mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
+    judged = [
+        judge_alarm(truth, mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
         for a in alarms
-    )
+    ]
+    false = sum(truly_safe for truly_safe, _ in judged)
+    no_hazard = sum(without for _, without in judged)
     drop = summary["drop_off"]
     detour_times = [a["time_s"] for a in report["advisories"] if a["kind"] == "evade"]
     after_detour = (
