@@ -409,3 +409,11 @@ def test_the_prediction_ahead_is_paired_with_what_the_seal_measures_when_it_gets
     np.testing.assert_allclose(half, 1.645 * 0.06, rtol=0.2)  # a flat wall: every node agrees
     assert all(lo <= s <= hi for lo, s, hi in zip(ahead["physics_s_a_lo"], ahead["physics_s_a"],
                                                  ahead["physics_s_a_hi"], strict=True))  # fmt: skip
+
+
+def test_a_prior_too_small_for_the_level_is_left_out_with_a_warning():
+    prior = {"scale_floor": 0.06, "predicted": [0.3] * 5, "measured": [0.3] * 5,
+             "scale": [0.06] * 5}  # fmt: skip
+    with pytest.warns(UserWarning, match="5 pairs, too few for a 90% interval"):
+        stage = LatentStage(CONFIG, physics_prior=prior)
+    assert stage.calibration.interval(np.array([0.3])) is None  # warms up on this wall

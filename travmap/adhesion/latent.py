@@ -346,15 +346,32 @@ def physics_scale(s_a_sd, floor: float = PHYSICS_SCALE_FLOOR) -> np.ndarray:
     return np.maximum(np.asarray(s_a_sd, dtype=float), floor)
 
 
+def prior_scale_floor(prior: dict | None) -> float:
+    """The scale floor a calibration prior was recorded with (:data:`PHYSICS_SCALE_FLOOR`
+    without a prior): its scales and this wall's must be floored alike."""
+    return PHYSICS_SCALE_FLOOR if prior is None else float(prior["scale_floor"])
+
+
 def physics_calibration(config, prior: dict | None = None):
     """The online intervals of the model-based predictor (``calibration`` section, at
     ``model.confidence_level``): MAPIE's ACI on residuals normalised by its own scale, warm
     from ``prior`` (the training walls' pairs a model file carries, ``physics_calibration_prior``
     in its metadata) or after ``calibration.warmup_pairs`` pairs of this wall; None when the
-    calibration is off."""
-    from travmap.adhesion.online import online_calibration
+    calibration is off. A prior too small for the level is left out, with a warning."""
+    import warnings
+
+    from travmap.adhesion.online import online_calibration, pairs_needed
 
     pairs = None if prior is None else (prior["predicted"], prior["measured"], prior["scale"])
+    needed = pairs_needed(config.model.confidence_level)
+    if pairs is not None and len(pairs[0]) < needed:
+        warnings.warn(
+            f"the physics' calibration prior has {len(pairs[0])} pairs, too few for a "
+            f"{config.model.confidence_level:.0%} interval (it needs {needed}): its intervals "
+            "warm up on this wall",
+            stacklevel=2,
+        )
+        pairs = None
     return online_calibration(config, normalised=True, prior=pairs)
 
 
@@ -553,11 +570,7 @@ class LatentStage:
         # the prediction ahead's own residuals: each update's farthest prediction waits until
         # the seal gets there; what it measured then is the pair
         self.calibration = physics_calibration(config, physics_prior)
-        self._scale_floor = (
-            PHYSICS_SCALE_FLOOR
-            if physics_prior is None
-            else float(physics_prior.get("scale_floor", PHYSICS_SCALE_FLOOR))
-        )
+        self._scale_floor = prior_scale_floor(physics_prior)
         self._awaiting: list[tuple[np.ndarray, float, float]] = []  # (xy, S_A, scale)
 
     def _track_bias(self, measured, predicted: float) -> None:

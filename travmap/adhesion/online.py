@@ -71,15 +71,27 @@ def _unbounded_aci():
                     X, *args, allow_infinite_bounds=allow_infinite_bounds, **kwargs
                 )
             except ValueError as exc:
-                if not allow_infinite_bounds or "too low to reach" not in str(exc):
+                if (
+                    not allow_infinite_bounds
+                    or "confidence_level" not in kwargs
+                    or "too low to reach" not in str(exc)
+                ):
                     raise
             point = super().predict(X)
-            levels = np.atleast_1d(kwargs.get("confidence_level", 0.9))
+            levels = np.atleast_1d(kwargs["confidence_level"])
             bounds = np.empty((len(point), 2, len(levels)))
             bounds[:, 0, :], bounds[:, 1, :] = -np.inf, np.inf
             return point, bounds
 
     return UnboundedACI
+
+
+def pairs_needed(confidence_level: float) -> int:
+    """The fewest (predicted, measured) pairs a split-conformal interval at
+    ``confidence_level`` can be calibrated on: 1 / (1 - level)."""
+    if not 0 < confidence_level < 1:
+        raise ValueError(f"confidence_level must lie in (0, 1), got {confidence_level}")
+    return math.ceil(1 / (1 - confidence_level) - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -117,9 +129,7 @@ class OnlineCalibration:
         normalised: bool = False,
         prior: tuple | None = None,
     ):
-        if not 0 < confidence_level < 1:
-            raise ValueError(f"confidence_level must lie in (0, 1), got {confidence_level}")
-        needed = math.ceil(1 / (1 - confidence_level) - 1e-9)
+        needed = pairs_needed(confidence_level)
         if warmup_pairs < needed:
             raise ValueError(
                 f"warmup_pairs ({warmup_pairs}) cannot calibrate a {confidence_level:.0%} interval: "
@@ -129,8 +139,11 @@ class OnlineCalibration:
         self.gamma = float(gamma)
         self.warmup_pairs = int(warmup_pairs)
         self.normalised = bool(normalised)
-        self._rows: list[list[float]] = []  # ACI's X: [predicted] or [predicted, scale]
-        self._measured: list[float] = []
+        self._pairs = 0
+        # the warm-up's pairs, until ACI is fitted on them; ACI's X: [predicted] or
+        # [predicted, scale]
+        self._warmup_rows: list[list[float]] = []
+        self._warmup_measured: list[float] = []
         self._aci = None
         self._half_width = math.nan
         from mapie.exchangeability_testing.martingales import OnlineMartingaleTest
@@ -186,7 +199,8 @@ class OnlineCalibration:
 
     @property
     def pairs(self) -> int:
-        return len(self._measured)
+        """Pairs of this wall observed (the prior's not counted)."""
+        return self._pairs
 
     def observe(self, predicted_s_a: float, measured_s_a: float, scale: float = 1.0) -> None:
         """One residual: the map predicted ``predicted_s_a`` (with its own ``scale``, used when
@@ -197,13 +211,14 @@ class OnlineCalibration:
         if self.normalised and not (math.isfinite(scale) and scale > 0):
             return
         X, y = self._x(predicted_s_a, scale), np.array([measured_s_a])
-        self._rows.append(list(X[0]))
-        self._measured.append(float(measured_s_a))
+        self._pairs += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # MAPIE warns on every update() about its API
             self._monitor.update(X[:, :1], y)
             if self._aci is None:
-                if len(self._measured) >= self.warmup_pairs:
+                self._warmup_rows.append(list(X[0]))
+                self._warmup_measured.append(float(measured_s_a))
+                if self._pairs >= self.warmup_pairs:
                     self._fit_aci()
             else:
                 self._aci.adapt_conformal_inference(
@@ -214,9 +229,10 @@ class OnlineCalibration:
                 self._half_width = self._aci_half_width()
 
     def _fit_aci(self) -> None:
-        X, y = np.asarray(self._rows), np.asarray(self._measured)
+        X, y = np.asarray(self._warmup_rows), np.asarray(self._warmup_measured)
         self._aci = self._make_aci(X)
         self._aci.fit(X, y)
+        self._warmup_rows, self._warmup_measured = [], []  # ACI holds its scores from here
 
     def _aci_half_width(self) -> float:
         """The half-width at a scale of 1 (for a normalised score: the quantile q_t); infinite
@@ -247,7 +263,7 @@ class OnlineCalibration:
             else 1.0 - self.confidence_level
         )
         return CalibrationState(
-            pairs=len(self._measured),
+            pairs=self._pairs,
             alpha_t=alpha,
             half_width=self._half_width,
             martingale=float(self._monitor.current_martingale_value),

@@ -19,7 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from travmap import __version__
-from travmap.adhesion.latent import PHYSICS_SCALE_FLOOR, physics_calibration, physics_scale
+from travmap.adhesion.latent import (
+    PHYSICS_SCALE_FLOOR,
+    physics_calibration,
+    physics_scale,
+    prior_scale_floor,
+)
 from travmap.adhesion.models import (
     AdhesionPredictor,
     TScaled,
@@ -275,13 +280,14 @@ def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
 def physics_calibration_prior(table, splits=("train", "train_extra")) -> dict | None:
     """The physics + latent predictor's (predicted, measured, scale) on the felt samples of the
     training walls, the prior its online intervals start from on a new wall (JSON-able lists);
-    None when the table has no in-mission columns or too few such samples."""
+    None when the table has no in-mission columns or no such sample (whether there are enough
+    for the confidence level is the calibration's to say: :func:`physics_calibration`)."""
     if not {"physics_s_a", "physics_s_a_sd", "latent_updates"} <= set(table.columns):
         return None
     rows = table[table["split"].isin(splits)]
     predicted = rows["physics_s_a"].to_numpy(float)
     felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
-    if felt.sum() < 20:
+    if not felt.any():
         return None
     return {
         "scale_floor": PHYSICS_SCALE_FLOOR,
@@ -305,19 +311,18 @@ def physics_online_intervals(rows, prior: dict | None, config):
     predicted = rows["physics_s_a"].to_numpy(float)
     felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
     measured = rows[LABEL_COLUMN].to_numpy(float)
-    floor = PHYSICS_SCALE_FLOOR if prior is None else prior["scale_floor"]
-    scale = physics_scale(rows["physics_s_a_sd"].to_numpy(float), floor)
+    scale = physics_scale(rows["physics_s_a_sd"].to_numpy(float), prior_scale_floor(prior))
     driven = rows["driven_m"].to_numpy(float)
     # where the sample lies along the path; an upper bound before the robot's start (driven 0),
     # so a pair never becomes known before it was passed
     along = driven + rows["lookahead_at_m"].to_numpy(float)
     runs = (rows["split"].astype(str) + "/" + rows["run"].astype(str)).to_numpy()
+    if not config.calibration.enabled:
+        return lo, hi
     for run in np.unique(runs):
         index = np.flatnonzero(runs == run)
         index = index[np.argsort(along[index], kind="stable")]
         online = physics_calibration(config, prior)
-        if online is None:  # the calibration is off: no intervals
-            return lo, hi
         pairs = index[felt[index]]
         taken = 0
         for j in index[np.argsort(driven[index], kind="stable")]:
