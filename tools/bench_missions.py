@@ -10,7 +10,8 @@ Printed per mission and in total: drop-offs blind and advised (and whether one c
 detour), path coverage, detours, stops / detours / look-arounds where the route within the
 lookahead was truly safe (false alarms, judged by the physics on the true wall) and, looser,
 alarms with no hazard within the lookahead (neither the mission's hazard nor a wall that
-cannot hold there: ``travmap.session.missions.judge_alarm``), time. Missions
+cannot hold there: ``travmap.session.missions.judge_alarm``, nor the place where the blind run
+of the same mission dropped off: ``without_hazard_given_blind``), time. Missions
 whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
 drop-off class) are marked: there the robot is in trouble before it moves, and the totals are
 given over all missions and over those whose start holds. Every run starts on the safety rope
@@ -98,6 +99,28 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     }
 
 
+def recount_without_hazard(by: dict, seeds, overrides: list[str]) -> None:
+    """Each advised outcome's ``alarms_without_hazard`` with its blind run known: an alarm that
+    looked at the place where the blind run dropped off had a hazard ahead
+    (``travmap.session.missions.without_hazard_given_blind``). Outcomes written before alarms
+    were recorded one by one keep their count."""
+    from travmap.config import config_from_dict
+    from travmap.session.missions import without_hazard_given_blind
+    from travmap.sim.hazards import hazard_mission
+
+    config = config_from_dict(base_config(overrides), "the benchmark's config")
+    for s in seeds:
+        advised = by[(s, True)]
+        if advised.get("alarm_records") is None:
+            continue
+        advised["alarms_without_hazard_judged"] = advised["alarms_without_hazard"]
+        advised["alarms_without_hazard"] = without_hazard_given_blind(
+            advised["alarm_records"], by[(s, False)]["drop_off"],
+            hazard_mission(s).route_m, config.tracker.lookahead_m,
+            config.robot.outer_seal_outer_radius_m,
+        )  # fmt: skip
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missions", type=int, default=20)
@@ -168,6 +191,7 @@ def main() -> int:
         print(f"{len(failed)} run(s) failed (above); the others are in --json", file=sys.stderr)
         return 1
     by = {(o["seed"], o["advised"]): o for o in outcomes}
+    recount_without_hazard(by, seeds, args.set)
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
               "/ coverage / detours / alarms (false) / time s")  # fmt: skip
     print(f"| {header} |")

@@ -7,11 +7,13 @@ import pytest
 
 from travmap.config import config_from_dict
 from travmap.session.missions import (
+    blind_drop_off_ahead,
     hazard_reach_m,
     hazard_within_lookahead,
     judge_alarm,
     route_is_truly_safe,
     start_holds,
+    without_hazard_given_blind,
 )
 from travmap.sim.hazards import Hazard
 from travmap.sim.surfaces import LinearDefects, Wall
@@ -77,13 +79,40 @@ def test_an_alarm_is_without_hazard_only_where_neither_the_placed_hazard_nor_the
 ):
     pit = Hazard("pit", (0.2, 1.2), 0.1, -0.03)
     radius = config.robot.outer_seal_outer_radius_m
+    above = config.adhesion.score_dropoff_above
     smooth = TrueAdhesion(_wall(40e-6), config)
-    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius) == (True, True)  # 0.42 m short
+    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (
+        True,
+        True,
+    )  # 0.42 m short
     # the pit ahead (the mission's hazard; this test wall has no pit carved in it)
-    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius)[1] is False
+    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius, above)[1] is False
     # a wall too rough to hold: an alarm anywhere on it is neither false nor without hazard
     rough = TrueAdhesion(_wall(3e-3), config)
-    assert judge_alarm(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius) == (False, False)
+    assert judge_alarm(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (False, False)
+    # on a floor the same roughness is no fall, but the downforce is below its rated minimum
+    # (S_A 1, the label's drop-off): truly safe, and still not without hazard
+    floor_config = config_from_dict({"georeference": {"wall_inclination_deg": 0.0}})
+    floor = TrueAdhesion(_wall(3e-3), floor_config)
+    assert floor.at(np.array([[0.0, 0.6, math.pi / 2]])).s_a[0] > above
+    assert judge_alarm(floor, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (True, False)
+
+
+def test_a_blind_drop_off_is_a_hazard_for_the_alarms_that_looked_at_its_place():
+    # ROUTE runs from y 0.5 to 1.5 along x = 0; lookahead 0.3 m, seal 0.2 m
+    assert blind_drop_off_ahead(ROUTE, (0.0, 0.6), (0.0, 0.85), 0.3, 0.2)  # 0.25 m ahead
+    assert not blind_drop_off_ahead(ROUTE, (0.0, 0.6), (0.0, 1.05), 0.3, 0.2)  # 0.45 m ahead
+    assert not blind_drop_off_ahead(ROUTE, (0.0, 0.6), (0.3, 0.85), 0.3, 0.2)  # 0.3 m aside
+    assert blind_drop_off_ahead(ROUTE, (0.0, 0.9), (0.0, 0.75), 0.3, 0.2)  # under its own seal
+    assert not blind_drop_off_ahead(ROUTE, (0.0, 0.9), (0.0, 0.65), 0.3, 0.2)  # behind it
+    records = [
+        {"x_m": 0.0, "y_m": 0.6, "without_hazard": True},
+        {"x_m": 0.0, "y_m": 1.2, "without_hazard": True},
+        {"x_m": 0.0, "y_m": 0.7, "without_hazard": False},  # judged with hazard: stays so
+    ]
+    drop = {"pose": [0.0, 0.8, 1.57], "symptom": "slid", "causes": []}
+    assert without_hazard_given_blind(records, drop, ROUTE, 0.3, 0.2) == 1
+    assert without_hazard_given_blind(records, None, ROUTE, 0.3, 0.2) == 2
 
 
 def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(

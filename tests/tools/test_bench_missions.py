@@ -34,6 +34,25 @@ def test_the_totals_count_drop_offs_coverage_and_false_alarms(bench):
     assert totals["alarms_without_hazard"] == 1 and totals["alarms_without_hazard_share"] == 0.25
 
 
+def test_an_alarm_where_the_blind_run_dropped_off_is_recounted_as_one_with_hazard(bench):
+    from travmap.sim.hazards import hazard_mission
+
+    (x0, y0), _ = hazard_mission(0).route_m
+    blind = _outcome(0, False, True, 0.02)
+    blind["drop_off"]["pose"] = [x0, y0 + 0.05, 1.57]  # just past the start
+    advised = _outcome(0, True, False, 0.0, alarms=2, false=2, no_hazard=2)
+    advised["alarm_records"] = [
+        {"x_m": x0, "y_m": y0, "without_hazard": True},  # at the start: the fall is ahead
+        {"x_m": x0, "y_m": y0 + 1.5, "without_hazard": True},  # far past it
+    ]
+    old = _outcome(1, True, False, 0.0, alarms=1, no_hazard=1)  # no records: kept as it was
+    by = {(0, False): blind, (0, True): advised, (1, False): _outcome(1, False, True, 0.0),
+          (1, True): old}  # fmt: skip
+    bench.recount_without_hazard(by, [0, 1], [])
+    assert advised["alarms_without_hazard"] == 1 and advised["alarms_without_hazard_judged"] == 2
+    assert old["alarms_without_hazard"] == 1
+
+
 @pytest.mark.parametrize(
     "content, message",
     [("not json", "not a bench_missions --json file"),

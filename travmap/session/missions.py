@@ -3,12 +3,16 @@ benchmark (``tools/bench_missions.py``) and the value tests use this.
 
 A false alarm is a stop, detour or look-around advisory where the planned route within the
 lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
-finds no drop-off at any pose along it. Beside it, the looser count #20 names: an alarm with no
-hazard within the lookahead (:func:`judge_alarm`): neither does the mission's hazard
-reach under the seal somewhere on the route from the robot to the lookahead
-(:func:`hazard_within_lookahead`), nor is the wall there itself one (that physics finds a
-drop-off on the route within the lookahead: a wall too rough to hold is a hazard wherever it
-is, not only where the mission placed one). A mission's start holds when that physics, at the start
+finds no drop-off (a fall: slip, detach, lift-off and climb) at any pose along it. Beside it, the
+looser count #20 names: an alarm with no hazard within the lookahead (:func:`judge_alarm`):
+neither does the mission's hazard reach under the seal somewhere on the route from the robot to
+the lookahead (:func:`hazard_within_lookahead`), nor is the wall there itself one (that physics
+finds a drop-off as the label defines it on the route within the lookahead: a fall, or S_A in
+the drop-off class, the downforce below its rated minimum; a wall too rough to hold is a hazard
+wherever it is, not only where the mission placed one). The benchmark adds what the simulator
+itself showed: an alarm is not without hazard where the blind run of the same mission dropped
+off within the lookahead ahead of it (:func:`blind_drop_off_ahead`; a fall the quasi-static
+physics did not foresee, e.g. a slide under the drive's own load, is still a fall). A mission's start holds when that physics, at the start
 pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
 trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
 (``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
@@ -55,21 +59,29 @@ class MissionOutcome:
     sim_time_s: float
     wall_time_s: float
     alarms_without_hazard: int = 0  # alarms with no hazard within the lookahead
+    # each alarm: time_s, kind, x_m, y_m, truly_safe, without_hazard (judge_alarm)
+    alarm_records: list[dict] | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float) -> bool:
-    """No drop-off in the physics at any pose on ``route`` from the point nearest ``xy_m`` to
-    ``lookahead_m`` ahead (robot heading along the route)."""
+def _route_ahead(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float):
+    """The physics at the poses on ``route`` from the point nearest ``xy_m`` to ``lookahead_m``
+    ahead (robot heading along the route; only those whose seal is on the wall), or None."""
     s0 = polyline.progress(route, np.asarray(xy_m, dtype=float))
     points, heading = polyline.points_between(route, s0, s0 + lookahead_m, ROUTE_SAMPLE_M)
     on = truth.seal_on_wall(points)
     if not on.any():
-        return True
-    result = truth.at(np.column_stack([points[on], heading[on]]))
-    return not bool(result.drop_off.any())
+        return None
+    return truth.at(np.column_stack([points[on], heading[on]]))
+
+
+def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float) -> bool:
+    """No drop-off (a fall) in the physics at any pose on ``route`` from the point nearest
+    ``xy_m`` to ``lookahead_m`` ahead (robot heading along the route)."""
+    result = _route_ahead(truth, route, xy_m, lookahead_m)
+    return result is None or not bool(result.drop_off.any())
 
 
 def hazard_reach_m(hazard, points_m: np.ndarray) -> np.ndarray:
@@ -97,14 +109,61 @@ def hazard_within_lookahead(
 
 
 def judge_alarm(
-    truth: TrueAdhesion, hazard, route: np.ndarray, xy_m, lookahead_m: float, seal_radius_m: float
+    truth: TrueAdhesion,
+    hazard,
+    route: np.ndarray,
+    xy_m,
+    lookahead_m: float,
+    seal_radius_m: float,
+    dropoff_above: float,
 ) -> tuple[bool, bool]:
     """(false alarm, alarm without hazard) of an alarm at ``xy_m``: the route within
-    ``lookahead_m`` is truly safe (:func:`route_is_truly_safe`); and, besides, the mission's
-    hazard does not reach under the seal there (:func:`hazard_within_lookahead`)."""
-    truly_safe = route_is_truly_safe(truth, route, xy_m, lookahead_m)
+    ``lookahead_m`` is truly safe (no fall: :func:`route_is_truly_safe`); and, besides, it has
+    no drop-off as the label defines it (no fall and S_A at most ``dropoff_above``) and the
+    mission's hazard does not reach under the seal there (:func:`hazard_within_lookahead`)."""
+    result = _route_ahead(truth, route, xy_m, lookahead_m)
+    truly_safe = result is None or not bool(result.drop_off.any())
+    label_safe = truly_safe and (result is None or not bool((result.s_a > dropoff_above).any()))
     placed = hazard_within_lookahead(hazard, route, xy_m, lookahead_m, seal_radius_m)
-    return truly_safe, truly_safe and not placed
+    return truly_safe, label_safe and not placed
+
+
+def blind_drop_off_ahead(
+    route: np.ndarray, xy_m, drop_off_xy_m, lookahead_m: float, seal_radius_m: float
+) -> bool:
+    """Whether a drop-off of the blind run at ``drop_off_xy_m`` lies where an alarm at ``xy_m``
+    on ``route`` looked: under the robot's own seal (within ``seal_radius_m`` of it), or ahead
+    on the route (its progress from the alarm's to ``lookahead_m`` past it, within the seal's
+    radius of the route)."""
+    route = np.asarray(route, dtype=float)
+    xy, drop = np.asarray(xy_m, dtype=float), np.asarray(drop_off_xy_m, dtype=float)
+    if float(np.hypot(*(drop - xy))) <= seal_radius_m:
+        return True
+    s_alarm, s_drop = polyline.progress(route, xy), polyline.progress(route, drop)
+    (on_route,), _ = polyline.points_at(route, [s_drop])
+    aside = float(np.hypot(*(drop - on_route)))
+    return s_alarm <= s_drop <= s_alarm + lookahead_m and aside <= seal_radius_m
+
+
+def without_hazard_given_blind(
+    alarm_records: list[dict],
+    blind_drop_off: dict | None,
+    route: np.ndarray,
+    lookahead_m: float,
+    seal_radius_m: float,
+) -> int:
+    """How many of an advised run's alarms (its ``alarm_records``) are without hazard once the
+    blind run of the same mission is known: those :func:`judge_alarm` found without hazard,
+    less those where the blind run dropped off (``blind_drop_off``: its ``pose`` (x, y, yaw),
+    or None) within what the alarm looked at (:func:`blind_drop_off_ahead`)."""
+    without = [r for r in alarm_records if r["without_hazard"]]
+    if blind_drop_off is None:
+        return len(without)
+    drop_xy = blind_drop_off["pose"][:2]
+    return sum(
+        not blind_drop_off_ahead(route, (r["x_m"], r["y_m"]), drop_xy, lookahead_m, seal_radius_m)
+        for r in without
+    )
 
 
 def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
@@ -134,9 +193,22 @@ def run_hazard_mission(
     alarms = [a for a in report["advisories"] if a["kind"] in ALARM_KINDS]
     radius = config.robot.outer_seal_outer_radius_m
     judged = [
-        judge_alarm(truth, mission.hazard, route, (a["x_m"], a["y_m"]), lookahead, radius)
+        judge_alarm(
+            truth,
+            mission.hazard,
+            route,
+            (a["x_m"], a["y_m"]),
+            lookahead,
+            radius,
+            config.adhesion.score_dropoff_above,
+        )  # fmt: skip
         for a in alarms
     ]
+    records = [
+        {"time_s": a["time_s"], "kind": a["kind"], "x_m": a["x_m"], "y_m": a["y_m"],
+         "truly_safe": bool(safe), "without_hazard": bool(without)}
+        for a, (safe, without) in zip(alarms, judged, strict=True)
+    ]  # fmt: skip
     false = sum(truly_safe for truly_safe, _ in judged)
     no_hazard = sum(without for _, without in judged)
     drop = summary["drop_off"]
@@ -163,4 +235,5 @@ def run_hazard_mission(
         sim_time_s=float(summary["sim_time_s"]),
         wall_time_s=time.perf_counter() - started,
         alarms_without_hazard=int(no_hazard),
+        alarm_records=records,
     )
