@@ -417,3 +417,25 @@ def test_a_prior_too_small_for_the_level_is_left_out_with_a_warning():
     with pytest.warns(UserWarning, match="5 pairs, too few for a 90% interval"):
         stage = LatentStage(CONFIG, physics_prior=prior)
     assert stage.calibration.interval(np.array([0.3])) is None  # warms up on this wall
+
+
+def test_the_physics_shift_alarm_rises_where_the_seal_measures_far_from_the_physics_ahead():
+    """A prior from walls where the physics ahead was right to about +-0.06 (its scale); on this
+    wall the seal measures 0.6 where the physics (a flat map) predicts about 0.35: the pairs
+    miss the prior's interval far more often than the prior did, and RiskMonitoring raises
+    the alarm. Measuring what the physics predicts (residuals smaller than the prior's) raises
+    none: the alarm is one-sided."""
+    flat = _MapWindow(np.zeros((600, 300)), 0.005, (-0.75, -1.0))
+    rng = np.random.default_rng(1)
+    predicted = rng.uniform(0.2, 0.5, 200)
+    prior = {"scale_floor": 0.06, "predicted": predicted, "scale": np.full(200, 0.06),
+             "measured": predicted + 0.06 * rng.normal(size=200)}  # fmt: skip
+    agrees, departs = (LatentStage(CONFIG, physics_prior=prior) for _ in range(2))
+    _drive_straight(agrees, flat, 0.7, 0.35)
+    _drive_straight(departs, flat, 0.7, 0.6)
+    assert agrees.calibration.pairs == departs.calibration.pairs >= 15
+    assert agrees.ahead["physics_s_a"][0] == pytest.approx(0.35, abs=0.03)
+    assert not agrees.shift_alarm() and agrees.ahead["physics_shift_alarm"] is False
+    assert departs.shift_alarm() and departs.ahead["physics_shift_alarm"] is True
+    state = departs.calibration.state()
+    assert state.miss_rate_lower_bound > state.miss_rate_threshold > 0.1

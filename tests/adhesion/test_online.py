@@ -107,3 +107,26 @@ def test_a_run_of_misses_gives_the_whole_range_then_recovers():
     for p, y in zip(*_stream(rng, 400, 0.01), strict=True):
         c.observe(p, y)
     assert c.state().half_width < 0.05
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_with_a_prior_the_shift_alarm_is_one_sided_risk_monitoring(seed):
+    """With a prior the alarm watches how often this wall's pairs miss the prior's interval:
+    pairs like the prior's raise nothing over 200 pairs, residuals four times larger raise it
+    within 100, residuals six times smaller (a wall the predictor knows better) never."""
+    rng = np.random.default_rng(seed)
+    prior = _stream(rng, 800, 0.03)
+    alarms = {}
+    for name, sigma, n in (("alike", 0.03, 200), ("larger", 0.12, 100), ("smaller", 0.005, 200)):
+        c = OnlineCalibration(confidence_level=0.9, warmup_pairs=40, prior=prior)
+        raised = []  # the alarm, every 10 pairs
+        for k, (p, y) in enumerate(zip(*_stream(rng, n, sigma), strict=True)):
+            c.observe(p, y)
+            if k % 10 == 9:
+                raised.append(c.state().shift_alarm)
+        state = c.state()
+        assert math.isnan(state.martingale) and state.as_dict()["shift_martingale"] is None
+        assert 0.1 < state.miss_rate_threshold < 0.25  # the prior's ~10 % misses, bounded
+        alarms[name] = (any(raised), state.shift_alarm)
+    assert alarms == {"alike": (False, False), "larger": (True, True),
+                      "smaller": (False, False)}  # fmt: skip

@@ -63,3 +63,17 @@ def test_advisories():
     kind, reason = tr.advise(0.9, 0.4, True)
     assert kind == "stop" and "under the seal" in reason
     assert tr.advise(float("nan"), float("nan"), False)[0] == "stop"
+
+
+def test_the_physics_shift_alarm_slows_the_robot_down_when_the_config_asks_for_it():
+    tr = _tracker(stop_p_dropoff=0.05, slow_down_s_a=0.6)
+    tr.predict(0.0)
+    tr.apply_measurement(0.3)
+    tr.set_physics_shift_alarm(True, caution=False)  # calibration.shift_alarm_slows_down off
+    assert tr.advise(0.01, 0.4, True)[0] == "none"
+    tr.set_physics_shift_alarm(True, caution=True)
+    kind, reason = tr.advise(0.01, 0.4, True)
+    assert kind == "slow_down" and "physics" in reason and "shift alarm" in reason
+    assert tr.advise(0.2, 0.4, True)[0] == "evade"  # a hazard ahead still comes first
+    tr.set_physics_shift_alarm(False, caution=True)  # the alarm clears: so does the caution
+    assert tr.advise(0.01, 0.4, True)[0] == "none"

@@ -595,6 +595,11 @@ class LatentStage:
     def estimate(self) -> LatentEstimate:
         return self.filter.estimate()
 
+    def shift_alarm(self) -> bool:
+        """Whether the physics calibration's shift alarm is up: its predictions ahead have
+        stopped matching what the seal measures there (False without that calibration)."""
+        return self.calibration is not None and self.calibration.state().shift_alarm
+
     def distance_from_robot(self, xy_m: np.ndarray) -> np.ndarray:
         """(N,) distance (m) of points (N, 2) in M from the robot's pose at the latest
         measurement (0 before any): how far the latent felt there has to carry."""
@@ -754,3 +759,8 @@ class LatentStage:
             "physics_s_a_lo": listed(lo),
             "physics_s_a_hi": listed(hi),
         }
+        if self.calibration is not None:
+            state = self.calibration.state()
+            bound = state.miss_rate_lower_bound  # NaN: no prior (a martingale alarm) or no pair
+            self.ahead["physics_miss_rate_lower_bound"] = None if math.isnan(bound) else bound
+            self.ahead["physics_shift_alarm"] = state.shift_alarm

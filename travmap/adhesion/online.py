@@ -12,7 +12,11 @@ the robot measures S_A. Each (predicted, measured) pair is a residual the model 
 - Shift alarm: MAPIE's ``OnlineMartingaleTest`` (a jumper test martingale on conformal
   p-values of the same scores); it rejects exchangeability at ``alarm_level`` once the
   residuals drift (a wall unlike the training walls, or one that changes), and the alarm
-  stays raised (a stopping rule), as MAPIE defines it.
+  stays raised (a stopping rule), as MAPIE defines it. With a ``prior`` the alarm is MAPIE's
+  ``RiskMonitoring`` instead: one-sided, it is raised when this wall's latest
+  ``alarm_window_pairs`` pairs miss the prior's interval (its score quantile at the level)
+  more often than the prior's did, beyond chance at ``alarm_level`` (a harmful shift;
+  residuals smaller than the prior's are none), and clears when they no longer do.
 
 The point prediction is the map's own; the estimator handed to MAPIE is the identity on a
 one-column X = [predicted S_A], so MAPIE does all the conformal arithmetic.
@@ -102,16 +106,30 @@ class CalibrationState:
     pairs: int
     alpha_t: float
     half_width: float
-    martingale: float
+    martingale: float  # NaN with a prior (the alarm is then RiskMonitoring's)
     shift_alarm: bool
+    # with a prior: the lower confidence bound of this wall's miss rate of the prior's interval
+    # and the threshold it raises the alarm above (NaN without a prior, or before a pair)
+    miss_rate_lower_bound: float = math.nan
+    miss_rate_threshold: float = math.nan
 
     def as_dict(self) -> dict:
         return {
             "calibration_pairs": self.pairs,
             "aci_alpha_t": self.alpha_t,
             "aci_half_width": None if math.isnan(self.half_width) else self.half_width,
-            "shift_martingale": self.martingale,
+            "shift_martingale": None if math.isnan(self.martingale) else self.martingale,
             "shift_alarm": self.shift_alarm,
+            **(
+                {}
+                if math.isnan(self.miss_rate_threshold)
+                else {
+                    "miss_rate_lower_bound": None
+                    if math.isnan(self.miss_rate_lower_bound)
+                    else self.miss_rate_lower_bound,
+                    "miss_rate_threshold": self.miss_rate_threshold,
+                }
+            ),
         }
 
 
@@ -128,6 +146,7 @@ class OnlineCalibration:
         random_state: int = 0,
         normalised: bool = False,
         prior: tuple | None = None,
+        alarm_window_pairs: int = 100,
     ):
         needed = pairs_needed(confidence_level)
         if warmup_pairs < needed:
@@ -139,7 +158,15 @@ class OnlineCalibration:
         self.gamma = float(gamma)
         self.warmup_pairs = int(warmup_pairs)
         self.normalised = bool(normalised)
+        self.alarm_level = float(alarm_level)
+        self.alarm_window_pairs = int(alarm_window_pairs)
+        self._hits: list[int] = []  # with a prior: this wall's latest pairs, inside its interval
         self._pairs = 0
+        # with a prior: the shift alarm is MAPIE's RiskMonitoring of how often this wall's
+        # scores exceed the prior's quantile (``_reference_quantile``) at the level
+        self._risk = None
+        self._reference_quantile = math.nan
+        self._watched_at = 0  # the pair count self._risk was computed at
         # the warm-up's pairs, until ACI is fitted on them; ACI's X: [predicted] or
         # [predicted, scale]
         self._warmup_rows: list[list[float]] = []
@@ -175,6 +202,45 @@ class OnlineCalibration:
             self._aci = self._make_aci(X)
             self._aci.fit(X, measured[ok])
             self._half_width = self._aci_half_width()
+        self._risk_monitor(self._scores(predicted[ok], measured[ok], scale[ok]))
+
+    def _scores(self, predicted, measured, scale) -> np.ndarray:
+        """The conformity scores of pairs: |measured - predicted|, over ``scale`` when
+        ``normalised``."""
+        residual = np.abs(np.asarray(measured, float) - np.asarray(predicted, float))
+        return residual / np.asarray(scale, float) if self.normalised else residual
+
+    def _risk_monitor(self, prior_scores: np.ndarray) -> None:
+        """The one-sided shift alarm of a calibration with a prior: the prior's scores set the
+        reference quantile at the level and the reference miss rate (about 1 - level);
+        RiskMonitoring then bounds this wall's miss rate from below as its pairs come and raises
+        the alarm once that bound passes the reference's upper bound (a harmful shift,
+        Podkopaev and Ramdas 2022). Residuals smaller than the prior's raise nothing."""
+        from mapie.exchangeability_testing import RiskMonitoring
+
+        n = len(prior_scores)
+        rank = min(math.ceil((n + 1) * self.confidence_level), n)
+        self._reference_quantile = float(np.sort(prior_scores)[rank - 1])
+        hits = (prior_scores <= self._reference_quantile).astype(int)
+        self._risk = RiskMonitoring("accuracy", test_level=self.alarm_level, warn=False)
+        self._risk.compute_threshold(np.ones(n, dtype=int), hits)
+
+    def _watched(self):
+        """RiskMonitoring over the latest ``alarm_window_pairs`` pairs of this wall, computed
+        when asked (:meth:`state`) and kept until the next pair. MAPIE recomputes its bound over
+        the whole online history at every update; over a window the cost per pair stays
+        bounded on a long mission, and the alarm describes the wall the robot is on now (it
+        clears when the misses do)."""
+        from mapie.exchangeability_testing import RiskMonitoring
+
+        if self._watched_at != self._pairs:
+            monitor = RiskMonitoring(
+                "accuracy", test_level=self.alarm_level, threshold=self._risk.threshold, warn=False
+            )
+            if self._hits:
+                monitor.update(np.ones(len(self._hits), dtype=int), np.array(self._hits))
+            self._risk, self._watched_at = monitor, self._pairs
+        return self._risk
 
     def _x(self, predicted, scale) -> np.ndarray:
         predicted = np.atleast_1d(np.asarray(predicted, dtype=float))
@@ -214,7 +280,11 @@ class OnlineCalibration:
         self._pairs += 1
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # MAPIE warns on every update() about its API
-            self._monitor.update(X[:, :1], y)
+            if self._risk is not None:
+                hit = self._scores(predicted_s_a, measured_s_a, scale) <= self._reference_quantile
+                self._hits = [*self._hits[-(self.alarm_window_pairs - 1) :], int(hit)]
+            else:
+                self._monitor.update(X[:, :1], y)
             if self._aci is None:
                 self._warmup_rows.append(list(X[0]))
                 self._warmup_measured.append(float(measured_s_a))
@@ -262,6 +332,18 @@ class OnlineCalibration:
             if self._aci is not None and getattr(self._aci, "current_alpha", None)
             else 1.0 - self.confidence_level
         )
+        if self._risk is not None:
+            risk = self._watched()
+            bound = risk.online_risk_lower_bound_latest
+            return CalibrationState(
+                pairs=self._pairs,
+                alpha_t=alpha,
+                half_width=self._half_width,
+                martingale=math.nan,
+                shift_alarm=bound is not None and risk.harmful_shift_detected,
+                miss_rate_lower_bound=math.nan if bound is None else float(bound),
+                miss_rate_threshold=float(risk.threshold),
+            )
         return CalibrationState(
             pairs=self._pairs,
             alpha_t=alpha,
@@ -285,6 +367,7 @@ def online_calibration(
         warmup_pairs=c.warmup_pairs,
         alarm_level=c.alarm_level,
         alarm_burn_in=c.alarm_burn_in,
+        alarm_window_pairs=c.alarm_window_pairs,
         normalised=normalised,
         prior=prior,
     )

@@ -101,6 +101,7 @@ class AdhesionTracker:
         self.latent: LatentEstimate | None = None
         self.calibration: CalibrationState | None = None
         self.shift_caution = False
+        self.physics_shift_caution = False
 
     # --------------------------------------------------------------- filter
 
@@ -108,6 +109,11 @@ class AdhesionTracker:
         """The online calibration's state; ``caution``: slow down while its shift alarm is up."""
         self.calibration = state
         self.shift_caution = caution and state.shift_alarm
+
+    def set_physics_shift_alarm(self, alarm: bool, caution: bool) -> None:
+        """The physics' own calibration (the latent stage's): ``caution``: slow down while its
+        shift alarm (``alarm``) is up, as for the map model's."""
+        self.physics_shift_caution = caution and alarm
 
     def set_latent(self, estimate: LatentEstimate) -> None:
         """The latest estimate of the wall's latent roughness (part of the tracked state)."""
@@ -181,6 +187,12 @@ class AdhesionTracker:
             kind, reason = (
                 AdvisoryKind.SLOW_DOWN,
                 "the map's predictions have drifted from what the seal measures (shift alarm)",
+            )
+        elif self.physics_shift_caution:
+            kind, reason = (
+                AdvisoryKind.SLOW_DOWN,
+                "the physics' predictions ahead have drifted from what the seal measures there "
+                "(shift alarm)",
             )
         elif math.isfinite(s_a_ahead) and s_a_ahead > c.slow_down_s_a:
             kind, reason = (

@@ -297,7 +297,8 @@ class LatentConfig(_Section):
 
 class CalibrationConfig(_Section):
     """Online calibration: intervals adapted from the residuals the robot measures (MAPIE's
-    adaptive conformal inference) and a shift alarm (MAPIE's online martingale test)."""
+    adaptive conformal inference) and a shift alarm (MAPIE's online martingale test; with a
+    prior from other walls, its RiskMonitoring)."""
 
     enabled: bool = Field(True, description="Adapt the intervals and watch for a shift.")
     spacing_m: PositiveFloat = Field(
@@ -316,6 +317,14 @@ class CalibrationConfig(_Section):
         description="Test level of the shift alarm (false-alarm probability over a mission).",
     )
     alarm_burn_in: int = Field(30, ge=1, description="Pairs before the alarm may be raised.")
+    alarm_window_pairs: int = Field(
+        100,
+        ge=10,
+        description="A calibration that starts from pairs of other walls (the physics', from the "
+        "model file) raises its shift alarm when this wall's latest this many pairs miss the "
+        "interval of those walls more often than they did (MAPIE's RiskMonitoring, one-sided); "
+        "it clears when they no longer do.",
+    )
     apply_to_grid: bool = Field(
         True,
         description="New predictions take the ACI interval (the prediction -/+ its half-width) "

@@ -101,7 +101,8 @@ class TrackerState(_Message):
     class probabilities, and the map's prediction at the smoothed pose (x_m, y_m); with the
     latent stage, the wall's Sq_sub as felt (median and 95 % interval, m; sigma of ln Sq_sub)
     and the physics' prediction at ``ahead_m`` along the route (P(drop-off), S_A given no
-    drop-off, the S_A mean and its online interval, null before that calibration is warm);
+    drop-off, the S_A mean and its online interval, null before that calibration is warm; the
+    lower bound of how often its latest pairs miss the prior's interval, and its shift alarm);
     with the online calibration, its pairs, ACI's alpha_t and half-width, and the shift
     alarm's martingale and state."""
 
@@ -131,6 +132,8 @@ class TrackerState(_Message):
     physics_s_a: list[Number] | None = None
     physics_s_a_lo: list[Number] | None = None
     physics_s_a_hi: list[Number] | None = None
+    physics_miss_rate_lower_bound: Number = None
+    physics_shift_alarm: bool | None = None
     calibration_pairs: int | None = None
     aci_alpha_t: Number = None
     aci_half_width: Number = None

@@ -222,6 +222,9 @@ class Session:
             defer = self.mapper.registration_pending  # the next frame brings its ICP
             if self.latent.on_measurement(data, pose, self.mapper.map, self.route, defer):
                 self.tracker.set_latent(self.latent.estimate())
+            self.tracker.set_physics_shift_alarm(
+                self.latent.shift_alarm(), self.config.calibration.shift_alarm_slows_down
+            )
             self.stats.add_time("latent", time.perf_counter() - t0)
         grid = self.publisher.snapshot()
         self.tracker.predict(time_s)
