@@ -14,7 +14,6 @@ from travmap.adhesion.latent import (
     MapPhysics,
     NodeReadings,
     SealReading,
-    p_dropoff_bound,
     p_dropoff_with_latent,
     predict_with_latent,
 )
@@ -195,17 +194,14 @@ def test_the_check_clears_a_flat_map_confirms_a_groove_and_refuses_an_unmapped_s
     stage = LatentStage(CONFIG)
     flat = np.zeros((400, 300))
     poses = np.array([[0.0, -0.5, math.pi / 2], [0.0, 0.0, math.pi / 2]])
-    clear = stage.check(_MapWindow(flat, 0.005, (-0.75, -1.0)), poses, 0.05)
-    np.testing.assert_array_equal(clear, 0.05)  # P(drop-off) <= 0.05
+    np.testing.assert_array_equal(stage.check(_MapWindow(flat, 0.005, (-0.75, -1.0)), poses), 0.0)
     groove = flat.copy()
     groove[:, 140:160] = -0.03
-    np.testing.assert_array_equal(
-        stage.check(_MapWindow(groove, 0.005, (-0.75, -1.0)), poses, 0.05), 1.0
-    )
+    np.testing.assert_array_equal(stage.check(_MapWindow(groove, 0.005, (-0.75, -1.0)), poses), 1.0)
     half = flat.copy()
     half[200:, :] = np.nan  # y >= 0 unmapped: the second seal is half over it
-    partly = stage.check(_MapWindow(half, 0.005, (-0.75, -1.0)), poses, 0.05)
-    assert partly[0] == 0.05 and np.isnan(partly[1])
+    partly = stage.check(_MapWindow(half, 0.005, (-0.75, -1.0)), poses)
+    assert partly[0] == 0.0 and np.isnan(partly[1])
 
 
 def _windows_and_poses(seed: int):
@@ -252,28 +248,6 @@ def test_the_drop_off_is_monotone_in_sq_sub_and_the_short_cut_p_matches_the_full
         others = len(poses) - holds - drops_all
         assert calls <= holds + 2 * drops_all + 4 * others, (calls, full)
         assert calls >= holds + 2 * drops_all + 3 * others
-
-
-@pytest.mark.parametrize("p_max", [0.05, 0.2])
-def test_the_bound_says_whether_p_dropoff_exceeds_its_threshold_from_one_call_a_pose(p_max):
-    """p_dropoff_bound against P from 100 equal-mass nodes (steps of 0.01): p_max where P is
-    at most p_max, 1 where it is above (within a node's step either side), one physics call a
-    pose and distance band."""
-    latent = LatentRoughnessFilter(prior_median_m=6e-4, prior_sigma_ln=0.6)
-    ahead = np.array([0.0, 0.0, 0.6, 0.6])
-    outcomes = set()
-    for physics, window, poses in _windows_and_poses(seed=2):
-        fine = p_dropoff_with_latent(physics, window, poses, latent, n_nodes=100, ahead_m=ahead)
-        before = physics.poses_evaluated
-        bound = p_dropoff_bound(physics, window, poses, latent, p_max, ahead_m=ahead)
-        assert physics.poses_evaluated - before == np.isfinite(bound).sum()
-        np.testing.assert_array_equal(np.isnan(bound), np.isnan(fine))
-        ok = np.isfinite(fine)
-        assert set(bound[ok]) <= {p_max, 1.0}
-        assert np.all(fine[ok & (bound == p_max)] <= p_max + 0.01), (fine, bound)
-        assert np.all(fine[ok & (bound == 1.0)] >= p_max - 0.01), (fine, bound)
-        outcomes |= set(bound[ok])
-    assert outcomes == {p_max, 1.0}  # the walls give both answers
 
 
 def test_threads_split_the_poses_without_changing_the_prediction():

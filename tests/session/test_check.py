@@ -124,8 +124,8 @@ def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     assert poses.shape == (2 * len(CHECK_YAW_OFFSETS_RAD), 3)
     np.testing.assert_allclose(poses[: len(CHECK_YAW_OFFSETS_RAD), 2] - math.pi / 2,
                                CHECK_YAW_OFFSETS_RAD)  # fmt: skip
-    p = LatentStage(config).check(wall, poses, 0.05)
+    p = LatentStage(config).check(wall, poses)
     per_heading = p.reshape(2, -1)
-    assert per_heading[0, 0] == 0.05  # the route's heading: no wheel on the bump
+    assert per_heading[0, 0] == 0.0  # the route's heading: no wheel on the bump
     np.testing.assert_array_equal(per_heading[0, [2, 4]], 1.0)  # 60 and 180 deg: one is
-    np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.05])  # far from it: holds
+    np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.0])  # far from it: holds

@@ -356,19 +356,18 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
         session.on_frame(SimpleNamespace(time_s=float(frame)))
         grid = session.publisher.snapshot()
         p = grid.layers["p_dropoff"][grid.layers["known"]]
-        cleared_p = config.tracker.stop_p_dropoff  # a cleared cell: P at most that
-        assert np.all((p == cleared_p) | (p == 0.5))
-        assert int(np.sum(p == cleared_p)) == (5 * (frame - 1) if check_alarms else 0)
-        assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == cleared_p))
-    # five cells at six headings, each holding at the posterior's 1 - stop_p_dropoff quantile
-    # (one physics call a pose): 30 poses, taken from the budget of the frame that checked them
+        assert np.all((p == 0.0) | (p == 0.5))
+        assert int(np.sum(p == 0.0)) == (5 * (frame - 1) if check_alarms else 0)
+        assert int(np.sum(p == 0.5)) == len(p) - int(np.sum(p == 0.0))
+    # five cells at six headings, each holding at the posterior's largest node: 30 poses, taken
+    # from the budget of the frame that checked them
     from travmap.config.session import WORK_IN_FEATURE_CELLS
 
     price = 30 * WORK_IN_FEATURE_CELLS["check_pose"] if check_alarms else 0
     full = config.session.feature_cells_per_frame
     assert budgets == [full, full - price, full - price]
     if check_alarms:
-        cleared = np.argwhere(grid.layers["p_dropoff"] == config.tracker.stop_p_dropoff)
+        cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m
         assert np.all(np.hypot(centres[:, 0], centres[:, 1] - 0.6) < 0.06)  # the nearest
         assert np.all(centres[:, 1] >= 0.6)  # ahead of the robot

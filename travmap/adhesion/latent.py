@@ -308,11 +308,6 @@ class LatentRoughnessFilter:
             quantile(0.5), sigma, quantile(0.025), quantile(0.975), self.updates, self.driven_m
         )
 
-    def quantile_m(self, q: float, ahead_m: float = 0.0) -> float:
-        """The ``q`` quantile of Sq_sub (m) in the belief ``ahead_m`` (m) from the robot."""
-        cdf = np.cumsum(self.belief_at(ahead_m))
-        return float(np.exp(np.interp(q, cdf, self.ln_grid)))
-
     def quadrature(self, n: int = 5, ahead_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """n equal-mass nodes of the posterior (m) and their weights (sum 1): the conditional
         median of each of n equal-probability slices; of the belief ``ahead_m`` (m) from the
@@ -476,36 +471,6 @@ def p_dropoff_with_latent(
         if len(rows):
             nodes, weights = latent.quadrature(n_nodes, distance_m)
             out[rows] = _p_dropoff_at_nodes(physics, prepared, poses[rows], nodes, weights, threads)
-    return out
-
-
-def p_dropoff_bound(
-    physics: MapPhysics,
-    prepared: PreparedWall,
-    poses: np.ndarray,
-    latent: LatentRoughnessFilter,
-    p_max: float,
-    threads: int = 1,
-    ahead_m=0.0,
-) -> np.ndarray:
-    """Whether P(drop-off) at poses (N, 3) exceeds ``p_max``, from one physics call a pose: the
-    drop-off is monotone in Sq_sub, so P(drop-off) <= p_max exactly when the pose holds at the
-    posterior's 1 - p_max quantile of Sq_sub (of the belief ``ahead_m`` from the robot, as in
-    :func:`predict_with_latent`). Returns ``p_max`` (an upper bound: P is at most that) where
-    it holds there, 1 where it drops (P is above ``p_max``; this says no more), NaN where the
-    seal leaves the window. What an alarm check needs, exactly at its threshold, at a fraction
-    of the cost of :func:`p_dropoff_with_latent` (whose equal-mass nodes resolve P in steps of
-    1 / n_nodes only)."""
-    poses = np.atleast_2d(np.asarray(poses, dtype=float))
-    out = np.full(len(poses), np.nan)
-    fits = physics.fits(prepared, poses)
-    with ThreadPoolExecutor(max(threads, 1)) as pool:
-        for distance_m, band in ahead_bands(ahead_m, len(poses)):
-            rows = band[fits[band]]
-            if len(rows):
-                sq = latent.quantile_m(1.0 - p_max, distance_m)
-                _, drop = _physics_at_node(physics, prepared, poses[rows], sq, pool, threads)
-                out[rows] = np.where(drop, 1.0, p_max)
     return out
 
 
@@ -737,12 +702,13 @@ class LatentStage:
         disc = (x[None, :] - centre[0]) ** 2 + (y[:, None] - centre[1]) ** 2 <= self.radius_m**2
         return float(known[r0:r1, c0:c1][disc].mean()) if disc.any() else 0.0
 
-    def check(self, elevation_map, poses: np.ndarray, p_max: float, threads: int = 1) -> np.ndarray:
-        """Whether P(drop-off) of the physics on the map under each pose (N, 3) exceeds
-        ``p_max``, with the posterior as it is now (the prior before anything is felt), diffused
-        by each pose's distance from the robot (:meth:`LatentRoughnessFilter.belief_at`), on
-        ``threads`` threads (:func:`p_dropoff_bound`: ``p_max`` where it does not, 1 where it
-        does): a second opinion on cells the map model flags, with the checks' seal sampling
+    def check(
+        self, elevation_map, poses: np.ndarray, n_nodes: int = 5, threads: int = 1
+    ) -> np.ndarray:
+        """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
+        as it is now (the prior before anything is felt), diffused by each pose's distance from
+        the robot (:meth:`LatentRoughnessFilter.belief_at`), on ``threads`` threads: a second
+        opinion on cells the map model flags, with the checks' seal sampling
         (:attr:`check_physics`). NaN where less than ``min_known_fraction`` of a seal's disc is
         mapped."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
@@ -750,12 +716,12 @@ class LatentStage:
         if window is None:
             return np.full(len(poses), np.nan)
         prepared, known = window
-        p = p_dropoff_bound(
+        p = p_dropoff_with_latent(
             self.check_physics,
             prepared,
             poses,
             self.filter,
-            p_max,
+            n_nodes,
             threads,
             ahead_m=self.distance_from_robot(poses),
         )

@@ -250,10 +250,8 @@ class LatentConfig(_Section):
         description="Ask the physics on the map (with the latent as felt so far; its prior before "
         "anything is felt) about every grid cell near the robot that the map model flags "
         "(P(drop-off) above tracker.stop_p_dropoff), at six headings (a cell is the robot centred "
-        "there at any heading), at the posterior's 1 - stop_p_dropoff quantile of the sub-grid "
-        "roughness (the drop-off is monotone in it: holding there is P(drop-off) <= "
-        "stop_p_dropoff): a cell that holds at every heading gets P(drop-off) = stop_p_dropoff, "
-        "the others keep the map model's. It only clears alarms, never raises one.",
+        "there at any heading): the cell's P(drop-off) becomes the smaller of the map model's and "
+        "the physics' worst. It only clears alarms, never raises one.",
     )
     check_cells_per_frame: int = Field(
         12,

@@ -21,6 +21,7 @@ import numpy as np
 
 from travmap.session.backlog import WallBacklog
 
+CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
 # A grid cell is the robot centred there at ANY heading (it turns in place to look around, a
 # detour heads across): the physics is asked at these headings from the route's and the worst
 # counts. The wheels repeat every 120 deg, so 0-90 deg in 30 deg steps covers their positions;

@@ -36,6 +36,7 @@ from travmap.route import mission_path
 from travmap.session.backlog import WallBacklog
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import (
+    CHECK_NODES,
     AlarmCheck,
     check_poses,
     worst_over_headings,
@@ -401,16 +402,14 @@ class Session:
             return
         t0 = time.perf_counter()
         _, heading = polyline.points_at(self.route, [polyline.progress(self.route, pose[:2])])
-        p_max = self.config.tracker.stop_p_dropoff
-        # what a check depends on: the posterior's 1 - p_max quantile (here, at the robot)
-        nodes = np.array([self.latent.filter.quantile_m(1.0 - p_max)])
+        nodes, _ = self.latent.filter.quadrature(CHECK_NODES)
         cells, centres = self.alarm_check.due(
             self.layers.arrays["p_dropoff"], pose, float(heading[0]), self._time_s, nodes,
             first=first,
         )  # fmt: skip
         if len(cells):
             p_dropoff = self.latent.check(
-                self.mapper.map, check_poses(centres, float(heading[0])), p_max,
+                self.mapper.map, check_poses(centres, float(heading[0])), CHECK_NODES,
                 self._feature_threads,
             )  # fmt: skip
             self.alarm_check.record(
