@@ -412,9 +412,11 @@ def test_the_prediction_ahead_is_paired_with_what_the_seal_measures_when_it_gets
 
 
 def test_a_prior_too_small_for_the_level_is_left_out_with_a_warning():
-    prior = {"scale_floor": 0.06, "predicted": [0.3] * 5, "measured": [0.3] * 5,
-             "scale": [0.06] * 5}  # fmt: skip
-    with pytest.warns(UserWarning, match="5 pairs, too few for a 90% interval"):
+    # 12 pairs, of which 7 are unusable (no prediction, or no scale): 5 left
+    prior = {"scale_floor": 0.06, "predicted": [0.3] * 5 + [None] * 4 + [0.3] * 3,
+             "measured": [0.3] * 12, "scale": [0.06] * 9 + [0.0] * 3}  # fmt: skip
+    prior["predicted"] = [math.nan if v is None else v for v in prior["predicted"]]
+    with pytest.warns(UserWarning, match="5 usable pairs, too few for a 90% interval"):
         stage = LatentStage(CONFIG, physics_prior=prior)
     assert stage.calibration.interval(np.array([0.3])) is None  # warms up on this wall
 

@@ -360,13 +360,14 @@ def physics_calibration(config, prior: dict | None = None):
     calibration is off. A prior too small for the level is left out, with a warning."""
     import warnings
 
-    from travmap.adhesion.online import online_calibration, pairs_needed
+    from travmap.adhesion.online import online_calibration, pairs_needed, usable_prior_pairs
 
     pairs = None if prior is None else (prior["predicted"], prior["measured"], prior["scale"])
     needed = pairs_needed(config.model.confidence_level)
-    if pairs is not None and len(pairs[0]) < needed:
+    usable = 0 if pairs is None else int(usable_prior_pairs(pairs).sum())
+    if pairs is not None and usable < needed:
         warnings.warn(
-            f"the physics' calibration prior has {len(pairs[0])} pairs, too few for a "
+            f"the physics' calibration prior has {usable} usable pairs, too few for a "
             f"{config.model.confidence_level:.0%} interval (it needs {needed}): its intervals "
             "warm up on this wall",
             stacklevel=2,

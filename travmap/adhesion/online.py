@@ -98,6 +98,20 @@ def pairs_needed(confidence_level: float) -> int:
     return math.ceil(1 / (1 - confidence_level) - 1e-9)
 
 
+def prior_arrays(prior: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(predicted, measured, scale) (N,) of a prior of (predicted, measured[, scale]) pairs
+    (scale 1 when it has none)."""
+    predicted, measured = (np.asarray(v, dtype=float).ravel() for v in prior[:2])
+    scale = np.asarray(prior[2], float).ravel() if len(prior) > 2 else np.ones_like(predicted)
+    return predicted, measured, scale
+
+
+def usable_prior_pairs(prior: tuple) -> np.ndarray:
+    """(N,) the pairs of a prior a calibration can use: finite, with a scale > 0."""
+    predicted, measured, scale = prior_arrays(prior)
+    return np.isfinite(predicted) & np.isfinite(measured) & np.isfinite(scale) & (scale > 0)
+
+
 @dataclass(frozen=True)
 class CalibrationState:
     """Online calibration now: pairs seen, alpha_t of ACI, the interval half-width (NaN before
@@ -114,23 +128,20 @@ class CalibrationState:
     miss_rate_threshold: float = math.nan
 
     def as_dict(self) -> dict:
-        return {
+        def value(v: float):
+            return None if math.isnan(v) else v
+
+        out = {
             "calibration_pairs": self.pairs,
             "aci_alpha_t": self.alpha_t,
-            "aci_half_width": None if math.isnan(self.half_width) else self.half_width,
-            "shift_martingale": None if math.isnan(self.martingale) else self.martingale,
+            "aci_half_width": value(self.half_width),
+            "shift_martingale": value(self.martingale),
             "shift_alarm": self.shift_alarm,
-            **(
-                {}
-                if math.isnan(self.miss_rate_threshold)
-                else {
-                    "miss_rate_lower_bound": None
-                    if math.isnan(self.miss_rate_lower_bound)
-                    else self.miss_rate_lower_bound,
-                    "miss_rate_threshold": self.miss_rate_threshold,
-                }
-            ),
         }
+        if not math.isnan(self.miss_rate_threshold):  # the alarm watches a prior's interval
+            out["miss_rate_lower_bound"] = value(self.miss_rate_lower_bound)
+            out["miss_rate_threshold"] = self.miss_rate_threshold
+        return out
 
 
 class OnlineCalibration:
@@ -173,24 +184,25 @@ class OnlineCalibration:
         self._warmup_measured: list[float] = []
         self._aci = None
         self._half_width = math.nan
-        from mapie.exchangeability_testing.martingales import OnlineMartingaleTest
-        from mapie.regression import SplitConformalRegressor
-
-        self._monitor = OnlineMartingaleTest(
-            SplitConformalRegressor(PredictedValue().fit(np.zeros((1, 1))), prefit=True),
-            task="regression",
-            test_level=alarm_level,
-            warn=False,
-            burn_in=alarm_burn_in,
-            random_state=random_state,
-        )
+        self._monitor = None  # without a prior: MAPIE's martingale test
         if prior is not None:
             self._fit_prior(prior, needed)
+        else:
+            from mapie.exchangeability_testing.martingales import OnlineMartingaleTest
+            from mapie.regression import SplitConformalRegressor
+
+            self._monitor = OnlineMartingaleTest(
+                SplitConformalRegressor(PredictedValue().fit(np.zeros((1, 1))), prefit=True),
+                task="regression",
+                test_level=alarm_level,
+                warn=False,
+                burn_in=alarm_burn_in,
+                random_state=random_state,
+            )
 
     def _fit_prior(self, prior: tuple, needed: int) -> None:
-        predicted, measured = (np.asarray(v, dtype=float).ravel() for v in prior[:2])
-        scale = np.asarray(prior[2], float).ravel() if len(prior) > 2 else np.ones_like(predicted)
-        ok = np.isfinite(predicted) & np.isfinite(measured) & np.isfinite(scale) & (scale > 0)
+        predicted, measured, scale = prior_arrays(prior)
+        ok = usable_prior_pairs(prior)
         if ok.sum() < needed:
             raise ValueError(
                 f"the prior has {int(ok.sum())} usable pairs; a {self.confidence_level:.0%} "
@@ -211,19 +223,19 @@ class OnlineCalibration:
         return residual / np.asarray(scale, float) if self.normalised else residual
 
     def _risk_monitor(self, prior_scores: np.ndarray) -> None:
-        """The one-sided shift alarm of a calibration with a prior: the prior's scores set the
-        reference quantile at the level and the reference miss rate (about 1 - level);
+        """The one-sided shift alarm of a calibration with a prior: ACI's quantile of the prior's
+        scores at the level (its half-width once fitted on them) sets the reference interval,
+        and the prior's scores its miss rate (about 1 - level);
         RiskMonitoring then bounds this wall's miss rate from below as its pairs come and raises
         the alarm once that bound passes the reference's upper bound (a harmful shift,
         Podkopaev and Ramdas 2022). Residuals smaller than the prior's raise nothing."""
         from mapie.exchangeability_testing import RiskMonitoring
 
-        n = len(prior_scores)
-        rank = min(math.ceil((n + 1) * self.confidence_level), n)
-        self._reference_quantile = float(np.sort(prior_scores)[rank - 1])
+        # the prior's interval before any adaptation: ACI's own quantile of its scores
+        self._reference_quantile = self._half_width
         hits = (prior_scores <= self._reference_quantile).astype(int)
         self._risk = RiskMonitoring("accuracy", test_level=self.alarm_level, warn=False)
-        self._risk.compute_threshold(np.ones(n, dtype=int), hits)
+        self._risk.compute_threshold(np.ones(len(hits), dtype=int), hits)
 
     def _watched(self):
         """RiskMonitoring over the latest ``alarm_window_pairs`` pairs of this wall, computed
@@ -335,21 +347,19 @@ class OnlineCalibration:
         if self._risk is not None:
             risk = self._watched()
             bound = risk.online_risk_lower_bound_latest
-            return CalibrationState(
-                pairs=self._pairs,
-                alpha_t=alpha,
-                half_width=self._half_width,
-                martingale=math.nan,
-                shift_alarm=bound is not None and risk.harmful_shift_detected,
-                miss_rate_lower_bound=math.nan if bound is None else float(bound),
-                miss_rate_threshold=float(risk.threshold),
-            )
+            watched = {
+                "martingale": math.nan,
+                "shift_alarm": bound is not None and risk.harmful_shift_detected,
+                "miss_rate_lower_bound": math.nan if bound is None else float(bound),
+                "miss_rate_threshold": float(risk.threshold),
+            }
+        else:
+            watched = {
+                "martingale": float(self._monitor.current_martingale_value),
+                "shift_alarm": self._monitor.is_exchangeable is False,
+            }
         return CalibrationState(
-            pairs=self._pairs,
-            alpha_t=alpha,
-            half_width=self._half_width,
-            martingale=float(self._monitor.current_martingale_value),
-            shift_alarm=self._monitor.is_exchangeable is False,
+            pairs=self._pairs, alpha_t=alpha, half_width=self._half_width, **watched
         )
 
 
