@@ -183,16 +183,11 @@ class AdhesionTracker:
             )
         elif not known_ahead:
             kind, reason = AdvisoryKind.SLOW_DOWN, "the path ahead is not mapped yet"
-        elif self.shift_caution:
+        elif self.shift_caution or self.physics_shift_caution:
+            whose = "map's" if self.shift_caution else "physics'"
             kind, reason = (
                 AdvisoryKind.SLOW_DOWN,
-                "the map's predictions have drifted from what the seal measures (shift alarm)",
-            )
-        elif self.physics_shift_caution:
-            kind, reason = (
-                AdvisoryKind.SLOW_DOWN,
-                "the physics' predictions ahead have drifted from what the seal measures there "
-                "(shift alarm)",
+                f"the {whose} predictions have drifted from what the seal measures (shift alarm)",
             )
         elif math.isfinite(s_a_ahead) and s_a_ahead > c.slow_down_s_a:
             kind, reason = (
