@@ -277,6 +277,14 @@ def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
     }
 
 
+def _felt(rows) -> np.ndarray:
+    """(N,) the dataset rows whose physics + latent prediction was made after the seal had felt
+    the wall (a latent update) and has a value."""
+    return (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(
+        rows["physics_s_a"].to_numpy(float)
+    )
+
+
 def physics_calibration_prior(table, splits=("train", "train_extra")) -> dict | None:
     """The physics + latent predictor's (predicted, measured, scale) on the felt samples of the
     training walls, the prior its online intervals start from on a new wall (JSON-able lists);
@@ -286,7 +294,7 @@ def physics_calibration_prior(table, splits=("train", "train_extra")) -> dict | 
         return None
     rows = table[table["split"].isin(splits)]
     predicted = rows["physics_s_a"].to_numpy(float)
-    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
+    felt = _felt(rows)
     if not felt.any():
         return None
     return {
@@ -308,8 +316,10 @@ def physics_online_intervals(rows, prior: dict | None, config):
     latent was not felt yet, or with no prior before the warm-up."""
     n = len(rows)
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+    if not config.calibration.enabled:
+        return lo, hi
     predicted = rows["physics_s_a"].to_numpy(float)
-    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(predicted)
+    felt = _felt(rows)
     measured = rows[LABEL_COLUMN].to_numpy(float)
     scale = physics_scale(rows["physics_s_a_sd"].to_numpy(float), prior_scale_floor(prior))
     driven = rows["driven_m"].to_numpy(float)
@@ -317,8 +327,6 @@ def physics_online_intervals(rows, prior: dict | None, config):
     # so a pair never becomes known before it was passed
     along = driven + rows["lookahead_at_m"].to_numpy(float)
     runs = (rows["split"].astype(str) + "/" + rows["run"].astype(str)).to_numpy()
-    if not config.calibration.enabled:
-        return lo, hi
     for run in np.unique(runs):
         index = np.flatnonzero(runs == run)
         index = index[np.argsort(along[index], kind="stable")]
@@ -381,7 +389,7 @@ def in_mission_metrics(
         )
     }
     physics = rows["physics_s_a"].to_numpy(float)
-    felt = (rows["latent_updates"].to_numpy(float) > 0) & np.isfinite(physics)
+    felt = _felt(rows)
     p_physics = rows["physics_p_dropoff"].to_numpy(float)
     physics_lo, physics_hi = physics_online_intervals(rows, physics_prior, config)
     predictions["physics + latent"] = {
