@@ -99,16 +99,15 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     }
 
 
-def recount_without_hazard(by: dict, seeds, overrides: list[str]) -> None:
+def recount_without_hazard(by: dict, seeds, config) -> None:
     """Each advised outcome's ``alarms_without_hazard`` with its blind run known: an alarm that
     looked at the place where the blind run dropped off had a hazard ahead
     (``travmap.session.missions.without_hazard_given_blind``). Outcomes written before alarms
-    were recorded one by one keep their count."""
-    from travmap.config import config_from_dict
+    were recorded one by one keep their count. ``config``: the benchmark's (its tracker's
+    lookahead, the robot's seal)."""
     from travmap.session.missions import without_hazard_given_blind
     from travmap.sim.hazards import hazard_mission
 
-    config = config_from_dict(base_config(overrides), "the benchmark's config")
     for s in seeds:
         advised = by[(s, True)]
         if advised.get("alarm_records") is None:
@@ -149,7 +148,7 @@ def main() -> int:
     from travmap.errors import ConfigError
 
     try:
-        config_from_dict(base_config(args.set), "the benchmark's config (+ --set)")
+        config = config_from_dict(base_config(args.set), "the benchmark's config (+ --set)")
     except ConfigError as exc:
         parser.error(str(exc))
 
@@ -191,7 +190,7 @@ def main() -> int:
         print(f"{len(failed)} run(s) failed (above); the others are in --json", file=sys.stderr)
         return 1
     by = {(o["seed"], o["advised"]): o for o in outcomes}
-    recount_without_hazard(by, seeds, args.set)
+    recount_without_hazard(by, seeds, config)
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
               "/ coverage / detours / alarms (false) / time s")  # fmt: skip
     print(f"| {header} |")

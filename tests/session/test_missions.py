@@ -11,7 +11,6 @@ from travmap.session.missions import (
     hazard_reach_m,
     hazard_within_lookahead,
     judge_alarm,
-    route_is_truly_safe,
     start_holds,
     without_hazard_given_blind,
 )
@@ -20,6 +19,14 @@ from travmap.sim.surfaces import LinearDefects, Wall
 from travmap.sim.truth import TrueAdhesion
 
 ROUTE = np.array([[0.0, 0.5], [0.0, 1.5]])
+FAR_AWAY = Hazard("pit", (5.0, 5.0), 0.01, -0.01)  # a placed hazard that reaches nothing here
+
+
+def _truly_safe(truth, xy_m, lookahead_m: float) -> bool:
+    """judge_alarm's first answer: no fall on ROUTE within the lookahead."""
+    c = truth.config
+    radius, above = c.robot.outer_seal_outer_radius_m, c.adhesion.score_dropoff_above
+    return judge_alarm(truth, FAR_AWAY, ROUTE, xy_m, lookahead_m, radius, above)[0]
 
 
 def _wall(sq_sub_m: float, rough_from_y_m: float = -1.0) -> Wall:
@@ -41,7 +48,7 @@ def config():
 def test_a_smooth_wall_holds_at_the_start_and_its_route_is_safe(config):
     truth = TrueAdhesion(_wall(40e-6), config)
     assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
-    assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.6)
+    assert _truly_safe(truth, (0.0, 0.5), 0.6)
 
 
 def test_a_start_on_a_wall_too_rough_to_hold_does_not_hold(config):
@@ -49,14 +56,14 @@ def test_a_start_on_a_wall_too_rough_to_hold_does_not_hold(config):
     result = truth.at(np.array([[0.0, 0.5, math.pi / 2]]))
     assert result.drop_off[0] or result.s_a[0] > config.adhesion.score_dropoff_above
     assert not start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
-    assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.6)
+    assert not _truly_safe(truth, (0.0, 0.5), 0.6)
 
 
 def test_roughness_ahead_makes_the_route_unsafe_but_not_the_start(config):
     truth = TrueAdhesion(_wall(3e-3, rough_from_y_m=1.0), config)
     assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
-    assert not route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 1.0)  # the seal all on it at 1.4 m
-    assert route_is_truly_safe(truth, ROUTE, (0.0, 0.5), 0.05)  # not within 5 cm
+    assert not _truly_safe(truth, (0.0, 0.5), 1.0)  # the seal all on it at 1.4 m
+    assert _truly_safe(truth, (0.0, 0.5), 0.05)  # not within 5 cm
 
 
 def test_a_hazard_is_within_the_lookahead_where_it_reaches_under_the_seal_on_the_route():

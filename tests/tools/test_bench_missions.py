@@ -48,7 +48,9 @@ def test_an_alarm_where_the_blind_run_dropped_off_is_recounted_as_one_with_hazar
     old = _outcome(1, True, False, 0.0, alarms=1, no_hazard=1)  # no records: kept as it was
     by = {(0, False): blind, (0, True): advised, (1, False): _outcome(1, False, True, 0.0),
           (1, True): old}  # fmt: skip
-    bench.recount_without_hazard(by, [0, 1], [])
+    from travmap.config import config_from_dict
+
+    bench.recount_without_hazard(by, [0, 1], config_from_dict(bench.base_config()))
     assert advised["alarms_without_hazard"] == 1 and advised["alarms_without_hazard_judged"] == 2
     assert old["alarms_without_hazard"] == 1
 

@@ -77,13 +77,6 @@ def _route_ahead(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: floa
     return truth.at(np.column_stack([points[on], heading[on]]))
 
 
-def route_is_truly_safe(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float) -> bool:
-    """No drop-off (a fall) in the physics at any pose on ``route`` from the point nearest
-    ``xy_m`` to ``lookahead_m`` ahead (robot heading along the route)."""
-    result = _route_ahead(truth, route, xy_m, lookahead_m)
-    return result is None or not bool(result.drop_off.any())
-
-
 def hazard_reach_m(hazard, points_m: np.ndarray) -> np.ndarray:
     """(N,) distance (m) from points (N, 2) to the hazard's footprint (0 inside): a disc of its
     size for lumps, pits, spalls, rough patches and bug-hole fields; the circle round a ledge's
@@ -118,9 +111,10 @@ def judge_alarm(
     dropoff_above: float,
 ) -> tuple[bool, bool]:
     """(false alarm, alarm without hazard) of an alarm at ``xy_m``: the route within
-    ``lookahead_m`` is truly safe (no fall: :func:`route_is_truly_safe`); and, besides, it has
-    no drop-off as the label defines it (no fall and S_A at most ``dropoff_above``) and the
-    mission's hazard does not reach under the seal there (:func:`hazard_within_lookahead`)."""
+    ``lookahead_m`` is truly safe (the physics finds no fall at any pose on it, robot heading
+    along the route); and, besides, it has no drop-off as the label defines it (no fall and S_A
+    at most ``dropoff_above``) and the mission's hazard does not reach under the seal there
+    (:func:`hazard_within_lookahead`)."""
     result = _route_ahead(truth, route, xy_m, lookahead_m)
     truly_safe = result is None or not bool(result.drop_off.any())
     label_safe = truly_safe and (result is None or not bool((result.s_a > dropoff_above).any()))
