@@ -123,3 +123,23 @@ def test_an_alignment_larger_than_the_bound_is_not_applied_and_is_said():
     m.fuse_points(*frame_points(), I4, None, 0.0)
     stats = m.fuse_points(*frame_points(dz=4e-3, seed=1), I4, None, 1.0, view=FrameView(align=True))
     assert stats.alignment is None and "4.0 mm > 2.0 mm" in stats.alignment_rejected
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 10_000), outliers=st.floats(0.0, 0.3))
+def test_the_compiled_irls_solves_what_the_dense_reference_solves(seed, outliers):
+    from travmap.mapping import reference
+
+    rng = np.random.default_rng(seed)
+    x, y = cells(30)
+    n = x.size
+    gx, gy = gradient(x, y)
+    h_map = surface(x, y)
+    h_frame = surface(x - 2e-4, y + 1e-4) + 1e-3 + rng.normal(0, 2e-4, n)
+    h_frame[rng.random(n) < outliers] += 5e-3  # rim cells the frame sees differently
+    h_map[rng.random(n) < 0.1] = np.nan
+    var_frame, var_map = rng.uniform(1e-9, 1e-7, n), rng.uniform(1e-9, 1e-7, n)
+    out = align_to_map(x, y, h_frame, var_frame, h_map, var_map, gx, gy, 0.002, 10)
+    want = reference.align_to_map(x, y, h_frame, var_frame, h_map, var_map, gx, gy, 0.002)
+    got = [out.dz_m, out.slope_x, out.slope_y, out.dx_m, out.dy_m]
+    np.testing.assert_allclose(got, want, rtol=1e-7, atol=1e-12)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 HUBER_K = 2.0  # residuals beyond HUBER_K sigma get the Huber weight
@@ -59,13 +60,21 @@ class FrameAlignment:
         return max(abs(self.dz_m) + tilt, abs(self.dx_m), abs(self.dy_m))
 
     def apply(self, points_m: np.ndarray) -> np.ndarray:
-        """The frame's points (N, 3) in M with the correction removed."""
-        p = np.array(points_m, dtype=np.float64, copy=True)
-        x, y = p[:, 0] - self.centre_m[0], p[:, 1] - self.centre_m[1]
-        p[:, 2] -= self.dz_m + self.slope_x * x + self.slope_y * y
-        p[:, 0] -= self.dx_m
-        p[:, 1] -= self.dy_m
-        return p
+        """The frame's points (N, 3) in M with the correction removed (a new array)."""
+        return _remove_correction(
+            np.ascontiguousarray(points_m, dtype=np.float64), self.dz_m, self.slope_x,
+            self.slope_y, self.dx_m, self.dy_m, *self.centre_m,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _remove_correction(p, dz, slope_x, slope_y, dx, dy, cx, cy):  # pragma: no cover - compiled
+    out = np.empty_like(p)
+    for k in range(p.shape[0]):
+        out[k, 0] = p[k, 0] - dx
+        out[k, 1] = p[k, 1] - dy
+        out[k, 2] = p[k, 2] - (dz + slope_x * (p[k, 0] - cx) + slope_y * (p[k, 1] - cy))
+    return out
 
 
 def height_gradient(h: np.ndarray, resolution_m: float):
@@ -109,17 +118,9 @@ def align_to_map(
     base = 1.0 / sigma**2
     x0 = float(np.sum(base * x) / np.sum(base))
     y0 = float(np.sum(base * y) / np.sum(base))
-    design = np.column_stack([np.ones_like(x), x - x0, y - y0, -gx, -gy])
-    prior = np.zeros(5)
-    prior[3:] = 1.0 / shift_prior_m**2
-    weight = base.copy()
-    params = np.zeros(5)
-    for _ in range(IRLS_ITERATIONS):
-        normal = design.T @ (design * weight[:, None]) + np.diag(prior)
-        params = np.linalg.solve(normal, design.T @ (weight * residual))
-        z = np.abs(residual - design @ params) / sigma
-        weight = base * np.where(z <= HUBER_K, 1.0, HUBER_K / np.maximum(z, 1e-12))
-    after = residual - design @ params
+    params = _huber_irls(x - x0, y - y0, gx, gy, residual, sigma, 1.0 / shift_prior_m**2)
+    after = residual - (params[0] + params[1] * (x - x0) + params[2] * (y - y0)
+                        - params[3] * gx - params[4] * gy)  # fmt: skip
     return FrameAlignment(
         *(float(v) for v in params),
         centre_m=(x0, y0),
@@ -127,3 +128,36 @@ def align_to_map(
         rms_before_m=float(np.sqrt(np.mean(residual**2))),
         rms_after_m=float(np.sqrt(np.mean(after**2))),
     )
+
+
+@numba.njit(cache=True, nogil=True)
+def _huber_irls(x, y, gx, gy, residual, sigma, shift_precision):  # pragma: no cover - compiled
+    """IRLS_ITERATIONS of Huber-weighted least squares for (dz, a, b, dx, dy) on the design
+    rows (1, x, y, -g_x, -g_y) (x, y about the centroid), the shift with a zero-mean prior of
+    precision shift_precision; one pass over the cells per iteration (the 5x5 normal equations),
+    against :func:`travmap.mapping.reference.align_to_map`'s dense algebra in the tests."""
+    n = x.shape[0]
+    weight = 1.0 / sigma**2
+    params = np.zeros(5)
+    d = np.empty(5)
+    for _ in range(IRLS_ITERATIONS):
+        normal = np.zeros((5, 5))
+        rhs = np.zeros(5)
+        for k in range(n):
+            d[0], d[1], d[2], d[3], d[4] = 1.0, x[k], y[k], -gx[k], -gy[k]
+            for i in range(5):
+                wi = weight[k] * d[i]
+                rhs[i] += wi * residual[k]
+                for j in range(i, 5):
+                    normal[i, j] += wi * d[j]
+        for i in range(5):
+            for j in range(i):
+                normal[i, j] = normal[j, i]
+        normal[3, 3] += shift_precision
+        normal[4, 4] += shift_precision
+        params = np.linalg.solve(normal, rhs)
+        for k in range(n):
+            fit = params[0] + params[1] * x[k] + params[2] * y[k] - params[3] * gx[k]
+            z = abs(residual[k] - fit + params[4] * gy[k]) / sigma[k]
+            weight[k] = (1.0 if z <= HUBER_K else HUBER_K / max(z, 1e-12)) / sigma[k] ** 2
+    return params

@@ -581,9 +581,7 @@ class ElevationMap:
     def _bound_by_rays(self, w, frame: _FrameCells, points, var, camera_origin_m) -> int:
         """Step 5: the frame's rays bound the cells of its window they passed over."""
         p = self.params
-        ny, nx = frame.window_shape
-        known = np.isfinite(w["elevation"])
-        if not known.any():
+        if not np.isfinite(w["elevation"]).any():
             return 0
         step = p.occlusion_bound_ray_step
         bound, bound_var = fusion.occlusion_bounds(
@@ -593,10 +591,8 @@ class ElevationMap:
             self.origin_m[0] + frame.c0 * self.resolution_m,
             self.origin_m[1] + frame.r0 * self.resolution_m,
             self.resolution_m,
-            ny,
-            nx,
+            w["elevation"],
             p.occlusion_bound_max_rise_m,
-            float(w["elevation"][known].max()),
         )
         return int(
             fusion.apply_occlusion_bounds(

@@ -262,70 +262,106 @@ def interpolate_window(
     """Fill unmeasured cells between this frame's measured cells along rows and columns.
 
     A cell gets the mean of its row and column interpolants where both exist;
-    variance = mean neighbour variance + (gain * slope * distance)^2.
+    variance = mean neighbour variance + (gain * slope * distance)^2. Both passes scan the
+    window row by row (the column pass keeps each column's last seen row) and write the map
+    directly: no window-sized accumulators, no strided scan.
     """
     ny, nx = seen.shape
-    acc_h = np.zeros((ny, nx))
-    acc_v = np.zeros((ny, nx))
-    acc_n = np.zeros((ny, nx), dtype=np.int64)
-    for axis in range(2):
-        n_lines = ny if axis == 0 else nx
-        n_along = nx if axis == 0 else ny
-        for line in range(n_lines):
-            prev = -1
-            for i in range(n_along):
-                rr = line if axis == 0 else i
-                cc = i if axis == 0 else line
-                if not seen[rr, cc]:
-                    continue
-                if prev >= 0 and 1 < i - prev <= max_gap + 1:
-                    ra = line if axis == 0 else prev
-                    ca = prev if axis == 0 else line
-                    ha = elev[r0 + ra, c0 + ca]
-                    hb = elev[r0 + rr, c0 + cc]
-                    va = var[r0 + ra, c0 + ca]
-                    vb = var[r0 + rr, c0 + cc]
-                    slope = abs(hb - ha) / ((i - prev) * res)
-                    for j in range(prev + 1, i):
-                        rj = line if axis == 0 else j
-                        cj = j if axis == 0 else line
-                        t = (j - prev) / (i - prev)
-                        dist = min(j - prev, i - j) * res
-                        acc_h[rj, cj] += (1 - t) * ha + t * hb
-                        acc_v[rj, cj] += 0.5 * (va + vb) + (gain * slope * dist) ** 2
-                        acc_n[rj, cj] += 1
-                prev = i
+    by_row = np.zeros((ny, nx), dtype=np.bool_)  # filled by the row pass of this frame
     filled = 0
     for rr in range(ny):
+        R = r0 + rr
+        prev = -1
         for cc in range(nx):
-            n = acc_n[rr, cc]
-            if n == 0:
+            if not seen[rr, cc]:
                 continue
-            R = r0 + rr
+            gap = cc - prev
+            if prev >= 0 and 1 < gap <= max_gap + 1:
+                ha, hb = elev[R, c0 + prev], elev[R, c0 + cc]
+                va, vb = var[R, c0 + prev], var[R, c0 + cc]
+                slope = abs(hb - ha) / (gap * res)
+                for j in range(prev + 1, cc):
+                    C = c0 + j
+                    if np.isfinite(elev[R, C]) and not interp[R, C]:
+                        continue  # never overwrite a measured cell
+                    t = (j - prev) / gap
+                    dist = min(j - prev, cc - j) * res
+                    v = 0.5 * (va + vb) + (gain * slope * dist) ** 2
+                    elev[R, C] = (1 - t) * ha + t * hb
+                    var[R, C] = v
+                    fvar[R, C] = v
+                    svar[R, C] = v
+                    interp[R, C] = True
+                    by_row[rr, j] = True
+                    filled += 1
+            prev = cc
+    last = np.full(nx, -1, dtype=np.int64)  # per column, the last seen row so far
+    for rr in range(ny):
+        for cc in range(nx):
+            if not seen[rr, cc]:
+                continue
+            prev = last[cc]
+            last[cc] = rr
+            gap = rr - prev
+            if prev < 0 or not 1 < gap <= max_gap + 1:
+                continue
             C = c0 + cc
-            if np.isfinite(elev[R, C]) and not interp[R, C]:
-                continue  # never overwrite a measured cell
-            elev[R, C] = acc_h[rr, cc] / n
-            var[R, C] = acc_v[rr, cc] / n
-            fvar[R, C] = var[R, C]
-            svar[R, C] = var[R, C]
-            interp[R, C] = True
-            filled += 1
+            ha, hb = elev[r0 + prev, C], elev[r0 + rr, C]
+            va, vb = var[r0 + prev, C], var[r0 + rr, C]
+            slope = abs(hb - ha) / (gap * res)
+            for j in range(prev + 1, rr):
+                R = r0 + j
+                t = (j - prev) / gap
+                dist = min(j - prev, rr - j) * res
+                h = (1 - t) * ha + t * hb
+                v = 0.5 * (va + vb) + (gain * slope * dist) ** 2
+                if by_row[j, cc]:  # the mean of the two interpolants
+                    h = (elev[R, C] + h) / 2
+                    v = (var[R, C] + v) / 2
+                elif np.isfinite(elev[R, C]) and not interp[R, C]:
+                    continue
+                else:
+                    filled += 1
+                elev[R, C] = h
+                var[R, C] = v
+                fvar[R, C] = v
+                svar[R, C] = v
+                interp[R, C] = True
     return filled
+
+
+OCCLUSION_BLOCK_CELLS = 16  # the occlusion bound skips blocks of this many cells a side
 
 
 @numba.njit(cache=True, nogil=True)
 def occlusion_bounds(
-    points, var, origin, x0, y0, res, ny, nx, max_rise, ceiling
-):  # pragma: no cover - compiled; tested through fuse_points
-    """Per cell of a window (ny, nx) whose corner is at (x0, y0) in M: the lowest height (m) at
-    which a ray from the camera centre ``origin`` (3,) to one of ``points`` (N, 3) passed over
-    the cell's central half before it hit the wall elsewhere, and that point's height variance.
+    points, var, origin, x0, y0, res, elev, max_rise
+):  # pragma: no cover - compiled; tested against travmap.mapping.reference
+    """Per cell of a window ``elev`` (ny, nx) whose corner is at (x0, y0) in M: the lowest height
+    (m) at which a ray from the camera centre ``origin`` (3,) to one of ``points`` (N, 3) passed
+    over the cell's central half, below the cell's height, before it hit the wall elsewhere, and
+    that point's height variance.
 
     A height field cannot rise through a ray that went past it, so the wall there is below the
-    ray: an upper bound (inf where no ray passed). Rays are traced back from the hit in steps of
-    res / 4 until they are ``max_rise`` above it or above ``ceiling`` (the highest known cell of
-    the window: above it a ray can bound nothing)."""
+    ray: an upper bound (inf where no ray passed below the cell's height, and at unknown cells).
+    Rays are traced back from the hit at multiples of res / 4 until they are ``max_rise`` above
+    it or above the window's highest known cell; a ray above every known cell of an
+    OCCLUSION_BLOCK_CELLS block bounds none of them and jumps to where it leaves the block (it
+    only rises on the way back). Where the bound is below the cell's height it is the one
+    :func:`travmap.mapping.reference.occlusion_bounds` traces ray step by ray step."""
+    ny, nx = elev.shape
+    B = OCCLUSION_BLOCK_CELLS
+    nby, nbx = (ny + B - 1) // B, (nx + B - 1) // B
+    block_top = np.full((nby, nbx), -np.inf)
+    for r in range(ny):
+        for c in range(nx):
+            h = elev[r, c]
+            if np.isfinite(h) and h > block_top[r // B, c // B]:
+                block_top[r // B, c // B] = h
+    ceiling = -np.inf
+    for i in range(nby):
+        for j in range(nbx):
+            ceiling = max(ceiling, block_top[i, j])
     bound = np.full((ny, nx), np.inf)
     bound_var = np.zeros((ny, nx))
     inv = 1.0 / res
@@ -342,8 +378,9 @@ def occlusion_bounds(
         ux, uy = dx / length, dy / length
         hit_c = int(math.floor((px - x0) * inv))
         hit_r = int(math.floor((py - y0) * inv))
-        s = step
         top = min(pz + max_rise, ceiling)
+        i = 1
+        s = step
         while s < length and pz + rise * s <= top:
             fc = (px - ux * s - x0) * inv
             fr = (py - uy * s - y0) * inv
@@ -351,16 +388,32 @@ def occlusion_bounds(
             r = int(math.floor(fr))
             if r < 0 or r >= ny or c < 0 or c >= nx:
                 break
+            z = pz + rise * s
+            bi, bj = r // B, c // B
+            if z > block_top[bi, bj]:  # to where the ray leaves the block, going back
+                exit_s = math.inf
+                if ux > 0.0:
+                    exit_s = min(exit_s, (fc - bj * B) / (ux * inv))
+                elif ux < 0.0:
+                    exit_s = min(exit_s, ((bj + 1) * B - fc) / (-ux * inv))
+                if uy > 0.0:
+                    exit_s = min(exit_s, (fr - bi * B) / (uy * inv))
+                elif uy < 0.0:
+                    exit_s = min(exit_s, ((bi + 1) * B - fr) / (-uy * inv))
+                i = max(i + 1, int(math.floor((s + exit_s) / step)))
+                s = i * step
+                continue
             if (
                 (r != hit_r or c != hit_c)
                 and abs(fc - c - 0.5) <= 0.25
                 and abs(fr - r - 0.5) <= 0.25
+                and z < elev[r, c]
+                and z < bound[r, c]
             ):
-                z = pz + rise * s
-                if z < bound[r, c]:
-                    bound[r, c] = z
-                    bound_var[r, c] = var[k]
-            s += step
+                bound[r, c] = z
+                bound_var[r, c] = var[k]
+            i += 1
+            s = i * step
     return bound, bound_var
 
 
