@@ -454,3 +454,31 @@ def test_the_last_prediction_leaves_cells_over_unmapped_wall_unknown(repo_root):
     rows_known = np.flatnonzero(known.any(axis=1))
     assert len(rows_known) and rows_known.max() < known.shape[0] // 4 + 1
     assert known[known.shape[0] // 8].any()  # the middle of the mapped band
+
+
+@pytest.mark.parametrize("resolution_m, mask_cells", [(0.005, 3844), (0.002, 23876)])
+def test_the_frames_feature_budget_pays_for_each_ring_by_its_mask_cells(
+    repo_root, resolution_m, mask_cells
+):
+    """A cell of the budget is one ring of the default seal on a 5 mm map: on a 2 mm map a
+    ring has 6.2 times its mask cells and costs that many cells of the budget, so a frame
+    features 6.2 times fewer centres and its features take about the same time."""
+    import warnings
+
+    from travmap.config.session import FEATURE_CELL_MASK_CELLS
+    from travmap.surface.masks import kernel_from_config
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["map"]["resolution_m"] = resolution_m
+    config = config_from_dict(data)
+    default = config_from_dict({})
+    ring_5mm = kernel_from_config(default.features, default.robot, 0.005)
+    assert FEATURE_CELL_MASK_CELLS == np.count_nonzero(ring_5mm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the 2 mm map is out of the shipped model's domain
+        session = _flat_wall_session(config, _Constant(0.0))
+    assert np.count_nonzero(session.kernel) == mask_cells
+    assert session.feature_cell_work == pytest.approx(mask_cells / 3844)
+    session.backlog.mark((0, config.map.shape[0], 0, config.map.shape[1]))  # every ring changed
+    featured, _ = session.cells_to_predict(np.array([0.0, 0.6, math.pi / 2]), 1700)
+    assert len(featured) == {3844: 1700, 23876: 273}[mask_cells]

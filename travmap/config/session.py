@@ -58,6 +58,11 @@ class MissionConfig(_Section):
     )
 
 
+# The unit of the frame's work budget: a cell of ring features, i.e. one ring of the default seal
+# on a 5 mm map (its mask has FEATURE_CELL_MASK_CELLS map cells). A ring costs in proportion to its
+# mask cells, so a centre's features on a finer map or under a larger seal cost more cells of
+# the budget (a 2 mm map's ring: 6.2).
+FEATURE_CELL_MASK_CELLS = 3844
 # The frame's other heavy work, in cells of ring features of about the same time (measured with
 # the default camera and map on two cores: a cell 0.2 ms, a stored frame re-fused 13 ms, a
 # keyframe's ICP 86 ms, a pose of the seal physics at the adhesion section's sampling, one pose a
@@ -109,8 +114,10 @@ class SessionConfig(_Section):
         1700,
         ge=0,
         description="With whole_wall: the frame's budget for the ring features, in cells of ring "
-        "features (about 0.2 ms a cell on two cores). The work since the last frame takes its "
-        "share first (a re-fused frame "
+        f"features (one ring of the default seal on a 5 mm map, {FEATURE_CELL_MASK_CELLS:,} mask "
+        "cells, about 0.2 ms on two cores; a ring with k times as many mask cells, on a finer map "
+        "or under a larger seal, counts k cells). The work since the last "
+        "frame takes its share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
         f"{WORK_IN_FEATURE_CELLS['physics_pose']}, one of the alarm checks' and the prediction "

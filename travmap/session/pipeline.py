@@ -28,7 +28,7 @@ import numpy as np
 from travmap import polyline
 from travmap.adhesion.advisory import Advisory, AdvisoryKind
 from travmap.adhesion.latent import WINDOW_MARGIN_M
-from travmap.config.session import WORK_IN_FEATURE_CELLS
+from travmap.config.session import FEATURE_CELL_MASK_CELLS, WORK_IN_FEATURE_CELLS
 from travmap.frames import Georeference, cells_of, transform_to_pose2
 from travmap.io import topics
 from travmap.mapping.mapper import frame_time_s
@@ -132,6 +132,10 @@ class Session:
         self.grid_origin_m = tuple(m.origin_m)
         self.layers = PredictionLayers(self.grid_shape)
         self.features = FeatureCache(self.grid_shape)
+        # what one centre's ring features cost, in cells of the frame's budget
+        self.feature_cell_work = (
+            max(int(np.count_nonzero(self.kernel)), 1) / FEATURE_CELL_MASK_CELLS
+        )
         self._work_done: dict[str, int] = {}  # the other work's counters at the last frame
         self.backlog = (
             WallBacklog(self.grid_shape, self.stride, max(self.kernel.shape) // 2)
@@ -298,8 +302,9 @@ class Session:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(cells whose ring features are computed now, cells predicted from their features).
 
-        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for up to
-        ``budget_cells`` (None: all) cells whose ring saw the map change since their features
+        Corridor only: the corridor ahead, both. ``session.whole_wall``: features for as many
+        cells as ``budget_cells`` (cells of ring features, :attr:`feature_cell_work` a centre;
+        None: all) pays for, of the cells whose ring saw the map change since their features
         (the others' are what they would be again), in the backlog's order: the corridor's
         first, the never featured first, then the longest waiting, then the nearest the robot;
         predictions for those and for the whole corridor (its features from the cache: the
@@ -309,7 +314,8 @@ class Session:
         if self.backlog is None:
             return cells, cells
         here = cells_of(pose[None, :2], self.grid_origin_m, self.grid_resolution_m)[0]
-        featured = self.backlog.take(here, budget_cells, first=cells)
+        centres = None if budget_cells is None else int(budget_cells / self.feature_cell_work)
+        featured = self.backlog.take(here, centres, first=cells)
         predicted = unique_cells(np.concatenate([cells, featured]))
         return featured, predicted
 
