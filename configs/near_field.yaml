@@ -13,7 +13,8 @@
 # warns) and the physics on the map does worse than at 5 mm (sensor study: R^2 0.35 against
 # 0.83). This is not the default for that reason; the cheapest set-up that meets the
 # prediction targets the study could meet is configs/wide_baseline.yaml. Rendering the near
-# camera costs about 70 ms a frame on one core (tools/bench_mapping.py measures the rest).
+# camera costs about 80 ms a frame on one core (tools/bench_mapping.py); the session's whole
+# frame step with both cameras, 127 ms at the median (tools/bench_session.py).
 #   travmap run configs/near_field.yaml
 
 georeference:
