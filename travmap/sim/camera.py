@@ -99,8 +99,9 @@ class Open3DRenderer:
         other._max_depth_m = camera.config.max_depth_m * 1.01
         return other
 
-    def _cast(self, T_map_cam: np.ndarray):
+    def _cast(self, T_map_cam: np.ndarray, with_normals: bool = True):
         """Cast the pixel rays that point toward the wall (d_z < 0); the others cannot hit.
+        Returns (t_hit (H, W), directions (H, W, 3), normals (H, W, 3) or None).
 
         (Culling further, to the wall's slab and extent, was measured to cost more than
         it saves: embree's misses are cheap, its hits cost about 0.3 us each.)
@@ -108,25 +109,37 @@ class Open3DRenderer:
         R, t = T_map_cam[:3, :3], T_map_cam[:3, 3]
         directions = self._rays_cam @ R.T
         flat = directions.reshape(-1, 3)
-        candidate = flat[:, 2] < 0
-        t_hit = np.full(flat.shape[0], np.inf, dtype=np.float32)
-        normals = np.zeros((flat.shape[0], 3), dtype=np.float32)
-        if candidate.any():
-            rays = np.empty((int(candidate.sum()), 6), dtype=np.float32)
-            rays[:, :3] = t
-            rays[:, 3:] = flat[candidate]
-            ans = self.scene.cast_rays(self._o3d.core.Tensor(rays))
-            t_hit[candidate] = ans["t_hit"].numpy()
-            normals[candidate] = ans["primitive_normals"].numpy()
-        t_hit[t_hit > self._max_depth_m] = np.inf
         shape = directions.shape[:2]
-        return t_hit.reshape(shape), directions, normals.reshape(*shape, 3)
+        candidate = flat[:, 2] < 0
+        n_candidates = int(np.count_nonzero(candidate))
+        every = n_candidates == flat.shape[0]  # a camera looking at the wall: no mask to apply
+        t_hit = np.full(flat.shape[0], np.inf, dtype=np.float32)
+        normals = np.zeros((flat.shape[0], 3), dtype=np.float32) if with_normals else None
+        if n_candidates:
+            rays = np.empty((n_candidates, 6), dtype=np.float32)
+            rays[:, :3] = t
+            rays[:, 3:] = flat if every else flat[candidate]
+            ans = self.scene.cast_rays(self._o3d.core.Tensor(rays))
+            hit = ans["t_hit"].numpy()
+            if every:
+                t_hit = np.array(hit, dtype=np.float32)
+            else:
+                t_hit[candidate] = hit
+            if with_normals:
+                normals[candidate] = ans["primitive_normals"].numpy()
+        t_hit[t_hit > self._max_depth_m] = np.inf
+        return (
+            t_hit.reshape(shape),
+            directions,
+            None if normals is None else normals.reshape(*shape, 3),
+        )
 
     def depth(self, T_map_cam: np.ndarray) -> np.ndarray:
         """Depth (H, W) float32 (m) seen from camera pose T_map_cam; NaN where nothing is hit
         (or beyond the sensor's maximum depth)."""
-        t_hit, _, _ = self._cast(T_map_cam)
-        return np.where(np.isfinite(t_hit), t_hit, np.nan).astype(np.float32)
+        t_hit, _, _ = self._cast(T_map_cam, with_normals=False)
+        t_hit[np.isinf(t_hit)] = np.nan
+        return t_hit
 
     def depth_and_grey(self, T_map_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Depth (m) and a grey image (uint8), both (H, W)."""
