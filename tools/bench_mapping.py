@@ -8,7 +8,9 @@ the memory of the map's layers for a 10 m x 10 m wall at 5 mm; and the fused map
 against the true wall (each frame's pose off by an error drawn from the pose
 covariance the fusion is told): RMSE of measured cells and the fraction of true
 heights within 1 and 2 sigma, which mapping.md section 5 asks to be 0.683 and
-0.954 within 3 points.
+0.954 within 3 points, as the mean (and range) over --pose-draws draws of the
+noise and the pose errors: the cells of one draw share its 30 pose errors, so
+one draw alone says little (within 1 sigma 0.67-0.79 over eight).
 
 Then two cameras on a 2 mm map, as #19's near-field set-up has them: the default front camera
 (480x360, 2 Hz) and a near-field stereo pair (640x480, 18 mm baseline, 0.15 m above the wall
@@ -17,7 +19,7 @@ bound the cells they pass over; the near camera renders from a mesh at the truth
 render time (frames/s; target >= 10) and the fusion time per frame (projection .. occlusion
 bound; target <= 30 ms), and the fusion time per second of driving at the cameras' rates.
 
-    python tools/bench_mapping.py [--frames 30] [--no-two-cameras]
+    python tools/bench_mapping.py [--frames 30] [--pose-draws 8] [--no-two-cameras]
 """
 
 from __future__ import annotations
@@ -65,6 +67,14 @@ def main() -> None:
     )
     parser.add_argument("--frames", type=int, default=30)
     parser.add_argument(
+        "--pose-draws",
+        type=int,
+        default=8,
+        help="draws of the sensor noise and pose errors the calibration row is averaged over "
+        "(every cell of one draw shares its 30 pose errors, so one draw's share within 1 sigma "
+        "varies by +-0.06)",
+    )
+    parser.add_argument(
         "--two-cameras",
         action=argparse.BooleanOptionalAction,
         default=True,
@@ -75,33 +85,35 @@ def main() -> None:
     camera = CameraModel(cfg.camera)
     wall = generate_wall(WallSpec("realistic", "C1", 3, (2.0, 3.0), (-1.0, -0.5), 0.001))
     renderer = Open3DRenderer(wall, camera, 0.003)
-    rng = np.random.default_rng(0)
-    frames = []
     cov = np.diag([1e-6] * 3 + [4e-6] * 3)  # (omega, rho): 1 mrad, 2 mm per axis
-    for k in range(args.frames):
-        T = pose2_to_transform(0.0, 0.4 + 0.025 * k, math.pi / 2)
-        depth = noisy_depth(renderer.depth(T @ camera.T_body_cam), camera, rng, cfg.camera)
-        # the pose the robot believes: the true one with an error drawn from the covariance it
-        # is told (right perturbation), so the calibration row measures what the model claims
-        xi = rng.multivariate_normal(np.zeros(6), cov)
-        T_believed = T @ make_transform(so3_exp(xi[:3]), xi[3:])
-        frames.append((depth, T_believed))
-    m = ElevationMap.from_config(cfg)
-    m.fuse_points(
-        *project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam),
-        frames[0][1],
-        cov,
-        0.0,
-    )
-    times, points = [], 0
-    for k, (depth, T) in enumerate(frames):
-        t0 = time.perf_counter()
-        p, v = project_depth(depth, camera, T @ camera.T_body_cam)
-        m.fuse_points(p, v, T, cov, float(k))
-        times.append(time.perf_counter() - t0)
-        points += len(p)
-    fast = float(np.median(times))
-    accuracy = map_accuracy(m, downsample_mean(wall.heights_m, 5))
+    poses = [pose2_to_transform(0.0, 0.4 + 0.025 * k, math.pi / 2) for k in range(args.frames)]
+    rendered = [renderer.depth(T @ camera.T_body_cam) for T in poses]
+    truth = downsample_mean(wall.heights_m, 5)
+    draws = []  # the calibration of each draw of the sensor noise and the pose errors
+    for draw in range(args.pose_draws):
+        rng = np.random.default_rng(draw)
+        frames = []
+        for T, depth in zip(poses, rendered, strict=True):
+            depth = noisy_depth(depth, camera, rng, cfg.camera)
+            # the pose the robot believes: the true one with an error drawn from the covariance
+            # it is told (right perturbation), so the calibration row measures what the model
+            # claims
+            xi = rng.multivariate_normal(np.zeros(6), cov)
+            frames.append((depth, T @ make_transform(so3_exp(xi[:3]), xi[3:])))
+        m = ElevationMap.from_config(cfg)
+        times, points = [], 0
+        for k, (depth, T) in enumerate(frames):
+            t0 = time.perf_counter()
+            p, v = project_depth(depth, camera, T @ camera.T_body_cam)
+            m.fuse_points(p, v, T, cov, float(k))
+            times.append(time.perf_counter() - t0)
+            points += len(p)
+        draws.append(map_accuracy(m, truth))
+        if draw == 0:
+            fast_times, first_frames = times[1:], frames  # the first frame warms up
+            per_frame_points = points / len(frames)
+    fast = float(np.median(fast_times))
+    frames = first_frames
     loop_map = ElevationMap.from_config(cfg)
     p, v = project_depth(frames[0][0], camera, frames[0][1] @ camera.T_body_cam)
     t0 = time.perf_counter()
@@ -109,7 +121,6 @@ def main() -> None:
     slow = time.perf_counter() - t0
     big = ElevationMap(0.005, (2000, 2000), (0.0, 0.0))
     layer_bytes = sum(part.nbytes for part in big.window(0, 2000, 0, 2000).values())
-    per_frame_points = points / len(frames)
     print(
         f"Fusing 480x360 depth frames into a 5 mm map, one core ({len(frames)} frames, "
         f"{per_frame_points:,.0f} valid points per frame)"
@@ -120,16 +131,20 @@ def main() -> None:
     )
     print(f"{'per-point Python loop (update only)':<44}{slow * 1e3:>10.1f}{len(p) / slow:>14,.0f}")
     print(
-        f"speed-up: {slow / fast:.0f}x; p90 of travmap's fuse: {np.percentile(times, 90) * 1e3:.2f} ms (target <= 10 ms)"
+        f"speed-up: {slow / fast:.0f}x; p90 of travmap's fuse: {np.percentile(fast_times, 90) * 1e3:.2f} ms (target <= 10 ms)"
     )
     print(
         f"10 m x 10 m map at 5 mm (4 M cells): {layer_bytes / 1e6:.0f} MB of layers (target <= 200 MB)"
     )
+    rmse, one, two = (
+        np.array([d[k] for d in draws])
+        for k in ("rmse_measured_m", "within_1_sigma", "within_2_sigma")
+    )
     print(
-        f"map vs truth ({accuracy['measured_cells']:,} measured cells): RMSE "
-        f"{accuracy['rmse_measured_m'] * 1e3:.2f} mm, within 1 / 2 sigma "
-        f"{accuracy['within_1_sigma']:.3f} / {accuracy['within_2_sigma']:.3f} "
-        "(mapping.md: 0.683 / 0.954 within 0.03)"
+        f"map vs truth ({draws[0]['measured_cells']:,} measured cells), over {len(draws)} draws of "
+        f"the noise and the pose errors: RMSE {rmse.mean() * 1e3:.2f} mm, within 1 / 2 sigma "
+        f"{one.mean():.3f} / {two.mean():.3f} (range {one.min():.3f}-{one.max():.3f} / "
+        f"{two.min():.3f}-{two.max():.3f}; mapping.md: 0.683 / 0.954 within 0.03)"
     )
     if args.two_cameras:
         two_cameras(wall, cov, args.frames)
