@@ -482,3 +482,20 @@ def test_the_frames_feature_budget_pays_for_each_ring_by_its_mask_cells(
     session.backlog.mark((0, config.map.shape[0], 0, config.map.shape[1]))  # every ring changed
     featured, _ = session.cells_to_predict(np.array([0.0, 0.6, math.pi / 2]), 1700)
     assert len(featured) == {3844: 1700, 23876: 273}[mask_cells]
+
+
+def test_a_route_that_leaves_the_map_is_named_with_the_maps_keys():
+    """A map that does not cover the route leaves the wall there unknown for the whole session:
+    the session says how much of the route, and which keys place the map; a route on the map
+    says nothing."""
+    import warnings
+
+    from travmap.session import Session
+
+    data = {"mission": {"kind": "waypoints", "waypoints_m": [[0.0, 0.4], [0.0, 1.4]]}}
+    with pytest.warns(UserWarning, match=r"mission: 0\.40 of the route's 1\.00 m lies outside the "
+                      r"map \(map\.origin_m \[-1\.0, 0\.0\], map\.size_m \[2\.0, 1\.0\]"):  # fmt: skip
+        Session(config_from_dict({**data, "map": {"origin_m": [-1.0, 0.0], "size_m": [2.0, 1.0]}}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Session(config_from_dict({**data, "map": {"origin_m": [-1.0, 0.0], "size_m": [2.0, 2.0]}}))

@@ -106,6 +106,27 @@ class FeatureCache:
         return self.rows[cells[:, 0], cells[:, 1]]
 
 
+def _warn_if_the_route_leaves_the_map(path: np.ndarray, map_config) -> None:
+    """Warn, naming the keys, when part of the mission's route (K, 2) (m, map frame) lies outside
+    the map's extent: the map there stays unknown, so nothing on that part is ever predicted."""
+    import warnings
+
+    points, _ = polyline.densify(path, 0.01)
+    (x0, y0), (w, h) = map_config.origin_m, map_config.size_m
+    inside = (points[:, 0] >= x0) & (points[:, 0] <= x0 + w)
+    inside &= (points[:, 1] >= y0) & (points[:, 1] <= y0 + h)
+    if inside.all():
+        return
+    outside_m = polyline.length(path) * float(np.mean(~inside))
+    warnings.warn(
+        f"mission: {outside_m:.2f} of the route's {polyline.length(path):.2f} m lies outside the "
+        f"map (map.origin_m {list(map_config.origin_m)}, map.size_m {list(map_config.size_m)}: "
+        f"x {x0:g}..{x0 + w:g} m, y {y0:g}..{y0 + h:g} m); the wall there stays unknown and is "
+        "never predicted",
+        stacklevel=3,
+    )
+
+
 class Session:
     """The pipeline of one config; feed it with :meth:`on_message` and :meth:`on_frame`."""
 
@@ -123,6 +144,7 @@ class Session:
         geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(geo.inclination_rad)
         self.path = mission_path(config.mission)
+        _warn_if_the_route_leaves_the_map(self.path, config.map)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
         self.stride = config.features.stride_cells
         m = config.map
