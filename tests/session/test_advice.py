@@ -307,3 +307,64 @@ def test_a_second_hazard_felt_near_the_first_stops_the_robot_for_good(apart_m, s
         assert "waiting for the operator" in second.advisory.reason
         later = policy.decide(route, np.array([0.05, 1.0, math.pi / 2]), grid, tracker, 0)
         assert later.advisory.kind == AdvisoryKind.STOP
+
+
+def test_the_headings_a_turn_sweeps_go_the_shorter_way_round_in_steps():
+    from travmap.session.advice import swept_headings
+
+    swept = swept_headings(math.pi / 2, [math.pi, 0.0, math.pi / 2], math.radians(15))
+    degrees = np.degrees(swept)
+    np.testing.assert_allclose(degrees[:7], np.arange(90, 181, 15))  # left first
+    np.testing.assert_allclose(degrees[7:19], np.arange(165, -1, -15))  # back through 90 to 0
+    np.testing.assert_allclose(degrees[19:], np.arange(15, 91, 15))  # and back along the path
+    assert np.all(np.abs(np.diff(swept)) <= math.radians(15) + 1e-12)
+    # the shorter way round: from 170 deg to -170 deg is 20 deg through 180, not 340
+    short = swept_headings(math.radians(170), [math.radians(-170)], math.radians(15))
+    assert len(short) == 3 and np.degrees(short[-1]) == pytest.approx(190.0)
+
+
+@pytest.mark.parametrize("bad_heading_deg", [None, 135.0, "unknown"])
+def test_a_look_around_turns_only_where_the_physics_vouches_for_every_heading_it_sweeps(
+    bad_heading_deg,
+):
+    """The hazard of the test above, with the physics asked about the turn first: where it finds
+    every heading the look-around sweeps safe, the robot turns as before; where one heading (here
+    45 deg left of the path) drops off, or the physics cannot say, it stops without turning and
+    the reason says why."""
+    ny, nx = 200, 100
+    yy, _ = np.mgrid[0:ny, 0:nx]
+    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.1) < 0.1, 1.0, 0.0))
+    asked = []
+
+    def physics(xy, headings):
+        asked.append((np.asarray(xy).copy(), np.asarray(headings).copy()))
+        if bad_heading_deg == "unknown":
+            return np.full(len(headings), np.nan)
+        near_bad = bad_heading_deg is not None and np.abs(
+            np.degrees(headings) - bad_heading_deg) < 7.0  # fmt: skip
+        return np.where(near_bad, 1.0, 0.0)
+
+    config = TrackerConfig(look_around=True)
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)), turn_p_dropoff=physics)
+    tracker = AdhesionTracker(config)
+    route, here = np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.95, math.pi / 2])
+    kinds, frame = [], 0
+    while len(kinds) < 60:
+        advice = policy.decide(route, here, grid, tracker, frame)
+        kinds.append(advice.advisory.kind)
+        if advice.advisory.kind == AdvisoryKind.LOOK:
+            here = np.array([0.0, 0.95, advice.advisory.look_yaw_rad])
+        frame += 1
+    assert len(asked) == 1  # once, where the look-around would begin
+    np.testing.assert_allclose(asked[0][0], [0.0, 0.95])
+    assert np.isclose(asked[0][1], math.radians(135.0)).any()
+    assert kinds[-1] == AdvisoryKind.STOP and "stopping here" in advice.advisory.reason
+    if bad_heading_deg is None:
+        assert AdvisoryKind.LOOK in kinds
+    else:
+        assert AdvisoryKind.LOOK not in kinds
+        said = (
+            "cannot be vetted" if bad_heading_deg == "unknown" else "+45 deg has P(drop-off) 1.00"
+        )
+        assert "turning on the spot to look around is not safe here" in advice.advisory.reason
+        assert said in advice.advisory.reason

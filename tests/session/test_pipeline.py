@@ -344,6 +344,7 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
     data["latent"] = {"check_alarms": check_alarms, "check_cells_per_frame": 5}
+    data["tracker"] = {"look_around": False}  # its vetting of the turn costs physics poses too
     data["session"] = {"whole_wall": False}  # the stand-in map never changes: the corridor's
     config = config_from_dict(data)  # features every frame
     session = _flat_wall_session(config, _Constant(0.5))

@@ -110,6 +110,13 @@ class TrackerConfig(_Section):
         description="With no safe detour mapped when the hazard is stop_distance_m ahead, turn in "
         "place left and right of the path to map beside it before stopping (false: stop there).",
     )
+    look_around_vetted: bool = Field(
+        True,
+        description="A look-around turns on the spot only where the physics on the map (with the "
+        "latent as felt so far) finds P(drop-off) at most stop_p_dropoff at every heading it "
+        "sweeps, every 15 deg (on an overhang the seal's hold depends on the heading); elsewhere "
+        "the robot stops. Needs the latent section enabled (false: turn wherever it stops).",
+    )
     detour_p_dropoff_max: Fraction = Field(
         0.05,
         description="A detour is accepted only where P(drop-off) is at most this within the "

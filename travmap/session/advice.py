@@ -34,6 +34,7 @@ LOOK_ANGLE_RAD = math.radians(90.0)  # sideways: the wall beside the robot, wher
 LOOK_TOLERANCE_RAD = math.radians(3.0)
 LOOK_FRAMES = 2
 LOOK_AGAIN_AFTER_M = 0.1
+TURN_CHECK_STEP_RAD = math.radians(15.0)  # a turn on the spot is vetted at headings this apart
 # Once stopped at a hazard, the robot moves on toward it only when the hazard is this much further
 # than stop_distance_m (the map refining it, the pose estimate) (m): without it the advice
 # alternated stop / slow down at every tick while the distance hovered at stop_distance_m.
@@ -96,7 +97,11 @@ class AdvicePolicy:
     corridor_width_m: the width of the predicted corridor (detours stay inside it);
     seal_radius_m: the outer seal's radius; map_bounds_m: ((x0, y0), (x1, y1)) of the map;
     slide_margin_n: s_a_hi -> a lower bound of the friction margin against sliding (N), or None;
-    goal_tolerance_m: the controller's (a retreat ends within it of its point).
+    goal_tolerance_m: the controller's (a retreat ends within it of its point);
+    turn_p_dropoff: (xy (2,), headings (N,)) -> P(drop-off) (N,) of the robot centred at xy at
+    each heading (the physics on the map; NaN where it cannot say), or None: a look-around turns
+    on the spot only where every heading it sweeps has P at most stop_p_dropoff (on an overhang
+    the seal's hold depends on the heading; a turn through a bad one has dropped robots off).
     A detour is accepted only with room to spare: within the lookahead every cell on its path and
     ``detour_clearance_m`` either side is known, its P(drop-off) at most detour_p_dropoff_max, its
     upper S_A at most detour_s_a_hi_max and (when that is positive) its slide margin at least
@@ -112,8 +117,11 @@ class AdvicePolicy:
         map_bounds_m,
         slide_margin_n=None,
         goal_tolerance_m: float = 0.02,
+        turn_p_dropoff=None,
     ):
         self.tracker = tracker
+        self.turn_p_dropoff = turn_p_dropoff
+        self.turn_refused: str | None = None  # why the last look-around did not start
         # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
         self.slide_margin_n = slide_margin_n
         self.corridor_width_m = corridor_width_m
@@ -275,7 +283,10 @@ class AdvicePolicy:
             return Advice(Advisory(AdvisoryKind.LOOK, reason, look_yaw_rad=look_yaw))
         # a STOP, not the tracker's EVADE: an EVADE without a detour tells the mission controller
         # to skip ahead to its next waypoint, over the hazard
-        reason += "; no safe detour in the mapped corridor: stopping here"
+        if self.turn_refused is not None:
+            reason += f"; no safe detour mapped, and {self.turn_refused}: stopping here"
+        else:
+            reason += "; no safe detour in the mapped corridor: stopping here"
         self.stopped_at_hazard = True
         return Advice(Advisory(AdvisoryKind.STOP, reason))
 
@@ -289,11 +300,36 @@ class AdvicePolicy:
                 return None
             _, heading = polyline.points_at(route, [s0])
             h = float(heading[0])
-            self.look = LookAround([h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h])
+            targets = [h + LOOK_ANGLE_RAD, h - LOOK_ANGLE_RAD, h]
+            self.turn_refused = self.turn_refusal(pose, targets)
+            if self.turn_refused is not None:
+                self.looked_at_m = s0  # nor from anywhere near here
+                return None
+            self.look = LookAround(targets)
         target = self.look.heading(float(pose[2]), frame)
         if target is None:
             self.look, self.looked_at_m = None, s0
         return target
+
+    def turn_refusal(self, pose: np.ndarray, targets: list[float]) -> str | None:
+        """Why turning on the spot at ``pose`` (x, y, yaw) to face ``targets`` (rad, in order,
+        each the shorter way round) is not safe, or None: the physics' P(drop-off) at every
+        TURN_CHECK_STEP_RAD of the headings swept must be at most stop_p_dropoff (NaN: it
+        cannot vouch for that heading)."""
+        if self.turn_p_dropoff is None:
+            return None
+        swept = swept_headings(float(pose[2]), targets, TURN_CHECK_STEP_RAD)
+        p = np.asarray(self.turn_p_dropoff(np.asarray(pose[:2], dtype=float), swept), dtype=float)
+        bad = ~(p <= self.tracker.stop_p_dropoff)
+        if not bad.any():
+            return None
+        worst = int(np.argmax(np.where(np.isnan(p), np.inf, p)))
+        turn_deg = math.degrees(angle_difference_rad(float(swept[worst]), float(pose[2])))
+        said = "cannot be vetted" if np.isnan(p[worst]) else f"has P(drop-off) {p[worst]:.2f}"
+        return (
+            f"turning on the spot to look around is not safe here (the seal turned "
+            f"{turn_deg:+.0f} deg {said}, {int(bad.sum())} of {len(swept)} headings swept)"
+        )
 
     def detour_holds(self, grid, points, heading, near) -> bool:
         """Whether a detour through ``points`` (N, 2) with headings (N,) is safe with room to spare
@@ -353,3 +389,16 @@ class AdvicePolicy:
             if self.detour_holds(grid, samples[1:], heading[1:], near):
                 return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
         return None, distance
+
+
+def swept_headings(yaw_rad: float, targets: list[float], step_rad: float) -> np.ndarray:
+    """The headings (rad) a turn on the spot sweeps from ``yaw_rad`` through ``targets`` in
+    order, each the shorter way round, at most ``step_rad`` apart, both ends included."""
+    out = [yaw_rad]
+    at = yaw_rad
+    for target in targets:
+        turn = angle_difference_rad(target, at)
+        n = max(int(math.ceil(abs(turn) / step_rad)), 1)
+        out.extend(at + turn * np.arange(1, n + 1) / n)
+        at += turn
+    return np.asarray(out)

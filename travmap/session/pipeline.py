@@ -178,6 +178,8 @@ class Session:
             else None
         )
         self._feature_threads = config.features.threads or cpu_cores()
+        if self.latent is not None and config.tracker.look_around_vetted:
+            self.advice.turn_p_dropoff = self.turn_p_dropoff
         self.stats = SessionStats()
         self.record = SessionRecord()
         self.channels = SessionChannels(config.session.snapshot_every_s)
@@ -444,6 +446,15 @@ class Session:
                 cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes
             )
         self.stats.add_time("alarm_check", time.perf_counter() - t0)
+
+    def turn_p_dropoff(self, xy_m: np.ndarray, headings_rad: np.ndarray) -> np.ndarray:
+        """P(drop-off) (N,) of the robot centred at ``xy_m`` (map frame, m) at each heading (N,)
+        (rad): the physics on the current map with the latent as felt so far, at the checks'
+        sampling (NaN where too little of the seal is mapped). Counted in the frame's budget as
+        the alarm checks are."""
+        poses = np.column_stack([np.broadcast_to(np.asarray(xy_m, dtype=float), (len(headings_rad), 2)),
+                                 np.asarray(headings_rad, dtype=float)])  # fmt: skip
+        return self.latent.check(self.mapper.map, poses, CHECK_NODES, self._feature_threads)
 
     def _ring_features(self, cells: np.ndarray) -> np.ndarray:
         """The model's input rows (N, F) of grid cells (N, 2) [row, col] on the current map."""
