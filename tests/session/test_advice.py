@@ -221,27 +221,34 @@ def test_a_felt_hazard_at_the_start_holds_the_robot_still():
     assert AdvisoryKind.EVADE not in kinds and len(policy.felt_hazards) == 1  # felt once
 
 
+def _decide_before_a_hazard_across_the_corridor(policy: AdvicePolicy, config, frames: int = 60):
+    """The advice (kinds, last advice) over ``frames`` frames at (0, 0.95) facing up a route up
+    x = 0, drop-off cells across the whole corridor from y = 1.0 to 1.2 m: no detour can be
+    mapped. A LOOK turns the robot to its heading at once."""
+    ny, nx = 200, 100
+    yy, _ = np.mgrid[0:ny, 0:nx]
+    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.1) < 0.1, 1.0, 0.0))
+    tracker = AdhesionTracker(config)
+    route, here = np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.95, math.pi / 2])
+    kinds = []
+    for frame in range(frames):
+        advice = policy.decide(route, here, grid, tracker, frame)
+        kinds.append(advice.advisory.kind)
+        assert advice.detour is None
+        if advice.advisory.kind == AdvisoryKind.LOOK:
+            here = np.array([0.0, 0.95, advice.advisory.look_yaw_rad])
+    return kinds, advice
+
+
 @pytest.mark.parametrize("look_around", [True, False])
 def test_a_hazard_with_no_mapped_detour_stops_the_robot_after_a_look_around_if_any(look_around):
     """Drop-off cells across the whole corridor 0.1 m ahead: no detour can be mapped. With
     ``look_around`` the robot first turns left, right and back to map beside the path; then (or at
     once without it) the advice is a STOP, never an EVADE without a detour, which would send the
     mission controller on to its next waypoint, over the hazard."""
-    ny, nx = 200, 100
-    yy, _ = np.mgrid[0:ny, 0:nx]
-    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.1) < 0.1, 1.0, 0.0))
     config = TrackerConfig(look_around=look_around)
     policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
-    tracker = AdhesionTracker(config)
-    route, here = np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.95, math.pi / 2])
-    kinds, frame = [], 0
-    while len(kinds) < 60:
-        advice = policy.decide(route, here, grid, tracker, frame)
-        kinds.append(advice.advisory.kind)
-        assert advice.detour is None
-        if advice.advisory.kind == AdvisoryKind.LOOK:
-            here = np.array([0.0, 0.95, advice.advisory.look_yaw_rad])  # it turns there at once
-        frame += 1
+    kinds, advice = _decide_before_a_hazard_across_the_corridor(policy, config)
     assert (AdvisoryKind.LOOK in kinds) == look_around and AdvisoryKind.EVADE not in kinds
     assert kinds[-1] == AdvisoryKind.STOP and "stopping here" in advice.advisory.reason
 
@@ -331,9 +338,6 @@ def test_a_look_around_turns_only_where_the_physics_vouches_for_every_heading_it
     every heading the look-around sweeps safe, the robot turns as before; where one heading (here
     45 deg left of the path) drops off, or the physics cannot say, it stops without turning and
     the reason says why."""
-    ny, nx = 200, 100
-    yy, _ = np.mgrid[0:ny, 0:nx]
-    grid = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.1) < 0.1, 1.0, 0.0))
     asked = []
 
     def physics(xy, headings):
@@ -346,15 +350,7 @@ def test_a_look_around_turns_only_where_the_physics_vouches_for_every_heading_it
 
     config = TrackerConfig(look_around=True)
     policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)), turn_p_dropoff=physics)
-    tracker = AdhesionTracker(config)
-    route, here = np.array([[0.0, 0.4], [0.0, 3.0]]), np.array([0.0, 0.95, math.pi / 2])
-    kinds, frame = [], 0
-    while len(kinds) < 60:
-        advice = policy.decide(route, here, grid, tracker, frame)
-        kinds.append(advice.advisory.kind)
-        if advice.advisory.kind == AdvisoryKind.LOOK:
-            here = np.array([0.0, 0.95, advice.advisory.look_yaw_rad])
-        frame += 1
+    kinds, advice = _decide_before_a_hazard_across_the_corridor(policy, config)
     assert len(asked) == 1  # once, where the look-around would begin
     np.testing.assert_allclose(asked[0][0], [0.0, 0.95])
     assert np.isclose(asked[0][1], math.radians(135.0)).any()
