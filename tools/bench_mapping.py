@@ -81,6 +81,8 @@ def main() -> None:
         help="also the front + near-field cameras on a 2 mm map",
     )
     args = parser.parse_args()
+    if args.pose_draws < 1 or args.frames < 2:
+        parser.error("--pose-draws must be at least 1 and --frames at least 2")
     cfg = config_from_dict({"map": {"size_m": [2.0, 3.0], "origin_m": [-1.0, -0.5]}})
     camera = CameraModel(cfg.camera)
     wall = generate_wall(WallSpec("realistic", "C1", 3, (2.0, 3.0), (-1.0, -0.5), 0.001))

@@ -120,7 +120,7 @@ def main() -> None:
     stages = holder["stages"]
     print("session stages per frame (ms): " + ", ".join(
         f"{k} {1e3 * v / frames:.1f}" for k, v in stages.items()))  # fmt: skip
-    driven_s = float(report.get("sim_time_s") or args.path_m / config.mission.speed_m_s)
+    driven_s = float(report["mission"]["sim_time_s"])
     session_s = sum(sum(v) for v in by_camera.values()) + sum(measurements)
     print(
         f"session time per second of driving: {1e3 * session_s / driven_s:.0f} ms "

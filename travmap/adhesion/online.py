@@ -108,7 +108,10 @@ def prior_arrays(prior: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def usable_prior_pairs(prior: tuple) -> np.ndarray:
     """(N,) the pairs of a prior a calibration can use: finite, with a scale > 0."""
-    predicted, measured, scale = prior_arrays(prior)
+    return _usable(*prior_arrays(prior))
+
+
+def _usable(predicted: np.ndarray, measured: np.ndarray, scale: np.ndarray) -> np.ndarray:
     return np.isfinite(predicted) & np.isfinite(measured) & np.isfinite(scale) & (scale > 0)
 
 
@@ -202,7 +205,7 @@ class OnlineCalibration:
 
     def _fit_prior(self, prior: tuple, needed: int) -> None:
         predicted, measured, scale = prior_arrays(prior)
-        ok = usable_prior_pairs(prior)
+        ok = _usable(predicted, measured, scale)
         if ok.sum() < needed:
             raise ValueError(
                 f"the prior has {int(ok.sum())} usable pairs; a {self.confidence_level:.0%} "

@@ -118,9 +118,7 @@ def align_to_map(
     base = 1.0 / sigma**2
     x0 = float(np.sum(base * x) / np.sum(base))
     y0 = float(np.sum(base * y) / np.sum(base))
-    params = _huber_irls(x - x0, y - y0, gx, gy, residual, sigma, 1.0 / shift_prior_m**2)
-    after = residual - (params[0] + params[1] * (x - x0) + params[2] * (y - y0)
-                        - params[3] * gx - params[4] * gy)  # fmt: skip
+    params, after = _huber_irls(x - x0, y - y0, gx, gy, residual, sigma, 1.0 / shift_prior_m**2)
     return FrameAlignment(
         *(float(v) for v in params),
         centre_m=(x0, y0),
@@ -135,10 +133,12 @@ def _huber_irls(x, y, gx, gy, residual, sigma, shift_precision):  # pragma: no c
     """IRLS_ITERATIONS of Huber-weighted least squares for (dz, a, b, dx, dy) on the design
     rows (1, x, y, -g_x, -g_y) (x, y about the centroid), the shift with a zero-mean prior of
     precision shift_precision; one pass over the cells per iteration (the 5x5 normal equations),
-    against :func:`travmap.mapping.reference.align_to_map`'s dense algebra in the tests."""
+    against :func:`travmap.mapping.reference.align_to_map`'s dense algebra in the tests.
+    Returns (params (5,), the residuals (N,) they leave)."""
     n = x.shape[0]
     weight = 1.0 / sigma**2
     params = np.zeros(5)
+    after = residual.copy()
     d = np.empty(5)
     for _ in range(IRLS_ITERATIONS):
         normal = np.zeros((5, 5))
@@ -157,7 +157,8 @@ def _huber_irls(x, y, gx, gy, residual, sigma, shift_precision):  # pragma: no c
         normal[4, 4] += shift_precision
         params = np.linalg.solve(normal, rhs)
         for k in range(n):
-            fit = params[0] + params[1] * x[k] + params[2] * y[k] - params[3] * gx[k]
-            z = abs(residual[k] - fit + params[4] * gy[k]) / sigma[k]
+            fit = params[0] + params[1] * x[k] + params[2] * y[k]
+            after[k] = residual[k] - fit + params[3] * gx[k] + params[4] * gy[k]
+            z = abs(after[k]) / sigma[k]
             weight[k] = (1.0 if z <= HUBER_K else HUBER_K / max(z, 1e-12)) / sigma[k] ** 2
-    return params
+    return params, after

@@ -581,8 +581,6 @@ class ElevationMap:
     def _bound_by_rays(self, w, frame: _FrameCells, points, var, camera_origin_m) -> int:
         """Step 5: the frame's rays bound the cells of its window they passed over."""
         p = self.params
-        if not np.isfinite(w["elevation"]).any():
-            return 0
         step = p.occlusion_bound_ray_step
         bound, bound_var = fusion.occlusion_bounds(
             np.ascontiguousarray(points[::step]),

@@ -113,7 +113,7 @@ class Open3DRenderer:
         candidate = flat[:, 2] < 0
         n_candidates = int(np.count_nonzero(candidate))
         every = n_candidates == flat.shape[0]  # a camera looking at the wall: no mask to apply
-        t_hit = np.full(flat.shape[0], np.inf, dtype=np.float32)
+        t_hit = None if every else np.full(flat.shape[0], np.inf, dtype=np.float32)
         normals = np.zeros((flat.shape[0], 3), dtype=np.float32) if with_normals else None
         if n_candidates:
             rays = np.empty((n_candidates, 6), dtype=np.float32)
