@@ -23,6 +23,16 @@ def test_progress_points_and_after():
     np.testing.assert_allclose(polyline.points_at(L_PATH, [-1.0, 9.0])[0], [[0, 0], [1, 1]])
 
 
+def test_splice_rejoins_the_path_beyond_the_detours_last_point():
+    spliced = polyline.splice(L_PATH, np.array([0.2, 0.0]), np.array([[0.5, -0.3], [1.0, 0.4]]))
+    np.testing.assert_allclose(spliced, [[0.2, 0.0], [0.5, -0.3], [1.0, 0.4], [1.0, 1.0]])
+    # rejoining before a vertex keeps it; rejoining past the end leaves nothing after
+    spliced = polyline.splice(L_PATH, np.array([0.0, 0.0]), np.array([[0.5, 0.3], [0.8, 0.0]]))
+    np.testing.assert_allclose(spliced[-2:], [[1.0, 0.0], [1.0, 1.0]])
+    spliced = polyline.splice(L_PATH, np.array([0.0, 0.0]), np.array([[1.2, 1.2]]))
+    np.testing.assert_allclose(spliced, [[0.0, 0.0], [1.2, 1.2]])
+
+
 def test_densify_keeps_every_vertex_with_its_outgoing_heading():
     pts, heading = polyline.densify(L_PATH, 0.4)
     for vertex in L_PATH:

@@ -95,3 +95,13 @@ def progress(path: np.ndarray, xy: np.ndarray) -> float:
 def after(path: np.ndarray, s_m: float) -> np.ndarray:
     """The vertices of ``path`` beyond arc length ``s_m``."""
     return path[cumulative_length(path) > s_m + 1e-6]
+
+
+def splice(path: np.ndarray, start: np.ndarray, detour: np.ndarray) -> np.ndarray:
+    """The path from ``start`` (2,) through the ``detour`` points (N, 2) that rejoin ``path`` at
+    their last one, then on along ``path`` beyond the point where they rejoin it (its nearest
+    point to the last detour point): the rest of a path a detour replaces, whatever earlier
+    detour ``path`` itself holds. (M, 2) vertices."""
+    detour = check(detour, "detour")
+    resume_m = progress(path, detour[-1]) if len(path) >= 2 else 0.0
+    return np.vstack([np.asarray(start, dtype=float)[None, :2], detour, after(path, resume_m)])

@@ -98,3 +98,29 @@ def test_at_a_corner_the_direction_of_travel_turns_at_the_bounded_rate(turn_deg)
     assert (~creeping).sum() <= 1  # only the last, partial step of the turn at full speed
     # the corner is rounded by no more than the creep's turning radius
     assert np.min(np.linalg.norm(np.array(poses)[:, :2] - route[1], axis=1)) < 0.02
+
+
+def test_a_detour_planned_during_a_detour_never_sends_the_robot_back_to_the_first_one():
+    """Mission 29 of the benchmark (seeds 20-39): a second detour was planned on the first one's
+    offset leg; the controller then drove the second one to the route's end and turned back to
+    the first one's waypoints, off everything the advice had vetted, and slid there."""
+    path = np.array([[0.0, 0.0], [0.0, 3.0]])
+    ctrl = PathController(path, 0.05, 0.02)
+    first = ((0.4, 0.5), (0.4, 1.5), (0.0, 1.8))  # aside, past the hazard, back on the route
+    ctrl.advise = lambda t, pose: Advisory(AdvisoryKind.EVADE, "", first)
+    ctrl.command(0.0, np.array([0.0, 0.3, math.pi / 2]), 0.05)
+    # on the first detour's offset leg, a second hazard: a detour that rejoins beyond the first
+    second = ((0.8, 1.2), (0.8, 2.2), (0.0, 2.5))
+    ctrl.advise = lambda t, pose: Advisory(AdvisoryKind.EVADE, "", second)
+    ctrl.command(0.0, np.array([0.4, 1.0, math.pi / 2]), 0.05)
+    np.testing.assert_allclose(ctrl.waypoints, [[0.4, 1.0], *second, [0.0, 3.0]])
+    # a detour that rejoins the first one's legs keeps the rest of those legs
+    ctrl = PathController(path, 0.05, 0.02)
+    ctrl.advise = lambda t, pose: Advisory(AdvisoryKind.EVADE, "", first)
+    ctrl.command(0.0, np.array([0.0, 0.3, math.pi / 2]), 0.05)
+    inner = ((0.6, 0.8), (0.6, 1.0), (0.4, 1.2))
+    ctrl.advise = lambda t, pose: Advisory(AdvisoryKind.EVADE, "", inner)
+    ctrl.command(0.0, np.array([0.4, 0.6, math.pi / 2]), 0.05)
+    np.testing.assert_allclose(
+        ctrl.waypoints, [[0.4, 0.6], *inner, [0.4, 1.5], [0.0, 1.8], [0.0, 3.0]]
+    )

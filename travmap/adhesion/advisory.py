@@ -22,8 +22,9 @@ class Advisory:
     """An advisory: slow down, stop, evade or look.
 
     An EVADE with ``detour_m`` (waypoints (K, 2), map frame, m) drives through them and
-    then on along the rest of the path; without one the controller skips the rest of
-    the current segment, or, on the last segment, stops for good (the path is blocked).
+    then on along the rest of the path beyond where its last one rejoins it; without one
+    the controller skips the rest of the current segment, or, on the last segment, stops
+    for good (the path is blocked).
     A LOOK holds the position and turns the body to ``look_yaw_rad`` (map frame, rad), so
     the camera maps the wall beside the path before a detour is planned. A RETREAT drives
     straight to ``detour_m[0]`` (a point the robot has driven through) at the slow speed

@@ -263,10 +263,7 @@ class AdvicePolicy:
             self.look = None
             reason += f"; detour {len(detour)} waypoints, {detour[0][2]:+.2f} m aside"
             points = tuple(d[:2] for d in detour)
-            s_resume = polyline.progress(route, np.asarray(points[-1]))
-            new_route = np.vstack(
-                [pose[None, :2], np.asarray(points), polyline.after(route, s_resume)]
-            )
+            new_route = polyline.splice(route, pose[:2], np.asarray(points))
             return Advice(
                 Advisory(kind, reason),
                 detour=Advisory(AdvisoryKind.EVADE, reason, points),

@@ -53,9 +53,11 @@ class PathController:
 
     ``advise(t_s, pose_xyyaw) -> Advisory`` is called every control step. SLOW_DOWN
     drives at ``slow_speed``; STOP holds position (wheels braked), and after
-    ``hold_limit_s`` held without a break the mission ends there, blocked; EVADE abandons
-    the rest of the current segment and heads for the next waypoint (a planner
-    would route around; the scripted mission just skips ahead).
+    ``hold_limit_s`` held without a break the mission ends there, blocked; EVADE with a
+    detour drives the detour, then the path beyond where the detour rejoins it
+    (:func:`travmap.polyline.splice`, as the session's own route); EVADE without one abandons
+    the rest of the current segment and heads for the next waypoint (a planner would route
+    around; the scripted mission just skips ahead).
     """
 
     def __init__(
@@ -107,7 +109,10 @@ class PathController:
         if advisory.kind == AdvisoryKind.EVADE:
             if advisory.detour_m:
                 detour = np.asarray(advisory.detour_m, dtype=float).reshape(-1, 2)
-                self.waypoints = np.vstack([pose[:2], detour, self.waypoints[st.target_index :]])
+                # the rest of the path from here (any earlier detour's legs among it) beyond
+                # where this detour rejoins it: never back to an earlier detour's waypoints
+                rest = np.vstack([pose[:2], self.waypoints[st.target_index :]])
+                self.waypoints = polyline.splice(rest, pose[:2], detour)
                 st.target_index = 1
                 st.detours += 1
             elif st.target_index < len(self.waypoints) - 1:
