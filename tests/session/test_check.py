@@ -58,6 +58,30 @@ def test_the_budget_goes_to_cells_never_checked_before_renewing_old_checks():
     assert check.as_dict() == {"cells_checked": 3, "alarms_cleared": 2}
 
 
+def test_the_route_ahead_is_checked_before_the_corridor_and_the_corridor_before_the_rest():
+    """Mission 6 of the benchmark (seeds 0-19) stopped for good on a route whose cells the physics
+    cleared one by one while the corridor's 2,500 took the checks: the cells the go or stop
+    reads come first, renewals of theirs before the corridor's first checks."""
+    check = _check(check_radius_m=1.0, check_cells_per_frame=2, check_again_after_s=4.0)
+    p = np.zeros((100, 100), dtype=np.float32)
+    route, corridor, other = _cell(0.01, 0.3), _cell(0.2, 0.1), _cell(0.01, 0.05)
+    for cell in (route, corridor, other):
+        p[cell] = 1.0
+    pose = np.array([0.0, 0.0, math.pi / 2])
+    groups = (np.array([route]), np.array([route, corridor]))
+    cells, _ = check.due(p, pose, math.pi / 2, 0.0, first=groups)
+    assert [tuple(c) for c in cells] == [route, corridor]  # the nearer "other" waits
+    check.record(cells, np.array([0.0, 0.0]), 0.0)
+    check.map_changed((0, 100, 0, 100))
+    # the route's renewal comes before the never checked cell outside both groups
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 5.0, first=groups)[0]] == [
+        route,
+        corridor,
+    ]
+    # without groups: the never checked first, then the nearest renewal
+    assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 5.0)[0]] == [other, corridor]
+
+
 def test_a_check_is_renewed_only_when_the_map_under_the_seal_or_the_posterior_moved():
     """The physics' answer depends on the map under the seal and the posterior's nodes alone: a
     check made under them stays valid however old it is, until one of them moves."""

@@ -337,9 +337,10 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
 ):
     """A map model that flags every cell (P 0.5) on a flat wall the physics says holds: from the
     second frame on (the first has no grid to check yet) each frame the check clears
-    check_cells_per_frame more of the flagged cells near the robot, the nearest ahead first, and
-    leaves every other cell's P as the map model said; off, nothing changes. What the checks
-    cost is taken from the frame's budget for the features."""
+    check_cells_per_frame more of the flagged cells near the robot: those under the route ahead
+    (what the advice's go or stop reads) first, the nearest first, and leaves every other cell's
+    P as the map model said; off, nothing changes. What the checks cost is taken from the
+    frame's budget for the features."""
     from types import SimpleNamespace
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
@@ -370,8 +371,10 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
     if check_alarms:
         cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m
-        assert np.all(np.hypot(centres[:, 0], centres[:, 1] - 0.6) < 0.06)  # the nearest
-        assert np.all(centres[:, 1] >= 0.6)  # ahead of the robot
+        # under the route (x = 0), the ten nearest ahead of the robot (at y = 0.6 m)
+        assert np.all(np.abs(centres[:, 0]) < grid.resolution_m)
+        assert np.all(centres[:, 1] >= 0.6)
+        assert np.all(centres[:, 1] < 0.6 + 10 * grid.resolution_m)
         assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}
 
 

@@ -263,9 +263,10 @@ class LatentConfig(_Section):
     check_cells_per_frame: int = Field(
         12,
         ge=1,
-        description="Flagged cells checked per camera frame (the corridor's first, then the never "
-        "checked, ahead, nearest); what they cost is taken from the next frame's budget for the "
-        "whole wall's features (session.feature_cells_per_frame).",
+        description="Flagged cells checked per camera frame (the route's within the lookahead "
+        "first, then the corridor's, then the others; in each the never checked, ahead, "
+        "nearest); what they cost is taken from the next frame's budget for the whole wall's "
+        "features (session.feature_cells_per_frame).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

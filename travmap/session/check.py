@@ -94,15 +94,17 @@ class AlarmCheck:
         heading_rad: float,
         time_s: float,
         nodes_m: np.ndarray | None = None,
-        first: np.ndarray | None = None,
+        first: tuple[np.ndarray, ...] = (),
     ):
         """The cells to check now: flagged in ``p_dropoff`` [row, col], within check_radius_m of
         the robot at pose (x, y, ...), never checked, or checked check_again_after_s ago or more
         and since then the map under it changed or the posterior's nodes ``nodes_m`` (the
-        check's quadrature, m; None: not compared) moved. Those among ``first`` (N, 2)
-        [row, col] (the corridor the advice plans in) before the others, then the never
-        checked, then those ahead of the robot (along heading_rad), each group nearest first; at
-        most check_cells_per_frame. Returns (cells (K, 2) [row, col], centres (K, 2) m)."""
+        check's quadrature, m; None: not compared) moved. Those in the groups ``first`` (each
+        (N, 2) [row, col]; the session's: the route within the lookahead, which the advice's go
+        or stop reads, then the corridor it plans detours in) before the others, an earlier
+        group before a later one; within a group the never checked first, then those ahead of
+        the robot (along heading_rad), then the nearest; at most check_cells_per_frame.
+        Returns (cells (K, 2) [row, col], centres (K, 2) m)."""
         s, res = self.settings, self.resolution_m
         reach = int(np.ceil(s.check_radius_m / res)) + 1
         col, row = ((np.asarray(pose[:2]) - self.origin_m) // res).astype(int)
@@ -130,12 +132,12 @@ class AlarmCheck:
         )
         behind = offset @ np.array([np.cos(heading_rad), np.sin(heading_rad)]) < 0
         again = np.isfinite(self.checked_at_s[cells[:, 0], cells[:, 1]])
-        outside = np.zeros(len(cells), dtype=bool)
-        if first is not None and len(first):
-            wanted = np.zeros(p_dropoff.shape, dtype=bool)
-            wanted[first[:, 0], first[:, 1]] = True
-            outside = ~wanted[cells[:, 0], cells[:, 1]]
-        order = np.lexsort((distance, behind, again, outside))[: s.check_cells_per_frame]
+        group = np.full(p_dropoff.shape, len(first), dtype=np.int32)  # not in any: last
+        for rank, wanted in reversed(list(enumerate(first))):  # a cell's earliest group wins
+            wanted = np.asarray(wanted, dtype=int).reshape(-1, 2)
+            group[wanted[:, 0], wanted[:, 1]] = rank
+        rank = group[cells[:, 0], cells[:, 1]]
+        order = np.lexsort((distance, behind, again, rank))[: s.check_cells_per_frame]
         return cells[order], centres[order]
 
     def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float, nodes_m=None) -> None:

@@ -232,7 +232,8 @@ class Session:
         corridor = self.corridor_cells(pose)
         if fused:
             self._mark_changed()
-            self.check_alarms(pose, corridor)  # on the grid as last published; costs first
+            # on the grid as last published; costs first
+            self.check_alarms(pose, (self.route_ahead_cells(pose), corridor))
             self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
         else:  # the map did not change: the corridor at the new pose, nothing of the backlog
             self.predict_cells(*self.cells_to_predict(pose, 0, corridor))
@@ -301,6 +302,24 @@ class Session:
             return None
         return transform_to_pose2(current[0])
 
+    def route_ahead_cells(self, pose: np.ndarray) -> np.ndarray:
+        """Grid cells [row, col] (N, 2) under the route from the robot's progress to
+        tracker.lookahead_m ahead: those the advice's go or stop reads."""
+        s0 = polyline.progress(self.route, pose[:2])
+        res = self.grid_resolution_m
+        points, _ = polyline.points_between(
+            self.route, s0, s0 + self.config.tracker.lookahead_m, res / 2
+        )
+        return self._inside(cells_of(points, self.grid_origin_m, res))
+
+    def _inside(self, cells: np.ndarray) -> np.ndarray:
+        """The distinct cells [row, col] of ``cells`` (N, 2) that lie on the grid."""
+        rows, cols = cells.T
+        inside = (
+            (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
+        )
+        return unique_cells(np.stack([rows[inside], cols[inside]], axis=1))
+
     def corridor_cells(self, pose: np.ndarray) -> np.ndarray:
         """Grid cells [row, col] (N, 2) within corridor_width_m/2 of the route, from the robot's
         progress to predict_ahead_m ahead."""
@@ -315,11 +334,7 @@ class Session:
         offsets = np.arange(-half, half + 1e-9, res / 2)
         normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
         points = (centre[:, None, :] + offsets[None, :, None] * normal[:, None, :]).reshape(-1, 2)
-        rows, cols = cells_of(points, self.grid_origin_m, res).T
-        inside = (
-            (rows >= 0) & (rows < self.grid_shape[0]) & (cols >= 0) & (cols < self.grid_shape[1])
-        )
-        return unique_cells(np.stack([rows[inside], cols[inside]], axis=1))
+        return self._inside(cells_of(points, self.grid_origin_m, res))
 
     def cells_to_predict(
         self, pose: np.ndarray, budget_cells: int | None = None, corridor: np.ndarray | None = None
@@ -424,10 +439,11 @@ class Session:
         self.stats.cells_predicted += len(predicted)
         self.stats.cells_featured += len(featured)
 
-    def check_alarms(self, pose: np.ndarray, first: np.ndarray | None = None) -> None:
+    def check_alarms(self, pose: np.ndarray, first: tuple[np.ndarray, ...] = ()) -> None:
         """The physics' second opinion on up to ``latent.check_cells_per_frame`` cells near the
-        robot that the grid as last published flags, those among ``first`` (the corridor)
-        first; what it costs (its poses) is taken from the frame's budget for the features."""
+        robot that the grid as last published flags, those in the groups ``first`` (cells
+        [row, col]: the route ahead, the corridor) first, in order; what it costs (its poses)
+        is taken from the frame's budget for the features."""
         if self.alarm_check is None or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
