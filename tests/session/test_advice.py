@@ -253,6 +253,27 @@ def test_a_hazard_with_no_mapped_detour_stops_the_robot_after_a_look_around_if_a
     assert kinds[-1] == AdvisoryKind.STOP and "stopping here" in advice.advisory.reason
 
 
+def test_a_look_around_the_alarm_cleared_is_dropped_not_resumed_at_the_next_alarm():
+    """Mission 0 of the benchmark (seeds 0-19): a look-around begun before a hazard the physics
+    then cleared stayed pending, and every later alarm on the route, however far, resumed it
+    (ten LOOKs in 8 s while the robot drove on). Once the route clears, the look is dropped: a
+    hazard later, farther than stop_distance_m, gets a SLOW_DOWN, not a LOOK."""
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    kinds, advice = _decide_before_a_hazard_across_the_corridor(policy, config, frames=1)
+    assert kinds == [AdvisoryKind.LOOK] and policy.look is not None
+    tracker = AdhesionTracker(config)
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    here = np.array([0.0, 0.95, math.pi / 2])
+    assert policy.decide(route, here, _safe_grid(), tracker, 1).advisory.kind == AdvisoryKind.NONE
+    assert policy.look is None
+    ny, nx = 200, 100
+    yy, _ = np.mgrid[0:ny, 0:nx]
+    far = _grid(np.where(np.abs((yy + 0.5) * 0.02 - 1.85) < 0.1, 1.0, 0.0))  # 0.45 m ahead
+    advice = policy.decide(route, np.array([0.0, 1.3, math.pi / 2]), far, tracker, 2)
+    assert advice.advisory.kind == AdvisoryKind.SLOW_DOWN
+
+
 def test_once_stopped_at_a_hazard_the_robot_stays_stopped_while_its_distance_jitters():
     """A hazard across the corridor with no detour: the robot slows down until it is
     stop_distance_m away, then stops. The map refining the hazard's edge and the pose estimate

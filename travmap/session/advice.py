@@ -257,6 +257,9 @@ class AdvicePolicy:
         kind, reason = tracker.advise(ahead.p_dropoff, ahead.s_a, ahead.known)
         stopped, self.stopped_at_hazard = self.stopped_at_hazard, False
         if kind != AdvisoryKind.EVADE:
+            # the look-around was for the hazard that cleared: a later one starts its own (it
+            # used to resume this one metres on, and every frame the alarm flickered there)
+            self.look = None
             return Advice(Advisory(kind, reason))
         detour, distance = self.plan_detour(route, pose, grid)
         if detour is not None:
