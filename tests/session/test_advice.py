@@ -68,6 +68,22 @@ def test_a_drop_off_patch_on_the_route_gets_a_detour_through_known_safe_cells():
     np.testing.assert_allclose(advice.route[0], [0.0, 1.0])  # the new route starts at the robot
 
 
+def test_a_flagged_cell_under_the_robot_with_the_route_ahead_safe_is_no_alarm():
+    """The robot stands on a cell the map model flags, everything ahead is safe: no EVADE (the
+    detour planner checks from the first step, so each tick planned a new detour round the
+    robot's own place), while a flagged cell one step ahead is an alarm."""
+    p = np.zeros((200, 100))
+    row, col = 50, 50  # the cell [1.00, 1.02) x [0, 0.02) m, under (0, 1.0) and on the route
+    p[row, col] = 1.0
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    tracker = AdhesionTracker(TrackerConfig())
+    here = np.array([0.0, 1.0 + 0.005, math.pi / 2])
+    advice = _policy().decide(route, here, _grid(p), tracker, frame=10)
+    assert advice.advisory.kind == AdvisoryKind.NONE and advice.detour is None
+    behind = np.array([0.0, 1.0 - 0.025, math.pi / 2])  # the flagged cell one step ahead
+    assert _policy().decide(route, behind, _grid(p), tracker, 10).advisory.kind != AdvisoryKind.NONE
+
+
 def test_an_unmapped_route_ahead_slows_the_robot_down_never_gives_the_all_clear():
     grid = _grid(np.full((200, 100), np.nan))
     tracker = AdhesionTracker(TrackerConfig())

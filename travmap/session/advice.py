@@ -145,11 +145,13 @@ class AdvicePolicy:
         self.felt_hazards: list[np.ndarray] = []
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
-        """The grid on the route from the robot's progress to ``lookahead_m`` ahead."""
+        """The grid on the route from one cell ahead of the robot's progress to ``lookahead_m``
+        ahead. Not the robot's own place: it stands there, and what its seal measures there
+        decides (a retreat); a detour is checked from its first step too, so a flagged cell
+        under the robot once made it plan a detour at every tick (mission 26 of seeds 20-39)."""
         s0 = polyline.progress(route, pose[:2])
-        points, _ = polyline.points_between(
-            route, s0, s0 + self.tracker.lookahead_m, grid.resolution_m
-        )
+        res = grid.resolution_m
+        points, _ = polyline.points_between(route, s0 + res, s0 + self.tracker.lookahead_m, res)
         answers = grid.query_points(points)
         known = bool(answers.known.all())
         if not answers.known.any():
