@@ -23,6 +23,14 @@ def _cell(x_m: float, y_m: float) -> tuple[int, int]:
     return int((y_m - ORIGIN_M[1]) // RES_M), int((x_m - ORIGIN_M[0]) // RES_M)
 
 
+def _flagged(*cells: tuple[int, int]) -> np.ndarray:
+    """A map model's P(drop-off) on the 100 x 100 grid: 1 at ``cells``, 0 elsewhere."""
+    p = np.zeros((100, 100), dtype=np.float32)
+    for cell in cells:
+        p[cell] = 1.0
+    return p
+
+
 def test_only_flagged_cells_within_the_radius_are_due_ahead_first_nearest_first():
     check = _check(check_radius_m=0.5, check_cells_per_frame=10)
     p = np.zeros((100, 100), dtype=np.float32)
@@ -42,11 +50,8 @@ def test_only_flagged_cells_within_the_radius_are_due_ahead_first_nearest_first(
 
 def test_the_budget_goes_to_cells_never_checked_before_renewing_old_checks():
     check = _check(check_radius_m=1.0, check_cells_per_frame=2, check_again_after_s=4.0)
-    p = np.zeros((100, 100), dtype=np.float32)
     near, middle, far = _cell(0.01, 0.05), _cell(0.01, 0.2), _cell(0.01, 0.4)
-    for cell in (near, middle, far):
-        p[cell] = 1.0
-    pose = np.array([0.0, 0.0, math.pi / 2])
+    p, pose = _flagged(near, middle, far), np.array([0.0, 0.0, math.pi / 2])
     first, _ = check.due(p, pose, math.pi / 2, 0.0)
     check.record(first, np.array([0.0, 0.0]), 0.0)
     assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 1.0)[0]] == [far]
@@ -63,11 +68,8 @@ def test_the_route_ahead_is_checked_before_the_corridor_and_the_corridor_before_
     cleared one by one while the corridor's 2,500 took the checks: the cells the go or stop
     reads come first, renewals of theirs before the corridor's first checks."""
     check = _check(check_radius_m=1.0, check_cells_per_frame=2, check_again_after_s=4.0)
-    p = np.zeros((100, 100), dtype=np.float32)
     route, corridor, other = _cell(0.01, 0.3), _cell(0.2, 0.1), _cell(0.01, 0.05)
-    for cell in (route, corridor, other):
-        p[cell] = 1.0
-    pose = np.array([0.0, 0.0, math.pi / 2])
+    p, pose = _flagged(route, corridor, other), np.array([0.0, 0.0, math.pi / 2])
     groups = (np.array([route]), np.array([route, corridor]))
     cells, _ = check.due(p, pose, math.pi / 2, 0.0, first=groups)
     assert [tuple(c) for c in cells] == [route, corridor]  # the nearer "other" waits
