@@ -80,6 +80,11 @@ def test_the_route_ahead_is_checked_before_the_corridor_and_the_corridor_before_
         route,
         corridor,
     ]
+    # a group's cells beyond the check's window (here the grid's far corner) change nothing
+    near_only = _check(check_radius_m=0.4, check_cells_per_frame=2)
+    far_groups = (np.array([route, (99, 99)]), np.array([corridor, (99, 0)]))
+    cells, _ = near_only.due(p, pose, math.pi / 2, 0.0, first=far_groups)
+    assert [tuple(c) for c in cells] == [route, corridor]
     # without groups: the never checked first, then the nearest renewal
     assert [tuple(c) for c in check.due(p, pose, math.pi / 2, 5.0)[0]] == [other, corridor]
 

@@ -132,11 +132,12 @@ class AlarmCheck:
         )
         behind = offset @ np.array([np.cos(heading_rad), np.sin(heading_rad)]) < 0
         again = np.isfinite(self.checked_at_s[cells[:, 0], cells[:, 1]])
-        group = np.full(p_dropoff.shape, len(first), dtype=np.int32)  # not in any: last
+        group = np.full(p.shape, len(first), dtype=np.int32)  # over the window; in none: last
         for rank, wanted in reversed(list(enumerate(first))):  # a cell's earliest group wins
-            wanted = np.asarray(wanted, dtype=int).reshape(-1, 2)
-            group[wanted[:, 0], wanted[:, 1]] = rank
-        rank = group[cells[:, 0], cells[:, 1]]
+            wanted = np.asarray(wanted, dtype=int).reshape(-1, 2) - np.array([r0, c0])
+            inside = np.all((wanted >= 0) & (wanted < np.array(p.shape)), axis=1)
+            group[wanted[inside, 0], wanted[inside, 1]] = rank
+        rank = group[cells[:, 0] - r0, cells[:, 1] - c0]
         order = np.lexsort((distance, behind, again, rank))[: s.check_cells_per_frame]
         return cells[order], centres[order]
 
