@@ -82,6 +82,11 @@ def test_a_flagged_cell_under_the_robot_with_the_route_ahead_safe_is_no_alarm():
     assert advice.advisory.kind == AdvisoryKind.NONE and advice.detour is None
     behind = np.array([0.0, 1.0 - 0.025, math.pi / 2])  # the flagged cell one step ahead
     assert _policy().decide(route, behind, _grid(p), tracker, 10).advisory.kind != AdvisoryKind.NONE
+    # and a hazard across the corridor 0.4 m on: its distance counts from ahead of the robot,
+    # not from the flagged cell it stands on (which read 0 m and turned the robot to look)
+    p[(np.arange(200) * 0.02 >= 1.4) & (np.arange(200) * 0.02 < 1.6)] = 1.0
+    far = _policy().decide(route, here, _grid(p), tracker, 10).advisory
+    assert far.kind == AdvisoryKind.SLOW_DOWN and "0.4" in far.reason.split("the hazard is ")[1]
 
 
 def test_an_unmapped_route_ahead_slows_the_robot_down_never_gives_the_all_clear():

@@ -145,13 +145,10 @@ class AdvicePolicy:
         self.felt_hazards: list[np.ndarray] = []
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
-        """The grid on the route from one cell ahead of the robot's progress to ``lookahead_m``
-        ahead. Not the robot's own place: it stands there, and what its seal measures there
-        decides (a retreat); a detour is checked from its first step too, so a flagged cell
-        under the robot once made it plan a detour at every tick (mission 26 of seeds 20-39)."""
-        s0 = polyline.progress(route, pose[:2])
-        res = grid.resolution_m
-        points, _ = polyline.points_between(route, s0 + res, s0 + self.tracker.lookahead_m, res)
+        """The grid on the route from one cell ahead of the robot to ``lookahead_m`` ahead
+        (:func:`route_ahead`; a flagged cell under the robot once made it plan a detour at
+        every tick, mission 26 of seeds 20-39)."""
+        _, points = route_ahead(route, pose, self.tracker.lookahead_m, grid.resolution_m)
         answers = grid.query_points(points)
         known = bool(answers.known.all())
         if not answers.known.any():
@@ -361,15 +358,14 @@ class AdvicePolicy:
         res = grid.resolution_m
         thr = self.tracker.stop_p_dropoff
         lookahead = self.tracker.lookahead_m
-        s0 = polyline.progress(route, pose[:2])
-        pts, _ = polyline.points_between(route, s0, s0 + lookahead + DETOUR_HAZARD_SPAN_M, res)
+        s0, pts = route_ahead(route, pose, lookahead + DETOUR_HAZARD_SPAN_M, res)
         answers = grid.query_points(pts)
-        bad = np.flatnonzero(answers.known & (answers.p_dropoff > thr))
-        if len(bad) == 0:
+        ahead_m = (np.flatnonzero(answers.known & (answers.p_dropoff > thr)) + 1) * res
+        if len(ahead_m) == 0:
             return None, math.inf
-        distance = float(bad[0] * res)
-        s_bad0 = s0 + bad[0] * res
-        s_bad1 = s0 + bad[bad * res <= bad[0] * res + DETOUR_HAZARD_SPAN_M].max() * res
+        distance = float(ahead_m[0])
+        s_bad0 = s0 + distance
+        s_bad1 = s0 + ahead_m[ahead_m <= distance + DETOUR_HAZARD_SPAN_M].max()
         total = polyline.length(route)
         s_a = max(s0 + 0.05, s_bad0 - DETOUR_RUN_IN_M)
         s_b = min(s_bad1 + DETOUR_RUN_OUT_M, total)
@@ -391,6 +387,16 @@ class AdvicePolicy:
             if self.detour_holds(grid, samples[1:], heading[1:], near):
                 return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
         return None, distance
+
+
+def route_ahead(route: np.ndarray, pose: np.ndarray, reach_m: float, step_m: float):
+    """(the robot's progress s0 on ``route`` (m), the route's points (N, 2) at s0 + step_m,
+    s0 + 2 step_m, ... up to s0 + reach_m): what lies ahead of the robot, for the go or stop
+    and for the hazard a detour passes alike. Not the robot's own place: it stands there, and
+    what its seal measures there decides (a retreat)."""
+    s0 = polyline.progress(route, pose[:2])
+    points, _ = polyline.points_between(route, s0 + step_m, s0 + reach_m, step_m)
+    return s0, points
 
 
 def swept_headings(yaw_rad: float, targets: list[float], step_rad: float) -> np.ndarray:
