@@ -18,8 +18,9 @@ given over all missions and over those whose start holds. Every run starts on th
 (``mission.release_check_s``); an advised robot whose advice is still a stop then is never let
 go ("not released": it ends blocked there), a blind one is let go regardless.
 
-    python tools/bench_missions.py [--missions 20] [--first-seed 0] [--workers 2] [--json out.json]
-                                   [--blind-from earlier.json] [--set KEY=VALUE ...]
+    python tools/bench_missions.py [--missions 20] [--first-seed 0] [--hazards 1] [--workers 2]
+                                   [--json out.json] [--blind-from earlier.json]
+                                   [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ def base_config(overrides: list[str] = ()) -> dict:
     return apply_overrides(data, list(overrides))
 
 
-def run_one(task: tuple[int, bool, str, list[str]]) -> dict:
-    seed, advised, out_root, overrides = task
+def run_one(task: tuple[int, bool, str, list[str], int]) -> dict:
+    seed, advised, out_root, overrides, hazards = task
     warnings.simplefilter("ignore")
     from travmap.session.missions import run_hazard_mission
     from travmap.sim.hazards import hazard_mission
@@ -58,7 +59,10 @@ def run_one(task: tuple[int, bool, str, list[str]]) -> dict:
     name = f"m{seed:03d}_{'advised' if advised else 'blind'}"
     try:
         outcome = run_hazard_mission(
-            hazard_mission(seed), base_config(overrides), advised, Path(out_root) / name
+            hazard_mission(seed, hazards=hazards),
+            base_config(overrides),
+            advised,
+            Path(out_root) / name,
         )
     except Exception as exc:  # one run's failure must not lose the others' outcomes
         import traceback
@@ -99,7 +103,7 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     }
 
 
-def recount_without_hazard(by: dict, seeds, config) -> None:
+def recount_without_hazard(by: dict, seeds, config, hazards: int = 1) -> None:
     """Each advised outcome's ``alarms_without_hazard`` with its blind run known: an alarm that
     looked at the place where the blind run dropped off had a hazard ahead
     (``travmap.session.missions.without_hazard_given_blind``). Outcomes written before alarms
@@ -115,7 +119,7 @@ def recount_without_hazard(by: dict, seeds, config) -> None:
         advised["alarms_without_hazard_judged"] = advised["alarms_without_hazard"]
         advised["alarms_without_hazard"] = without_hazard_given_blind(
             advised["alarm_records"], by[(s, False)]["drop_off"],
-            hazard_mission(s).route_m, config.tracker.lookahead_m,
+            hazard_mission(s, hazards=hazards).route_m, config.tracker.lookahead_m,
             config.robot.outer_seal_outer_radius_m,
         )  # fmt: skip
 
@@ -124,6 +128,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--missions", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument(
+        "--hazards",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="hazards per mission: 1 (40-70 %% along the route) or 2 (and one 75-95 %% along it, "
+        "of another kind); the wall and the first hazard are the same either way",
+    )
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
     parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
@@ -171,11 +183,27 @@ def main() -> int:
                 file=sys.stderr,
             )
             return 2
+        from travmap.sim.hazards import hazard_mission
+
+        other = [
+            s
+            for s in seeds
+            if earlier[s].get("hazard") != hazard_mission(s, hazards=args.hazards).kinds
+        ]
+        if other:
+            print(
+                f"--blind-from {args.blind_from}: mission(s) {other} ran with other hazards than "
+                f"--hazards {args.hazards} places",
+                file=sys.stderr,
+            )
+            return 2
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or Path(tmp)
         modes = (True,) if earlier else (False, True)
-        tasks = [(s, advised, str(root), args.set) for s in seeds for advised in modes]
+        tasks = [
+            (s, advised, str(root), args.set, args.hazards) for s in seeds for advised in modes
+        ]
         with ProcessPoolExecutor(args.workers) as pool:
             outcomes = list(pool.map(run_one, tasks))
     outcomes += [earlier[s] for s in seeds] if earlier else []
@@ -190,7 +218,7 @@ def main() -> int:
         print(f"{len(failed)} run(s) failed (above); the others are in --json", file=sys.stderr)
         return 1
     by = {(o["seed"], o["advised"]): o for o in outcomes}
-    recount_without_hazard(by, seeds, config)
+    recount_without_hazard(by, seeds, config, args.hazards)
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
               "/ coverage / detours / alarms (false) / time s")  # fmt: skip
     print(f"| {header} |")

@@ -11,6 +11,7 @@ from travmap.session.missions import (
     hazard_reach_m,
     hazard_within_lookahead,
     judge_alarm,
+    judged_route,
     start_holds,
     without_hazard_given_blind,
 )
@@ -26,7 +27,7 @@ def _truly_safe(truth, xy_m, lookahead_m: float) -> bool:
     """judge_alarm's first answer: no fall on ROUTE within the lookahead."""
     c = truth.config
     radius, above = c.robot.outer_seal_outer_radius_m, c.adhesion.score_dropoff_above
-    return judge_alarm(truth, FAR_AWAY, ROUTE, xy_m, lookahead_m, radius, above)[0]
+    return judge_alarm(truth, (FAR_AWAY,), ROUTE, xy_m, lookahead_m, radius, above)[0]
 
 
 def _wall(sq_sub_m: float, rough_from_y_m: float = -1.0) -> Wall:
@@ -88,21 +89,41 @@ def test_an_alarm_is_without_hazard_only_where_neither_the_placed_hazard_nor_the
     radius = config.robot.outer_seal_outer_radius_m
     above = config.adhesion.score_dropoff_above
     smooth = TrueAdhesion(_wall(40e-6), config)
-    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (
+    assert judge_alarm(smooth, (pit,), ROUTE, (0.0, 0.5), 0.2, radius, above) == (
         True,
         True,
     )  # 0.42 m short
     # the pit ahead (the mission's hazard; this test wall has no pit carved in it)
-    assert judge_alarm(smooth, pit, ROUTE, (0.0, 0.5), 0.6, radius, above)[1] is False
+    assert judge_alarm(smooth, (pit,), ROUTE, (0.0, 0.5), 0.6, radius, above)[1] is False
     # a wall too rough to hold: an alarm anywhere on it is neither false nor without hazard
     rough = TrueAdhesion(_wall(3e-3), config)
-    assert judge_alarm(rough, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (False, False)
+    assert judge_alarm(rough, (pit,), ROUTE, (0.0, 0.5), 0.2, radius, above) == (False, False)
     # on a floor the same roughness is no fall, but the downforce is below its rated minimum
     # (S_A 1, the label's drop-off): truly safe, and still not without hazard
     floor_config = config_from_dict({"georeference": {"wall_inclination_deg": 0.0}})
     floor = TrueAdhesion(_wall(3e-3), floor_config)
     assert floor.at(np.array([[0.0, 0.6, math.pi / 2]])).s_a[0] > above
-    assert judge_alarm(floor, pit, ROUTE, (0.0, 0.5), 0.2, radius, above) == (True, False)
+    assert judge_alarm(floor, (pit,), ROUTE, (0.0, 0.5), 0.2, radius, above) == (True, False)
+
+
+def test_an_alarm_is_judged_along_the_route_it_judged_and_by_every_hazard(config):
+    radius = config.robot.outer_seal_outer_radius_m
+    above = config.adhesion.score_dropoff_above
+    smooth = TrueAdhesion(_wall(40e-6), config)
+    far_pit, near_pit = FAR_AWAY, Hazard("pit", (0.2, 1.2), 0.1, -0.03)
+    assert (
+        judge_alarm(smooth, (far_pit, near_pit), ROUTE, (0.0, 0.5), 0.6, radius, above)[1] is False
+    )
+    assert judge_alarm(smooth, (far_pit,), ROUTE, (0.0, 0.5), 0.6, radius, above)[1] is True
+    # an alarm on a detour 0.55 m to the left looked along the detour: the pit at x = 0.2 m
+    # lies 0.65 m from it (beyond the 0.4 m seal), though under the seal on the plan
+    detour = np.array([[-0.55, 0.5], [-0.55, 1.5]])
+    alarm = {"x_m": -0.55, "y_m": 0.5, "route_m": detour.tolist()}
+    route = judged_route(alarm, ROUTE)
+    np.testing.assert_array_equal(route, detour)
+    assert judge_alarm(smooth, (near_pit,), route, (-0.55, 0.5), 0.6, radius, above)[1] is True
+    # recorded before the advisories carried their route: the plan
+    np.testing.assert_array_equal(judged_route({"x_m": 0.0, "y_m": 0.5}, ROUTE), ROUTE)
 
 
 def test_a_blind_drop_off_is_a_hazard_for_the_alarms_that_looked_at_its_place():
@@ -120,6 +141,10 @@ def test_a_blind_drop_off_is_a_hazard_for_the_alarms_that_looked_at_its_place():
     drop = {"pose": [0.0, 0.8, 1.57], "symptom": "slid", "causes": []}
     assert without_hazard_given_blind(records, drop, ROUTE, 0.3, 0.2) == 1
     assert without_hazard_given_blind(records, None, ROUTE, 0.3, 0.2) == 2
+    # the first alarm was on a detour 0.3 m aside: the blind run's place is not ahead on it
+    records[0]["route_m"] = [[0.3, 0.6], [0.3, 1.5]]
+    records[0]["x_m"] = 0.3
+    assert without_hazard_given_blind(records, drop, ROUTE, 0.3, 0.2) == 2
 
 
 def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hold(

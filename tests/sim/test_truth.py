@@ -54,9 +54,26 @@ def test_hazard_missions_are_seeded_and_cycle_the_classes_inclinations_and_kinds
     assert a == b
     missions = [hazard_mission(s) for s in range(20)]
     assert {m.roughness_class for m in missions} == {"C0", "C1", "C2", "C3"}
-    assert {m.hazard.kind for m in missions} == set(HAZARD_KINDS)
+    assert {m.hazards[0].kind for m in missions} == set(HAZARD_KINDS)
     assert {m.inclination_deg for m in missions} == {0.0, 45.0, 90.0, 135.0}
     for m in missions:  # 40-70 % along the route, within 0.25 m of it
         (x0, y0), (_, y1) = m.route_m
-        assert 0.4 <= (m.hazard.centre_m[1] - y0) / (y1 - y0) <= 0.7
-        assert abs(m.hazard.centre_m[0] - x0) <= 0.25
+        (hazard,) = m.hazards
+        assert 0.4 <= (hazard.centre_m[1] - y0) / (y1 - y0) <= 0.7
+        assert abs(hazard.centre_m[0] - x0) <= 0.25
+
+
+def test_a_second_hazard_lies_further_along_of_another_kind_and_leaves_the_first_as_it_was():
+    for seed in range(20):
+        one, two = hazard_mission(seed), hazard_mission(seed, hazards=2)
+        assert two.hazards[0] == one.hazards[0] and two.wall_seed == one.wall_seed
+        (x0, y0), (_, y1) = two.route_m
+        second = two.hazards[1]
+        assert second.kind != one.hazards[0].kind
+        assert two.kinds == f"{one.hazards[0].kind}+{second.kind}"
+        assert 0.75 <= (second.centre_m[1] - y0) / (y1 - y0) <= 0.95
+        assert abs(second.centre_m[0] - x0) <= 0.25
+    wall = hazard_mission(3, hazards=2).wall()
+    assert [h["kind"] for h in wall.metadata["hazards"]] == ["spall", "bug_holes"]
+    with pytest.raises(ValueError, match="hazards must be 1 to 2"):
+        hazard_mission(0, hazards=3)

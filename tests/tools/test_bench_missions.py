@@ -55,19 +55,25 @@ def test_an_alarm_where_the_blind_run_dropped_off_is_recounted_as_one_with_hazar
     assert old["alarms_without_hazard"] == 1
 
 
+def _blind_with_one_hazard(seed: int) -> dict:
+    return {**_outcome(seed, False, False, 1.0), "hazard": ["lump", "pit"][seed]}
+
+
 @pytest.mark.parametrize(
-    "content, message",
-    [("not json", "not a bench_missions --json file"),
-     (json.dumps({"outcomes": [_outcome(0, False, False, 1.0)]}), "no blind run of mission(s) [1]")],
+    "content, hazards, message",
+    [("not json", 1, "not a bench_missions --json file"),
+     (json.dumps({"outcomes": [_outcome(0, False, False, 1.0)]}), 1,
+      "no blind run of mission(s) [1]"),
+     (json.dumps({"outcomes": [_blind_with_one_hazard(0), _blind_with_one_hazard(1)]}), 2,
+      "mission(s) [0, 1] ran with other hazards than --hazards 2 places")],
 )  # fmt: skip
 def test_a_blind_from_file_that_cannot_serve_is_refused_by_name(
-    bench, tmp_path, monkeypatch, capsys, content, message
+    bench, tmp_path, monkeypatch, capsys, content, hazards, message
 ):
     earlier = tmp_path / "earlier.json"
     earlier.write_text(content)
-    monkeypatch.setattr(
-        sys, "argv", ["bench_missions", "--missions", "2", "--blind-from", str(earlier)]
-    )
+    argv = ["bench_missions", "--missions", "2", "--hazards", str(hazards)]
+    monkeypatch.setattr(sys, "argv", argv + ["--blind-from", str(earlier)])
     assert bench.main() == 2
     err = capsys.readouterr().err
     assert str(earlier) in err and message in err
@@ -95,12 +101,12 @@ def test_a_run_that_raises_is_reported_by_name_and_the_others_are_kept(
         raise ValueError("heights has no finite value")
 
     monkeypatch.setattr(travmap.session.missions, "run_hazard_mission", broken)
-    failed = bench.run_one((3, True, str(tmp_path), []))
+    failed = bench.run_one((3, True, str(tmp_path), [], 1))
     assert failed["seed"] == 3 and failed["advised"] is True
     assert "ValueError: heights has no finite value" in failed["error"]
 
     def one_fails(task):
-        seed, advised, _, _ = task
+        seed, advised, _, _, _ = task
         return failed if (seed, advised) == (3, True) else _outcome(seed, advised, False, 1.0)
 
     monkeypatch.setattr(bench, "run_one", one_fails)

@@ -94,6 +94,11 @@ class Advisory(_Message):
     reason: str
     x_m: float
     y_m: float
+    route_m: list[list[float]] = Field(
+        default_factory=list,
+        description="the route the advice judged, (x, y) vertices from the robot's place: the "
+        "planned one with the detours taken so far",
+    )
 
 
 class TrackerState(_Message):

@@ -1,18 +1,19 @@
 """Hazard missions run through a session, blind and advised, and what they did: the mission
 benchmark (``tools/bench_missions.py``) and the value tests use this.
 
-A false alarm is a stop, detour or look-around advisory where the planned route within the
-lookahead is truly safe: the physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`)
-finds no drop-off (a fall: slip, detach, lift-off and climb) at any pose along it. Beside it, the
-looser count #20 names: an alarm with no hazard within the lookahead (:func:`judge_alarm`):
-neither does the mission's hazard reach under the seal somewhere on the route from the robot to
-the lookahead (:func:`hazard_within_lookahead`), nor is the wall there itself one (that physics
-finds a drop-off as the label defines it on the route within the lookahead: a fall, or S_A in
-the drop-off class, the downforce below its rated minimum; a wall too rough to hold is a hazard
-wherever it is, not only where the mission placed one). The benchmark adds what the simulator
-itself showed: an alarm is not without hazard where the blind run of the same mission dropped
-off within the lookahead ahead of it (:func:`blind_drop_off_ahead`; a fall the quasi-static
-physics did not foresee, e.g. a slide under the drive's own load, is still a fall). A mission's start holds when that physics, at the start
+A false alarm is a stop, detour or look-around advisory where the route it judged (the plan
+with the detours taken before it, :func:`judged_route`) is truly safe within the lookahead: the
+physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`) finds no drop-off (a fall:
+slip, detach, lift-off and climb) at any pose along it. Beside it, the looser count #20 names:
+an alarm with no hazard within the lookahead (:func:`judge_alarm`): none of the mission's
+hazards reaches under the seal on that route from the robot to the lookahead
+(:func:`hazard_within_lookahead`), and the wall there is not itself one (that physics finds no
+drop-off as the label defines it there: a fall, or S_A in the drop-off class, the downforce
+below its rated minimum; a wall too rough to hold is a hazard wherever it is, not only where
+the mission placed one). The benchmark adds what the simulator itself showed: an alarm is not
+without hazard where the blind run of the same mission dropped off within the lookahead ahead
+of it (:func:`blind_drop_off_ahead`; a fall the quasi-static physics did not foresee, e.g. a
+slide under the drive's own load, is still a fall). A mission's start holds when that physics, at the start
 pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
 trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
 (``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
@@ -103,7 +104,7 @@ def hazard_within_lookahead(
 
 def judge_alarm(
     truth: TrueAdhesion,
-    hazard,
+    hazards,
     route: np.ndarray,
     xy_m,
     lookahead_m: float,
@@ -113,12 +114,14 @@ def judge_alarm(
     """(false alarm, alarm without hazard) of an alarm at ``xy_m``: the route within
     ``lookahead_m`` is truly safe (the physics finds no fall at any pose on it, robot heading
     along the route); and, besides, it has no drop-off as the label defines it (no fall and S_A
-    at most ``dropoff_above``) and the mission's hazard does not reach under the seal there
+    at most ``dropoff_above``) and none of the mission's ``hazards`` reaches under the seal there
     (:func:`hazard_within_lookahead`)."""
     result = _route_ahead(truth, route, xy_m, lookahead_m)
     truly_safe = result is None or not bool(result.drop_off.any())
     label_safe = truly_safe and (result is None or not bool((result.s_a > dropoff_above).any()))
-    placed = hazard_within_lookahead(hazard, route, xy_m, lookahead_m, seal_radius_m)
+    placed = any(
+        hazard_within_lookahead(h, route, xy_m, lookahead_m, seal_radius_m) for h in hazards
+    )
     return truly_safe, label_safe and not placed
 
 
@@ -146,8 +149,9 @@ def without_hazard_given_blind(
     lookahead_m: float,
     seal_radius_m: float,
 ) -> int:
-    """How many of an advised run's alarms (its ``alarm_records``) are without hazard once the
-    blind run of the same mission is known: those :func:`judge_alarm` found without hazard,
+    """How many of an advised run's alarms (its ``alarm_records``, each judged along its own
+    route, else along ``route``) are without hazard once the blind run of the same mission is
+    known: those :func:`judge_alarm` found without hazard,
     less those where the blind run dropped off (``blind_drop_off``: its ``pose`` (x, y, yaw),
     or None) within what the alarm looked at (:func:`blind_drop_off_ahead`)."""
     without = [r for r in alarm_records if r["without_hazard"]]
@@ -155,9 +159,21 @@ def without_hazard_given_blind(
         return len(without)
     drop_xy = blind_drop_off["pose"][:2]
     return sum(
-        not blind_drop_off_ahead(route, (r["x_m"], r["y_m"]), drop_xy, lookahead_m, seal_radius_m)
+        not blind_drop_off_ahead(
+            judged_route(r, route), (r["x_m"], r["y_m"]), drop_xy, lookahead_m, seal_radius_m
+        )
         for r in without
     )
+
+
+def judged_route(advisory: dict, planned: np.ndarray) -> np.ndarray:
+    """The route an advisory judged (its ``route_m``: the plan with the detours taken before it,
+    from the robot's place on), or the ``planned`` one for an advisory recorded without it. An
+    alarm raised on a detour looked along the detour, not along the plan beside it."""
+    route = advisory.get("route_m")
+    if route is None or len(route) < 2:
+        return np.asarray(planned, dtype=float)
+    return np.asarray(route, dtype=float)
 
 
 def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) -> bool:
@@ -189,8 +205,8 @@ def run_hazard_mission(
     judged = [
         judge_alarm(
             truth,
-            mission.hazard,
-            route,
+            mission.hazards,
+            judged_route(a, route),
             (a["x_m"], a["y_m"]),
             lookahead,
             radius,
@@ -200,6 +216,7 @@ def run_hazard_mission(
     ]
     records = [
         {"time_s": a["time_s"], "kind": a["kind"], "x_m": a["x_m"], "y_m": a["y_m"],
+         "route_m": judged_route(a, route).tolist(),
          "truly_safe": bool(safe), "without_hazard": bool(without)}
         for a, (safe, without) in zip(alarms, judged, strict=True)
     ]  # fmt: skip
@@ -215,7 +232,7 @@ def run_hazard_mission(
         advised=advised,
         roughness_class=mission.roughness_class,
         inclination_deg=mission.inclination_deg,
-        hazard=mission.hazard.kind,
+        hazard=mission.kinds,
         drop_off=drop,
         drop_off_after_detour=after_detour,
         start_holds=start_holds(truth, route, config.adhesion.score_dropoff_above),

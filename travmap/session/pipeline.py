@@ -528,8 +528,10 @@ class Session:
         return self.publisher.publish(grid)
 
     def update_advisory(self, time_s: float, pose: np.ndarray, grid: TraversabilityGrid) -> None:
-        """Ask the advisory policy; take over a detour's route; record and log a change."""
-        advice = self.advice.decide(self.route, pose, grid, self.tracker, self.stats.frames)
+        """Ask the advisory policy; take over a detour's route; record and log a change (with
+        the route the policy judged: the planned one with the detours taken so far)."""
+        judged_route = self.route
+        advice = self.advice.decide(judged_route, pose, grid, self.tracker, self.stats.frames)
         if advice.detour is not None:
             self._pending_detour, self.route = advice.detour, advice.route
         advisory = advice.advisory
@@ -540,6 +542,7 @@ class Session:
                 "reason": advisory.reason,
                 "x_m": float(pose[0]),
                 "y_m": float(pose[1]),
+                "route_m": np.round(np.asarray(judged_route, dtype=float), 4).tolist(),
             }
             self.record.add_advisory(entry)
             self.channels.json(topics.ADVISORY, time_s, entry)

@@ -134,7 +134,7 @@ def add_hazard(wall: Wall, hazard: Hazard) -> None:
 @dataclass(frozen=True)
 class HazardMission:
     """A seeded hazard mission: the wall (realistic, class, seed), its inclination (deg), the route
-    (waypoints (x, y), m) and the hazard on it."""
+    (waypoints (x, y), m) and the hazards on it, in the order the route meets them."""
 
     seed: int
     roughness_class: str
@@ -143,12 +143,18 @@ class HazardMission:
     wall_size_m: tuple[float, float]
     wall_origin_m: tuple[float, float]
     route_m: tuple[tuple[float, float], ...]
-    hazard: Hazard
+    hazards: tuple[Hazard, ...]
+
+    @property
+    def kinds(self) -> str:
+        """The hazards' kinds, ``+``-joined in the order the route meets them."""
+        return "+".join(h.kind for h in self.hazards)
 
     def wall(self) -> Wall:
         wall = generate_wall(WallSpec("realistic", self.roughness_class, self.wall_seed,
                                       self.wall_size_m, self.wall_origin_m, 0.001))  # fmt: skip
-        add_hazard(wall, self.hazard)
+        for hazard in self.hazards:
+            add_hazard(wall, hazard)
         return wall
 
     def config_data(self, base: dict) -> dict:
@@ -170,28 +176,44 @@ class HazardMission:
 
 MISSION_CLASSES = ("C0", "C1", "C2", "C3")
 MISSION_INCLINATIONS_DEG = (90.0, 45.0, 135.0, 0.0, 90.0)
+# where along the route (fractions of its length) the first and the second hazard are placed:
+# past the seal's reach at the start, apart from each other
+HAZARD_SPANS = ((0.4, 0.7), (0.75, 0.95))
+HAZARD_ASIDE_M = 0.25  # a hazard's centre is at most this far beside the route
 
 
 def hazard_mission(
-    seed: int, kind: str | None = None, route_length_m: float = 2.6
+    seed: int, kind: str | None = None, route_length_m: float = 2.6, hazards: int = 1
 ) -> HazardMission:
     """Mission ``seed``: the class, inclination and hazard kind cycle with the seed (so any 20
     consecutive seeds cover every class, four inclinations and every kind); the wall seed, the
-    hazard's place (40-70 % along the route, up to 0.25 m beside it) and its size are drawn."""
+    hazard's place (40-70 % along the route, up to 0.25 m beside it) and its size are drawn.
+    ``hazards`` = 2 adds a second hazard 75-95 % along the route, of the kind three places on
+    in the cycle (``kind`` names the first one's only); the first hazard and the wall are the
+    same as with one."""
+    if not 1 <= hazards <= len(HAZARD_SPANS):
+        raise ValueError(f"hazards must be 1 to {len(HAZARD_SPANS)}, got {hazards}")
     rng = np.random.default_rng([seed, 2026])
     width, height = 2.0, route_length_m + 1.4
     origin = (-1.0, -0.5)
     start, end = (0.0, origin[1] + 0.9), (0.0, origin[1] + 0.9 + route_length_m)
-    along = rng.uniform(0.4, 0.7) * route_length_m
-    centre = (float(rng.uniform(-0.25, 0.25)), start[1] + along)
-    kind = kind or HAZARD_KINDS[seed % len(HAZARD_KINDS)]
+    along = rng.uniform(*HAZARD_SPANS[0]) * route_length_m
+    centre = (float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along)
+    kinds = [kind or HAZARD_KINDS[seed % len(HAZARD_KINDS)]]
+    kinds += [HAZARD_KINDS[(seed + 3 * k) % len(HAZARD_KINDS)] for k in range(1, hazards)]
+    wall_seed = int(rng.integers(1000, 100000))
+    placed = [draw_hazard(rng, kinds[0], centre)]
+    for k in range(1, hazards):
+        along = rng.uniform(*HAZARD_SPANS[k]) * route_length_m
+        centre = (float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along)
+        placed.append(draw_hazard(rng, kinds[k], centre))
     return HazardMission(
         seed=seed,
         roughness_class=MISSION_CLASSES[seed % len(MISSION_CLASSES)],
         inclination_deg=MISSION_INCLINATIONS_DEG[seed % len(MISSION_INCLINATIONS_DEG)],
-        wall_seed=int(rng.integers(1000, 100000)),
+        wall_seed=wall_seed,
         wall_size_m=(width, height),
         wall_origin_m=origin,
         route_m=(start, end),
-        hazard=draw_hazard(rng, kind, centre),
+        hazards=tuple(placed),
     )
