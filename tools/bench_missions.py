@@ -1,15 +1,19 @@
 """Benchmark: drop-offs prevented, over many seeded hazard missions, each run blind and advised.
 
 Each mission (``travmap.sim.hazards.hazard_mission``) is a realistic wall of its own seed (the
-classes C0-C3 and the inclinations 0-135 deg cycle with the seed), a 2.6 m route up it, and one
-hazard from the generator's families (lump, pit, ledge, spall, joint, C3 patch, bug-hole field)
-placed by the seed 40-70 % along the route, up to 0.25 m beside it. Every mission runs twice
-through a session of the default config: blind (the robot ignores the advice) and advised.
+classes C0-C3 and the inclinations 0-135 deg cycle with the seed), a 2.6 m route up it, and two
+hazards from the generator's families (lump, pit, ledge, spall, joint, C3 patch, bug-hole
+field), each up to 0.25 m beside the route: the first 40-70 % along it, the second, of another
+kind, 75-95 % along it. ``--hazards 1`` leaves the second out (the benchmark before session 25:
+fewer than half its blind runs dropped off, too few to show what the advice prevents). Every
+mission runs twice through a session of the default config: blind (the robot ignores the
+advice) and advised. An alarm is judged along the route it judged: the plan with the detours
+taken before it.
 
 Printed per mission and in total: drop-offs blind and advised (and whether one came after a
 detour), path coverage, detours, stops / detours / look-arounds where the route within the
 lookahead was truly safe (false alarms, judged by the physics on the true wall) and, looser,
-alarms with no hazard within the lookahead (neither the mission's hazard nor a wall that
+alarms with no hazard within the lookahead (none of the mission's hazards, nor a wall that
 cannot hold there: ``travmap.session.missions.judge_alarm``, nor the place where the blind run
 of the same mission dropped off: ``without_hazard_given_blind``), time. Missions
 whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
@@ -18,7 +22,7 @@ given over all missions and over those whose start holds. Every run starts on th
 (``mission.release_check_s``); an advised robot whose advice is still a stop then is never let
 go ("not released": it ends blocked there), a blind one is let go regardless.
 
-    python tools/bench_missions.py [--missions 20] [--first-seed 0] [--hazards 1] [--workers 2]
+    python tools/bench_missions.py [--missions 20] [--first-seed 0] [--hazards 2] [--workers 2]
                                    [--json out.json] [--blind-from earlier.json]
                                    [--set KEY=VALUE ...]
 """
@@ -132,9 +136,10 @@ def main() -> int:
         "--hazards",
         type=int,
         choices=(1, 2),
-        default=1,
-        help="hazards per mission: 1 (40-70 %% along the route) or 2 (and one 75-95 %% along it, "
-        "of another kind); the wall and the first hazard are the same either way",
+        default=2,
+        help="hazards per mission: 2 (40-70 %% and 75-95 %% along the route, of two kinds) or 1 "
+        "(the first only, as the benchmark ran before session 25); the wall and the first hazard "
+        "are the same either way",
     )
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
