@@ -1,6 +1,6 @@
 """Hazards on a simulated wall, from the wall generator's own families, and hazard missions: a
-realistic wall of a roughness class and inclination, a straight route up it, one hazard placed by
-the seed where a blind run meets it (the mission benchmark and the value tests use these).
+realistic wall of a roughness class and inclination, a straight route up it, one or two hazards
+placed by the seed where a blind run meets them (the mission benchmark uses these).
 
 Positions are in the map frame M (m); heights are + toward the robot (a bump), - into the wall.
 """
