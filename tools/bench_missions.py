@@ -54,8 +54,8 @@ def base_config(overrides: list[str] = ()) -> dict:
     return apply_overrides(data, list(overrides))
 
 
-def run_one(task: tuple[int, bool, str, list[str], int]) -> dict:
-    seed, advised, out_root, overrides, hazards = task
+def run_one(task: tuple[int, bool, str, list[str], int, float]) -> dict:
+    seed, advised, out_root, overrides, hazards, wall_width_m = task
     warnings.simplefilter("ignore")
     from travmap.session.missions import run_hazard_mission
     from travmap.sim.hazards import hazard_mission
@@ -63,7 +63,7 @@ def run_one(task: tuple[int, bool, str, list[str], int]) -> dict:
     name = f"m{seed:03d}_{'advised' if advised else 'blind'}"
     try:
         outcome = run_hazard_mission(
-            hazard_mission(seed, hazards=hazards),
+            hazard_mission(seed, hazards=hazards, wall_width_m=wall_width_m),
             base_config(overrides),
             advised,
             Path(out_root) / name,
@@ -141,6 +141,13 @@ def main() -> int:
         "(the first only, as the benchmark ran before session 25); the wall and the first hazard "
         "are the same either way",
     )
+    parser.add_argument(
+        "--wall-width-m",
+        type=float,
+        default=2.0,
+        help="the walls' width across the route (m; at least 1): the room a detour has beside "
+        "it. A wall of another width is another draw of the generator",
+    )
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--out", type=Path, default=None, help="keep the runs' outputs here")
     parser.add_argument("--json", type=Path, default=None, help="write the outcomes as JSON")
@@ -169,6 +176,8 @@ def main() -> int:
     except ConfigError as exc:
         parser.error(str(exc))
 
+    if not args.wall_width_m >= 1.0:
+        parser.error(f"--wall-width-m must be at least 1.0 m, got {args.wall_width_m}")
     seeds = range(args.first_seed, args.first_seed + args.missions)
     earlier = {}
     if args.blind_from is not None:
@@ -194,11 +203,13 @@ def main() -> int:
             s
             for s in seeds
             if earlier[s].get("hazard") != hazard_mission(s, hazards=args.hazards).kinds
+            or earlier[s].get("wall_width_m", 2.0) != args.wall_width_m
         ]
         if other:
             print(
                 f"--blind-from {args.blind_from}: mission(s) {other} ran with other hazards than "
-                f"--hazards {args.hazards} places",
+                f"--hazards {args.hazards} places, or on walls of another width than "
+                f"--wall-width-m {args.wall_width_m}",
                 file=sys.stderr,
             )
             return 2
@@ -207,7 +218,9 @@ def main() -> int:
         root = args.out or Path(tmp)
         modes = (True,) if earlier else (False, True)
         tasks = [
-            (s, advised, str(root), args.set, args.hazards) for s in seeds for advised in modes
+            (s, advised, str(root), args.set, args.hazards, args.wall_width_m)
+            for s in seeds
+            for advised in modes
         ]
         with ProcessPoolExecutor(args.workers) as pool:
             outcomes = list(pool.map(run_one, tasks))

@@ -60,6 +60,7 @@ class MissionOutcome:
     sim_time_s: float
     wall_time_s: float
     alarms_without_hazard: int = 0  # alarms with no hazard within the lookahead
+    wall_width_m: float = 2.0
     # each alarm: time_s, kind, x_m, y_m, truly_safe, without_hazard (judge_alarm)
     alarm_records: list[dict] | None = None
 
@@ -247,4 +248,5 @@ def run_hazard_mission(
         wall_time_s=time.perf_counter() - started,
         alarms_without_hazard=int(no_hazard),
         alarm_records=records,
+        wall_width_m=float(mission.wall_size_m[0]),
     )

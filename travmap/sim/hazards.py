@@ -183,19 +183,29 @@ HAZARD_ASIDE_M = 0.25  # a hazard's centre is at most this far beside the route
 
 
 def hazard_mission(
-    seed: int, kind: str | None = None, route_length_m: float = 2.6, hazards: int = 1
+    seed: int,
+    kind: str | None = None,
+    route_length_m: float = 2.6,
+    hazards: int = 1,
+    wall_width_m: float = 2.0,
 ) -> HazardMission:
     """Mission ``seed``: the class, inclination and hazard kind cycle with the seed (so any 20
     consecutive seeds cover every class, four inclinations and every kind); the wall seed, the
     hazard's place (40-70 % along the route, up to 0.25 m beside it) and its size are drawn.
     ``hazards`` = 2 adds a second hazard 75-95 % along the route, of the kind three places on
     in the cycle (``kind`` names the first one's only); the first hazard and the wall are the
-    same as with one."""
+    same as with one. ``wall_width_m``: the wall's width across the route, which runs up its
+    middle (room for detours: the seal's centre stays its radius and a margin inside the wall);
+    the hazards are placed alike, but a wall of another size is another draw of the
+    generator."""
     if not 1 <= hazards <= len(HAZARD_SPANS):
         raise ValueError(f"hazards must be 1 to {len(HAZARD_SPANS)}, got {hazards}")
+    if not wall_width_m >= 1.0:
+        raise ValueError(f"wall_width_m must be at least 1.0 (the seal and a hazard beside the "
+                         f"route), got {wall_width_m}")  # fmt: skip
     rng = np.random.default_rng([seed, 2026])
-    width, height = 2.0, route_length_m + 1.4
-    origin = (-1.0, -0.5)
+    width, height = float(wall_width_m), route_length_m + 1.4
+    origin = (-width / 2, -0.5)
     start, end = (0.0, origin[1] + 0.9), (0.0, origin[1] + 0.9 + route_length_m)
     along = rng.uniform(*HAZARD_SPANS[0]) * route_length_m
     centre = (float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along)
