@@ -77,3 +77,14 @@ def test_a_second_hazard_lies_further_along_of_another_kind_and_leaves_the_first
     assert [h["kind"] for h in wall.metadata["hazards"]] == ["spall", "bug_holes"]
     with pytest.raises(ValueError, match="hazards must be 1 to 2"):
         hazard_mission(0, hazards=3)
+
+
+def test_a_wider_wall_keeps_the_route_up_its_middle_and_the_hazards_where_they_were():
+    narrow, wide = hazard_mission(5, hazards=2), hazard_mission(5, hazards=2, wall_width_m=3.0)
+    assert wide.hazards == narrow.hazards and wide.route_m == narrow.route_m
+    assert wide.wall_size_m == (3.0, narrow.wall_size_m[1])
+    assert wide.wall_origin_m == (-1.5, narrow.wall_origin_m[1])
+    config = wide.config_data({})
+    assert config["map"]["size_m"] == [3.0, 4.0] and config["map"]["origin_m"] == [-1.5, -0.5]
+    with pytest.raises(ValueError, match="wall_width_m must be at least 1.0"):
+        hazard_mission(5, wall_width_m=0.8)

@@ -65,7 +65,11 @@ def _blind_with_one_hazard(seed: int) -> dict:
      (json.dumps({"outcomes": [_outcome(0, False, False, 1.0)]}), 1,
       "no blind run of mission(s) [1]"),
      (json.dumps({"outcomes": [_blind_with_one_hazard(0), _blind_with_one_hazard(1)]}), 2,
-      "mission(s) [0, 1] ran with other hazards than --hazards 2 places")],
+      "mission(s) [0, 1] ran with other hazards than --hazards 2 places"),
+     (json.dumps({"outcomes": [{**_blind_with_one_hazard(0), "wall_width_m": 3.0},
+                               _blind_with_one_hazard(1)]}), 1,
+      "mission(s) [0] ran with other hazards than --hazards 1 places, or on walls of another "
+      "width than --wall-width-m 2.0")],
 )  # fmt: skip
 def test_a_blind_from_file_that_cannot_serve_is_refused_by_name(
     bench, tmp_path, monkeypatch, capsys, content, hazards, message
@@ -88,6 +92,12 @@ def test_a_set_override_reaches_every_run_and_a_bad_one_is_a_usage_error(
     with pytest.raises(SystemExit) as exit_:
         bench.main()
     assert exit_.value.code == 2 and "no_such_key" in capsys.readouterr().err
+    monkeypatch.setattr(sys, "argv", ["bench_missions", "--wall-width-m", "0.5"])
+    with pytest.raises(SystemExit) as exit_:
+        bench.main()
+    assert exit_.value.code == 2 and "--wall-width-m must be at least 1.0 m, got 0.5" in (
+        capsys.readouterr().err
+    )
 
 
 def test_a_run_that_raises_is_reported_by_name_and_the_others_are_kept(
@@ -101,12 +111,12 @@ def test_a_run_that_raises_is_reported_by_name_and_the_others_are_kept(
         raise ValueError("heights has no finite value")
 
     monkeypatch.setattr(travmap.session.missions, "run_hazard_mission", broken)
-    failed = bench.run_one((3, True, str(tmp_path), [], 1))
+    failed = bench.run_one((3, True, str(tmp_path), [], 1, 2.0))
     assert failed["seed"] == 3 and failed["advised"] is True
     assert "ValueError: heights has no finite value" in failed["error"]
 
     def one_fails(task):
-        seed, advised, _, _, _ = task
+        seed, advised, *_ = task
         return failed if (seed, advised) == (3, True) else _outcome(seed, advised, False, 1.0)
 
     monkeypatch.setattr(bench, "run_one", one_fails)
