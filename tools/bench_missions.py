@@ -107,12 +107,13 @@ def _totals(by: dict, seeds: list[int]) -> dict:
     }
 
 
-def recount_without_hazard(by: dict, seeds, config, hazards: int = 1) -> None:
+def recount_without_hazard(by: dict, seeds, config) -> None:
     """Each advised outcome's ``alarms_without_hazard`` with its blind run known: an alarm that
     looked at the place where the blind run dropped off had a hazard ahead
     (``travmap.session.missions.without_hazard_given_blind``). Outcomes written before alarms
-    were recorded one by one keep their count. ``config``: the benchmark's (its tracker's
-    lookahead, the robot's seal)."""
+    were recorded one by one keep their count; a record without its own route is judged along
+    the plan (the same for every hazard count and wall width). ``config``: the benchmark's (its
+    tracker's lookahead, the robot's seal)."""
     from travmap.session.missions import without_hazard_given_blind
     from travmap.sim.hazards import hazard_mission
 
@@ -123,7 +124,7 @@ def recount_without_hazard(by: dict, seeds, config, hazards: int = 1) -> None:
         advised["alarms_without_hazard_judged"] = advised["alarms_without_hazard"]
         advised["alarms_without_hazard"] = without_hazard_given_blind(
             advised["alarm_records"], by[(s, False)]["drop_off"],
-            hazard_mission(s, hazards=hazards).route_m, config.tracker.lookahead_m,
+            hazard_mission(s).route_m, config.tracker.lookahead_m,
             config.robot.outer_seal_outer_radius_m,
         )  # fmt: skip
 
@@ -176,8 +177,12 @@ def main() -> int:
     except ConfigError as exc:
         parser.error(str(exc))
 
-    if not args.wall_width_m >= 1.0:
-        parser.error(f"--wall-width-m must be at least 1.0 m, got {args.wall_width_m}")
+    from travmap.sim.hazards import MIN_WALL_WIDTH_M, hazard_mission
+
+    if not args.wall_width_m >= MIN_WALL_WIDTH_M:
+        parser.error(
+            f"--wall-width-m must be at least {MIN_WALL_WIDTH_M} m, got {args.wall_width_m}"
+        )
     seeds = range(args.first_seed, args.first_seed + args.missions)
     earlier = {}
     if args.blind_from is not None:
@@ -197,8 +202,6 @@ def main() -> int:
                 file=sys.stderr,
             )
             return 2
-        from travmap.sim.hazards import hazard_mission
-
         other = [
             s
             for s in seeds
@@ -236,7 +239,7 @@ def main() -> int:
         print(f"{len(failed)} run(s) failed (above); the others are in --json", file=sys.stderr)
         return 1
     by = {(o["seed"], o["advised"]): o for o in outcomes}
-    recount_without_hazard(by, seeds, config, args.hazards)
+    recount_without_hazard(by, seeds, config)
     header = ("mission | class | incl deg | hazard | blind: drop-off / coverage | advised: drop-off "
               "/ coverage / detours / alarms (false) / time s")  # fmt: skip
     print(f"| {header} |")

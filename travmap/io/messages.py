@@ -96,8 +96,8 @@ class Advisory(_Message):
     y_m: float
     route_m: list[list[float]] = Field(
         default_factory=list,
-        description="the route the advice judged, (x, y) vertices from the robot's place: the "
-        "planned one with the detours taken so far",
+        description="the route the advice judged, (x, y) vertices (m): the planned one with "
+        "the detours taken so far spliced in",
     )
 
 

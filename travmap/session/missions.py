@@ -168,8 +168,8 @@ def without_hazard_given_blind(
 
 
 def judged_route(advisory: dict, planned: np.ndarray) -> np.ndarray:
-    """The route an advisory judged (its ``route_m``: the plan with the detours taken before it,
-    from the robot's place on), or the ``planned`` one for an advisory recorded without it. An
+    """The route an advisory judged (its ``route_m``: the plan with the detours taken before it
+    spliced in), or the ``planned`` one for an advisory recorded without it. An
     alarm raised on a detour looked along the detour, not along the plan beside it."""
     route = advisory.get("route_m")
     if route is None or len(route) < 2:

@@ -180,6 +180,7 @@ MISSION_INCLINATIONS_DEG = (90.0, 45.0, 135.0, 0.0, 90.0)
 # past the seal's reach at the start, apart from each other
 HAZARD_SPANS = ((0.4, 0.7), (0.75, 0.95))
 HAZARD_ASIDE_M = 0.25  # a hazard's centre is at most this far beside the route
+MIN_WALL_WIDTH_M = 1.0  # the seal and a hazard beside the route
 
 
 def hazard_mission(
@@ -200,23 +201,25 @@ def hazard_mission(
     generator."""
     if not 1 <= hazards <= len(HAZARD_SPANS):
         raise ValueError(f"hazards must be 1 to {len(HAZARD_SPANS)}, got {hazards}")
-    if not wall_width_m >= 1.0:
-        raise ValueError(f"wall_width_m must be at least 1.0 (the seal and a hazard beside the "
-                         f"route), got {wall_width_m}")  # fmt: skip
+    if not wall_width_m >= MIN_WALL_WIDTH_M:
+        raise ValueError(f"wall_width_m must be at least {MIN_WALL_WIDTH_M} (the seal and a "
+                         f"hazard beside the route), got {wall_width_m}")  # fmt: skip
     rng = np.random.default_rng([seed, 2026])
     width, height = float(wall_width_m), route_length_m + 1.4
     origin = (-width / 2, -0.5)
     start, end = (0.0, origin[1] + 0.9), (0.0, origin[1] + 0.9 + route_length_m)
-    along = rng.uniform(*HAZARD_SPANS[0]) * route_length_m
-    centre = (float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along)
+
+    def place(k: int) -> tuple[float, float]:  # hazard k's centre, drawn within its span
+        along = rng.uniform(*HAZARD_SPANS[k]) * route_length_m
+        return float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along
+
+    centre = place(0)
     kinds = [kind or HAZARD_KINDS[seed % len(HAZARD_KINDS)]]
     kinds += [HAZARD_KINDS[(seed + 3 * k) % len(HAZARD_KINDS)] for k in range(1, hazards)]
     wall_seed = int(rng.integers(1000, 100000))
     placed = [draw_hazard(rng, kinds[0], centre)]
     for k in range(1, hazards):
-        along = rng.uniform(*HAZARD_SPANS[k]) * route_length_m
-        centre = (float(rng.uniform(-HAZARD_ASIDE_M, HAZARD_ASIDE_M)), start[1] + along)
-        placed.append(draw_hazard(rng, kinds[k], centre))
+        placed.append(draw_hazard(rng, kinds[k], place(k)))
     return HazardMission(
         seed=seed,
         roughness_class=MISSION_CLASSES[seed % len(MISSION_CLASSES)],
