@@ -68,6 +68,38 @@ def test_a_drop_off_patch_on_the_route_gets_a_detour_through_known_safe_cells():
     np.testing.assert_allclose(advice.route[0], [0.0, 1.0])  # the new route starts at the robot
 
 
+def test_a_detour_plan_takes_the_first_of_its_lines_nearest_offset_first_that_holds():
+    """The detours a plan tries alternate sides at growing offsets (+0.1, -0.1, +0.2, ... m,
+    within half the corridor), each a path from one step beyond the robot through the run-in,
+    the hazard's side and the rejoin; the plan is the first of them that holds. A hazard
+    centred left of the route (x = -0.1 m, radius 0.15 m) blocks the small offsets on its
+    side; the first offset on the other passes it."""
+    ny, nx = 200, 100
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
+    grid = _grid(np.where(np.hypot(x + 0.1, y - 1.5) < 0.15, 1.0, 0.0))
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    pose = np.array([0.0, 1.0, math.pi / 2])
+    policy = _policy()
+    lines, distance = policy.detour_lines(route, pose, grid)
+    assert [line.offset_m for line in lines] == pytest.approx([0.1, -0.1, 0.2, -0.2, 0.3, -0.3,
+                                                              0.4, -0.4, 0.5, -0.5])  # fmt: skip
+    assert distance == pytest.approx(1.5 - np.sqrt(0.15**2 - 0.1**2) - 1.0, abs=0.03)
+    for line in lines:
+        steps = np.hypot(*np.diff(np.vstack([pose[:2], line.points_m]), axis=0).T)
+        # a cell apart along the path, or less across a corner; none further (no cell skipped)
+        assert np.all(steps[:-1] > 0.5 * grid.resolution_m)
+        assert np.all(steps < grid.resolution_m + 1e-9)
+        assert line.near.sum() == int(TrackerConfig().lookahead_m / grid.resolution_m + 1e-9)
+        assert line.near[: line.near.sum()].all()  # the lookahead is the path's first part
+    holds = [policy.detour_holds(grid, ln.points_m, ln.headings_rad, ln.near) for ln in lines]
+    waypoints, planned_distance = policy.plan_detour(route, pose, grid)
+    assert planned_distance == distance
+    assert waypoints == list(lines[holds.index(True)].waypoints)
+    assert holds[:2] == [False, True]  # through the disc on its side, past it on the other
+    assert policy.detour_lines(route, pose, _grid(np.zeros((ny, nx))))[0] == []
+
+
 def test_a_flagged_cell_under_the_robot_with_the_route_ahead_safe_is_no_alarm():
     """The robot stands on a cell the map model flags, everything ahead is safe: no EVADE (the
     detour planner checks from the first step, so each tick planned a new detour round the

@@ -503,3 +503,60 @@ def test_a_route_that_leaves_the_map_is_named_with_the_maps_keys():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         Session(config_from_dict({**data, "map": {"origin_m": [-1.0, 0.0], "size_m": [2.0, 2.0]}}))
+
+
+def test_the_alarm_check_takes_the_detours_a_plan_would_try_after_the_route_ahead(repo_root):
+    """With a drop-off patch within the lookahead (the robot at y = 0.6 m going up x = 0; the
+    patch at (0.05, 1.0) m), the session hands the check one group of cells per detour the
+    advice would try, nearest offset first, between the route ahead and the corridor; a detour
+    on which a check already found a cell unsafe is left out (it cannot pass), and a patch
+    beyond the lookahead, or no alarm check, gives none."""
+    from types import SimpleNamespace
+
+    from travmap.frames import cells_of
+    from travmap.traversability import TraversabilityGrid
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["session"] = {"whole_wall": False}
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.0))
+    res, origin = session.grid_resolution_m, np.asarray(session.grid_origin_m)
+    ny, nx = session.grid_shape
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = origin[0] + (xx + 0.5) * res, origin[1] + (yy + 0.5) * res
+
+    def publish(centre_y_m: float):
+        p = np.where(np.hypot(x - 0.05, y - centre_y_m) < 0.1, 1.0, 0.0)
+        s_a = np.where(p > 0.5, 1.0, 0.3)
+        grid = TraversabilityGrid.from_layers(res, tuple(origin), s_a, s_a - 0.1, s_a + 0.1, p)
+        session.publisher.publish(grid)
+        return grid
+
+    pose = session.estimated_pose()
+    grid = publish(1.0)
+    lines, distance = session.advice.detour_lines(session.route, pose, grid)
+    assert 0 < distance <= session.config.tracker.lookahead_m and len(lines) >= 4
+    groups = session.detour_cells(pose)
+
+    def cells(line):
+        return session._inside(cells_of(line.points_m, session.grid_origin_m, res))
+
+    assert len(groups) == len(lines)
+    for group, line in zip(groups, lines, strict=True):
+        np.testing.assert_array_equal(group, cells(line))
+    r, c = cells(lines[0])[len(cells(lines[0])) // 2]
+    session.alarm_check.p_dropoff[r, c] = 0.4  # checked: unsafe
+    left = session.detour_cells(pose)
+    assert len(left) == len(lines) - 1
+    np.testing.assert_array_equal(left[0], cells(lines[1]))
+    publish(1.6)  # 1 m ahead: the go or stop does not read it yet
+    assert session.detour_cells(pose) == ()
+    publish(1.0)
+    asked = []  # the frame step hands the check its groups in that order
+    session.check_alarms = lambda pose, first=(): asked.append(first)
+    session.on_frame(SimpleNamespace(time_s=1.0))
+    route_ahead, *detours, corridor = asked[0]
+    np.testing.assert_array_equal(route_ahead, session.route_ahead_cells(pose))
+    np.testing.assert_array_equal(corridor, session.corridor_cells(pose))
+    assert [len(d) for d in detours] == [len(g) for g in left]
+    session.alarm_check = None
+    assert session.detour_cells(pose) == ()

@@ -264,8 +264,9 @@ class LatentConfig(_Section):
         12,
         ge=1,
         description="Flagged cells checked per camera frame (the route's within the lookahead "
-        "first, then the corridor's, then the others; in each the never checked, ahead, "
-        "nearest); what they cost is taken from the next frame's budget for the whole wall's "
+        "first; with a drop-off there, then those of each detour the advice would try, nearest "
+        "offset first, leaving out detours a check already found unsafe; then the corridor's, "
+        "then the others; in each the never checked, ahead, nearest); what they cost is taken from the next frame's budget for the whole wall's "
         "features (session.feature_cells_per_frame).",
     )
     check_radius_m: PositiveFloat = Field(

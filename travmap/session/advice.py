@@ -90,6 +90,19 @@ class Ahead:
     known: bool
 
 
+@dataclass(frozen=True)
+class DetourLine:
+    """One detour a plan tries: its lateral offset from the route (m, + left), its waypoints
+    [(x, y, offset)], the points of its path from one step beyond the robot (N, 2) at the grid's
+    resolution with their headings (N,) (rad), and which of them lie within the lookahead (N,)."""
+
+    offset_m: float
+    waypoints: tuple[tuple[float, float, float], ...]
+    points_m: np.ndarray
+    headings_rad: np.ndarray
+    near: np.ndarray
+
+
 class AdvicePolicy:
     """Decides the advisory from the grid and the tracker; keeps the look-around state.
 
@@ -351,10 +364,12 @@ class AdvicePolicy:
                 return False
         return True
 
-    def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
-        """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
-        traversable cells at the smallest lateral offset that works, or None; and the distance
-        along the route to the first drop-off cell (m, inf when there is none))."""
+    def detour_lines(
+        self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid
+    ) -> tuple[list[DetourLine], float]:
+        """(the detours a plan would try around the drop-off cells ahead on the route, nearest
+        lateral offset first, within the corridor and the map's bounds; the distance along the
+        route to the first drop-off cell (m, inf when there is none: then no line))."""
         res = grid.resolution_m
         thr = self.tracker.stop_p_dropoff
         lookahead = self.tracker.lookahead_m
@@ -362,7 +377,7 @@ class AdvicePolicy:
         answers = grid.query_points(pts)
         ahead_m = (np.flatnonzero(answers.known & (answers.p_dropoff > thr)) + 1) * res
         if len(ahead_m) == 0:
-            return None, math.inf
+            return [], math.inf
         distance = float(ahead_m[0])
         s_bad0 = s0 + distance
         s_bad1 = s0 + ahead_m[ahead_m <= distance + DETOUR_HAZARD_SPAN_M].max()
@@ -377,15 +392,26 @@ class AdvicePolicy:
         steps = np.arange(
             DETOUR_OFFSET_STEP_M, self.corridor_width_m / 2 + 1e-9, DETOUR_OFFSET_STEP_M
         )
+        lines = []
         for d in np.column_stack([steps, -steps]).ravel():
             a, b = pa + d * na, pb + d * nb
             legs = np.array([pose[:2], a, b, pr])
             if np.any(legs[1:] < self.detour_lo) or np.any(legs[1:] > self.detour_hi):
                 continue
-            samples, heading = polyline.points_between(legs, 0.0, polyline.length(legs), res)
+            samples, headings = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             near = np.arange(1, len(samples)) * res <= lookahead
-            if self.detour_holds(grid, samples[1:], heading[1:], near):
-                return [(*a, float(d)), (*b, float(d)), (*pr, 0.0)], distance
+            waypoints = ((*a, float(d)), (*b, float(d)), (*pr, 0.0))
+            lines.append(DetourLine(float(d), waypoints, samples[1:], headings[1:], near))
+        return lines, distance
+
+    def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
+        """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
+        traversable cells at the smallest lateral offset that works, or None; and the distance
+        along the route to the first drop-off cell (m, inf when there is none))."""
+        lines, distance = self.detour_lines(route, pose, grid)
+        for line in lines:
+            if self.detour_holds(grid, line.points_m, line.headings_rad, line.near):
+                return list(line.waypoints), distance
         return None, distance
 
 

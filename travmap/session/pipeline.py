@@ -233,7 +233,9 @@ class Session:
         if fused:
             self._mark_changed()
             # on the grid as last published; costs first
-            self.check_alarms(pose, (self.route_ahead_cells(pose), corridor))
+            self.check_alarms(
+                pose, (self.route_ahead_cells(pose), *self.detour_cells(pose), corridor)
+            )
             self.predict_cells(*self.cells_to_predict(pose, self._work_left(), corridor))
         else:  # the map did not change: the corridor at the new pose, nothing of the backlog
             self.predict_cells(*self.cells_to_predict(pose, 0, corridor))
@@ -311,6 +313,32 @@ class Session:
             self.route, s0, s0 + self.config.tracker.lookahead_m, res / 2
         )
         return self._inside(cells_of(points, self.grid_origin_m, res))
+
+    def detour_cells(self, pose: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Grid cells [row, col] of each detour the advice would try now around a drop-off
+        within the lookahead (nearest offset first; :meth:`AdvicePolicy.detour_lines` on the
+        grid as last published), leaving out the detours on which a check already found a cell
+        unsafe: what a detour plan reads, for the alarm check to take after the route ahead
+        and before the rest of the corridor. Empty without alarm checks or such a drop-off."""
+        if self.alarm_check is None:
+            return ()
+        try:
+            grid = self.publisher.snapshot()
+        except LookupError:
+            return ()
+        lines, distance = self.advice.detour_lines(self.route, pose, grid)
+        if distance > self.config.tracker.lookahead_m:
+            return ()
+        with np.errstate(invalid="ignore"):  # NaN: not checked
+            unsafe = self.alarm_check.p_dropoff > self.config.tracker.stop_p_dropoff
+        groups = []
+        for line in lines:
+            cells = self._inside(
+                cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
+            )
+            if len(cells) and not unsafe[cells[:, 0], cells[:, 1]].any():
+                groups.append(cells)
+        return tuple(groups)
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
         """The distinct cells [row, col] of ``cells`` (N, 2) that lie on the grid."""
