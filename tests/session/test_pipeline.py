@@ -560,3 +560,27 @@ def test_the_alarm_check_takes_the_detours_a_plan_would_try_after_the_route_ahea
     assert [len(d) for d in detours] == [len(g) for g in left]
     session.alarm_check = None
     assert session.detour_cells(pose) == ()
+
+
+@pytest.mark.parametrize("detour_p_dropoff_max", [0.05, 0.02])
+def test_the_check_asks_about_the_cells_a_detour_with_a_margin_could_not_pass(
+    repo_root, detour_p_dropoff_max
+):
+    """A map model answering P 0.03 everywhere: below the stop threshold (0.05), so no alarm,
+    but above a detour margin of 0.02, so no detour could pass those cells unchecked. With that
+    margin the check asks the physics about them (and the flat wall holds: they clear); without
+    one it leaves them alone."""
+    from types import SimpleNamespace
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["latent"] = {"check_cells_per_frame": 5}
+    data["tracker"] = {"look_around": False, "detour_p_dropoff_max": detour_p_dropoff_max}
+    data["session"] = {"whole_wall": False}
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.03))
+    for frame in (1, 2, 3):
+        session.on_frame(SimpleNamespace(time_s=float(frame)))
+    grid = session.publisher.snapshot()
+    p = grid.layers["p_dropoff"][grid.layers["known"]]
+    checked = 10 if detour_p_dropoff_max < 0.03 else 0
+    assert session.alarm_check.as_dict() == {"cells_checked": checked, "alarms_cleared": checked}
+    assert int(np.sum(p == 0.0)) == checked and int(np.sum(p == 0.03)) == len(p) - checked

@@ -256,7 +256,8 @@ class LatentConfig(_Section):
         True,
         description="Ask the physics on the map (with the latent as felt so far; its prior before "
         "anything is felt) about every grid cell near the robot that the map model flags "
-        "(P(drop-off) above tracker.stop_p_dropoff), at six headings (a cell is the robot centred "
+        "(P(drop-off) above tracker.detour_p_dropoff_max, what a detour must pass; by default "
+        "tracker.stop_p_dropoff), at six headings (a cell is the robot centred "
         "there at any heading): the cell's P(drop-off) becomes the smaller of the map model's and "
         "the physics' worst. It only clears alarms, never raises one.",
     )

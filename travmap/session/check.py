@@ -52,7 +52,8 @@ class AlarmCheck:
     when that check was made (s, simulated or log time) and what it was made under.
 
     shape, resolution_m, origin_m: the prediction grid; threshold_p: a cell is an alarm above it
-    (``tracker.stop_p_dropoff``); settings: the ``latent`` section (its ``check_*`` fields);
+    (the session's: ``tracker.detour_p_dropoff_max``, what a detour must pass, at most
+    ``tracker.stop_p_dropoff``); settings: the ``latent`` section (its ``check_*`` fields);
     stride, reach_map_cells: grid cell g is centred on map cell g stride + stride // 2 and its
     physics reads the map within reach_map_cells of that centre.
 

@@ -169,7 +169,8 @@ class Session:
                 self.grid_shape,
                 self.grid_resolution_m,
                 self.grid_origin_m,
-                config.tracker.stop_p_dropoff,
+                # what a detour must pass: at most stop_p_dropoff (the config keeps it so)
+                config.tracker.detour_p_dropoff_max,
                 config.latent,
                 self.stride,
                 math.ceil((self.latent.radius_m + WINDOW_MARGIN_M) / m.resolution_m),
