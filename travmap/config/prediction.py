@@ -257,8 +257,8 @@ class LatentConfig(_Section):
         description="Ask the physics on the map (with the latent as felt so far; its prior before "
         "anything is felt) about every grid cell near the robot that the map model flags "
         "(P(drop-off) above tracker.detour_p_dropoff_max, what a detour must pass; by default "
-        "tracker.stop_p_dropoff), at six headings (a cell is the robot centred "
-        "there at any heading): the cell's P(drop-off) becomes the smaller of the map model's and "
+        "tracker.stop_p_dropoff), at six headings (a cell is the robot centred there at any "
+        "heading): the cell's P(drop-off) becomes the smaller of the map model's and "
         "the physics' worst. It only clears alarms, never raises one.",
     )
     check_cells_per_frame: int = Field(
@@ -267,8 +267,9 @@ class LatentConfig(_Section):
         description="Flagged cells checked per camera frame (the route's within the lookahead "
         "first; with a drop-off there, then those of each detour the advice would try, nearest "
         "offset first, leaving out detours a check already found unsafe; then the corridor's, "
-        "then the others; in each the never checked, ahead, nearest); what they cost is taken from the next frame's budget for the whole wall's "
-        "features (session.feature_cells_per_frame).",
+        "then the others; in each the never checked, ahead, nearest); what they cost is taken "
+        "from the next frame's budget for the whole wall's features "
+        "(session.feature_cells_per_frame).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

@@ -102,9 +102,10 @@ class AlarmCheck:
         and since then the map under it changed or the posterior's nodes ``nodes_m`` (the
         check's quadrature, m; None: not compared) moved. Those in the groups ``first`` (each
         (N, 2) [row, col]; the session's: the route within the lookahead, which the advice's go
-        or stop reads, then each detour it would try, then the corridor it plans detours in) before the others, an earlier
-        group before a later one; within a group the never checked first, then those ahead of
-        the robot (along heading_rad), then the nearest; at most check_cells_per_frame.
+        or stop reads, then each detour it would try, then the corridor it plans detours in)
+        before the others, an earlier group before a later one; within a group the never
+        checked first, then those ahead of the robot (along heading_rad), then the nearest; at
+        most check_cells_per_frame.
         Returns (cells (K, 2) [row, col], centres (K, 2) m)."""
         s, res = self.settings, self.resolution_m
         reach = int(np.ceil(s.check_radius_m / res)) + 1
