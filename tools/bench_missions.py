@@ -142,10 +142,12 @@ def main() -> int:
         "(the first only, as the benchmark ran before session 25); the wall and the first hazard "
         "are the same either way",
     )
+    from travmap.sim.hazards import DEFAULT_WALL_WIDTH_M, MIN_WALL_WIDTH_M, hazard_mission
+
     parser.add_argument(
         "--wall-width-m",
         type=float,
-        default=2.0,
+        default=DEFAULT_WALL_WIDTH_M,
         help="the walls' width across the route (m; at least 1): the room a detour has beside "
         "it. A wall of another width is another draw of the generator",
     )
@@ -177,8 +179,6 @@ def main() -> int:
     except ConfigError as exc:
         parser.error(str(exc))
 
-    from travmap.sim.hazards import MIN_WALL_WIDTH_M, hazard_mission
-
     if not args.wall_width_m >= MIN_WALL_WIDTH_M:
         parser.error(
             f"--wall-width-m must be at least {MIN_WALL_WIDTH_M} m, got {args.wall_width_m}"
@@ -206,7 +206,7 @@ def main() -> int:
             s
             for s in seeds
             if earlier[s].get("hazard") != hazard_mission(s, hazards=args.hazards).kinds
-            or earlier[s].get("wall_width_m", 2.0) != args.wall_width_m
+            or earlier[s].get("wall_width_m", DEFAULT_WALL_WIDTH_M) != args.wall_width_m
         ]
         if other:
             print(

@@ -31,7 +31,7 @@ import numpy as np
 from travmap import polyline
 from travmap.config import config_from_dict
 from travmap.session.commands import run_session
-from travmap.sim.hazards import HazardMission
+from travmap.sim.hazards import DEFAULT_WALL_WIDTH_M, HazardMission
 from travmap.sim.truth import TrueAdhesion
 
 ALARM_KINDS = ("stop", "evade", "look", "retreat")
@@ -60,7 +60,7 @@ class MissionOutcome:
     sim_time_s: float
     wall_time_s: float
     alarms_without_hazard: int = 0  # alarms with no hazard within the lookahead
-    wall_width_m: float = 2.0
+    wall_width_m: float = DEFAULT_WALL_WIDTH_M  # outcomes written before it: the default
     # each alarm: time_s, kind, x_m, y_m, truly_safe, without_hazard (judge_alarm)
     alarm_records: list[dict] | None = None
 

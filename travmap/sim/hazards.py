@@ -181,6 +181,7 @@ MISSION_INCLINATIONS_DEG = (90.0, 45.0, 135.0, 0.0, 90.0)
 HAZARD_SPANS = ((0.4, 0.7), (0.75, 0.95))
 HAZARD_ASIDE_M = 0.25  # a hazard's centre is at most this far beside the route
 MIN_WALL_WIDTH_M = 1.0  # the seal and a hazard beside the route
+DEFAULT_WALL_WIDTH_M = 2.0  # the missions' walls across the route, unless told (m)
 
 
 def hazard_mission(
@@ -188,7 +189,7 @@ def hazard_mission(
     kind: str | None = None,
     route_length_m: float = 2.6,
     hazards: int = 1,
-    wall_width_m: float = 2.0,
+    wall_width_m: float = DEFAULT_WALL_WIDTH_M,
 ) -> HazardMission:
     """Mission ``seed``: the class, inclination and hazard kind cycle with the seed (so any 20
     consecutive seeds cover every class, four inclinations and every kind); the wall seed, the
