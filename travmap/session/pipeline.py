@@ -330,14 +330,15 @@ class Session:
         lines, distance = self.advice.detour_lines(self.route, pose, grid)
         if distance > self.config.tracker.lookahead_m:
             return ()
-        with np.errstate(invalid="ignore"):  # NaN: not checked
-            unsafe = self.alarm_check.p_dropoff > self.config.tracker.stop_p_dropoff
+        checked = self.alarm_check.p_dropoff  # NaN: not checked
         groups = []
         for line in lines:
             cells = self._inside(
                 cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
             )
-            if len(cells) and not unsafe[cells[:, 0], cells[:, 1]].any():
+            with np.errstate(invalid="ignore"):
+                unsafe = checked[cells[:, 0], cells[:, 1]] > self.config.tracker.stop_p_dropoff
+            if len(cells) and not unsafe.any():
                 groups.append(cells)
         return tuple(groups)
 
