@@ -39,6 +39,12 @@ cameras:
     align_to_map: true
     occlusion_bound: true
     cell_sigma_floor_m: 0.00025
+    # its SGBM path (sim.record_stereo, or an infra pair), measured by
+    # tools/calibrate_sgbm.py --config configs/near_field.yaml --camera near --floor-resolution-m 0.002
+    sgbm_subpixel_correction_px: [0.129, 0.247, 0.291, 0.272, 0.234, 0.192, 0.147, 0.100,
+                                  0.052, -0.004, -0.056, -0.101, -0.118, -0.062, -0.014, 0.025]
+    sgbm_correlated_pixels: 133.0       # px sharing one matching error
+    sgbm_repeating_sigma_m: 0.00029     # of a 2 mm cell's error, what repeats over frames
 
 map:
   resolution_m: 0.005

@@ -20,6 +20,15 @@ For a real camera, the same table comes from frames of a flat, textured target w
 
 ``--check`` also matches frames of walls the table was not fitted on and prints the disparity
 error with and without the table.
+
+``--floor-resolution-m R`` also measures the part of SGBM's height error that does not average
+out over frames: the camera driven up each fit wall at its frame spacing (``--speed-m-s``
+over its frame rate), the table applied, each frame's median height error removed (the offset
+an alignment or a levelled ring takes out), each frame's error averaged per map cell of R; over
+the cells seen by at least ``MIN_FRAMES_PER_CELL`` frames, the spread of the cells' mean error
+less what independent frames would leave of it (mean of s^2 / n). SGBM's error follows the
+texture under the window, so it repeats while the same patch stays in view: the fusion, which
+averages frames as independent, is told this as the camera's ``sgbm_cell_sigma_floor_m``.
 """
 
 from __future__ import annotations
@@ -62,6 +71,62 @@ def rendered_disparities(camera_config, walls, frames: int):
             with np.errstate(divide="ignore", invalid="ignore"):
                 out.append((matcher.disparity(left, right), f_b / truth))
     return out
+
+
+MIN_FRAMES_PER_CELL = 5
+FLOOR_FRAMES = 24  # frames per fit wall for the floor (0.3 m of driving at the near camera's rate)
+
+
+def repeating_error_m(camera_config, walls, spacing_m: float, frames: int, cell_m: float):
+    """(sigma (m) of the height error that repeats from frame to frame, per-frame sigma (m),
+    cells used) of SGBM with the camera's table, over ``frames`` poses ``spacing_m`` apart up
+    each wall, on cells of ``cell_m``: see the module's ``--floor-resolution-m``."""
+    from travmap.frames import pose2_to_transform
+    from travmap.sensing.camera import CameraModel
+    from travmap.sensing.stereo import StereoMatcher
+    from travmap.sim.camera import Open3DRenderer
+    from travmap.sim.surfaces import WallSpec, generate_wall
+
+    camera = CameraModel(camera_config)
+    matcher = StereoMatcher(camera_config)
+    f_b = camera.K[0, 0] * camera.baseline_m
+    rays = camera.pixel_rays()
+    sums, squares, counts = {}, {}, {}
+    per_frame = []
+    for family, roughness, seed in walls:
+        wall = generate_wall(WallSpec(family, roughness, seed, (2.0, 3.0), (-1.0, -0.5), 0.001))
+        renderer = Open3DRenderer(wall, camera, 0.001, texture_seed=seed)
+        for k in range(frames):
+            T = pose2_to_transform(0.0, 0.4 + k * spacing_m, math.pi / 2) @ camera.T_body_cam
+            truth, left = renderer.depth_and_grey(T)
+            right = renderer.grey(T @ camera.T_left_right)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                measured = f_b / matcher.disparity(left, right)
+            ok = np.isfinite(measured) & np.isfinite(truth) & (truth > 0)
+            ray = rays[ok]
+            p_true = ray * truth[ok][:, None] @ T[:3, :3].T + T[:3, 3]
+            p_meas = ray * measured[ok][:, None] @ T[:3, :3].T + T[:3, 3]
+            dh = p_meas[:, 2] - p_true[:, 2]
+            dh = dh - np.median(dh)
+            keep = np.abs(dh) < 0.01  # a mismatch, not the error the floor is for
+            cells = np.floor(p_true[keep, :2] / cell_m).astype(np.int64)
+            key = cells[:, 0] * 1_000_003 + cells[:, 1] + seed * 10**12
+            unique, inverse = np.unique(key, return_inverse=True)
+            mean = np.bincount(inverse, dh[keep]) / np.bincount(inverse)
+            per_frame.append(mean)
+            for cell, e in zip(unique.tolist(), mean.tolist(), strict=True):
+                sums[cell] = sums.get(cell, 0.0) + e
+                squares[cell] = squares.get(cell, 0.0) + e * e
+                counts[cell] = counts.get(cell, 0) + 1
+    n = np.array(list(counts.values()), dtype=float)
+    total = np.array([sums[c] for c in counts])
+    square = np.array([squares[c] for c in counts])
+    use = n >= MIN_FRAMES_PER_CELL
+    n, total, square = n[use], total[use], square[use]
+    mean = total / n
+    spread = (square - n * mean**2) / (n - 1)  # each cell's frame-to-frame variance
+    repeating = float(np.mean(mean**2) - np.mean(spread / n))
+    return math.sqrt(max(repeating, 0.0)), float(np.std(np.concatenate(per_frame))), int(use.sum())
 
 
 def subpixel_table(pairs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,6 +186,18 @@ def main() -> int:
     parser.add_argument("--camera", default=None, help="the camera's name (default: the first)")
     parser.add_argument("--frames", type=int, default=6, help="frames per wall")
     parser.add_argument("--check", action="store_true", help="also check on other walls")
+    parser.add_argument(
+        "--floor-resolution-m",
+        type=float,
+        default=None,
+        help="also measure the error that repeats over frames, on cells of this",
+    )
+    parser.add_argument(
+        "--speed-m-s",
+        type=float,
+        default=0.05,
+        help="the robot's speed for the floor's frame spacing",
+    )
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     from travmap.config import load_config
@@ -154,6 +231,18 @@ def main() -> int:
                 s = residual_stats(pairs, table)
                 print(f"| {title} | {label} | {s['median_px']:+.3f} | {s['sigma_px']:.3f} | "
                       f"{s['correlation_area_px']:.0f} |")  # fmt: skip
+    if args.floor_resolution_m is not None:
+        table_camera = camera.model_copy(update={"sgbm_subpixel_correction_px": tuple(offsets)})
+        spacing = args.speed_m_s / camera.frame_rate_hz
+        floor, sigma, cells = repeating_error_m(
+            table_camera, FIT_WALLS, spacing, FLOOR_FRAMES, args.floor_resolution_m
+        )
+        print(
+            f"\nheight error per {1e3 * args.floor_resolution_m:g} mm cell and frame: "
+            f"{1e3 * sigma:.3f} mm; of it repeating from frame to frame ({FLOOR_FRAMES} frames "
+            f"{1e3 * spacing:.1f} mm apart, {cells} cells): {1e3 * floor:.3f} mm"
+        )
+        print(f"  sgbm_cell_sigma_floor_m: {floor:.5f}")  # fmt: skip
     return 0
 
 

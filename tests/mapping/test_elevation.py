@@ -126,6 +126,32 @@ def test_a_camera_may_bring_its_own_sigma_floor():
     assert m.variance[0, 0] == pytest.approx(3.6e-7) and m.variance[0, 1] == pytest.approx(4e-8)
 
 
+def test_a_matchers_repeating_error_adds_to_the_floor_in_quadrature():
+    # floor 0.3 mm, repeating 0.4 mm: sqrt(0.09 + 0.16) = 0.5 mm, for the reported and the
+    # shape variance alike; a frame without it keeps the bare floor
+    m = small_map(cell_sigma_floor_m=0.0006)
+    view = FrameView(cell_sigma_floor_m=0.0003, repeating_sigma_m=0.0004)
+    m.fuse_points(pts([0.005, 0.005, 0.0]), np.array([1e-12]), I4, None, 0.0, view=view)
+    m.fuse_points(pts([0.015, 0.005, 0.0]), np.array([1e-12]), I4, None, 0.0,
+                  view=FrameView(cell_sigma_floor_m=0.0003))  # fmt: skip
+    assert m.variance[0, 0] == pytest.approx(2.5e-7) and m.shape_variance[0, 0] == pytest.approx(
+        2.5e-7
+    )
+    assert m.variance[0, 1] == pytest.approx(9e-8)
+
+
+def test_only_frames_matched_by_sgbm_carry_the_cameras_repeating_error():
+    from travmap.config import CameraConfig
+    from travmap.mapping.mapper import frame_view
+    from travmap.sensing.camera import CameraModel
+
+    camera = CameraModel(CameraConfig(sgbm_repeating_sigma_m=0.0003, sgbm_block_size=7))
+    assert frame_view(camera, I4, stereo_matched=True).repeating_sigma_m == 0.0003
+    assert frame_view(camera, I4, stereo_matched=True).correlated_points == 49.0
+    depth_frame = frame_view(camera, I4, stereo_matched=False)
+    assert depth_frame.repeating_sigma_m == 0.0 and depth_frame.correlated_points == 1.0
+
+
 def test_gate_resets_a_cell_after_k_disagreeing_frames():
     m = small_map(
         gate_sigma=3.0, gate_reset_frames=3, gate_inflation=0.0

@@ -20,4 +20,27 @@ NEAR_FIELD_CAMERA: dict = {
     "align_to_map": True,
     "occlusion_bound": True,
     "cell_sigma_floor_m": 0.00025,
+    # its SGBM path, measured by tools/calibrate_sgbm.py --camera near --floor-resolution-m 0.002
+    # (5 px block): the sub-pixel locking of this pair, the matching error's correlation area and
+    # the part of a 2 mm cell's error that repeats from frame to frame
+    "sgbm_subpixel_correction_px": [
+        0.129,
+        0.247,
+        0.291,
+        0.272,
+        0.234,
+        0.192,
+        0.147,
+        0.1,
+        0.052,
+        -0.004,
+        -0.056,
+        -0.101,
+        -0.118,
+        -0.062,
+        -0.014,
+        0.025,
+    ],
+    "sgbm_correlated_pixels": 133.0,
+    "sgbm_repeating_sigma_m": 0.00029,
 }

@@ -105,6 +105,14 @@ class CameraConfig(_Section):
         "(tools/calibrate_sgbm.py --check); a 5 mm cell holds fewer pixels of a frame than "
         "either, so its points count as one.",
     )
+    sgbm_repeating_sigma_m: NonNegativeFloat = Field(
+        0.0,
+        description="The part of an SGBM cell height error that repeats from frame to frame (m): "
+        "the matching error follows the texture under the window, so it stays while the same "
+        "patch is in view and does not average out over frames. Added in quadrature to the "
+        "cell sigma floor of frames matched by SGBM. Measured at the map's resolution by "
+        "tools/calibrate_sgbm.py --floor-resolution-m (the near-field pair: 0.29 mm at 2 mm).",
+    )
     align_to_map: bool = Field(
         False,
         description="Align each frame to the map's measured cells it overlaps before fusing it "

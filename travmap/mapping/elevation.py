@@ -123,14 +123,17 @@ class FrameView:
     """How the camera of a frame saw the wall, beyond its points: its centre in M (3,) (m),
     whether to align the frame to the map first, whether its rays bound the cells they pass
     over (needs the centre), its own cell sigma floor (m; None: the map's
-    ``cell_sigma_floor_m``), and how many neighbouring points share one error
-    (``correlated_points``, >= 1; a stereo matcher's window: see :func:`fusion.frame_cells`)."""
+    ``cell_sigma_floor_m``), how many neighbouring points share one error
+    (``correlated_points``, >= 1; a stereo matcher's window: see :func:`fusion.frame_cells`),
+    and a stereo matcher's error per cell that repeats from frame to frame
+    (``repeating_sigma_m``, m; added to the floor in quadrature: it does not average out)."""
 
     origin_m: np.ndarray | None = None
     align: bool = False
     occlusion_bound: bool = False
     cell_sigma_floor_m: float | None = None
     correlated_points: float = 1.0
+    repeating_sigma_m: float = 0.0
 
     def __post_init__(self):
         if self.occlusion_bound and self.origin_m is None:
@@ -512,6 +515,7 @@ class ElevationMap:
         sigma_floor = view.cell_sigma_floor_m
         if sigma_floor is None:
             sigma_floor = self.params.cell_sigma_floor_m
+        sigma_floor = math.hypot(sigma_floor, view.repeating_sigma_m)
         floor = np.full(frame.h_f.shape, sigma_floor**2)
         if pose_covariance is None:
             return frame.var_f, floor, sigma_floor**2

@@ -504,7 +504,8 @@ def frame_view(
     camera: CameraModel, T_map_cam: np.ndarray, stereo_matched: bool = False
 ) -> FrameView:
     """What the fusion needs of the camera beyond the points (its centre, alignment, floor, and
-    for a depth SGBM matched on the frame's pair, how many pixels share one error)."""
+    for a depth SGBM matched on the frame's pair, how many pixels share one error and the error
+    that repeats from frame to frame)."""
     c = camera.config
     return FrameView(
         T_map_cam[:3, 3].copy(),
@@ -512,6 +513,7 @@ def frame_view(
         c.occlusion_bound,
         c.cell_sigma_floor_m,
         c.sgbm_correlated_points if stereo_matched else 1.0,
+        c.sgbm_repeating_sigma_m if stereo_matched else 0.0,
     )
 
 
