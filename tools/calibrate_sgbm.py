@@ -28,7 +28,7 @@ an alignment or a levelled ring takes out), each frame's error averaged per map 
 the cells seen by at least ``MIN_FRAMES_PER_CELL`` frames, the spread of the cells' mean error
 less what independent frames would leave of it (mean of s^2 / n). SGBM's error follows the
 texture under the window, so it repeats while the same patch stays in view: the fusion, which
-averages frames as independent, is told this as the camera's ``sgbm_cell_sigma_floor_m``.
+averages frames as independent, is told this as the camera's ``sgbm_repeating_sigma_m``.
 """
 
 from __future__ import annotations
@@ -242,7 +242,7 @@ def main() -> int:
             f"{1e3 * sigma:.3f} mm; of it repeating from frame to frame ({FLOOR_FRAMES} frames "
             f"{1e3 * spacing:.1f} mm apart, {cells} cells): {1e3 * floor:.3f} mm"
         )
-        print(f"  sgbm_cell_sigma_floor_m: {floor:.5f}")  # fmt: skip
+        print(f"  sgbm_repeating_sigma_m: {floor:.5f}")  # fmt: skip
     return 0
 
 
