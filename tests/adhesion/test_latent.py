@@ -126,17 +126,33 @@ def test_an_unknown_window_is_refused_by_name():
         physics.window(np.full((10, 10), np.nan), 0.005, (0.0, 0.0))
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.floats(0.0, 5.0), st.floats(1e-4, 2e-3))
-def test_driving_keeps_the_belief_a_distribution_and_only_widens_it(distance_m, median_m):
-    latent = LatentRoughnessFilter(prior_median_m=median_m, prior_sigma_ln=0.3)
-    before = latent.estimate()
+def _entropy(p: np.ndarray) -> float:
+    p = p[p > 0]
+    return float(-(p * np.log(p)).sum())
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 5.0), st.floats(1e-5, 3e-3), st.sampled_from([0.05, 0.3, 1.5]))
+def test_driving_keeps_the_belief_a_distribution_and_only_widens_it(distance_m, median_m, sigma):
+    # up to the grid's ends (1e-5 .. 3e-3 m), where a zero-padded diffusion lost mass and
+    # narrowed the belief (sigma 0.26128 -> 0.26118 at a median of 1.9 mm)
+    latent = LatentRoughnessFilter(prior_median_m=median_m, prior_sigma_ln=sigma)
+    before, entropy = latent.estimate(), _entropy(latent.belief)
     latent.drive(distance_m)
     after = latent.estimate()
     assert latent.belief.sum() == pytest.approx(1.0)
     assert np.all(latent.belief >= 0)
     assert after.sigma_ln >= before.sigma_ln - 1e-9
+    assert _entropy(latent.belief) >= entropy - 1e-12
     assert after.driven_m == pytest.approx(distance_m)
+
+
+def test_a_belief_pressed_against_the_grids_end_keeps_its_mass_there():
+    latent = LatentRoughnessFilter(prior_median_m=2.9e-3, prior_sigma_ln=0.05)
+    top = latent.belief[-10:].sum()
+    latent.drive(1.0)  # drift sigma 0.5 in ln: reflected, the top ten nodes keep most of it
+    assert latent.belief[-10:].sum() > 0.5 * top
+    assert latent.estimate().median_m > 2e-3
 
 
 def test_a_reading_that_every_hypothesis_explains_alike_changes_nothing():

@@ -12,6 +12,7 @@ from travmap.session.missions import (
     hazard_within_lookahead,
     judge_alarm,
     judged_route,
+    oracle_coverage,
     start_holds,
     without_hazard_given_blind,
 )
@@ -169,3 +170,21 @@ def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hol
     assert held["released_at_s"] is None and held["drop_off"] is None and held["blocked"]
     assert held["rope_holds"] > 0  # the rope caught what would have been drop-offs
     assert any("drop-off state under the seal" in a["reason"] for a in report["advisories"])
+
+
+def test_the_oracle_covers_a_smooth_route_and_stops_where_the_wall_cannot_hold(config):
+    above = config.adhesion.score_dropoff_above
+    smooth = oracle_coverage(TrueAdhesion(_wall(40e-6), config), ROUTE, above, 0.1, 2)
+    assert smooth.label == smooth.fall == smooth.straight == 1.0
+    assert smooth.goal_label and smooth.goal_fall
+    # rough from y = 1.0 across the whole wall, no way round on a wall 1.4 m wide: the first
+    # 5 cm hold, the seal all on the rough part (y = 1.4, 0.9 of the route) does not; a centre
+    # that holds at every heading holds along the route, so the oracle's detours gain at most
+    # its own spacing over driving straight
+    rough = oracle_coverage(TrueAdhesion(_wall(3e-3, rough_from_y_m=1.0), config), ROUTE, above,
+                            0.1, 2)  # fmt: skip
+    assert not rough.goal_label and not rough.goal_fall
+    assert 0.05 <= rough.label <= rough.straight + 0.1 and rough.straight < 0.9
+    assert rough.label <= rough.fall < 0.9  # what holds by the label holds by the fall
+    start_rough = oracle_coverage(TrueAdhesion(_wall(3e-3), config), ROUTE, above, 0.1, 2)
+    assert start_rough.label == 0.0 and start_rough.straight == 0.0

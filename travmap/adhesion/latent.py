@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.discrete_bayes import normalize
-from filterpy.discrete_bayes import predict as bayes_predict
+from scipy.ndimage import convolve1d
 
 from travmap import polyline
 from travmap.adhesion.physics import (
@@ -211,7 +211,8 @@ class LatentRoughnessFilter:
 
     The grid spans [sq_sub_min_m, sq_sub_max_m] with ``n_grid`` log-spaced nodes; the prior is
     log-normal (``prior_median_m``, ``prior_sigma_ln``). :meth:`drive` diffuses the belief by
-    ``drift_sigma_ln_per_sqrt_m`` sqrt(distance); :meth:`update` multiplies in the likelihood
+    ``drift_sigma_ln_per_sqrt_m`` sqrt(distance) (reflected at the grid's ends, so the belief's
+    entropy and spread never fall); :meth:`update` multiplies in the likelihood
     of one :class:`SealReading` given the physics' readings at ``physics_nodes`` (K log-spaced
     nodes, interpolated in ln Sq_sub onto the grid).
     """
@@ -269,7 +270,10 @@ class LatentRoughnessFilter:
         half = int(math.ceil(4 * sigma_cells))
         offsets = np.arange(-half, half + 1)
         kernel = np.exp(-0.5 * (offsets / sigma_cells) ** 2)
-        return normalize(bayes_predict(belief, 0, kernel / kernel.sum(), mode="constant", cval=0.0))
+        # reflected at the grid's ends: the latent stays in its range. filterpy's predict pads
+        # with zeros (the mass drifting past an end was lost and the renormalised belief could
+        # narrow) and its spline shift left values of -1e-66
+        return normalize(convolve1d(belief, kernel / kernel.sum(), mode="reflect"))
 
     def belief_at(self, distance_m: float = 0.0) -> np.ndarray:
         """The belief about the latent distance_m (m) from where the robot is now: the drift of

@@ -185,6 +185,86 @@ def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) ->
     return not bool(result.drop_off[0]) and float(result.s_a[0]) <= dropoff_above
 
 
+ORACLE_SPACING_M = 0.04
+ORACLE_HEADINGS = 6  # as the alarm check asks: a cell is the robot centred there at any heading
+
+
+@dataclass(frozen=True)
+class OracleCoverage:
+    """How far along its route a robot that knew the true wall could get (fractions of the
+    route's length): through robot centres that hold at every heading by the label (no fall,
+    S_A at most the drop-off class) and, looser, by the fall alone (no slip, detach, lift-off
+    and climb); ``goal_*``: whether the route's end is reached that way; ``straight``: driving
+    the route itself, heading along it, up to the first pose where the label does not hold
+    (no detour, no turn)."""
+
+    label: float
+    fall: float
+    goal_label: bool
+    goal_fall: bool
+    straight: float
+
+
+def oracle_coverage(
+    truth: TrueAdhesion,
+    route: np.ndarray,
+    dropoff_above: float,
+    spacing_m: float = ORACLE_SPACING_M,
+    headings: int = ORACLE_HEADINGS,
+) -> OracleCoverage:
+    """The coverage ceiling of a mission on ``route`` (K, 2) (m): robot centres every
+    ``spacing_m`` over the wall (whole seal on it), each passable when the physics on the true
+    wall holds at ``headings`` headings evenly spread; from the route's start, through
+    8-connected passable centres, the farthest progress along the route (the mission's
+    coverage measure, the progress of the robot's position projected on its route) over the
+    reachable centres. 0 when the start's centre does not pass. No advisory can cover more
+    without passing a centre where the robot, turned some way, would not hold."""
+    from scipy import ndimage
+
+    p = truth.prepared
+    x0, y0 = np.asarray(p.origin_m, dtype=float)
+    width, height = np.asarray(p.size_m, dtype=float)
+    xs = np.arange(x0 + spacing_m / 2, x0 + width, spacing_m)
+    ys = np.arange(y0 + spacing_m / 2, y0 + height, spacing_m)
+    grid_x, grid_y = np.meshgrid(xs, ys)  # [row (y), col (x)]
+    centres = np.column_stack([grid_x.ravel(), grid_y.ravel()])
+    on = truth.seal_on_wall(centres)
+    angles = np.arange(headings) * (2 * np.pi / headings)
+    label_ok = np.zeros(len(centres), bool)
+    fall_ok = np.zeros(len(centres), bool)
+    idx = np.flatnonzero(on)
+    poses = np.column_stack([np.repeat(centres[idx], headings, axis=0),
+                             np.tile(angles, len(idx))])  # fmt: skip
+    result = truth.at(poses)
+    fall = np.asarray(result.drop_off, bool).reshape(len(idx), headings)
+    saturated = (np.asarray(result.s_a) > dropoff_above).reshape(len(idx), headings)
+    fall_ok[idx] = ~fall.any(axis=1)
+    label_ok[idx] = ~(fall | saturated).any(axis=1)
+    route = np.asarray(route, dtype=float)
+    progress = np.array([polyline.progress(route, c) for c in centres])  # evaluation only
+    length = polyline.length(route)
+    start = np.argmin(np.hypot(*(centres - route[0]).T))
+    goal = np.argmin(np.hypot(*(centres - route[-1]).T))
+    out = []
+    for ok in (label_ok, fall_ok):
+        labels, _ = ndimage.label(ok.reshape(grid_x.shape), structure=np.ones((3, 3)))
+        labels = labels.ravel()
+        if not ok[start]:
+            out.append((0.0, False))
+            continue
+        reach = labels == labels[start]
+        out.append((float(progress[reach].max() / length), bool(reach[goal])))
+    (label, goal_label), (fall_cov, goal_fall) = out
+    points, heading = polyline.points_between(route, 0.0, length, ROUTE_SAMPLE_M)
+    along = truth.at(np.column_stack([points, heading]))
+    fails = np.flatnonzero(
+        np.asarray(along.drop_off, bool) | (np.asarray(along.s_a) > dropoff_above)
+    )
+    straight = 1.0 if len(fails) == 0 else fails[0] * ROUTE_SAMPLE_M / length
+    return OracleCoverage(min(label, 1.0), min(fall_cov, 1.0), goal_label, goal_fall,
+                          float(min(straight, 1.0)))  # fmt: skip
+
+
 def run_hazard_mission(
     mission: HazardMission, base_config: dict, advised: bool, out_dir: Path, predictor=None
 ) -> MissionOutcome:
