@@ -4,7 +4,8 @@ For each hazard mission of ``tools/bench_missions.py`` (same seeds, hazards and 
 physics on the TRUE wall at robot centres every 4 cm over the whole wall, at six headings
 (``travmap.session.missions.oracle_coverage``): how far along the route a robot that knew the
 wall could get through centres that hold at every heading, by the label (no fall and S_A at most
-the drop-off class: what the advice keeps to) and by the fall alone; and driving the route
+the drop-off class: what the advice keeps to), the same within the corridor the advice plans
+its detours in (``session.corridor_width_m``), and by the fall alone; and driving the route
 straight, heading along it, to its first pose where the label fails. No advice that keeps to
 the label can cover more than ``label`` (nor than ``straight`` without a detour), so the
 medians bound the benchmark's median coverage. With ``--bench F`` (a bench_missions JSON of the
@@ -51,7 +52,11 @@ def ceiling_of(task: tuple[int, int]) -> dict:
         "inclination_deg": mission.inclination_deg,
         "hazard": mission.kinds,
         "start_holds": start_holds(truth, route, above),
-        **asdict(oracle_coverage(truth, route, above)),
+        **asdict(
+            oracle_coverage(
+                truth, route, above, corridor_half_width_m=config.session.corridor_width_m / 2
+            )
+        ),  # fmt: skip
     }
 
 
@@ -77,7 +82,7 @@ def main() -> int:
     seeds = range(args.first_seed, args.first_seed + args.missions)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(ceiling_of, [(s, args.hazards) for s in seeds]))
-    print("| mission | class | incl deg | hazard | oracle: label / straight / fall | "
+    print("| mission | class | incl deg | hazard | oracle: label / in the corridor / straight / fall | "
           "blind / advised coverage |")  # fmt: skip
     print("|---|---|---|---|---|---|")
     for r in rows:
@@ -86,12 +91,13 @@ def main() -> int:
         ran_text = " / ".join("-" if o is None else f"{o['coverage']:.2f}" for o in ran)
         mark = "" if r["start_holds"] else " (start does not hold)"
         print(f"| {s}{mark} | {r['roughness_class']} | {r['inclination_deg']:.0f} | "
-              f"{r['hazard']} | {r['label']:.2f} / {r['straight']:.2f} / {r['fall']:.2f} | "
+              f"{r['hazard']} | {r['label']:.2f} / {r['label_corridor']:.2f} / {r['straight']:.2f} / "
+              f"{r['fall']:.2f} | "
               f"{ran_text} |")  # fmt: skip
     for title, subset in (("all missions", rows),
                           ("missions whose start holds", [r for r in rows if r["start_holds"]])):  # fmt: skip
         print(f"\n{title} ({len(subset)}):")
-        for key in ("label", "straight", "fall"):
+        for key in ("label", "label_corridor", "straight", "fall"):
             values = [r[key] for r in subset]
             print(
                 f"  median oracle coverage, {key}: {np.median(values):.3f}; "

@@ -174,8 +174,8 @@ def test_an_advised_session_never_lets_go_of_the_rope_where_the_start_cannot_hol
 
 def test_the_oracle_covers_a_smooth_route_and_stops_where_the_wall_cannot_hold(config):
     above = config.adhesion.score_dropoff_above
-    smooth = oracle_coverage(TrueAdhesion(_wall(40e-6), config), ROUTE, above, 0.1, 2)
-    assert smooth.label == smooth.fall == smooth.straight == 1.0
+    smooth = oracle_coverage(TrueAdhesion(_wall(40e-6), config), ROUTE, above, 0.1, 2, 0.2)
+    assert smooth.label == smooth.fall == smooth.straight == smooth.label_corridor == 1.0
     assert smooth.goal_label and smooth.goal_fall
     # rough from y = 1.0 across the whole wall, no way round on a wall 1.4 m wide: the first
     # 5 cm hold, the seal all on the rough part (y = 1.4, 0.9 of the route) does not; a centre

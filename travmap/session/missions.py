@@ -22,6 +22,7 @@ one is, regardless.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -196,13 +197,15 @@ class OracleCoverage:
     S_A at most the drop-off class) and, looser, by the fall alone (no slip, detach, lift-off
     and climb); ``goal_*``: whether the route's end is reached that way; ``straight``: driving
     the route itself, heading along it, up to the first pose where the label does not hold
-    (no detour, no turn)."""
+    (no detour, no turn); ``label_corridor``: as ``label`` through the centres within the
+    corridor's half width of the route (NaN: not asked)."""
 
     label: float
     fall: float
     goal_label: bool
     goal_fall: bool
     straight: float
+    label_corridor: float = float("nan")
 
 
 def oracle_coverage(
@@ -211,6 +214,7 @@ def oracle_coverage(
     dropoff_above: float,
     spacing_m: float = ORACLE_SPACING_M,
     headings: int = ORACLE_HEADINGS,
+    corridor_half_width_m: float | None = None,
 ) -> OracleCoverage:
     """The coverage ceiling of a mission on ``route`` (K, 2) (m): robot centres every
     ``spacing_m`` over the wall (whole seal on it), each passable when the physics on the true
@@ -218,7 +222,8 @@ def oracle_coverage(
     8-connected passable centres, the farthest progress along the route (the mission's
     coverage measure, the progress of the robot's position projected on its route) over the
     reachable centres. 0 when the start's centre does not pass. No advisory can cover more
-    without passing a centre where the robot, turned some way, would not hold."""
+    without passing a centre where the robot, turned some way, would not hold. With
+    ``corridor_half_width_m``, also through the centres that near the route only (m)."""
     from scipy import ndimage
 
     p = truth.prepared
@@ -245,8 +250,12 @@ def oracle_coverage(
     length = polyline.length(route)
     start = np.argmin(np.hypot(*(centres - route[0]).T))
     goal = np.argmin(np.hypot(*(centres - route[-1]).T))
+    near = np.ones(len(centres), bool)
+    if corridor_half_width_m is not None:
+        near = np.array([polyline.project(route, c)[1].min() for c in centres])
+        near = near <= corridor_half_width_m + spacing_m / 2
     out = []
-    for ok in (label_ok, fall_ok):
+    for ok in (label_ok, fall_ok, label_ok & near):
         labels, _ = ndimage.label(ok.reshape(grid_x.shape), structure=np.ones((3, 3)))
         labels = labels.ravel()
         if not ok[start]:
@@ -254,7 +263,7 @@ def oracle_coverage(
             continue
         reach = labels == labels[start]
         out.append((float(progress[reach].max() / length), bool(reach[goal])))
-    (label, goal_label), (fall_cov, goal_fall) = out
+    (label, goal_label), (fall_cov, goal_fall), (corridor, _) = out
     points, heading = polyline.points_between(route, 0.0, length, ROUTE_SAMPLE_M)
     along = truth.at(np.column_stack([points, heading]))
     fails = np.flatnonzero(
@@ -262,7 +271,8 @@ def oracle_coverage(
     )
     straight = 1.0 if len(fails) == 0 else fails[0] * ROUTE_SAMPLE_M / length
     return OracleCoverage(min(label, 1.0), min(fall_cov, 1.0), goal_label, goal_fall,
-                          float(min(straight, 1.0)))  # fmt: skip
+                          float(min(straight, 1.0)),
+                          min(corridor, 1.0) if corridor_half_width_m is not None else math.nan)  # fmt: skip
 
 
 def run_hazard_mission(
