@@ -23,6 +23,16 @@ def test_progress_points_and_after():
     np.testing.assert_allclose(polyline.points_at(L_PATH, [-1.0, 9.0])[0], [[0, 0], [1, 1]])
 
 
+def test_progress_and_offset_of_many_points_are_each_points_own():
+    points = np.array([[0.5, 0.2], [1.3, 0.5], [-1.0, 0.0], [2.0, 3.0]])
+    s, offset = polyline.progress_and_offset(L_PATH, points)
+    np.testing.assert_allclose(s, [0.5, 1.5, 0.0, 2.0])
+    np.testing.assert_allclose(offset, [0.2, 0.3, 1.0, np.hypot(1.0, 2.0)])
+    assert s.shape == offset.shape == (4,)
+    for point, along in zip(points, s, strict=True):
+        assert polyline.progress(L_PATH, point) == along
+
+
 def test_splice_rejoins_the_path_beyond_the_detours_last_point():
     spliced = polyline.splice(L_PATH, np.array([0.2, 0.0]), np.array([[0.5, -0.3], [1.0, 0.4]]))
     np.testing.assert_allclose(spliced, [[0.2, 0.0], [0.5, -0.3], [1.0, 0.4], [1.0, 1.0]])

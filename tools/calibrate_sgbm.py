@@ -91,9 +91,8 @@ def repeating_error_m(camera_config, walls, spacing_m: float, frames: int, cell_
     matcher = StereoMatcher(camera_config)
     f_b = camera.K[0, 0] * camera.baseline_m
     rays = camera.pixel_rays()
-    sums, squares, counts = {}, {}, {}
-    per_frame = []
-    for family, roughness, seed in walls:
+    cell_keys, cell_errors = [], []  # per frame: rows (wall, cell x, cell y), their mean error
+    for w, (family, roughness, seed) in enumerate(walls):
         wall = generate_wall(WallSpec(family, roughness, seed, (2.0, 3.0), (-1.0, -0.5), 0.001))
         renderer = Open3DRenderer(wall, camera, 0.001, texture_seed=seed)
         for k in range(frames):
@@ -110,23 +109,21 @@ def repeating_error_m(camera_config, walls, spacing_m: float, frames: int, cell_
             dh = dh - np.median(dh)
             keep = np.abs(dh) < 0.01  # a mismatch, not the error the floor is for
             cells = np.floor(p_true[keep, :2] / cell_m).astype(np.int64)
-            key = cells[:, 0] * 1_000_003 + cells[:, 1] + seed * 10**12
-            unique, inverse = np.unique(key, return_inverse=True)
-            mean = np.bincount(inverse, dh[keep]) / np.bincount(inverse)
-            per_frame.append(mean)
-            for cell, e in zip(unique.tolist(), mean.tolist(), strict=True):
-                sums[cell] = sums.get(cell, 0.0) + e
-                squares[cell] = squares.get(cell, 0.0) + e * e
-                counts[cell] = counts.get(cell, 0) + 1
-    n = np.array(list(counts.values()), dtype=float)
-    total = np.array([sums[c] for c in counts])
-    square = np.array([squares[c] for c in counts])
+            keys, inverse = np.unique(cells, axis=0, return_inverse=True)
+            inverse = inverse.ravel()
+            cell_keys.append(np.column_stack([np.full(len(keys), w), keys]))
+            cell_errors.append(np.bincount(inverse, dh[keep]) / np.bincount(inverse))
+    # per wall cell over the frames that saw it: n, the mean error, its frame-to-frame spread
+    _, cell = np.unique(np.vstack(cell_keys), axis=0, return_inverse=True)
+    cell, e = cell.ravel(), np.concatenate(cell_errors)
+    n = np.bincount(cell).astype(float)
+    mean = np.bincount(cell, e) / n
+    square = np.bincount(cell, e * e)
     use = n >= MIN_FRAMES_PER_CELL
-    n, total, square = n[use], total[use], square[use]
-    mean = total / n
-    spread = (square - n * mean**2) / (n - 1)  # each cell's frame-to-frame variance
+    n, mean, square = n[use], mean[use], square[use]
+    spread = (square - n * mean**2) / (n - 1)
     repeating = float(np.mean(mean**2) - np.mean(spread / n))
-    return math.sqrt(max(repeating, 0.0)), float(np.std(np.concatenate(per_frame))), int(use.sum())
+    return math.sqrt(max(repeating, 0.0)), float(np.std(e)), int(use.sum())
 
 
 def subpixel_table(pairs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -159,7 +159,7 @@ def main() -> int:
         "wall": args.wall,
         "stereo": args.stereo,
         "near_camera": {k: v for k, v in overrides.items() if k != "sgbm_subpixel_correction_px"},
-        "block_px": cameras[args.camera].sgbm_block_size if args.block is None else args.block,
+        "block_px": next(c for c in config.cameras if c.name == args.camera).sgbm_block_size,
         "window_cells": side,
         "frames": dict(mapper.stats.frames_by_camera),
         "mission_s": round(elapsed, 1),

@@ -75,21 +75,31 @@ def points_between(path: np.ndarray, s0_m: float, s1_m: float, step_m: float):
 
 
 def project(path: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For a point xy (2,), per segment (K-1,): the arc length of the segment's point nearest to xy,
-    and the distance to it (m)."""
+    """For points xy (..., 2), per segment (K-1,): the arc length of the segment's point nearest
+    to each point, and the distance to it (m); both (..., K-1)."""
+    xy = np.asarray(xy, dtype=float)[..., None, :]
     a, b = path[:-1], path[1:]
     seg = b - a
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    t = np.clip(np.einsum("ij,ij->i", xy - a, seg) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
-    nearest = a + t[:, None] * seg
-    distance = np.hypot(*(nearest - xy).T)
+    t = np.clip(np.sum((xy - a) * seg, axis=-1) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
+    nearest = a + t[..., None] * seg
+    distance = np.hypot(*np.moveaxis(nearest - xy, -1, 0))
     return cumulative_length(path)[:-1] + t * seg_len, distance
 
 
-def progress(path: np.ndarray, xy: np.ndarray) -> float:
-    """Arc length (m) of the point of ``path`` nearest to ``xy``."""
+def progress_and_offset(path: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For points xy (..., 2): the arc length of the path's point nearest to each (m) and the
+    distance to it (m); both (...,)."""
     s, distance = project(path, xy)
-    return float(s[int(np.argmin(distance))])
+    nearest = np.argmin(distance, axis=-1)[..., None]
+    return np.take_along_axis(s, nearest, -1)[..., 0], np.take_along_axis(distance, nearest, -1)[
+        ..., 0
+    ]
+
+
+def progress(path: np.ndarray, xy: np.ndarray) -> float:
+    """Arc length (m) of the point of ``path`` nearest to ``xy`` (2,)."""
+    return float(progress_and_offset(path, xy)[0])
 
 
 def after(path: np.ndarray, s_m: float) -> np.ndarray:

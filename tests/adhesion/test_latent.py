@@ -147,12 +147,13 @@ def test_driving_keeps_the_belief_a_distribution_and_only_widens_it(distance_m, 
     assert after.driven_m == pytest.approx(distance_m)
 
 
-def test_a_belief_pressed_against_the_grids_end_keeps_its_mass_there():
-    latent = LatentRoughnessFilter(prior_median_m=2.9e-3, prior_sigma_ln=0.05)
-    top = latent.belief[-10:].sum()
-    latent.drive(1.0)  # drift sigma 0.5 in ln: reflected, the top ten nodes keep most of it
-    assert latent.belief[-10:].sum() > 0.5 * top
-    assert latent.estimate().median_m > 2e-3
+def test_a_uniform_belief_stays_uniform_as_the_robot_drives():
+    # reflected at the grid's ends, the drift moves as much belief in as out at every node; the
+    # zero-padded one drained the ends (the end nodes fell to 0.52 of the middle's)
+    latent = LatentRoughnessFilter()
+    latent.belief = np.full(len(latent.ln_grid), 1.0 / len(latent.ln_grid))
+    latent.drive(1.0)
+    np.testing.assert_allclose(latent.belief, 1.0 / len(latent.ln_grid), rtol=1e-12)
 
 
 def test_a_reading_that_every_hypothesis_explains_alike_changes_nothing():

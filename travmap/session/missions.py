@@ -69,6 +69,13 @@ class MissionOutcome:
         return asdict(self)
 
 
+def label_fails(result, dropoff_above: float) -> np.ndarray:
+    """(N,) where the physics' ``result`` (an AdhesionResult of N poses) is a drop-off as the
+    label defines one: a fall, or S_A above ``dropoff_above`` (the downforce criterion
+    saturated)."""
+    return np.asarray(result.drop_off, bool) | (np.asarray(result.s_a) > dropoff_above)
+
+
 def _route_ahead(truth: TrueAdhesion, route: np.ndarray, xy_m, lookahead_m: float):
     """The physics at the poses on ``route`` from the point nearest ``xy_m`` to ``lookahead_m``
     ahead (robot heading along the route; only those whose seal is on the wall), or None."""
@@ -120,7 +127,7 @@ def judge_alarm(
     (:func:`hazard_within_lookahead`)."""
     result = _route_ahead(truth, route, xy_m, lookahead_m)
     truly_safe = result is None or not bool(result.drop_off.any())
-    label_safe = truly_safe and (result is None or not bool((result.s_a > dropoff_above).any()))
+    label_safe = result is None or not bool(label_fails(result, dropoff_above).any())
     placed = any(
         hazard_within_lookahead(h, route, xy_m, lookahead_m, seal_radius_m) for h in hazards
     )
@@ -182,8 +189,7 @@ def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) ->
     """Whether the robot holds at the route's first point, heading along it: the physics on the
     true wall finds no drop-off there and S_A at most ``dropoff_above``."""
     points, heading = polyline.points_at(route, [0.0])
-    result = truth.at(np.column_stack([points, heading]))
-    return not bool(result.drop_off[0]) and float(result.s_a[0]) <= dropoff_above
+    return not bool(label_fails(truth.at(np.column_stack([points, heading])), dropoff_above)[0])
 
 
 ORACLE_SPACING_M = 0.04
@@ -233,46 +239,37 @@ def oracle_coverage(
     ys = np.arange(y0 + spacing_m / 2, y0 + height, spacing_m)
     grid_x, grid_y = np.meshgrid(xs, ys)  # [row (y), col (x)]
     centres = np.column_stack([grid_x.ravel(), grid_y.ravel()])
-    on = truth.seal_on_wall(centres)
+    on = np.flatnonzero(truth.seal_on_wall(centres))
     angles = np.arange(headings) * (2 * np.pi / headings)
-    label_ok = np.zeros(len(centres), bool)
-    fall_ok = np.zeros(len(centres), bool)
-    idx = np.flatnonzero(on)
-    poses = np.column_stack([np.repeat(centres[idx], headings, axis=0),
-                             np.tile(angles, len(idx))])  # fmt: skip
+    poses = np.column_stack([np.repeat(centres[on], headings, axis=0), np.tile(angles, len(on))])
     result = truth.at(poses)
-    fall = np.asarray(result.drop_off, bool).reshape(len(idx), headings)
-    saturated = (np.asarray(result.s_a) > dropoff_above).reshape(len(idx), headings)
-    fall_ok[idx] = ~fall.any(axis=1)
-    label_ok[idx] = ~(fall | saturated).any(axis=1)
+    fall_ok = np.zeros(len(centres), bool)
+    label_ok = np.zeros(len(centres), bool)
+    fall_ok[on] = ~np.asarray(result.drop_off, bool).reshape(len(on), headings).any(axis=1)
+    label_ok[on] = ~label_fails(result, dropoff_above).reshape(len(on), headings).any(axis=1)
     route = np.asarray(route, dtype=float)
-    progress = np.array([polyline.progress(route, c) for c in centres])  # evaluation only
     length = polyline.length(route)
+    progress, offset = polyline.progress_and_offset(route, centres)
     start = np.argmin(np.hypot(*(centres - route[0]).T))
     goal = np.argmin(np.hypot(*(centres - route[-1]).T))
-    near = np.ones(len(centres), bool)
-    if corridor_half_width_m is not None:
-        near = np.array([polyline.project(route, c)[1].min() for c in centres])
-        near = near <= corridor_half_width_m + spacing_m / 2
-    out = []
-    for ok in (label_ok, fall_ok, label_ok & near):
-        labels, _ = ndimage.label(ok.reshape(grid_x.shape), structure=np.ones((3, 3)))
-        labels = labels.ravel()
+
+    def reached(ok: np.ndarray) -> tuple[float, bool]:
+        """(farthest progress / length, goal reached) through the passing centres ``ok``."""
         if not ok[start]:
-            out.append((0.0, False))
-            continue
-        reach = labels == labels[start]
-        out.append((float(progress[reach].max() / length), bool(reach[goal])))
-    (label, goal_label), (fall_cov, goal_fall), (corridor, _) = out
+            return 0.0, False
+        labels, _ = ndimage.label(ok.reshape(grid_x.shape), structure=np.ones((3, 3)))
+        reach = labels.ravel() == labels.ravel()[start]
+        return float(progress[reach].max() / length), bool(reach[goal])
+
+    label, goal_label = reached(label_ok)
+    fall, goal_fall = reached(fall_ok)
+    corridor = math.nan
+    if corridor_half_width_m is not None:
+        corridor, _ = reached(label_ok & (offset <= corridor_half_width_m + spacing_m / 2))
     points, heading = polyline.points_between(route, 0.0, length, ROUTE_SAMPLE_M)
-    along = truth.at(np.column_stack([points, heading]))
-    fails = np.flatnonzero(
-        np.asarray(along.drop_off, bool) | (np.asarray(along.s_a) > dropoff_above)
-    )
-    straight = 1.0 if len(fails) == 0 else fails[0] * ROUTE_SAMPLE_M / length
-    return OracleCoverage(min(label, 1.0), min(fall_cov, 1.0), goal_label, goal_fall,
-                          float(min(straight, 1.0)),
-                          min(corridor, 1.0) if corridor_half_width_m is not None else math.nan)  # fmt: skip
+    fails = np.flatnonzero(label_fails(truth.at(np.column_stack([points, heading])), dropoff_above))
+    straight = 1.0 if len(fails) == 0 else float(fails[0] * ROUTE_SAMPLE_M / length)
+    return OracleCoverage(label, fall, goal_label, goal_fall, straight, corridor)
 
 
 def run_hazard_mission(

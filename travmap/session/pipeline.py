@@ -319,7 +319,8 @@ class Session:
         """Grid cells [row, col] of each detour the advice would try now around a drop-off
         within the lookahead (nearest offset first; :meth:`AdvicePolicy.detour_lines` on the
         grid as last published), leaving out the detours on which a check already found a cell
-        unsafe: what a detour plan reads, for the alarm check to take after the route ahead
+        above what a detour must pass (tracker.detour_p_dropoff_max; the map model flagged it
+        too, so the cell stays above it): what a detour plan reads, for the alarm check to take after the route ahead
         and before the rest of the corridor. Empty without alarm checks or such a drop-off."""
         if self.alarm_check is None:
             return ()
@@ -331,13 +332,14 @@ class Session:
         if distance > self.config.tracker.lookahead_m:
             return ()
         checked = self.alarm_check.p_dropoff  # NaN: not checked
+        must_pass = self.alarm_check.threshold_p  # tracker.detour_p_dropoff_max
         groups = []
         for line in lines:
             cells = self._inside(
                 cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
             )
             with np.errstate(invalid="ignore"):
-                unsafe = checked[cells[:, 0], cells[:, 1]] > self.config.tracker.stop_p_dropoff
+                unsafe = checked[cells[:, 0], cells[:, 1]] > must_pass
             if len(cells) and not unsafe.any():
                 groups.append(cells)
         return tuple(groups)
