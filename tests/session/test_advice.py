@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.tracker import AdhesionTracker
@@ -92,7 +94,7 @@ def test_a_detour_plan_takes_the_first_of_its_lines_nearest_offset_first_that_ho
         assert np.all(steps < grid.resolution_m + 1e-9)
         assert line.near.sum() == int(TrackerConfig().lookahead_m / grid.resolution_m + 1e-9)
         assert line.near[: line.near.sum()].all()  # the lookahead is the path's first part
-    holds = [policy.detour_holds(grid, ln.points_m, ln.headings_rad, ln.near) for ln in lines]
+    holds = [policy.detour_holds(grid, ln) for ln in lines]
     waypoints, planned_distance = policy.plan_detour(route, pose, grid)
     assert planned_distance == distance
     assert waypoints == list(lines[holds.index(True)].waypoints)
@@ -438,3 +440,99 @@ def test_a_look_around_turns_only_where_the_physics_vouches_for_every_heading_it
         )
         assert "turning on the spot to look around is not safe here" in advice.advisory.reason
         assert said in advice.advisory.reason
+
+
+def test_the_yaw_on_a_path_spans_its_heading_and_the_lag_after_each_corner():
+    """A path +x for 10 points, then +45 deg, 2 cm apart, the robot at yaw 0.3 rad: the first
+    points carry the robot's own yaw too; from YAW_LAG_M after the corner only the new heading."""
+    from travmap.session.advice import YAW_LAG_M, driven_yaw_bounds
+
+    headings = np.array([0.0] * 10 + [math.pi / 4] * 10)
+    lo, hi = driven_yaw_bounds(0.3, headings, 0.02)
+    lag = round(YAW_LAG_M / 0.02)
+    np.testing.assert_allclose(hi[:lag], 0.3)  # the robot's yaw still within the lag
+    np.testing.assert_allclose(hi[lag:10], 0.0)
+    np.testing.assert_allclose(lo[:10], 0.0)
+    np.testing.assert_allclose(hi[10:], math.pi / 4)
+    np.testing.assert_allclose(lo[10 : 10 + lag], 0.0)  # the yaw lags the corner
+    np.testing.assert_allclose(lo[10 + lag :], math.pi / 4)
+    lo, hi = driven_yaw_bounds(3.1, np.array([-3.1, -3.1]), 0.02)  # across +-pi: unwrapped
+    np.testing.assert_allclose([lo[0], hi[0]], [3.1, 2 * math.pi - 3.1])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    yaw=st.floats(-10.0, 10.0),
+    headings=st.lists(st.floats(-10.0, 10.0), min_size=1, max_size=40),
+    step=st.floats(0.005, 0.2),
+)
+def test_a_points_yaw_range_holds_its_own_heading(yaw, headings, step):
+    from travmap.frames import angle_difference_rad
+    from travmap.session.advice import driven_yaw_bounds
+
+    lo, hi = driven_yaw_bounds(yaw, np.array(headings), step)
+    assert np.all(lo <= hi)
+    for h, a, b in zip(headings, lo, hi, strict=True):
+        # the heading, moved a whole number of turns, lies in [lo, hi]
+        centre = (a + b) / 2
+        k = centre + angle_difference_rad(h, centre)
+        assert a - 1e-9 <= k <= b + 1e-9 or abs(angle_difference_rad(h, a)) < 1e-9
+
+
+def test_a_detour_the_worst_heading_flags_passes_where_the_robot_drives_it_clear():
+    """Every cell right of the route flagged (P 1, the robot at any heading) but, at the headings
+    a detour drives them at, cleared by the checks (heading_p_dropoff): the detour through them
+    holds; where the checks confirm the heading too it does not; a felt hazard stays drop-off
+    whatever a check says."""
+    ny, nx = 200, 100
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
+    p = np.where(x > 0.06, 1.0, 0.0)  # right of the route: flagged at some heading
+    p[np.hypot(x + 0.05, y - 1.5) < 0.12] = 1.0  # the hazard on the route, toward its left
+    blocked_left = (x < 0.06) & (x > -0.5) & (np.abs(y - 1.5) < 0.4)
+    p[blocked_left] = 1.0
+    s_a = np.where(p > 0.5, 0.4, 0.3)  # the map model's S_A: rough, not a drop-off
+    grid = TraversabilityGrid.from_layers(0.02, (-1.0, 0.0), s_a, s_a - 0.1, s_a + 0.1, p)
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    pose = np.array([0.0, 1.0, math.pi / 2])
+    policy = _policy()
+    assert policy.plan_detour(route, pose, grid)[0] is None  # by the worst heading: no way
+
+    def clear_right(points, lo, hi):
+        return np.where(points[:, 0] > 0.06, 0.0, np.nan)
+
+    policy.heading_p_dropoff = clear_right
+    waypoints, _ = policy.plan_detour(route, pose, grid)
+    assert waypoints is not None and waypoints[0][2] < 0  # to the right, through the cleared cells
+
+    policy.heading_p_dropoff = lambda points, lo, hi: np.where(points[:, 0] > 0.06, 0.5, np.nan)
+    assert policy.plan_detour(route, pose, grid)[0] is None  # confirmed at its headings too
+
+    policy.heading_p_dropoff = clear_right
+    policy.felt_hazards.append(np.array([0.15, 1.2]))
+    waypoints, _ = policy.plan_detour(route, pose, grid)
+    assert waypoints[0][2] == pytest.approx(-0.3)  # wide of the felt disc (0.1 m round x = 0.15)
+
+
+@pytest.mark.parametrize(("band_p", "holds"), [(0.3, True), (0.8, False)])
+def test_beyond_the_lookahead_a_detour_is_refused_only_above_its_own_threshold(band_p, holds):
+    """A hazard 0.5 m ahead on the route and, 1.0-1.2 m ahead, a band across the whole wall the
+    map model flags at ``band_p`` (not yet checked): the detour's far part crosses the band.
+    Below tracker.detour_beyond_p_dropoff_max (set to 0.5) the detour is taken (the band is
+    vetted as the robot gets there); above it, none is."""
+    ny, nx = 200, 100
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
+    p = np.where(np.hypot(x, y - 1.5) < 0.1, 1.0, 0.0)
+    p[(y > 2.0) & (y < 2.2)] = band_p
+    s_a = np.where(np.hypot(x, y - 1.5) < 0.1, 1.0, 0.3)
+    grid = TraversabilityGrid.from_layers(0.02, (-1.0, 0.0), s_a, s_a - 0.1, s_a + 0.1, p)
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    pose = np.array([0.0, 1.0, math.pi / 2])
+    policy = AdvicePolicy(
+        TrackerConfig(detour_beyond_p_dropoff_max=0.5), 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0))
+    )
+    assert _policy().plan_detour(route, pose, grid)[0] is None  # the default: 0.05
+    waypoints, distance = policy.plan_detour(route, pose, grid)
+    assert distance == pytest.approx(0.42, abs=0.03)
+    assert (waypoints is not None) == holds

@@ -364,7 +364,9 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
     # five cells at six headings, each holding at the posterior's largest node: 30 poses, taken
     # from the budget of the frame that checked them
     from travmap.config.session import WORK_IN_FEATURE_CELLS
+    from travmap.session.check import CHECK_YAW_OFFSETS_RAD
 
+    assert len(CHECK_YAW_OFFSETS_RAD) == 6
     price = 30 * WORK_IN_FEATURE_CELLS["check_pose"] if check_alarms else 0
     full = config.session.feature_cells_per_frame
     assert budgets == [full, full - price, full - price]
@@ -376,6 +378,13 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
         assert np.all(centres[:, 1] >= 0.6)
         assert np.all(centres[:, 1] < 0.6 + 10 * grid.resolution_m)
         assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}
+        # the advice reads the checks at the headings it drives: the route's (+y) clears them,
+        # a cell never checked says nothing
+        assert session.advice.heading_p_dropoff == session.heading_p_dropoff
+        up = np.full(len(centres), math.pi / 2)
+        np.testing.assert_array_equal(session.heading_p_dropoff(centres, up, up), 0.0)
+        unchecked = centres[:1] + np.array([[0.3, 0.0]])
+        assert np.isnan(session.heading_p_dropoff(unchecked, up[:1], up[:1])[0])
 
 
 _CORRIDOR_SESSION = []

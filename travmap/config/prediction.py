@@ -123,6 +123,15 @@ class TrackerConfig(_Section):
         "lookahead; below stop_p_dropoff it leaves room to spare (the default leaves none: "
         "today's predictor flags half the known cells of a hazard mission above 0.02).",
     )
+    detour_beyond_p_dropoff_max: Fraction = Field(
+        0.05,
+        description="Beyond the lookahead a detour is refused where a known cell's P(drop-off) "
+        "exceeds this (there the map model's P is mostly not yet checked by the physics; each "
+        "cell is vetted at detour_p_dropoff_max as it comes within the lookahead). 0.5 was "
+        "measured (with latent.check_heading_margin_deg 15): on bench missions 20-39 it took 63 "
+        "detours where 33 had been taken, and 9 % of the alarms came with no hazard near, for "
+        "no coverage.",
+    )
     detour_s_a_hi_max: Fraction = Field(
         1.0,
         description="... and the upper bound of the S_A interval at most this (1: not checked; "
@@ -270,6 +279,16 @@ class LatentConfig(_Section):
         "then the others; in each the never checked, ahead, nearest); what they cost is taken "
         "from the next frame's budget for the whole wall's features "
         "(session.feature_cells_per_frame).",
+    )
+    check_heading_margin_deg: NonNegativeFloat = Field(
+        30.0,
+        description="A path the robot drives (the route ahead, a detour) reads a checked cell at "
+        "the checks' headings within this of the yaws the robot has there (the path's heading, "
+        "over the last 0.1 m for the yaw's lag after a corner), not at the worst of all six "
+        "(the grid's, for a robot at any heading); with none that near, the worst. The checks' "
+        "headings are 30 deg apart, and the physics on the map can change from one to the next "
+        "(a wheel on a lump's or spall's edge at one, not at the other): at 30 a yaw's "
+        "neighbours on both sides count. 180: the worst of all (deg).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

@@ -46,6 +46,10 @@ DRIVEN_MEMORY_FACTOR = 4.0  # ... over this many times the straight distance a r
 # A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
 # estimate's error).
 RETREAT_ESTIMATE_MARGIN_M = 0.015
+# After a corner of a path the body's yaw settles on the new direction within this (m): the
+# controller turns the direction of travel at 0.5 rad/s at a tenth of the speed, and the yaw
+# follows it at a gain of 1.5 /s (time constant 0.67 s, about 3 cm at the mission speed).
+YAW_LAG_M = 0.1
 
 
 @dataclass
@@ -94,13 +98,16 @@ class Ahead:
 class DetourLine:
     """One detour a plan tries: its lateral offset from the route (m, + left), its waypoints
     [(x, y, offset)], the points of its path from one step beyond the robot (N, 2) at the grid's
-    resolution with their headings (N,) (rad), and which of them lie within the lookahead (N,)."""
+    resolution with their headings (N,) (rad), which of them lie within the lookahead (N,), and
+    the range of yaws the robot has at each (:func:`driven_yaw_bounds`; (N,) each, rad)."""
 
     offset_m: float
     waypoints: tuple[tuple[float, float, float], ...]
     points_m: np.ndarray
     headings_rad: np.ndarray
     near: np.ndarray
+    yaw_lo_rad: np.ndarray
+    yaw_hi_rad: np.ndarray
 
 
 class AdvicePolicy:
@@ -114,12 +121,17 @@ class AdvicePolicy:
     turn_p_dropoff: (xy (2,), headings (N,)) -> P(drop-off) (N,) of the robot centred at xy at
     each heading (the physics on the map; NaN where it cannot say), or None: a look-around turns
     on the spot only where every heading it sweeps has P at most stop_p_dropoff (on an overhang
-    the seal's hold depends on the heading; a turn through a bad one has dropped robots off).
+    the seal's hold depends on the heading; a turn through a bad one has dropped robots off);
+    heading_p_dropoff: (points (N, 2), yaw_lo (N,), yaw_hi (N,)) -> P(drop-off) (N,) of the robot
+    there with its yaw in that range (the alarm checks' answers at those headings; NaN where
+    none says), or None: a path the robot drives (the route ahead, a detour) then reads the
+    smaller of the grid's P (the robot at any heading) and that one (:meth:`path_p_dropoff`).
     A detour is accepted only with room to spare: within the lookahead every cell on its path and
     ``detour_clearance_m`` either side is known, its P(drop-off) at most detour_p_dropoff_max, its
     upper S_A at most detour_s_a_hi_max and (when that is positive) its slide margin at least
-    detour_slide_margin_n; beyond the lookahead nothing known there is unsafe (it is checked as the
-    robot gets there). The defaults add no margin to the stop threshold (see the config fields).
+    detour_slide_margin_n; beyond the lookahead no known cell there has P(drop-off) above
+    detour_beyond_p_dropoff_max (it is checked as the robot gets there). The defaults add no
+    margin to the stop threshold (see the config fields).
     """
 
     def __init__(
@@ -131,9 +143,11 @@ class AdvicePolicy:
         slide_margin_n=None,
         goal_tolerance_m: float = 0.02,
         turn_p_dropoff=None,
+        heading_p_dropoff=None,
     ):
         self.tracker = tracker
         self.turn_p_dropoff = turn_p_dropoff
+        self.heading_p_dropoff = heading_p_dropoff
         self.turn_refused: str | None = None  # why the last look-around did not start
         # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
         self.slide_margin_n = slide_margin_n
@@ -161,12 +175,30 @@ class AdvicePolicy:
         """The grid on the route from one cell ahead of the robot to ``lookahead_m`` ahead
         (:func:`route_ahead`; a flagged cell under the robot once made it plan a detour at
         every tick, mission 26 of seeds 20-39)."""
-        _, points = route_ahead(route, pose, self.tracker.lookahead_m, grid.resolution_m)
+        _, points, headings = route_ahead(route, pose, self.tracker.lookahead_m, grid.resolution_m)
         answers = grid.query_points(points)
         known = bool(answers.known.all())
         if not answers.known.any():
             return Ahead(float("nan"), float("nan"), known)
-        return Ahead(float(np.nanmax(answers.p_dropoff)), float(np.nanmax(answers.s_a)), known)
+        lo, hi = driven_yaw_bounds(float(pose[2]), headings, grid.resolution_m)
+        p = self.path_p_dropoff(grid, points, lo, hi, answers)
+        return Ahead(float(np.nanmax(p)), float(np.nanmax(answers.s_a)), known)
+
+    def path_p_dropoff(self, grid, points, yaw_lo, yaw_hi, answers=None) -> np.ndarray:
+        """P(drop-off) (N,) of the robot at path points (N, 2) with its yaw in [yaw_lo, yaw_hi]
+        (N,) there: the grid's (any heading), lowered to the alarm checks' answer at those
+        headings where one says (``heading_p_dropoff``); 1 on a felt hazard whatever a check
+        says; NaN where the grid knows nothing. ``answers``: the grid's query of the points."""
+        answers = grid.query_points(points) if answers is None else answers
+        p = np.asarray(answers.p_dropoff, dtype=float)
+        if self.heading_p_dropoff is None or len(p) == 0:
+            return p
+        at = np.asarray(self.heading_p_dropoff(points, yaw_lo, yaw_hi), dtype=float)
+        p = np.where(np.isfinite(at) & answers.known, np.fmin(p, at), p)
+        if self.felt_hazards:
+            felt = self.felt(points, margin_m=grid.resolution_m * math.sqrt(0.5))
+            p = np.where(felt & answers.known, 1.0, p)
+        return p
 
     def mark_felt_hazards(
         self, layers: dict[str, np.ndarray], resolution_m: float, origin_m
@@ -343,24 +375,23 @@ class AdvicePolicy:
             f"{turn_deg:+.0f} deg {said}, {int(bad.sum())} of {len(swept)} headings swept)"
         )
 
-    def detour_holds(self, grid, points, heading, near) -> bool:
-        """Whether a detour through ``points`` (N, 2) with headings (N,) is safe with room to spare
-        (see the class docstring); ``near``: (N,) the points within the lookahead."""
+    def detour_holds(self, grid, line: DetourLine) -> bool:
+        """Whether the detour ``line`` is safe with room to spare (see the class docstring), its
+        P(drop-off) read at the yaws the robot has on it (:meth:`path_p_dropoff`)."""
         tr = self.tracker
+        heading, near = line.headings_rad, line.near
         normal = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
         offsets = (0.0, tr.detour_clearance_m, -tr.detour_clearance_m)
         for offset in offsets if tr.detour_clearance_m > 0 else (0.0,):
-            q = grid.query_points(points + offset * normal)
-            holds = (
-                q.known
-                & (q.p_dropoff <= tr.detour_p_dropoff_max)
-                & (q.s_a_hi <= tr.detour_s_a_hi_max)
-            )
+            points = line.points_m + offset * normal
+            q = grid.query_points(points)
+            p = self.path_p_dropoff(grid, points, line.yaw_lo_rad, line.yaw_hi_rad, q)
+            holds = q.known & (p <= tr.detour_p_dropoff_max) & (q.s_a_hi <= tr.detour_s_a_hi_max)
             if self.slide_margin_n is not None and tr.detour_slide_margin_n > 0:
                 holds &= self.slide_margin_n(q.s_a_hi) >= tr.detour_slide_margin_n
             if not np.all(holds[near]):
                 return False
-            if np.any(q.known[~near] & (q.p_dropoff[~near] > tr.stop_p_dropoff)):
+            if np.any(q.known[~near] & (p[~near] > tr.detour_beyond_p_dropoff_max)):
                 return False
         return True
 
@@ -373,9 +404,11 @@ class AdvicePolicy:
         res = grid.resolution_m
         thr = self.tracker.stop_p_dropoff
         lookahead = self.tracker.lookahead_m
-        s0, pts = route_ahead(route, pose, lookahead + DETOUR_HAZARD_SPAN_M, res)
+        s0, pts, route_headings = route_ahead(route, pose, lookahead + DETOUR_HAZARD_SPAN_M, res)
         answers = grid.query_points(pts)
-        ahead_m = (np.flatnonzero(answers.known & (answers.p_dropoff > thr)) + 1) * res
+        lo, hi = driven_yaw_bounds(float(pose[2]), route_headings, res)
+        p = self.path_p_dropoff(grid, pts, lo, hi, answers)
+        ahead_m = (np.flatnonzero(answers.known & (p > thr)) + 1) * res
         if len(ahead_m) == 0:
             return [], math.inf
         distance = float(ahead_m[0])
@@ -401,7 +434,8 @@ class AdvicePolicy:
             samples, headings = polyline.points_between(legs, 0.0, polyline.length(legs), res)
             near = np.arange(1, len(samples)) * res <= lookahead
             waypoints = ((*a, float(d)), (*b, float(d)), (*pr, 0.0))
-            lines.append(DetourLine(float(d), waypoints, samples[1:], headings[1:], near))
+            lo, hi = driven_yaw_bounds(float(pose[2]), headings[1:], res)
+            lines.append(DetourLine(float(d), waypoints, samples[1:], headings[1:], near, lo, hi))
         return lines, distance
 
     def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
@@ -410,19 +444,34 @@ class AdvicePolicy:
         along the route to the first drop-off cell (m, inf when there is none))."""
         lines, distance = self.detour_lines(route, pose, grid)
         for line in lines:
-            if self.detour_holds(grid, line.points_m, line.headings_rad, line.near):
+            if self.detour_holds(grid, line):
                 return list(line.waypoints), distance
         return None, distance
 
 
 def route_ahead(route: np.ndarray, pose: np.ndarray, reach_m: float, step_m: float):
     """(the robot's progress s0 on ``route`` (m), the route's points (N, 2) at s0 + step_m,
-    s0 + 2 step_m, ... up to s0 + reach_m): what lies ahead of the robot, for the go or stop
-    and for the hazard a detour passes alike. Not the robot's own place: it stands there, and
-    what its seal measures there decides (a retreat)."""
+    s0 + 2 step_m, ... up to s0 + reach_m, the route's heading at each (N,) (rad)): what lies
+    ahead of the robot, for the go or stop and for the hazard a detour passes alike. Not the
+    robot's own place: it stands there, and what its seal measures there decides (a retreat)."""
     s0 = polyline.progress(route, pose[:2])
-    points, _ = polyline.points_between(route, s0 + step_m, s0 + reach_m, step_m)
-    return s0, points
+    points, headings = polyline.points_between(route, s0 + step_m, s0 + reach_m, step_m)
+    return s0, points, headings
+
+
+def driven_yaw_bounds(yaw_rad: float, headings_rad: np.ndarray, step_m: float):
+    """(lo, hi) (N,) each: the range of yaws (rad, unwrapped from ``yaw_rad``, lo <= hi) a robot
+    now at ``yaw_rad`` has at each of N path points ``step_m`` apart ahead of it whose direction
+    of travel is ``headings_rad`` (N,): the headings over the YAW_LAG_M before the point and at
+    it, and the robot's own yaw while that lag reaches back to where it stands."""
+    headings = np.asarray(headings_rad, dtype=float)
+    if len(headings) == 0:
+        return headings.copy(), headings.copy()
+    sequence = np.unwrap(np.concatenate([[yaw_rad], headings]))
+    lag = max(int(math.ceil(YAW_LAG_M / step_m - 1e-9)), 1)
+    padded = np.concatenate([np.full(lag, sequence[0]), sequence])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, lag + 1)[1:]
+    return windows.min(axis=1), windows.max(axis=1)
 
 
 def swept_headings(yaw_rad: float, targets: list[float], step_rad: float) -> np.ndarray:

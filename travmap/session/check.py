@@ -24,9 +24,11 @@ from travmap.session.backlog import WallBacklog
 CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
 # A grid cell is the robot centred there at ANY heading (it turns in place to look around, a
 # detour heads across): the physics is asked at these headings from the route's and the worst
-# counts. The wheels repeat every 120 deg, so 0-90 deg in 30 deg steps covers their positions;
-# 180 and 270 deg add the load against gravity from the other sides.
-CHECK_YAW_OFFSETS_RAD = tuple(np.radians((0.0, 30.0, 60.0, 90.0, 180.0, 270.0)))
+# counts in the grid. The wheels repeat every 120 deg, so 30 deg steps cover their positions
+# (+-90 deg puts them where -+30 does); 180 deg adds the load against gravity from the other
+# side. A path the robot drives reads the headings it drives at (:meth:`AlarmCheck.at_headings`):
+# detours leave the route to either side, so both sides are sampled.
+CHECK_YAW_OFFSETS_RAD = tuple(np.radians((0.0, 30.0, -30.0, 60.0, -60.0, 180.0)))
 
 
 def check_poses(centres: np.ndarray, heading_rad: float) -> np.ndarray:
@@ -37,10 +39,16 @@ def check_poses(centres: np.ndarray, heading_rad: float) -> np.ndarray:
     return np.column_stack([xy, np.tile(yaws, len(centres))])
 
 
+def by_heading(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
+    """P(drop-off) (K, Y) of each centre at each heading, from ``p_dropoff`` (K * Y,) ordered as
+    :func:`check_poses`."""
+    return np.asarray(p_dropoff, dtype=float).reshape(cells, len(CHECK_YAW_OFFSETS_RAD))
+
+
 def worst_over_headings(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
     """P(drop-off) (K,) of each centre: the largest over its headings in ``p_dropoff`` (K * Y,)
     ordered as :func:`check_poses`; NaN when any heading has no answer."""
-    return np.asarray(p_dropoff, dtype=float).reshape(cells, len(CHECK_YAW_OFFSETS_RAD)).max(axis=1)
+    return by_heading(p_dropoff, cells).max(axis=1)
 
 
 # A check is renewed when the posterior's nodes it was made under moved this far (ln Sq_sub).
@@ -59,7 +67,9 @@ class AlarmCheck:
 
     A check stays valid until the map under the seal changes (:meth:`map_changed`) or the
     posterior's nodes move: only then, and no sooner than check_again_after_s after it, is the
-    cell due again. Nothing else enters the physics' answer.
+    cell due again. Nothing else enters the physics' answer. Each check keeps its answer per
+    heading too (the headings :func:`check_poses` asks at from the route's then), for a path
+    that knows the headings the robot drives it at (:meth:`at_headings`).
     """
 
     def __init__(
@@ -75,6 +85,9 @@ class AlarmCheck:
         self.p_dropoff = np.full(shape, np.nan)
         self.checked_at_s = np.full(shape, -np.inf)
         self.nodes_ln = np.full((*shape, 2), np.nan)  # ln of the smallest and largest node then
+        # the check's answer at each of its headings, and the route's heading they are offsets of
+        self.p_by_heading = np.full((*shape, len(CHECK_YAW_OFFSETS_RAD)), np.nan)
+        self.heading_rad = np.full(shape, np.nan)
         self.changed = WallBacklog(shape, stride, reach_map_cells)  # map changed since the check
         self.resolution_m = float(resolution_m)
         self.origin_m = np.asarray(origin_m, dtype=float)
@@ -143,12 +156,27 @@ class AlarmCheck:
         order = np.lexsort((distance, behind, again, rank))[: s.check_cells_per_frame]
         return cells[order], centres[order]
 
-    def record(self, cells: np.ndarray, p_dropoff: np.ndarray, time_s: float, nodes_m=None) -> None:
+    def record(
+        self,
+        cells: np.ndarray,
+        p_dropoff: np.ndarray,
+        time_s: float,
+        nodes_m=None,
+        p_by_heading: np.ndarray | None = None,
+        heading_rad: float | None = None,
+    ) -> None:
         """The physics' P(drop-off) (K,) at cells (K, 2), checked at time_s under the posterior's
         nodes ``nodes_m`` (m) (NaN: the map under the seal too unknown; such a cell keeps the
-        map model's value until its next check)."""
+        map model's value until its next check); ``p_by_heading`` (K, Y): its answer at each of
+        the :func:`check_poses` headings from ``heading_rad`` (None: only the worst is known)."""
         r, c = cells[:, 0], cells[:, 1]
         self.p_dropoff[r, c] = p_dropoff
+        if p_by_heading is None:
+            self.p_by_heading[r, c] = np.nan
+            self.heading_rad[r, c] = np.nan
+        else:
+            self.p_by_heading[r, c] = p_by_heading
+            self.heading_rad[r, c] = heading_rad
         self.checked_at_s[r, c] = time_s
         self.changed.dirty[r, c] = False
         if nodes_m is not None:
@@ -169,6 +197,39 @@ class AlarmCheck:
         with np.errstate(invalid="ignore"):  # never checked: -inf - -inf
             fresh = time_s - self.checked_at_s[window] < self.settings.check_again_after_s
         return fresh | ~moved
+
+    def at_headings(
+        self,
+        points_m: np.ndarray,
+        yaw_lo_rad: np.ndarray,
+        yaw_hi_rad: np.ndarray,
+        margin_rad: float,
+    ) -> np.ndarray:
+        """P(drop-off) (N,) of the robot centred at each point (N, 2) (m, map frame) with its yaw
+        anywhere in [yaw_lo_rad, yaw_hi_rad] (N,) (rad, unwrapped, lo <= hi): the largest of
+        the point's cell's check at the headings within ``margin_rad`` of that range. NaN where
+        the cell has no check with headings, none of them falls in the range, or one that does
+        has no answer: nothing said for those headings."""
+        points = np.asarray(points_m, dtype=float).reshape(-1, 2)
+        out = np.full(len(points), np.nan)
+        col, row = np.floor((points - self.origin_m) / self.resolution_m).astype(int).T
+        ny, nx = self.heading_rad.shape
+        on = (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
+        idx = np.flatnonzero(on)
+        ref = self.heading_rad[row[idx], col[idx]]
+        has = np.isfinite(ref)
+        idx, ref = idx[has], ref[has]
+        if len(idx) == 0:
+            return out
+        samples = self.p_by_heading[row[idx], col[idx]]  # (n, Y)
+        yaws = ref[:, None] + np.asarray(CHECK_YAW_OFFSETS_RAD)[None, :]
+        lo = np.asarray(yaw_lo_rad, dtype=float)[idx, None] - margin_rad
+        width = np.asarray(yaw_hi_rad, dtype=float)[idx, None] + margin_rad - lo
+        inside = np.mod(yaws - lo, 2.0 * np.pi) <= width
+        worst = np.where(inside, samples, -np.inf).max(axis=1)
+        unanswered = (inside & np.isnan(samples)).any(axis=1) | ~inside.any(axis=1)
+        out[idx] = np.where(unanswered, np.nan, worst)
+        return out
 
     def apply(self, layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The layers with each checked cell's p_dropoff the smaller of the map model's and the

@@ -38,6 +38,7 @@ from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import (
     CHECK_NODES,
     AlarmCheck,
+    by_heading,
     check_poses,
     worst_over_headings,
 )
@@ -181,6 +182,8 @@ class Session:
         self._feature_threads = config.features.threads or cpu_cores()
         if self.latent is not None and config.tracker.look_around_vetted:
             self.advice.turn_p_dropoff = self.turn_p_dropoff
+        if self.alarm_check is not None:
+            self.advice.heading_p_dropoff = self.heading_p_dropoff
         self.stats = SessionStats()
         self.record = SessionRecord()
         self.channels = SessionChannels(config.session.snapshot_every_s)
@@ -319,8 +322,9 @@ class Session:
         """Grid cells [row, col] of each detour the advice would try now around a drop-off
         within the lookahead (nearest offset first; :meth:`AdvicePolicy.detour_lines` on the
         grid as last published), leaving out the detours on which a check already found a cell
-        above what a detour must pass (tracker.detour_p_dropoff_max; the map model flagged it
-        too, so the cell stays above it): what a detour plan reads, for the alarm check to take after the route ahead
+        above what a detour must pass (tracker.detour_p_dropoff_max; at the headings the robot
+        drives the detour at where the check has them; the map model flagged it too, so the cell
+        stays above it): what a detour plan reads, for the alarm check to take after the route ahead
         and before the rest of the corridor. Empty without alarm checks or such a drop-off."""
         if self.alarm_check is None:
             return ()
@@ -331,17 +335,26 @@ class Session:
         lines, distance = self.advice.detour_lines(self.route, pose, grid)
         if distance > self.config.tracker.lookahead_m:
             return ()
-        checked = self.alarm_check.p_dropoff  # NaN: not checked
         must_pass = self.alarm_check.threshold_p  # tracker.detour_p_dropoff_max
         groups = []
         for line in lines:
-            cells = self._inside(
-                cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
+            at = self.heading_p_dropoff(line.points_m, line.yaw_lo_rad, line.yaw_hi_rad)
+            worst = self.alarm_check.p_dropoff  # for the points checked without headings
+            cells = cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
+            rows, cols = cells.T
+            on = (
+                (rows >= 0)
+                & (rows < self.grid_shape[0])
+                & (cols >= 0)
+                & (cols < self.grid_shape[1])
             )
+            checked = np.full(len(cells), np.nan)
+            checked[on] = worst[rows[on], cols[on]]
+            checked = np.where(np.isfinite(at), at, checked)
             with np.errstate(invalid="ignore"):
-                unsafe = checked[cells[:, 0], cells[:, 1]] > must_pass
-            if len(cells) and not unsafe.any():
-                groups.append(cells)
+                unsafe = checked > must_pass
+            if on.any() and not unsafe.any():
+                groups.append(self._inside(cells))
         return tuple(groups)
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
@@ -491,9 +504,24 @@ class Session:
                 self._feature_threads,
             )  # fmt: skip
             self.alarm_check.record(
-                cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes
-            )
+                cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes,
+                p_by_heading=by_heading(p_dropoff, len(cells)), heading_rad=float(heading[0]),
+            )  # fmt: skip
         self.stats.add_time("alarm_check", time.perf_counter() - t0)
+
+    def heading_p_dropoff(
+        self, points_m: np.ndarray, yaw_lo_rad: np.ndarray, yaw_hi_rad: np.ndarray
+    ) -> np.ndarray:
+        """P(drop-off) (N,) of the robot at each point (N, 2) (map frame, m) with its yaw in
+        [yaw_lo_rad, yaw_hi_rad] (N,): the alarm checks' answers at those headings, within
+        latent.check_heading_margin_deg (:meth:`AlarmCheck.at_headings`); NaN where no check
+        says."""
+        return self.alarm_check.at_headings(
+            points_m,
+            yaw_lo_rad,
+            yaw_hi_rad,
+            math.radians(self.config.latent.check_heading_margin_deg),
+        )
 
     def turn_p_dropoff(self, xy_m: np.ndarray, headings_rad: np.ndarray) -> np.ndarray:
         """P(drop-off) (N,) of the robot centred at ``xy_m`` (map frame, m) at each heading (N,)
