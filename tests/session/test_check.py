@@ -139,7 +139,7 @@ def test_a_check_never_raises_an_alarm_nor_makes_an_unknown_cell_known(map_p, ph
 
 def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     """A 20 mm bump 0.22 m right of the cell (x+): a wheel stands on it only when the robot turns
-    60, -60 or 180 deg from the route's heading (+y); the wheels then lift the seal. Asked at the
+    60 or 180 deg from the route's heading (+y); the wheels then lift the seal. Asked at the
     route's heading alone the physics would clear the cell; over the headings it does not."""
     from travmap.adhesion.latent import LatentStage
     from travmap.mapping.elevation import ElevationMap
@@ -158,14 +158,14 @@ def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     p = LatentStage(config).check(wall, poses)
     per_heading = p.reshape(2, -1)
     assert per_heading[0, 0] == 0.0  # the route's heading: no wheel on the bump
-    # offsets 0, 30, -30, 60, -60, 180 deg: a wheel on it at 60, -60 (the wheels repeat every
-    # 120 deg) and 180
-    np.testing.assert_array_equal(per_heading[0], [0, 0, 0, 1, 1, 1])
+    # offsets 0, 30, 60, 90, 180, 270 deg: a wheel on it at 60 and 180 (the wheels repeat every
+    # 120 deg)
+    np.testing.assert_array_equal(per_heading[0], [0, 0, 1, 0, 1, 0])
     np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.0])  # far from it: holds
 
 
 def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else():
-    """A cell checked from a route heading +y, bad only 60 and 180 deg from it (-30: no answer): a robot driving
+    """A cell checked from a route heading +y, bad only 60 and 180 deg from it (270: no answer): a robot driving
     it at +y (or within the margin of it) is clear; a yaw range that reaches the 60 deg sample
     within the margin is not; a yaw no sample lies near, an unanswered sample and an unchecked
     cell say nothing (NaN)."""
@@ -175,8 +175,7 @@ def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else()
     cell = _cell(0.01, 0.01)
     offsets_deg = np.degrees(CHECK_YAW_OFFSETS_RAD)
     answers = np.where(np.isin(np.round(offsets_deg), [60, 180]), 1.0, 0.0)
-    answers[np.round(offsets_deg) == -60] = 0.0
-    answers[np.round(offsets_deg) == -30] = np.nan
+    answers[np.round(offsets_deg) == 270] = np.nan
     check.record(np.array([cell]), np.array([1.0]), 0.0, p_by_heading=answers[None, :],
                  heading_rad=math.pi / 2)  # fmt: skip
     up, margin = math.pi / 2, math.radians(20)
@@ -190,13 +189,20 @@ def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else()
     assert at(0, 45) == 1.0  # the 60 deg sample is within 20 deg of 45
     assert at(175, 185) == 1.0 and at(-185, -175) == 1.0  # 180 deg, either way round
     assert at(360, 370) == 0.0  # a full turn later: the route's heading again
-    assert np.isnan(at(100, 140))  # no sample within 20 deg of it
-    assert at(-70, -70) == 0.0  # the -60 deg sample
-    assert np.isnan(at(-20, -20))  # the -30 deg sample has no answer
+    assert np.isnan(at(120, 150))  # no sample within 20 deg of it
+    assert at(85, 95) == 0.0  # the 90 deg sample
+    assert np.isnan(at(-80, -80))  # the 270 deg sample has no answer
     assert np.isnan(at(0, 0, point=(0.31, 0.01)))  # a cell never checked
     assert np.isnan(at(0, 0, point=(5.0, 5.0)))  # off the grid
     wide = check.at_headings(np.array([[0.01, 0.01]]), np.array([up]), np.array([up]), math.pi)
     assert np.isnan(wide[0])  # all headings: the unanswered one among them
+    other = _cell(0.05, 0.01)
+    answers[np.isnan(answers)] = 0.0
+    check.record(np.array([other]), np.array([1.0]), 0.0, p_by_heading=answers[None, :],
+                 heading_rad=math.pi / 2)  # fmt: skip
+    default = math.radians(Config().latent.check_heading_margin_deg)
+    worst = check.at_headings(np.array([[0.05, 0.01]]), np.array([up]), np.array([up]), default)
+    assert worst[0] == 1.0  # the default margin (180 deg): the worst of all, as the grid
 
 
 def test_a_check_recorded_without_headings_says_nothing_at_any_heading():

@@ -281,14 +281,15 @@ class LatentConfig(_Section):
         "(session.feature_cells_per_frame).",
     )
     check_heading_margin_deg: NonNegativeFloat = Field(
-        30.0,
+        180.0,
         description="A path the robot drives (the route ahead, a detour) reads a checked cell at "
         "the checks' headings within this of the yaws the robot has there (the path's heading, "
-        "over the last 0.1 m for the yaw's lag after a corner), not at the worst of all six "
-        "(the grid's, for a robot at any heading); with none that near, the worst. The checks' "
-        "headings are 30 deg apart, and the physics on the map can change from one to the next "
-        "(a wheel on a lump's or spall's edge at one, not at the other): at 30 a yaw's "
-        "neighbours on both sides count. 180: the worst of all (deg).",
+        "over the last 0.1 m for the yaw's lag after a corner); with none that near, the worst "
+        "of all six (the grid's, for a robot at any heading). 180 (the default): the worst of "
+        "all. Narrower margins covered more of the mission benchmark (15-30 deg: median 0.65-0.80 "
+        "on seeds 0-19, 0.93 on 20-39) but each cost an advised drop-off after a detour, a "
+        "slide on a lump's or a spall's flank that the physics on the map cleared at the "
+        "driven heading and flagged 30 deg off it (deg).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,

@@ -24,11 +24,10 @@ from travmap.session.backlog import WallBacklog
 CHECK_NODES = 5  # equal-mass nodes of the latent posterior per check (P in steps of 1/5)
 # A grid cell is the robot centred there at ANY heading (it turns in place to look around, a
 # detour heads across): the physics is asked at these headings from the route's and the worst
-# counts in the grid. The wheels repeat every 120 deg, so 30 deg steps cover their positions
-# (+-90 deg puts them where -+30 does); 180 deg adds the load against gravity from the other
-# side. A path the robot drives reads the headings it drives at (:meth:`AlarmCheck.at_headings`):
-# detours leave the route to either side, so both sides are sampled.
-CHECK_YAW_OFFSETS_RAD = tuple(np.radians((0.0, 30.0, -30.0, 60.0, -60.0, 180.0)))
+# counts in the grid. The wheels repeat every 120 deg, so 0-90 deg in 30 deg steps covers their
+# positions; 180 and 270 deg add the load against gravity from the other sides. A path the robot
+# drives can read the headings it drives at instead (:meth:`AlarmCheck.at_headings`).
+CHECK_YAW_OFFSETS_RAD = tuple(np.radians((0.0, 30.0, 60.0, 90.0, 180.0, 270.0)))
 
 
 def check_poses(centres: np.ndarray, heading_rad: float) -> np.ndarray:
