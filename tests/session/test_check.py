@@ -211,3 +211,10 @@ def test_a_check_recorded_without_headings_says_nothing_at_any_heading():
     check.record(np.array([cell]), np.array([0.0]), 0.0)
     assert np.isnan(check.at_headings(np.array([[0.01, 0.01]]), np.array([0.0]),
                                       np.array([0.0]), 0.3)[0])  # fmt: skip
+
+
+def test_worst_at_reads_each_points_cell_and_nan_where_unchecked_or_off_the_grid():
+    check = _check()
+    check.record(np.array([_cell(0.01, 0.01)]), np.array([0.4]), 0.0)
+    got = check.worst_at(np.array([[0.015, 0.005], [0.31, 0.01], [5.0, 5.0]]))
+    assert got[0] == 0.4 and np.isnan(got[1]) and np.isnan(got[2])

@@ -209,18 +209,14 @@ class AlarmCheck:
         the point's cell's check at the headings within ``margin_rad`` of that range. NaN where
         the cell has no check with headings, none of them falls in the range, or one that does
         has no answer: nothing said for those headings."""
-        points = np.asarray(points_m, dtype=float).reshape(-1, 2)
-        out = np.full(len(points), np.nan)
-        col, row = np.floor((points - self.origin_m) / self.resolution_m).astype(int).T
-        ny, nx = self.heading_rad.shape
-        on = (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
-        idx = np.flatnonzero(on)
-        ref = self.heading_rad[row[idx], col[idx]]
+        idx, row, col = self._cells_of(points_m)
+        out = np.full(len(np.asarray(points_m).reshape(-1, 2)), np.nan)
+        ref = self.heading_rad[row, col]
         has = np.isfinite(ref)
-        idx, ref = idx[has], ref[has]
+        idx, row, col, ref = idx[has], row[has], col[has], ref[has]
         if len(idx) == 0:
             return out
-        samples = self.p_by_heading[row[idx], col[idx]]  # (n, Y)
+        samples = self.p_by_heading[row, col]  # (n, Y)
         yaws = ref[:, None] + np.asarray(CHECK_YAW_OFFSETS_RAD)[None, :]
         lo = np.asarray(yaw_lo_rad, dtype=float)[idx, None] - margin_rad
         width = np.asarray(yaw_hi_rad, dtype=float)[idx, None] + margin_rad - lo
@@ -229,6 +225,22 @@ class AlarmCheck:
         unanswered = (inside & np.isnan(samples)).any(axis=1) | ~inside.any(axis=1)
         out[idx] = np.where(unanswered, np.nan, worst)
         return out
+
+    def worst_at(self, points_m: np.ndarray) -> np.ndarray:
+        """P(drop-off) (N,) of the latest check of each point's cell (N, 2) (m), the worst of its
+        headings (NaN: not checked, or off the grid)."""
+        idx, row, col = self._cells_of(points_m)
+        out = np.full(len(np.asarray(points_m).reshape(-1, 2)), np.nan)
+        out[idx] = self.p_dropoff[row, col]
+        return out
+
+    def _cells_of(self, points_m: np.ndarray):
+        """(indices of the points (N, 2) (m) that lie on the grid, their cells' rows, cols)."""
+        points = np.asarray(points_m, dtype=float).reshape(-1, 2)
+        col, row = np.floor((points - self.origin_m) / self.resolution_m).astype(int).T
+        ny, nx = self.p_dropoff.shape
+        idx = np.flatnonzero((row >= 0) & (row < ny) & (col >= 0) & (col < nx))
+        return idx, row[idx], col[idx]
 
     def apply(self, layers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """The layers with each checked cell's p_dropoff the smaller of the map model's and the

@@ -182,7 +182,11 @@ class Session:
         self._feature_threads = config.features.threads or cpu_cores()
         if self.latent is not None and config.tracker.look_around_vetted:
             self.advice.turn_p_dropoff = self.turn_p_dropoff
-        if self.alarm_check is not None:
+        # at the default margin (180 deg) a path reads what the grid already holds: not wired
+        self._reads_headings = (
+            self.alarm_check is not None and config.latent.check_heading_margin_deg < 180.0
+        )
+        if self._reads_headings:
             self.advice.heading_p_dropoff = self.heading_p_dropoff
         self.stats = SessionStats()
         self.record = SessionRecord()
@@ -338,23 +342,17 @@ class Session:
         must_pass = self.alarm_check.threshold_p  # tracker.detour_p_dropoff_max
         groups = []
         for line in lines:
-            at = self.heading_p_dropoff(line.points_m, line.yaw_lo_rad, line.yaw_hi_rad)
-            worst = self.alarm_check.p_dropoff  # for the points checked without headings
-            cells = cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
-            rows, cols = cells.T
-            on = (
-                (rows >= 0)
-                & (rows < self.grid_shape[0])
-                & (cols >= 0)
-                & (cols < self.grid_shape[1])
-            )
-            checked = np.full(len(cells), np.nan)
-            checked[on] = worst[rows[on], cols[on]]
-            checked = np.where(np.isfinite(at), at, checked)
+            checked = self.alarm_check.worst_at(line.points_m)  # NaN: not checked
+            if self._reads_headings:
+                at = self.heading_p_dropoff(line.points_m, line.yaw_lo_rad, line.yaw_hi_rad)
+                checked = np.where(np.isfinite(at), at, checked)
             with np.errstate(invalid="ignore"):
                 unsafe = checked > must_pass
-            if on.any() and not unsafe.any():
-                groups.append(self._inside(cells))
+            cells = self._inside(
+                cells_of(line.points_m, self.grid_origin_m, self.grid_resolution_m)
+            )
+            if len(cells) and not unsafe.any():
+                groups.append(cells)
         return tuple(groups)
 
     def _inside(self, cells: np.ndarray) -> np.ndarray:
