@@ -193,7 +193,8 @@ def start_holds(truth: TrueAdhesion, route: np.ndarray, dropoff_above: float) ->
 
 
 ORACLE_SPACING_M = 0.04
-ORACLE_HEADINGS = 6  # as the alarm check asks: a cell is the robot centred there at any heading
+ORACLE_HEADINGS = 6  # 60 deg apart: wheel phases 0 and 60 deg only (the wheels repeat every 120
+# deg), where the alarm check asks at 0, 30, 60 and 90 deg as well: the ceiling is the looser
 
 
 @dataclass(frozen=True)
