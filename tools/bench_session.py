@@ -8,6 +8,12 @@ Prints per camera the frame step's p50 / p90 / max, the session's own stage tota
 (SessionStats.timings_s), and the session's time per second of driving. #19's target: the frame
 step <= 250 ms on one core with both cameras at their default rates.
 
+It also fits, by least squares over the frames, what each kind of work the frame's budget
+counts cost here (ms per unit: a cell of ring features, a re-fused frame, a keyframe's ICP, a
+pose of the alarm checks), and prints them beside their prices in
+``travmap.config.session.WORK_IN_FEATURE_CELLS``, in cells of ring features: the prices are
+ratios, re-measure them when a kernel changes.
+
     python tools/bench_session.py [--config configs/near_field.yaml] [--map-resolution-m 0.002]
                                   [--path-m 0.8] [--out DIR]
 """
@@ -29,6 +35,7 @@ import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.config.loading import load_config  # noqa: E402
+from travmap.config.session import WORK_IN_FEATURE_CELLS  # noqa: E402
 from travmap.session.commands import run_session  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -58,6 +65,45 @@ def timed(times: list, fn):
     return call
 
 
+def work_of(session) -> dict[str, float]:
+    """The session's work counters so far (the units the frame's budget counts) and its stage
+    times (ms)."""
+    checks = session.latent.check_physics.poses_evaluated if session.latent is not None else 0
+    return {
+        "feature_cell": session.stats.cells_featured * session.feature_cell_work,
+        "refused_frame": session.mapper.stats.frames_refused,
+        "registration": session.mapper.stats.registrations,
+        "check_pose": checks,
+        **{f"{k}_ms": 1e3 * v for k, v in session.stats.timings_s.items()},
+    }
+
+
+def fitted_prices(rows: list[tuple[str, dict[str, float]]]) -> dict[str, tuple[float, float]]:
+    """ms per unit of each kind of work the budget counts, each fitted on its own stage's time
+    over the frames (camera, work and stage ms done in the frame) by least squares, with a fixed
+    part per camera (mapping) or per frame that does the work (features, checks): {kind: (ms per
+    unit, fixed ms)}. A kind with too few frames that do it is left out."""
+    cameras = sorted({c for c, _ in rows})
+    fits = {}
+
+    def fit(kinds, stage, fixed_columns):
+        a = np.array([[w[k] for k in kinds] + fixed_columns(c, w) for c, w in rows])
+        b = np.array([w.get(stage, 0.0) for _, w in rows])
+        used = [i for i, k in enumerate(kinds) if np.count_nonzero(a[:, i]) >= 3]
+        if not used:
+            return
+        a = a[:, used + list(range(len(kinds), a.shape[1]))]
+        x, *_ = np.linalg.lstsq(a, b, rcond=None)
+        for j, i in enumerate(used):
+            fits[kinds[i]] = (float(x[j]), float(x[len(used)]))
+
+    fit(["registration", "refused_frame"], "mapping_ms",
+        lambda c, w: [float(c == name) for name in cameras])  # fmt: skip
+    fit(["feature_cell"], "features_ms", lambda c, w: [float(w["feature_cell"] > 0)])
+    fit(["check_pose"], "alarm_check_ms", lambda c, w: [float(w["check_pose"] > 0)])
+    return fits
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -71,6 +117,7 @@ def main() -> None:
         out = args.out or Path(tmp)
         config = shortened(load_config(args.config), args.path_m, args.map_resolution_m, out)
         by_camera: dict[str, list[float]] = {}
+        work_rows: list[tuple[str, dict[str, float]]] = []  # (camera, work and ms of a step)
         measurements: list[float] = []
         holder = {}
 
@@ -79,9 +126,15 @@ def main() -> None:
             on_frame = session.on_frame
 
             def frame_step(frame):
+                before = work_of(session)
                 t0 = time.perf_counter()
                 on_frame(frame)
-                by_camera.setdefault(frame.camera or "front", []).append(time.perf_counter() - t0)
+                step_s = time.perf_counter() - t0
+                by_camera.setdefault(frame.camera or "front", []).append(step_s)
+                after = work_of(session)
+                work_rows.append(
+                    (frame.camera or "front", {k: after[k] - before.get(k, 0.0) for k in after})
+                )
                 holder["stages"] = dict(session.stats.timings_s)  # before the final flush
                 holder["featured"] = session.stats.cells_featured
                 holder["predicted"] = session.stats.cells_predicted
@@ -132,6 +185,16 @@ def main() -> None:
         f"({session.feature_cell_work:.2f} cells of the budget each), "
         f"predicted per frame: {holder['predicted'] / frames:.0f}"
     )
+
+    prices = fitted_prices(work_rows[1:])
+    cell_ms = prices.get("feature_cell", (0.0, 0.0))[0]
+    print("work the frame's budget counts, fitted over the frames (ms per unit, and in cells of "
+          "ring features beside the price the budget counts):")  # fmt: skip
+    for kind, (ms, fixed_ms) in prices.items():
+        ratio = f"{ms / cell_ms:8.1f}" if cell_ms > 0 else "       -"
+        counted = 1.0 if kind == "feature_cell" else WORK_IN_FEATURE_CELLS[kind]
+        print(f"  {kind:<14}{ms:8.3f} ms {ratio} cells (counted: {counted:g}; "
+              f"fixed part {fixed_ms:.1f} ms)")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from travmap.adhesion.latent import (
     MapPhysics,
     NodeReadings,
     SealReading,
+    max_physics_calls,
     p_dropoff_with_latent,
     predict_with_latent,
 )
@@ -221,6 +222,42 @@ def test_the_check_clears_a_flat_map_confirms_a_groove_and_refuses_an_unmapped_s
     assert partly[0] == 0.0 and np.isnan(partly[1])
 
 
+def test_a_bounded_check_takes_whole_groups_while_their_worst_case_fits_and_always_the_first():
+    """LatentStage.check with max_poses: groups of poses (a cell's headings) in order, the next
+    taken only while the physics poses of the call stay within max_poses even if each of its
+    poses needed every search step; the first group always. The groups taken get the answers of
+    the unbounded check; the window it prepared is counted once per call."""
+    stage = LatentStage(CONFIG)
+    groove = np.zeros((400, 300))
+    groove[:, 140:160] = -0.03  # x in [-0.05, 0.05): drops off at every node
+    wall = _MapWindow(groove, 0.005, (-0.75, -1.0))
+    xy = np.array([[-0.4, -0.5], [0.0, -0.5], [0.4, -0.5], [0.0, 0.0], [-0.4, 0.0]])
+    poses = np.column_stack([np.repeat(xy, 2, axis=0), np.tile([0.0, math.pi / 2], 5)])
+    full = stage.check(wall, poses)
+    worst = 2 * max_physics_calls(5)  # a group of two poses, at most 4 calls each
+    taken = {}
+    for max_poses in (0, worst - 1, worst, 2 * worst, 3 * worst, 1e9):
+        before, cells = stage.check_physics.poses_evaluated, stage.check_window_cells
+        p = stage.check(wall, poses, group=2, max_poses=max_poses)
+        np.testing.assert_array_equal(p, full[: len(p)])
+        spent = stage.check_physics.poses_evaluated - before
+        taken[max_poses] = len(p) // 2
+        assert len(p) % 2 == 0 and len(p) >= 2
+        assert len(p) == 2 or spent <= max_poses, (max_poses, spent)
+        if len(p) < len(poses):  # the next group might have needed more than was left
+            assert spent + worst > max_poses, (max_poses, spent)
+        assert stage.check_window_cells - cells == stage.check_window_size(wall, poses) > 0
+    # the holding seals cost one call a pose, the groove's two: more than the worst case says
+    assert taken == {0: 1, worst - 1: 1, worst: 1, 2 * worst: 4, 3 * worst: 5, 1e9: 5}, taken
+    with pytest.raises(ValueError, match="groups of 4"):
+        stage.check(wall, poses, group=4)
+
+
+@pytest.mark.parametrize("n_nodes, calls", [(1, 1), (2, 2), (3, 3), (5, 4), (9, 5), (17, 6)])
+def test_the_search_needs_at_most_the_largest_node_the_smallest_and_a_bisection(n_nodes, calls):
+    assert max_physics_calls(n_nodes) == calls
+
+
 def _windows_and_poses(seed: int):
     """Perceived-like windows (noise of 0.3-3 mm, some with a groove or a lump) on walls of every
     inclination, and poses in them, for the physics' properties."""
@@ -259,10 +296,12 @@ def test_the_drop_off_is_monotone_in_sq_sub_and_the_short_cut_p_matches_the_full
         before = physics.poses_evaluated
         np.testing.assert_array_equal(p_dropoff_with_latent(physics, window, poses, wide), full)
         # the search: 1 physics call for a pose that holds at the largest node, 2 for one that
-        # drops at the smallest, at most 2 + ceil(log2(5 - 2)) = 4 for the others
+        # drops at the smallest, at most max_physics_calls(5) = 2 + ceil(log2(5 - 1)) = 4 for
+        # the others
         calls = physics.poses_evaluated - before
         holds, drops_all = np.sum(full == 0.0), np.sum(full == 1.0)
         others = len(poses) - holds - drops_all
+        assert max_physics_calls(5) == 4
         assert calls <= holds + 2 * drops_all + 4 * others, (calls, full)
         assert calls >= holds + 2 * drops_all + 3 * others
 

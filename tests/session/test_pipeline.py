@@ -349,13 +349,15 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
     data["session"] = {"whole_wall": False}  # the stand-in map never changes: the corridor's
     config = config_from_dict(data)  # features every frame
     session = _flat_wall_session(config, _Constant(0.5))
-    budgets = []
+    budgets, windows = [], []
     cells_to_predict = session.cells_to_predict
     session.cells_to_predict = lambda pose, budget, corridor: (
         budgets.append(budget) or cells_to_predict(pose, budget, corridor)
     )
     for frame in (1, 2, 3):
+        before = session.latent.check_window_cells
         session.on_frame(SimpleNamespace(time_s=float(frame)))
+        windows.append(session.latent.check_window_cells - before)
         grid = session.publisher.snapshot()
         p = grid.layers["p_dropoff"][grid.layers["known"]]
         assert np.all((p == 0.0) | (p == 0.5))
@@ -367,9 +369,17 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
     from travmap.session.check import CHECK_YAW_OFFSETS_RAD
 
     assert len(CHECK_YAW_OFFSETS_RAD) == 6
-    price = 30 * WORK_IN_FEATURE_CELLS["check_pose"] if check_alarms else 0
+    price = [
+        30 * WORK_IN_FEATURE_CELLS["check_pose"] + w * WORK_IN_FEATURE_CELLS["check_window_cell"]
+        if check_alarms
+        else 0
+        for w in windows
+    ]
     full = config.session.feature_cells_per_frame
-    assert budgets == [full, full - price, full - price]
+    if check_alarms:  # a window over the five seals, about 0.9 m x 0.9 m at 5 mm
+        assert all(170 * 170 < w < 200 * 200 for w in windows[1:]), windows
+        assert windows[0] == 0  # the first frame: nothing published to check yet
+    assert budgets == [full, int(full - price[1]), int(full - price[2])]
     if check_alarms:
         cleared = np.argwhere(grid.layers["p_dropoff"] == 0.0)
         centres = np.asarray(grid.origin_m) + (cleared[:, ::-1] + 0.5) * grid.resolution_m

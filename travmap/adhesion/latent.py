@@ -465,7 +465,7 @@ def p_dropoff_with_latent(
     so P is the weight of that suffix and a search finds where it starts. A pose is asked at the
     largest node first (one that holds there holds everywhere: P = 0 from one physics call), then
     at the smallest (one that drops there drops everywhere: P = 1 from two), then by bisection
-    in between: at most 2 + ceil(log2(n_nodes - 2)) calls a pose. ``ahead_m`` as in
+    in between: at most :func:`max_physics_calls` (n_nodes) calls a pose. ``ahead_m`` as in
     :func:`predict_with_latent`. Poses whose seal leaves the window: NaN.
     """
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
@@ -477,6 +477,12 @@ def p_dropoff_with_latent(
             nodes, weights = latent.quadrature(n_nodes, distance_m)
             out[rows] = _p_dropoff_at_nodes(physics, prepared, poses[rows], nodes, weights, threads)
     return out
+
+
+def max_physics_calls(n_nodes: int) -> int:
+    """The most physics calls :func:`p_dropoff_with_latent` makes a pose with ``n_nodes`` nodes:
+    the largest node, the smallest, then a bisection of the ``n_nodes - 2`` between."""
+    return 1 if n_nodes <= 1 else 2 + math.ceil(math.log2(n_nodes - 1))
 
 
 def _p_dropoff_at_nodes(physics, prepared, poses, nodes, weights, threads: int) -> np.ndarray:
@@ -565,6 +571,7 @@ class LatentStage:
             config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map)
         )
         self.filter = latent_filter(config.latent)
+        self.check_window_cells = 0  # map cells prepared for the checks so far (the budget's)
         self.radius_m = config.robot.outer_seal_outer_radius_m
         self._last_pose: np.ndarray | None = None
         self._since_update_m = math.inf
@@ -674,18 +681,25 @@ class LatentStage:
         xy, heading = polyline.points_at(route, s0 + distances)
         return np.column_stack([xy, heading])
 
-    def window(self, elevation_map, poses: np.ndarray):
-        """The prepared map window over every pose's seal, and each seal's known fraction."""
+    def _window_bounds(self, elevation_map, poses: np.ndarray):
+        """The map cells (r0, r1, c0, c1) of the window over every pose's seal, and its corner
+        (x, y) m in the map frame."""
         res = elevation_map.resolution_m
         half = self.radius_m + WINDOW_MARGIN_M
         lo = (poses[:, :2].min(axis=0) - half - np.asarray(elevation_map.origin_m)) / res
         hi = (poses[:, :2].max(axis=0) + half - np.asarray(elevation_map.origin_m)) / res
-        c0, r0 = np.floor(lo).astype(int)
-        c1, r1 = np.ceil(hi).astype(int)
+        c0, r0 = (int(v) for v in np.floor(lo))
+        c1, r1 = (int(v) for v in np.ceil(hi))
+        origin = (elevation_map.origin_m[0] + c0 * res, elevation_map.origin_m[1] + r0 * res)
+        return (r0, r1, c0, c1), origin
+
+    def window(self, elevation_map, poses: np.ndarray):
+        """The prepared map window over every pose's seal, and each seal's known fraction."""
+        res = elevation_map.resolution_m
+        (r0, r1, c0, c1), origin = self._window_bounds(elevation_map, poses)
         heights = elevation_map.read("elevation", r0, r1, c0, c1).astype(np.float64)
         if not np.isfinite(heights).any():
             return None
-        origin = (elevation_map.origin_m[0] + c0 * res, elevation_map.origin_m[1] + r0 * res)
         prepared, _ = self.physics.window(heights, res, origin)
         known = np.isfinite(heights)
         centres, index = np.unique(poses[:, :2], axis=0, return_inverse=True)
@@ -708,29 +722,60 @@ class LatentStage:
         return float(known[r0:r1, c0:c1][disc].mean()) if disc.any() else 0.0
 
     def check(
-        self, elevation_map, poses: np.ndarray, n_nodes: int = 5, threads: int = 1
+        self,
+        elevation_map,
+        poses: np.ndarray,
+        n_nodes: int = 5,
+        threads: int = 1,
+        *,
+        group: int = 1,
+        max_poses: float | None = None,
     ) -> np.ndarray:
         """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
         as it is now (the prior before anything is felt), diffused by each pose's distance from
         the robot (:meth:`LatentRoughnessFilter.belief_at`), on ``threads`` threads: a second
         opinion on cells the map model flags, with the checks' seal sampling
         (:attr:`check_physics`). NaN where less than ``min_known_fraction`` of a seal's disc is
-        mapped."""
+        mapped.
+
+        ``max_poses``: the poses are taken in groups of ``group`` (a cell's headings), in order,
+        while the physics poses this call evaluates stay within ``max_poses`` even if every pose
+        of the next group needed :func:`max_physics_calls`; the first group always. Returns the
+        answers of the groups taken (the first ``len(result)`` poses). The map window prepared
+        for them is counted in :attr:`check_window_cells`."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
+        if group < 1 or len(poses) % group:
+            raise ValueError(f"group: {len(poses)} poses do not split into groups of {group}")
         window = self.window(elevation_map, poses)
         if window is None:
             return np.full(len(poses), np.nan)
         prepared, known = window
-        p = p_dropoff_with_latent(
-            self.check_physics,
-            prepared,
-            poses,
-            self.filter,
-            n_nodes,
-            threads,
-            ahead_m=self.distance_from_robot(poses),
-        )
-        return np.where(known >= self.settings.min_known_fraction, p, np.nan)
+        self.check_window_cells += prepared.surface_m.size
+        ahead_m = self.distance_from_robot(poses)
+        groups = len(poses) // group
+        worst = group * max_physics_calls(n_nodes)  # physics poses of one group at most
+        p = np.full(len(poses), np.nan)
+        taken, start = 0, self.check_physics.poses_evaluated
+        while taken < groups:
+            spent = self.check_physics.poses_evaluated - start
+            fit = groups if max_poses is None else int((max_poses - spent) // worst)
+            if fit < 1 and taken > 0:
+                break
+            rows = slice(taken * group, (taken + max(fit, 1)) * group)
+            p[rows] = p_dropoff_with_latent(
+                self.check_physics, prepared, poses[rows], self.filter, n_nodes, threads,
+                ahead_m=ahead_m[rows],
+            )  # fmt: skip
+            taken = min(taken + max(fit, 1), groups)
+        p = np.where(known >= self.settings.min_known_fraction, p, np.nan)
+        return p[: taken * group]
+
+    def check_window_size(self, elevation_map, poses: np.ndarray) -> int:
+        """Cells of the map window :meth:`check` prepares for ``poses`` (N, 3) (0 for none)."""
+        if len(poses) == 0:
+            return 0
+        (r0, r1, c0, c1), _ = self._window_bounds(elevation_map, np.asarray(poses, dtype=float))
+        return max(r1 - r0, 0) * max(c1 - c0, 0)
 
     def _predict_ahead(self, prepared, poses: np.ndarray, known: np.ndarray) -> None:
         if len(poses) == 0:

@@ -63,17 +63,21 @@ class MissionConfig(_Section):
 # mask cells, so a centre's features on a finer map or under a larger seal cost more cells of
 # the budget (a 2 mm map's ring: 6.2).
 FEATURE_CELL_MASK_CELLS = 3844
-# The frame's other heavy work, in cells of ring features of about the same time (measured with
-# the default camera and map on two cores: a cell 0.2 ms, a stored frame re-fused 13 ms, a
-# keyframe's ICP 86 ms, a pose of the seal physics at the adhesion section's sampling, one pose a
-# call as a latent update asks, 10 ms with its window, and at the checks' sampling, many poses a
-# call as the alarm checks and the prediction ahead ask, 1.1 ms): each takes its share of
-# feature_cells_per_frame first.
+# The frame's other heavy work, in cells of ring features of about the same time at their most,
+# a ring at full coverage (measured on one core with tools/bench_session.py and a plain
+# feature_grid, the default seal: a cell 0.11 ms at 5 and at 2 mm; a ring with unknown cells
+# costs less, in a session 0.03-0.05 ms a cell; a stored frame re-fused 17-35 ms, a keyframe's
+# ICP 70-105 ms, a pose of the seal physics at the adhesion section's sampling, one pose a call
+# as a latent update asks, 10 ms with its window, at the checks' sampling, many poses a call as
+# the alarm checks and the prediction ahead ask, 0.4 ms where the seal holds to 0.85 ms over a
+# hazard, and the map window a check prepares, 65 ns a cell): each takes its share of
+# feature_cells_per_frame first, the alarm checks theirs before the features.
 WORK_IN_FEATURE_CELLS = {
-    "refused_frame": 75,
-    "registration": 520,
+    "refused_frame": 300,
+    "registration": 950,
     "physics_pose": 48,  # a latent update's pose (the adhesion section's seal sampling)
-    "check_pose": 6,  # an alarm check's or the prediction ahead's (latent.check_seal_*)
+    "check_pose": 8,  # an alarm check's or the prediction ahead's (latent.check_seal_*)
+    "check_window_cell": 0.0006,  # a map cell of the window a check prepares (its envelope)
 }
 
 
@@ -121,7 +125,10 @@ class SessionConfig(_Section):
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
         f"{WORK_IN_FEATURE_CELLS['registration']}, one pose of the latent's seal physics "
         f"{WORK_IN_FEATURE_CELLS['physics_pose']}, one of the alarm checks' and the prediction "
-        f"ahead's {WORK_IN_FEATURE_CELLS['check_pose']}). 0: no features while driving (every "
+        f"ahead's {WORK_IN_FEATURE_CELLS['check_pose']}, a map cell of a check's window "
+        f"{WORK_IN_FEATURE_CELLS['check_window_cell']:g}); the frame's alarm checks take theirs "
+        "next, as many of latent.check_cells_per_frame as what is left pays for (at least one), "
+        "and the features the rest. 0: no features while driving (every "
         "cell stays unknown until the end of the session).",
     )
     snapshot_every_s: PositiveFloat = Field(

@@ -37,6 +37,7 @@ from travmap.session.backlog import WallBacklog
 from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import (
     CHECK_NODES,
+    CHECK_YAW_OFFSETS_RAD,
     AlarmCheck,
     by_heading,
     check_poses,
@@ -401,18 +402,26 @@ class Session:
         predicted = unique_cells(np.concatenate([cells, featured]))
         return featured, predicted
 
+    def _work_since(self) -> tuple[dict[str, int], float]:
+        """The work counters now, and what the work since the last frame's features cost (cells
+        of ring features): re-fused frames, keyframe registrations, the latent's physics (its
+        updates' poses, and the poses of the prediction ahead and of the alarm checks, at their
+        coarser sampling, with the checks' map windows)."""
+        mapper = self.mapper.stats
+        latent = self.latent
+        done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
+                "physics_pose": self._latent_poses(),
+                "check_pose": latent.check_physics.poses_evaluated if latent is not None else 0,
+                "check_window_cell": latent.check_window_cells if latent is not None else 0}  # fmt: skip
+        last = self._work_done
+        return done, sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
+
     def _work_left(self) -> int:
         """The frame's work budget (cells of ring features) less what the work since the last
-        frame's features cost: re-fused frames, keyframe registrations, the latent's physics
-        (its updates' poses, and the poses of the prediction ahead and of this frame's alarm
-        checks, at their coarser sampling)."""
-        mapper = self.mapper.stats
-        checks = self.latent.check_physics.poses_evaluated if self.latent is not None else 0
-        done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
-                "physics_pose": self._latent_poses(), "check_pose": checks}  # fmt: skip
-        last, self._work_done = self._work_done, done
-        spent = sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
-        return max(self.config.session.feature_cells_per_frame - spent, 0)
+        frame's features cost (:meth:`_work_since`); the features take it, and the count starts
+        again."""
+        self._work_done, spent = self._work_since()
+        return max(int(self.config.session.feature_cells_per_frame - spent), 0)
 
     def _refusion_frames(self) -> int:
         """Stored frames a re-fusion under way may re-fuse this frame: half of what the frame's
@@ -485,8 +494,9 @@ class Session:
     def check_alarms(self, pose: np.ndarray, first: tuple[np.ndarray, ...] = ()) -> None:
         """The physics' second opinion on up to ``latent.check_cells_per_frame`` cells near the
         robot that the grid as last published flags, those in the groups ``first`` (cells
-        [row, col]: the route ahead, the corridor) first, in order; what it costs (its poses)
-        is taken from the frame's budget for the features."""
+        [row, col]: the route ahead, the corridor) first, in order: as many as what the frame's
+        budget has left after the work since the last frame pays for (at least one); what they
+        cost (their poses and map window) is taken from the budget for the features."""
         if self.alarm_check is None or self.mapper.stats.frames == 0:
             return
         t0 = time.perf_counter()
@@ -497,10 +507,19 @@ class Session:
             first=first,
         )  # fmt: skip
         if len(cells):
-            p_dropoff = self.latent.check(
-                self.mapper.map, check_poses(centres, float(heading[0])), CHECK_NODES,
-                self._feature_threads,
+            poses = check_poses(centres, float(heading[0]))
+            _, spent = self._work_since()
+            left = (
+                self.config.session.feature_cells_per_frame - spent
+                - self.latent.check_window_size(self.mapper.map, poses)
+                * WORK_IN_FEATURE_CELLS["check_window_cell"]
             )  # fmt: skip
+            p_dropoff = self.latent.check(
+                self.mapper.map, poses, CHECK_NODES, self._feature_threads,
+                group=len(CHECK_YAW_OFFSETS_RAD),
+                max_poses=max(left, 0.0) / WORK_IN_FEATURE_CELLS["check_pose"],
+            )  # fmt: skip
+            cells = cells[: len(p_dropoff) // len(CHECK_YAW_OFFSETS_RAD)]
             self.alarm_check.record(
                 cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes,
                 p_by_heading=by_heading(p_dropoff, len(cells)), heading_rad=float(heading[0]),
