@@ -21,6 +21,7 @@ ratios, re-measure them when a kernel changes.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import tempfile
 import time
@@ -35,7 +36,10 @@ import numpy as np  # noqa: E402
 
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.config.loading import load_config  # noqa: E402
-from travmap.config.session import WORK_IN_FEATURE_CELLS  # noqa: E402
+from travmap.config.session import (  # noqa: E402
+    FEATURE_CELL_MASK_CELLS,
+    WORK_IN_FEATURE_CELLS,
+)
 from travmap.session.commands import run_session  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,6 +106,28 @@ def fitted_prices(rows: list[tuple[str, dict[str, float]]]) -> dict[str, tuple[f
     fit(["feature_cell"], "features_ms", lambda c, w: [float(w["feature_cell"] > 0)])
     fit(["check_pose"], "alarm_check_ms", lambda c, w: [float(w["check_pose"] > 0)])
     return fits
+
+
+def full_coverage_cell_ms(centres: int = 300) -> float:
+    """ms of one cell of the budget here: the ring features of the default seal on a fully known
+    5 mm map (FEATURE_CELL_MASK_CELLS mask cells a centre), the best of three runs."""
+    from scipy.ndimage import gaussian_filter
+
+    from travmap.config import RobotGeometry
+    from travmap.surface.features import feature_grid, grid_centers
+    from travmap.surface.masks import seal_ring
+
+    kernel = seal_ring(RobotGeometry(), 0.005)
+    reach = kernel.shape[0] // 2
+    heights = gaussian_filter(np.random.default_rng(0).standard_normal((2 * reach + 80,) * 2), 2.0)
+    points = grid_centers(heights.shape, 4, margin=reach)[:centres]
+    feature_grid(heights * 1e-3, 0.005, kernel, points[:2])  # compiled once
+    best = math.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        feature_grid(heights * 1e-3, 0.005, kernel, points)
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best / len(points) / (int(kernel.sum()) / FEATURE_CELL_MASK_CELLS)
 
 
 def main() -> None:
@@ -187,13 +213,13 @@ def main() -> None:
     )
 
     prices = fitted_prices(work_rows[1:])
-    cell_ms = prices.get("feature_cell", (0.0, 0.0))[0]
-    print("work the frame's budget counts, fitted over the frames (ms per unit, and in cells of "
-          "ring features beside the price the budget counts):")  # fmt: skip
+    cell_ms = full_coverage_cell_ms()
+    print(f"work the frame's budget counts, fitted over the frames (ms per unit; in cells of ring "
+          f"features at full coverage, {cell_ms:.3f} ms a cell here, beside the price the budget "
+          "counts):")  # fmt: skip
     for kind, (ms, fixed_ms) in prices.items():
-        ratio = f"{ms / cell_ms:8.1f}" if cell_ms > 0 else "       -"
         counted = 1.0 if kind == "feature_cell" else WORK_IN_FEATURE_CELLS[kind]
-        print(f"  {kind:<14}{ms:8.3f} ms {ratio} cells (counted: {counted:g}; "
+        print(f"  {kind:<14}{ms:8.3f} ms {ms / cell_ms:8.1f} cells (counted: {counted:g}; "
               f"fixed part {fixed_ms:.1f} ms)")  # fmt: skip
 
 

@@ -276,9 +276,10 @@ class LatentConfig(_Section):
         description="Flagged cells checked per camera frame (the route's within the lookahead "
         "first; with a drop-off there, then those of each detour the advice would try, nearest "
         "offset first, leaving out detours a check already found unsafe; then the corridor's, "
-        "then the others; in each the never checked, ahead, nearest); what they cost is taken "
-        "from the next frame's budget for the whole wall's features "
-        "(session.feature_cells_per_frame).",
+        "then the others; in each the never checked, ahead, nearest): as many as the frame's "
+        "budget (session.feature_cells_per_frame) has left after the work since the last "
+        "frame pays for if each needed every step of its search, at least one; what they "
+        "cost is taken from that budget before the whole wall's features.",
     )
     check_heading_margin_deg: NonNegativeFloat = Field(
         180.0,
