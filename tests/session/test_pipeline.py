@@ -331,6 +331,34 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
     np.testing.assert_allclose(seen[0][:, -1], estimate.sigma_ln)
 
 
+@pytest.mark.parametrize("budget, per_frame", [(100, 1), (330, 3), (1700, 5)])
+def test_a_small_budget_checks_fewer_cells_a_frame_but_always_one(repo_root, budget, per_frame):
+    """The alarm checks take what the frame's budget has left (cells of ring features; a check
+    pose 8, a cell six poses, up to four physics calls each at the worst), after the price of
+    their map window: with 100 cells only the first cell is checked (its window, about 16 cells, leaves
+    10.5 poses); with 330 (38-39 poses) a next cell is taken while the poses spent so far (six a
+    cell, each holding at the first call) plus a worst case of 24 fit, three in all; with
+    1,700 all five that latent.check_cells_per_frame allows. The map window is prepared only
+    over the cells the budget could pay for if every pose held at one call (100: two seals)."""
+    from types import SimpleNamespace
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["latent"] = {"check_cells_per_frame": 5}
+    data["tracker"] = {"look_around": False}
+    data["session"] = {"whole_wall": False, "feature_cells_per_frame": budget}
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.5))
+    cleared, windows = [], []
+    for frame in (1, 2, 3):
+        before = session.latent.check_window_cells
+        session.on_frame(SimpleNamespace(time_s=float(frame)))
+        windows.append(session.latent.check_window_cells - before)
+        p = session.publisher.snapshot().layers["p_dropoff"]
+        cleared.append(int(np.sum(p == 0.0)))
+    assert cleared == [0, per_frame, 2 * per_frame]  # every flagged cell here holds
+    if budget == 100:  # two cells 2 cm apart: their seals' window, about 0.86 m x 0.84 m
+        assert all(160 * 160 < w < 180 * 180 for w in windows[1:]), windows
+
+
 @pytest.mark.parametrize("check_alarms", [True, False])
 def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frames_budget(
     repo_root, check_alarms

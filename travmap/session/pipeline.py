@@ -507,19 +507,22 @@ class Session:
             first=first,
         )  # fmt: skip
         if len(cells):
-            poses = check_poses(centres, float(heading[0]))
+            headings = len(CHECK_YAW_OFFSETS_RAD)
             _, spent = self._work_since()
-            left = (
-                self.config.session.feature_cells_per_frame - spent
-                - self.latent.check_window_size(self.mapper.map, poses)
+            left = self.config.session.feature_cells_per_frame - spent
+            # no more cells than the budget pays for if every pose held at one call: the map
+            # window is prepared over those alone
+            cells = cells[: max(int(left // (headings * WORK_IN_FEATURE_CELLS["check_pose"])), 1)]
+            poses = check_poses(centres[: len(cells)], float(heading[0]))
+            left -= (
+                self.latent.check_window_size(self.mapper.map, poses)
                 * WORK_IN_FEATURE_CELLS["check_window_cell"]
-            )  # fmt: skip
+            )
             p_dropoff = self.latent.check(
-                self.mapper.map, poses, CHECK_NODES, self._feature_threads,
-                group=len(CHECK_YAW_OFFSETS_RAD),
+                self.mapper.map, poses, CHECK_NODES, self._feature_threads, group=headings,
                 max_poses=max(left, 0.0) / WORK_IN_FEATURE_CELLS["check_pose"],
             )  # fmt: skip
-            cells = cells[: len(p_dropoff) // len(CHECK_YAW_OFFSETS_RAD)]
+            cells = cells[: len(p_dropoff) // headings]
             self.alarm_check.record(
                 cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes,
                 p_by_heading=by_heading(p_dropoff, len(cells)), heading_rad=float(heading[0]),
