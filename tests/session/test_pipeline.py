@@ -335,11 +335,12 @@ def test_a_session_is_built_from_parts_a_test_hands_in(repo_root):
 def test_a_small_budget_checks_fewer_cells_a_frame_but_always_one(repo_root, budget, per_frame):
     """The alarm checks take what the frame's budget has left (cells of ring features; a check
     pose 8, a cell six poses, up to four physics calls each at the worst), after the price of
-    their map window: with 100 cells only the first cell is checked (its window, about 16 cells, leaves
-    10.5 poses); with 330 (38-39 poses) a next cell is taken while the poses spent so far (six a
-    cell, each holding at the first call) plus a worst case of 24 fit, three in all; with
-    1,700 all five that latent.check_cells_per_frame allows. The map window is prepared only
-    over the cells the budget could pay for if every pose held at one call (100: two seals)."""
+    their map window: with 100 cells only the first cell is checked (its window, about 16
+    cells, leaves 10.5 poses); with 330 (38-39 poses) a next cell is taken while the poses spent
+    so far (six a cell, each holding at the first call) plus a worst case of 24 fit, three in
+    all; with 1,700 all five that latent.check_cells_per_frame allows. The map window is
+    prepared only over the cells the budget could pay for if every pose held at one call (100:
+    two seals)."""
     from types import SimpleNamespace
 
     data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())

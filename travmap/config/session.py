@@ -119,7 +119,7 @@ class SessionConfig(_Section):
         ge=0,
         description="With whole_wall: the frame's budget for the ring features, in cells of ring "
         f"features (one ring of the default seal on a 5 mm map, {FEATURE_CELL_MASK_CELLS:,} mask "
-        "cells, about 0.2 ms on two cores; a ring with k times as many mask cells, on a finer map "
+        "cells, about 0.11 ms on one core at full coverage; a ring with k times as many mask cells, on a finer map "
         "or under a larger seal, counts k cells). The work since the last "
         "frame takes its share first (a re-fused frame "
         f"{WORK_IN_FEATURE_CELLS['refused_frame']} cells, a keyframe's ICP "
