@@ -10,7 +10,7 @@ step <= 250 ms on one core with both cameras at their default rates.
 
 It also fits, by least squares over the frames, what each kind of work the frame's budget
 counts cost here (ms per unit: a cell of ring features, a re-fused frame, a keyframe's ICP, a
-pose of the alarm checks), and prints them beside their prices in
+pose of the alarm checks and a cell of their map window), and prints them beside their prices in
 ``travmap.config.session.WORK_IN_FEATURE_CELLS``, in cells of ring features: the prices are
 ratios, re-measure them when a kernel changes.
 
@@ -70,14 +70,11 @@ def timed(times: list, fn):
 
 
 def work_of(session) -> dict[str, float]:
-    """The session's work counters so far (the units the frame's budget counts) and its stage
-    times (ms)."""
-    checks = session.latent.check_physics.poses_evaluated if session.latent is not None else 0
+    """The session's work so far in the units its frame's budget counts (cells of ring features
+    and :meth:`Session.work_counters`) and its stage times (ms)."""
     return {
         "feature_cell": session.stats.cells_featured * session.feature_cell_work,
-        "refused_frame": session.mapper.stats.frames_refused,
-        "registration": session.mapper.stats.registrations,
-        "check_pose": checks,
+        **session.work_counters(),
         **{f"{k}_ms": 1e3 * v for k, v in session.stats.timings_s.items()},
     }
 
@@ -85,8 +82,9 @@ def work_of(session) -> dict[str, float]:
 def fitted_prices(rows: list[tuple[str, dict[str, float]]]) -> dict[str, tuple[float, float]]:
     """ms per unit of each kind of work the budget counts, each fitted on its own stage's time
     over the frames (camera, work and stage ms done in the frame) by least squares, with a fixed
-    part per camera (mapping) or per frame that does the work (features, checks): {kind: (ms per
-    unit, fixed ms)}. A kind with too few frames that do it is left out."""
+    part per camera (mapping) or per frame that does the work (features; the checks' is their
+    window): {kind: (ms per unit, fixed ms)}. A kind with too few frames that do it is left
+    out."""
     cameras = sorted({c for c, _ in rows})
     fits = {}
 
@@ -98,13 +96,15 @@ def fitted_prices(rows: list[tuple[str, dict[str, float]]]) -> dict[str, tuple[f
             return
         a = a[:, used + list(range(len(kinds), a.shape[1]))]
         x, *_ = np.linalg.lstsq(a, b, rcond=None)
+        fixed_ms = float(x[len(used)]) if len(x) > len(used) else 0.0
         for j, i in enumerate(used):
-            fits[kinds[i]] = (float(x[j]), float(x[len(used)]))
+            fits[kinds[i]] = (float(x[j]), fixed_ms)
 
     fit(["registration", "refused_frame"], "mapping_ms",
         lambda c, w: [float(c == name) for name in cameras])  # fmt: skip
     fit(["feature_cell"], "features_ms", lambda c, w: [float(w["feature_cell"] > 0)])
-    fit(["check_pose"], "alarm_check_ms", lambda c, w: [float(w["check_pose"] > 0)])
+    # a check always prepares its window: its cells stand for the fixed part
+    fit(["check_pose", "check_window_cell"], "alarm_check_ms", lambda c, w: [])
     return fits
 
 
@@ -219,7 +219,7 @@ def main() -> None:
           "counts):")  # fmt: skip
     for kind, (ms, fixed_ms) in prices.items():
         counted = 1.0 if kind == "feature_cell" else WORK_IN_FEATURE_CELLS[kind]
-        print(f"  {kind:<14}{ms:8.3f} ms {ms / cell_ms:8.1f} cells (counted: {counted:g}; "
+        print(f"  {kind:<18}{ms:10.3g} ms {ms / cell_ms:10.3g} cells (counted: {counted:g}; "
               f"fixed part {fixed_ms:.1f} ms)")  # fmt: skip
 
 

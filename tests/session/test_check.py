@@ -143,7 +143,7 @@ def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     route's heading alone the physics would clear the cell; over the headings it does not."""
     from travmap.adhesion.latent import LatentStage
     from travmap.mapping.elevation import ElevationMap
-    from travmap.session.check import CHECK_YAW_OFFSETS_RAD, check_poses, worst_over_headings
+    from travmap.session.check import CHECK_YAW_OFFSETS_RAD, by_heading, check_poses
 
     config = Config(map={"resolution_m": 0.005, "size_m": [1.5, 2.0], "origin_m": [-0.75, -1.0]})
     wall = ElevationMap.from_config(config)
@@ -156,12 +156,12 @@ def test_a_cell_is_checked_at_every_heading_the_robot_may_take_there():
     np.testing.assert_allclose(poses[: len(CHECK_YAW_OFFSETS_RAD), 2] - math.pi / 2,
                                CHECK_YAW_OFFSETS_RAD)  # fmt: skip
     p = LatentStage(config).check(wall, poses)
-    per_heading = p.reshape(2, -1)
+    per_heading = by_heading(p, 2)  # (cells, headings)
     assert per_heading[0, 0] == 0.0  # the route's heading: no wheel on the bump
     # offsets 0, 30, 60, 90, 180, 270 deg: a wheel on it at 60 and 180 (the wheels repeat every
     # 120 deg)
     np.testing.assert_array_equal(per_heading[0], [0, 0, 1, 0, 1, 0])
-    np.testing.assert_array_equal(worst_over_headings(p, 2), [1.0, 0.0])  # far from it: holds
+    np.testing.assert_array_equal(per_heading.max(axis=1), [1.0, 0.0])  # far from it: holds
 
 
 def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else():
@@ -176,8 +176,8 @@ def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else()
     offsets_deg = np.degrees(CHECK_YAW_OFFSETS_RAD)
     answers = np.where(np.isin(np.round(offsets_deg), [60, 180]), 1.0, 0.0)
     answers[np.round(offsets_deg) == 270] = np.nan
-    check.record(np.array([cell]), np.array([1.0]), 0.0, p_by_heading=answers[None, :],
-                 heading_rad=math.pi / 2)  # fmt: skip
+    check.record(np.array([cell]), answers[None, :], 0.0, heading_rad=math.pi / 2)
+    assert np.isnan(check.p_dropoff[tuple(cell)])  # the worst: one heading has no answer
     up, margin = math.pi / 2, math.radians(20)
 
     def at(lo_deg, hi_deg, point=(0.01, 0.01)):
@@ -198,8 +198,8 @@ def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else()
     assert np.isnan(wide[0])  # all headings: the unanswered one among them
     other = _cell(0.05, 0.01)
     answers[np.isnan(answers)] = 0.0
-    check.record(np.array([other]), np.array([1.0]), 0.0, p_by_heading=answers[None, :],
-                 heading_rad=math.pi / 2)  # fmt: skip
+    check.record(np.array([other]), answers[None, :], 0.0, heading_rad=math.pi / 2)
+    assert check.p_dropoff[tuple(other)] == 1.0  # the worst of its headings
     default = math.radians(Config().latent.check_heading_margin_deg)
     worst = check.at_headings(np.array([[0.05, 0.01]]), np.array([up]), np.array([up]), default)
     assert worst[0] == 1.0  # the default margin (180 deg): the worst of all, as the grid

@@ -44,12 +44,6 @@ def by_heading(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
     return np.asarray(p_dropoff, dtype=float).reshape(cells, len(CHECK_YAW_OFFSETS_RAD))
 
 
-def worst_over_headings(p_dropoff: np.ndarray, cells: int) -> np.ndarray:
-    """P(drop-off) (K,) of each centre: the largest over its headings in ``p_dropoff`` (K * Y,)
-    ordered as :func:`check_poses`; NaN when any heading has no answer."""
-    return by_heading(p_dropoff, cells).max(axis=1)
-
-
 # A check is renewed when the posterior's nodes it was made under moved this far (ln Sq_sub).
 NODES_MOVED_LN = 0.05
 
@@ -161,21 +155,24 @@ class AlarmCheck:
         p_dropoff: np.ndarray,
         time_s: float,
         nodes_m=None,
-        p_by_heading: np.ndarray | None = None,
         heading_rad: float | None = None,
     ) -> None:
-        """The physics' P(drop-off) (K,) at cells (K, 2), checked at time_s under the posterior's
+        """The physics' P(drop-off) at cells (K, 2), checked at time_s under the posterior's
         nodes ``nodes_m`` (m) (NaN: the map under the seal too unknown; such a cell keeps the
-        map model's value until its next check); ``p_by_heading`` (K, Y): its answer at each of
-        the :func:`check_poses` headings from ``heading_rad`` (None: only the worst is known)."""
+        map model's value until its next check). With ``heading_rad`` (the route's heading then),
+        ``p_dropoff`` is (K, Y): the answer at each of the :func:`check_poses` headings from it
+        (:func:`by_heading`), and a cell's P is their worst (NaN when one has no answer);
+        without, (K,): the worst alone."""
         r, c = cells[:, 0], cells[:, 1]
-        self.p_dropoff[r, c] = p_dropoff
-        if p_by_heading is None:
+        p_dropoff = np.asarray(p_dropoff, dtype=float)
+        if heading_rad is None:
             self.p_by_heading[r, c] = np.nan
             self.heading_rad[r, c] = np.nan
         else:
-            self.p_by_heading[r, c] = p_by_heading
+            self.p_by_heading[r, c] = p_dropoff
             self.heading_rad[r, c] = heading_rad
+            p_dropoff = p_dropoff.max(axis=1)
+        self.p_dropoff[r, c] = p_dropoff
         self.checked_at_s[r, c] = time_s
         self.changed.dirty[r, c] = False
         if nodes_m is not None:

@@ -41,7 +41,6 @@ from travmap.session.check import (
     AlarmCheck,
     by_heading,
     check_poses,
-    worst_over_headings,
 )
 from travmap.session.record import SessionChannels, SessionRecord
 from travmap.surface.matrix import feature_columns_at, feature_matrix
@@ -402,18 +401,22 @@ class Session:
         predicted = unique_cells(np.concatenate([cells, featured]))
         return featured, predicted
 
-    def _work_since(self) -> tuple[dict[str, int], float]:
-        """The work counters now, and what the work since the last frame's features cost (cells
-        of ring features): re-fused frames, keyframe registrations, the latent's physics (its
-        updates' poses, and the poses of the prediction ahead and of the alarm checks, at their
-        coarser sampling, with the checks' map windows)."""
+    def work_counters(self) -> dict[str, int]:
+        """The session's work so far in the units its frame budget prices
+        (:data:`WORK_IN_FEATURE_CELLS`): re-fused frames, keyframe registrations, the latent's
+        physics (its updates' poses, and the poses of the prediction ahead and of the alarm
+        checks, at their coarser sampling, with the checks' map windows' cells)."""
         mapper = self.mapper.stats
         latent = self.latent
-        done = {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
+        return {"refused_frame": mapper.frames_refused, "registration": mapper.registrations,
                 "physics_pose": self._latent_poses(),
                 "check_pose": latent.check_physics.poses_evaluated if latent is not None else 0,
                 "check_window_cell": latent.check_window_cells if latent is not None else 0}  # fmt: skip
-        last = self._work_done
+
+    def _work_since(self) -> tuple[dict[str, int], float]:
+        """The work counters now, and what the work since the last frame's features cost (cells
+        of ring features)."""
+        done, last = self.work_counters(), self._work_done
         return done, sum(WORK_IN_FEATURE_CELLS[k] * (done[k] - last.get(k, 0)) for k in done)
 
     def _work_left(self) -> int:
@@ -524,8 +527,8 @@ class Session:
             )  # fmt: skip
             cells = cells[: len(p_dropoff) // headings]
             self.alarm_check.record(
-                cells, worst_over_headings(p_dropoff, len(cells)), self._time_s, nodes,
-                p_by_heading=by_heading(p_dropoff, len(cells)), heading_rad=float(heading[0]),
+                cells, by_heading(p_dropoff, len(cells)), self._time_s, nodes,
+                heading_rad=float(heading[0]),
             )  # fmt: skip
         self.stats.add_time("alarm_check", time.perf_counter() - t0)
 
