@@ -181,6 +181,77 @@ def test_pose_variance_is_the_lie_group_jacobian():
     assert pose_height_variance(q, T, S)[0] == pytest.approx(expected)
 
 
+def _height_error_at_fixed_position(p_map, T, xi, grad):
+    """First-order height error at the point's map position (x, y) after the right
+    perturbation T Exp(xi) moves a plane of gradient ``grad`` through the point: the point moves
+    by dp = R (omega x p_B + rho), and the plane's height at (x, y) by dz - g . (dx, dy)."""
+    R, t = T[:3, :3], T[:3, 3]
+    p_body = R.T @ (p_map - t)
+    dp = R @ (np.cross(xi[:3], p_body) + xi[3:])
+    return dp[2] - grad[0] * dp[0] - grad[1] * dp[1]
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 90.0, 37.0])
+def test_pose_variance_with_a_slope_is_that_of_the_height_at_a_fixed_position(yaw_deg):
+    from travmap.mapping.fusion import pose_height_variances
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(6, 6)) * np.array([1e-3, 1e-3, 1e-3, 2e-3, 2e-3, 1e-3])
+    S = A @ A.T  # a full covariance: every cross term counts
+    T = np.eye(4)
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    T[:3, :3] = [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+    T[:3, 3] = [0.1, -0.2, 0.3]
+    p = np.array([0.4, 0.1, 0.02])
+    grad = np.array([0.7, -1.2])
+    # J by its columns: the error for each unit perturbation
+    J = np.array([_height_error_at_fixed_position(p, T, e, grad) for e in np.eye(6)])
+    J_slope = J - np.array([_height_error_at_fixed_position(p, T, e, (0, 0)) for e in np.eye(6)])
+    total, slope = pose_height_variances(p[None], T, S, grad[:1], grad[1:])
+    assert total[0] == pytest.approx(J @ S @ J)
+    assert slope[0] == pytest.approx(J_slope @ S @ J_slope)
+    flat_total, flat_slope = pose_height_variances(p[None], T, S)
+    assert flat_total[0] == pytest.approx(pose_height_variance(p[None], T, S)[0])
+    assert flat_slope[0] == 0.0
+
+
+def test_the_slope_of_a_frame_is_its_planes_and_noise_alone_carries_none():
+    from travmap.mapping.elevation import _FrameCells, frame_slopes
+
+    rows, cols = np.mgrid[0:5, 0:6]
+    rows, cols = rows.ravel(), cols.ravel()
+    res = 0.002
+
+    def frame(h, var):
+        return _FrameCells(10, 20, (5, 6), np.arange(30), rows + 10, cols + 20, h, var)
+
+    plane = 0.5 * cols * res - 0.25 * rows * res
+    gx, gy = frame_slopes(frame(plane, np.zeros(30)), res)
+    inner = (cols > 0) & (cols < 5)
+    np.testing.assert_allclose(gx[inner], 0.5)
+    assert np.all(gx[~inner] == 0.0)  # a missing neighbour: no slope
+    np.testing.assert_allclose(gy[(rows > 0) & (rows < 4)], -0.25)
+    # heights that differ by less than their noise explains carry no slope
+    noisy = np.random.default_rng(0).normal(0.0, 1e-4, 30)
+    gx, gy = frame_slopes(frame(noisy, np.full(30, 1e-6)), res)
+    assert np.all(gx == 0.0) and np.all(gy == 0.0)
+
+
+def test_a_sloped_cell_keeps_the_pose_errors_slope_part_in_both_floors_only_when_asked():
+    S = np.diag([0, 0, 0, 4e-6, 4e-6, 0])  # 2 mm of position error along the wall, none off it
+    xs = (np.arange(5) + 0.5) * 0.01
+    points = np.column_stack([xs, np.full(5, 0.015), 0.5 * xs])  # z = 0.5 x along row 1
+    variances = {}
+    for on in (False, True):
+        m = small_map(pose_slope_variance=on, interpolation_max_gap_m=0.0)
+        for k in range(20):  # twenty frames: the slope part must not average down
+            m.fuse_points(points, np.full(5, 1e-10), I4, S, float(k))
+        variances[on] = (m.variance[1, 2], m.shape_variance[1, 2])
+    assert variances[False][0] < 1e-9 and variances[False][1] < 1e-9
+    assert variances[True][0] == pytest.approx(0.5**2 * 4e-6, rel=1e-3)
+    assert variances[True][1] == pytest.approx(0.5**2 * 4e-6, rel=1e-3)
+
+
 def test_pose_variance_enters_once_per_cell_not_per_point():
     m = small_map()
     S = np.diag([0, 0, 0, 0, 0, 1e-6])

@@ -59,6 +59,14 @@ class MapConfig(_Section):
         description="A cell's variance stays above this share of its latest frame's pose variance: the pose "
         "errors of consecutive frames are correlated and do not average down (0 = treat them as independent).",
     )
+    pose_slope_variance: bool = Field(
+        False,
+        description="Carry the pose error along the wall into a cell's variance floors through the surface's "
+        "slope (the frame's own height gradient, its noise taken out): on a wall steep at the cell's scale, a "
+        "millimetre of position error is a millimetre of height error at a fixed cell, common to the frames "
+        "and not removed by levelling a region. Off by default: with the smoother's in-plane sigma it turns "
+        "C1 maps conservative (README: Cameras).",
+    )
     icp: bool = Field(
         True,
         description="Register each keyframe's cloud to the previous keyframe's (open3d point-to-plane ICP).",

@@ -60,7 +60,7 @@ from travmap.errors import TravmapError
 from travmap.frames import cells_of
 from travmap.mapping import fusion
 from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
-from travmap.mapping.fusion import pose_height_variance
+from travmap.mapping.fusion import pose_height_variance, pose_height_variances  # noqa: F401 (re-exported)
 
 LAYER_NAMES = (
     "elevation",
@@ -159,6 +159,27 @@ class _FrameCells:
     var_f: np.ndarray
 
 
+def frame_slopes(frame: _FrameCells, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The surface gradient (g_x, g_y) (m/m) at a frame's cells, from the frame's own heights by
+    central differences, each component shrunk by the noise of the difference: its square
+    becomes max(g^2 - var(g), 0) with var(g) = (var_f before + var_f after) / (2 res)^2, so a
+    noisy frame on a flat wall carries no slope. 0 where a neighbour is missing."""
+    rr, cc = frame.rows - frame.r0, frame.cols - frame.c0
+    own = np.full(frame.window_shape, np.nan)
+    own[rr, cc] = frame.h_f
+    var = np.full(frame.window_shape, np.nan)
+    var[rr, cc] = frame.var_f
+    noise_x, noise_y = np.full(own.shape, np.nan), np.full(own.shape, np.nan)
+    noise_x[:, 1:-1] = var[:, 2:] + var[:, :-2]
+    noise_y[1:-1, :] = var[2:, :] + var[:-2, :]
+    slopes = []
+    for g, noise in zip(height_gradient(own, resolution_m), (noise_x, noise_y), strict=True):
+        g, noise = g[rr, cc], noise[rr, cc] / (2 * resolution_m) ** 2
+        g2 = np.where(np.isfinite(g), np.maximum(g**2 - noise, 0.0), 0.0)
+        slopes.append(np.where(np.isfinite(g), np.sign(g), 0.0) * np.sqrt(g2))
+    return slopes[0], slopes[1]
+
+
 @dataclass
 class MapParams:
     """Fusion parameters (the defaults of :class:`travmap.config.MapConfig`)."""
@@ -172,6 +193,7 @@ class MapParams:
     cell_sigma_floor_m: float = 0.0
     subcell_variance_gain: float = 0.0
     pose_floor_gain: float = 0.0
+    pose_slope_variance: bool = False
     alignment_min_cells: int = 200
     alignment_shift_prior_m: float = 0.002
     alignment_max_correction_m: float = 0.005
@@ -192,6 +214,7 @@ class MapParams:
             cell_sigma_floor_m=map_config.cell_sigma_floor_m,
             subcell_variance_gain=map_config.subcell_variance_gain,
             pose_floor_gain=map_config.pose_floor_gain,
+            pose_slope_variance=map_config.pose_slope_variance,
             alignment_min_cells=map_config.alignment_min_cells,
             alignment_shift_prior_m=map_config.alignment_shift_prior_m,
             alignment_max_correction_m=map_config.alignment_max_correction_m,
@@ -510,15 +533,18 @@ class ElevationMap:
 
     def _with_pose_variance(self, frame: _FrameCells, T_map_body, pose_covariance, view):
         """Step 2: the pose part, once per cell at its centre and frame height; returns the cells'
-        measurement variances, the variance floor each cell keeps and the floor of its shape
-        variance (m^2)."""
+        measurement variances, the variance floor each cell keeps (m^2) and the floor of its shape
+        sigma (m), both (N,). With ``pose_slope_variance`` the pose error's motion along a sloped
+        surface (:func:`pose_height_variances`) enters both floors: it is common to the frames a
+        cell is seen in (the smoother's error drifts slowly), so it does not average down, and a
+        levelled region still sees it."""
         sigma_floor = view.cell_sigma_floor_m
         if sigma_floor is None:
             sigma_floor = self.params.cell_sigma_floor_m
         sigma_floor = math.hypot(sigma_floor, view.repeating_sigma_m)
         floor = np.full(frame.h_f.shape, sigma_floor**2)
         if pose_covariance is None:
-            return frame.var_f, floor, sigma_floor**2
+            return frame.var_f, floor, np.sqrt(floor)
         res = self.resolution_m
         centres = np.column_stack(
             [
@@ -527,11 +553,18 @@ class ElevationMap:
                 frame.h_f,
             ]
         )
-        pose_var = pose_height_variance(centres, T_map_body, pose_covariance)
+        grad_x = grad_y = None
+        if self.params.pose_slope_variance:
+            grad_x, grad_y = frame_slopes(frame, res)
+        pose_var, slope_var = pose_height_variances(
+            centres, T_map_body, pose_covariance, grad_x, grad_y
+        )
+        floor += slope_var
+        shape_floor = np.sqrt(floor)
         # Consecutive frames share nearly the same pose error, so its part must not average
         # down with the number of frames: the cell keeps at least this share of it.
         pose_floor = np.maximum(floor, self.params.pose_floor_gain * pose_var)
-        return frame.var_f + pose_var, pose_floor, sigma_floor**2
+        return frame.var_f + pose_var, pose_floor, shape_floor
 
     def _update_cells(self, w, frame: _FrameCells, var_f, floor, shape_floor, time_s, stats):
         """Steps 3-4: the gated Kalman update of the frame's cells on the window's layers."""
@@ -557,7 +590,7 @@ class ElevationMap:
             p.gate_inflation,
             p.process_noise_m2_per_s,
             floor,
-            float(shape_floor) ** 0.5,
+            shape_floor,
         )
         stats.cells_updated = int(frame.cells.size)
         stats.cells_gated, stats.cells_reset = int(gated), int(reset)

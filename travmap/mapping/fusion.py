@@ -12,28 +12,75 @@ import numpy as np
 
 
 def pose_height_variance(
-    points_map: np.ndarray, T_map_body: np.ndarray, covariance: np.ndarray
+    points_map: np.ndarray,
+    T_map_body: np.ndarray,
+    covariance: np.ndarray,
+    grad_x: np.ndarray | None = None,
+    grad_y: np.ndarray | None = None,
 ) -> np.ndarray:
     """Height variance J S J^T of map points (N, 3) due to pose covariance S (6x6, (omega, rho), right).
 
     For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
     so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
+
+    With the surface's gradient (grad_x, grad_y) (N,) at the points (m/m), the error is that of
+    the height at a fixed map position instead: the point also moves along the wall, by dx and
+    dy, and the height there is off by dz - g_x dx - g_y dy. The same Jacobian holds with
+    r = R^T (e_z - g_x e_x - g_y e_y). Returns (N,) variances (m^2).
     """
+    return pose_height_variances(points_map, T_map_body, covariance, grad_x, grad_y)[0]
+
+
+def pose_height_variances(
+    points_map: np.ndarray,
+    T_map_body: np.ndarray,
+    covariance: np.ndarray,
+    grad_x: np.ndarray | None = None,
+    grad_y: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(total, slope) (N,) (m^2): :func:`pose_height_variance` with the gradient, and its part
+    from the in-plane motion alone (r = -R^T (g_x e_x + g_y e_y)): what a levelled region still
+    sees of the pose error, since a shifted rough surface differs from itself by more than a
+    plane. Without a gradient the slope part is zero."""
+    points = np.ascontiguousarray(points_map, dtype=np.float64)
+    zeros = np.zeros(points.shape[0])
+    gx = zeros if grad_x is None else np.ascontiguousarray(grad_x, dtype=np.float64)
+    gy = zeros if grad_y is None else np.ascontiguousarray(grad_y, dtype=np.float64)
     return _pose_variance(
-        np.ascontiguousarray(points_map, dtype=np.float64),
+        points,
         np.ascontiguousarray(T_map_body, dtype=np.float64),
         np.ascontiguousarray(covariance, dtype=np.float64),
+        gx,
+        gy,
     )
 
 
 @numba.njit(cache=True, nogil=True)
+def _jsj(r0, r1, r2, p0, p1, p2, S):  # pragma: no cover - compiled
+    """J S J^T for J = [-(r x p_B), r]."""
+    J = np.empty(6)
+    J[0] = -(r1 * p2 - r2 * p1)
+    J[1] = -(r2 * p0 - r0 * p2)
+    J[2] = -(r0 * p1 - r1 * p0)
+    J[3] = r0
+    J[4] = r1
+    J[5] = r2
+    acc = 0.0
+    for i in range(6):
+        row = 0.0
+        for j in range(6):
+            row += S[i, j] * J[j]
+        acc += J[i] * row
+    return acc
+
+
+@numba.njit(cache=True, nogil=True)
 def _pose_variance(
-    points, T, S
+    points, T, S, gx, gy
 ):  # pragma: no cover - compiled; tested through pose_height_variance
     n = points.shape[0]
-    out = np.empty(n)
-    r = T[2, :3]  # R^T e_z, i.e. the third row of R
-    J = np.empty(6)
+    total = np.empty(n)
+    slope = np.empty(n)
     for k in range(n):
         d0 = points[k, 0] - T[0, 3]
         d1 = points[k, 1] - T[1, 3]
@@ -42,21 +89,16 @@ def _pose_variance(
         p0 = T[0, 0] * d0 + T[1, 0] * d1 + T[2, 0] * d2
         p1 = T[0, 1] * d0 + T[1, 1] * d1 + T[2, 1] * d2
         p2 = T[0, 2] * d0 + T[1, 2] * d1 + T[2, 2] * d2
-        # J_omega = -(r x p_B), J_rho = r
-        J[0] = -(r[1] * p2 - r[2] * p1)
-        J[1] = -(r[2] * p0 - r[0] * p2)
-        J[2] = -(r[0] * p1 - r[1] * p0)
-        J[3] = r[0]
-        J[4] = r[1]
-        J[5] = r[2]
-        acc = 0.0
-        for i in range(6):
-            row = 0.0
-            for j in range(6):
-                row += S[i, j] * J[j]
-            acc += J[i] * row
-        out[k] = acc
-    return out
+        # r_s = -R^T (g_x e_x + g_y e_y): rows 0 and 1 of R, weighted
+        s0 = -(gx[k] * T[0, 0] + gy[k] * T[1, 0])
+        s1 = -(gx[k] * T[0, 1] + gy[k] * T[1, 1])
+        s2 = -(gx[k] * T[0, 2] + gy[k] * T[1, 2])
+        total[k] = _jsj(T[2, 0] + s0, T[2, 1] + s1, T[2, 2] + s2, p0, p1, p2, S)
+        if gx[k] == 0.0 and gy[k] == 0.0:
+            slope[k] = 0.0
+        else:
+            slope[k] = _jsj(s0, s1, s2, p0, p1, p2, S)
+    return total, slope
 
 
 @numba.njit(cache=True, nogil=True)
@@ -205,7 +247,7 @@ def kalman_update(
     between frames taken from elsewhere must not reset a cell. ``svar`` is the variance of the
     cell's height from the sensor noise alone (``s_f``: the frame's, without the pose part, which
     moves a region as a whole), propagated through the gains used and kept at least the square
-    of ``sfloor``: the cell sigma floors of the frames' cameras (``shape_floor``: this one's),
+    of ``sfloor``: the cell sigma floors of the frames' cameras (``shape_floor``: this frame's, per cell),
     combined linearly through the same gains (a camera's floor is common to its frames). That
     is what a statistic of a levelled region sees."""
     gated = 0
@@ -218,7 +260,7 @@ def kalman_update(
             elev[r, c] = h_f[k]
             fvar[r, c] = var_f[k]
             svar[r, c] = s_f[k]
-            sfloor[r, c] = shape_floor
+            sfloor[r, c] = shape_floor[k]
             interp[r, c] = False
             disagree[r, c] = 0
         else:
@@ -233,7 +275,7 @@ def kalman_update(
                 elev[r, c] = (1.0 - gain) * h + gain * h_f[k]
                 fvar[r, c] = f2 * var_f[k] / (f2 + var_f[k])
                 svar[r, c] = (1.0 - gain) ** 2 * svar[r, c] + gain**2 * s_f[k]
-                sfloor[r, c] = (1.0 - gain) * sfloor[r, c] + gain * shape_floor
+                sfloor[r, c] = (1.0 - gain) * sfloor[r, c] + gain * shape_floor[k]
                 disagree[r, c] = 0
             else:
                 gated += 1
@@ -242,7 +284,7 @@ def kalman_update(
                     elev[r, c] = h_f[k]
                     fvar[r, c] = var_f[k]
                     svar[r, c] = s_f[k]
-                    sfloor[r, c] = shape_floor
+                    sfloor[r, c] = shape_floor[k]
                     disagree[r, c] = 0
                     reset += 1
                 else:
