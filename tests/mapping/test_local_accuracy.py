@@ -49,3 +49,29 @@ def test_rings_that_leave_the_map_or_its_measured_cells_are_not_counted():
     m.elevation[:, :20] = np.nan
     out = local_accuracy(m, truth, ring(0.1, 0.2, RES_M), np.array([[60, 5], [60, 42], [60, 60]]))
     assert out["centres"] == 1  # the first leaves the map, the second reaches unknown cells
+
+
+@pytest.mark.parametrize("shift_rc", [(0.4, -1.3), (-2.2, 0.7)])
+def test_a_shift_along_the_wall_counts_unless_removed_and_then_the_map_is_the_truth(shift_rc):
+    """A map of a smooth rough wall (Sq about 2 mm, 3-cell correlation) seen shifted by a
+    fraction of a cell and more, with an offset and a tilt: levelling alone leaves the shift's
+    error; removing the best shift too leaves almost none and finds the shift."""
+    from scipy.ndimage import gaussian_filter, map_coordinates
+
+    rng = np.random.default_rng(4)
+    truth = gaussian_filter(rng.normal(0.0, 1.0, (140, 140)), 3.0)
+    truth *= 0.002 / truth.std()
+    rows, cols = np.mgrid[:140, :140].astype(float)
+    seen = map_coordinates(truth, [rows + shift_rc[0], cols + shift_rc[1]], order=3, mode="nearest")
+    m = ElevationMap(RES_M, truth.shape, (0.0, 0.0))
+    m.elevation[:] = seen + 0.003 + 1e-4 * cols
+    m.shape_variance[:] = (5e-5) ** 2
+    m.count[:] = 1
+    centres = np.array([[70, 70], [66, 74]])
+    plain = local_accuracy(m, truth, ring(0.1, 0.2, RES_M), centres)
+    shifted = local_accuracy(m, truth, ring(0.1, 0.2, RES_M), centres, remove_shift=True)
+    assert plain["rmse_local_m"] > 2e-4
+    assert shifted["rmse_local_m"] < 0.05 * plain["rmse_local_m"]
+    assert shifted["within_1_sigma_local"] > 0.95
+    assert shifted["shift_median_m"] == pytest.approx(math.hypot(*shift_rc) * RES_M, rel=0.02)
+    assert shifted["sq_ratio_median"] == pytest.approx(1.0, abs=0.01)

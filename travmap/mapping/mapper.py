@@ -636,25 +636,44 @@ def local_accuracy(
     mask: np.ndarray,
     centres_rc: np.ndarray,
     min_coverage: float = 0.9,
+    remove_shift: bool = False,
+    max_shift_cells: float = 3.0,
 ) -> dict:
     """The map as a region statistic sees it: at each centre (row, col) of ``centres_rc`` (N, 2),
     over the cells of ``mask`` (a boolean window, odd sides, e.g. the seal ring at the map's
     resolution) that are measured, the best-fit plane of map and of truth each removed (so the
     absolute offset and tilt of the pose do not count).
 
+    With ``remove_shift``, the region's in-plane offset does not count either: the truth is
+    resampled (cubic spline) at the sub-cell shift, at most ``max_shift_cells`` along each axis,
+    that best fits the levelled map (Gauss-Newton on the plane and the shift together). A shift
+    of the whole region is absolute pose error along the wall; a statistic of the region, like
+    the ring's ISO parameters, does not see it.
+
     Returns the pooled RMS of the levelled map minus the levelled truth (``rmse_local_m``), the
     share of those residuals within 1 / 2 cell shape sigma (``shape_variance``: the pose error
     that levelling removes is not in it), the median ratio of the levelled map's Sq
-    to the levelled truth's (``sq_ratio_median``, 1 when the map sees the roughness as it is)
-    and the centres used (those with at least ``min_coverage`` of the mask measured).
+    to the levelled truth's (``sq_ratio_median``, 1 when the map sees the roughness as it is),
+    the centres used (those with at least ``min_coverage`` of the mask measured) and, with
+    ``remove_shift``, the median length of the shifts removed (``shift_median_m``).
     """
+    from scipy.ndimage import map_coordinates, spline_filter
+
     m = elevation_map
     mask = np.asarray(mask, dtype=bool)
     hy, hx = mask.shape[0] // 2, mask.shape[1] // 2
     dy, dx = np.nonzero(mask)
     offsets = np.stack([dy - hy, dx - hx], axis=1)
     design = np.column_stack([np.ones(len(dy)), dx - hx, dy - hy]).astype(float)
-    residuals, sigmas, ratios = [], [], []
+    coefficients = None
+    if remove_shift:
+        finite = np.isfinite(truth_m)
+        coefficients = spline_filter(np.where(finite, truth_m, np.nanmean(truth_m)), order=3)
+
+    def truth_at(rows, cols):
+        return map_coordinates(coefficients, [rows, cols], order=3, prefilter=False, mode="nearest")
+
+    residuals, sigmas, ratios, shifts = [], [], [], []
     for r, c in np.asarray(centres_rc, dtype=int):
         rows, cols = r + offsets[:, 0], c + offsets[:, 1]
         inside = (rows >= 0) & (rows < m.shape[0]) & (cols >= 0) & (cols < m.shape[1])
@@ -665,21 +684,37 @@ def local_accuracy(
         ok = m.known[rows, cols] & ~m.interpolated[rows, cols] & np.isfinite(truth)
         if ok.sum() < min_coverage * len(dy):
             continue
-        a, height, truth = a[ok], height[ok], truth[ok]
+        rows, cols, a, height, truth = rows[ok], cols[ok], a[ok], height[ok], truth[ok]
+        if remove_shift:
+            shift = np.zeros(2)  # (rows, cols)
+            for _ in range(4):
+                rr, cc = rows + shift[0], cols + shift[1]
+                truth = truth_at(rr, cc)
+                g_row = truth_at(rr + 0.5, cc) - truth_at(rr - 0.5, cc)  # per cell
+                g_col = truth_at(rr, cc + 0.5) - truth_at(rr, cc - 0.5)
+                step = np.linalg.lstsq(
+                    np.column_stack([a, g_row, g_col]), height - truth, rcond=None
+                )[0][3:]
+                shift = np.clip(shift + step, -max_shift_cells, max_shift_cells)
+            truth = truth_at(rows + shift[0], cols + shift[1])
+            shifts.append(float(np.hypot(*shift)) * m.resolution_m)
         level_map = height - a @ np.linalg.lstsq(a, height, rcond=None)[0]
         level_truth = truth - a @ np.linalg.lstsq(a, truth, rcond=None)[0]
         residuals.append(level_map - level_truth)
-        sigmas.append(np.sqrt(m.shape_variance[rows, cols][ok]))
+        sigmas.append(np.sqrt(m.shape_variance[rows, cols]))
         sq_truth = float(np.sqrt(np.mean(level_truth**2)))
         if sq_truth > 0:
             ratios.append(float(np.sqrt(np.mean(level_map**2))) / sq_truth)
     if not residuals:
         return {"centres": 0}
     e, s = np.concatenate(residuals), np.concatenate(sigmas)
-    return {
+    out = {
         "centres": len(residuals),
         "rmse_local_m": float(np.sqrt(np.mean(e**2))),
         "within_1_sigma_local": float(np.mean(np.abs(e) <= s)),
         "within_2_sigma_local": float(np.mean(np.abs(e) <= 2 * s)),
         "sq_ratio_median": float(np.median(ratios)) if ratios else math.nan,
     }
+    if remove_shift:
+        out["shift_median_m"] = float(np.median(shifts))
+    return out
