@@ -8,8 +8,16 @@ where the camera's view meets the wall), over a square window of
 ``--window-mm`` (the high-pass: each window's best-fit plane is removed from map and truth, so
 the pose's absolute offset and tilt do not count; ``travmap.mapping.local_accuracy``): the RMS
 of the levelled map against the levelled truth and the share of the residuals within 1 / 2
-shape sigma (68 % / 95 % when calibrated). The window fits inside the band the near camera
+shape sigma (68 % / 95 % when calibrated). ``band_shift_removed`` is the same with each window's
+best sub-cell shift along the wall removed too (the rest of the absolute pose error). The window fits inside the band the near camera
 sees (about 0.26 m wide and 0.45-0.70 m ahead of the robot centre with the shipped mount).
+
+``--rig`` replaces the near camera by the seal-wide rig (``travmap.config.presets.near_field_rig``:
+three pairs side by side). ``--rings`` measures as the ring features see it instead of over square
+windows: the seal ring (``seal_ring``) centred every 2 cm along the route where the whole ring lies
+within the band's reach along the route (from where the band first meets the wall plus the ring's
+outer radius, to the route's end plus the band's far edge less it); with ``--rig`` that is every
+part of the ring, with the one near camera only its front and back arcs.
 
 ``--block PX`` sets the near camera's SGBM block. ``--calibrate`` first calibrates the near
 pair's matcher at that block as ``tools/calibrate_sgbm.py --camera near`` does (rendered frames
@@ -19,6 +27,7 @@ correlation area (``sgbm_correlated_pixels``), and prints them for the camera's 
 
     python tools/near_band.py [--stereo] [--block 5] [--calibrate] [--wall realistic,C1,7]
                               [--distance-m 0.5] [--map-resolution-m 0.002] [--window-mm 82]
+                              [--rig] [--rings]
 """
 
 from __future__ import annotations
@@ -83,8 +92,13 @@ def band_config(args, near_overrides: dict):
     length = float(np.hypot(x1 - x0, y1 - y0))
     end = np.array([x0, y0]) + min(args.distance_m / length, 1.0) * np.array([x1 - x0, y1 - y0])
     data["mission"]["waypoints_m"] = [[x0, y0], end.tolist()]
+    if args.rig:
+        from travmap.config.presets import near_field_rig
+
+        others = [c for c in data["cameras"] if c["name"] != args.camera]
+        data["cameras"] = others[:1] + near_field_rig() + others[1:]
     for camera in data["cameras"]:
-        if camera["name"] == args.camera:
+        if camera["name"] == args.camera or (args.rig and camera["name"].startswith("near")):
             camera.update(near_overrides)
     data["session"]["advisories"] = False
     from travmap.config import config_from_dict
@@ -110,6 +124,8 @@ def main() -> int:
     parser.add_argument("--distance-m", type=float, default=0.5)
     parser.add_argument("--map-resolution-m", type=float, default=0.002)
     parser.add_argument("--window-mm", type=float, default=82.0)
+    parser.add_argument("--rig", action="store_true", help="the seal-wide rig of three pairs")
+    parser.add_argument("--rings", action="store_true", help="measure on seal rings, not windows")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     from travmap import polyline
@@ -119,6 +135,7 @@ def main() -> int:
     from travmap.sim.fields import downsample_mean
     from travmap.sim.mission import run_mission
     from travmap.sim.surfaces import wall_from_config
+    from travmap.surface.masks import seal_ring
 
     overrides: dict = {} if args.block is None else {"sgbm_block_size": args.block}
     for item in args.set:
@@ -147,23 +164,30 @@ def main() -> int:
     truth = downsample_mean(wall.heights_m, int(round(m.resolution_m / wall.resolution_m)))
     route = mission_path(config.mission)
     side = 2 * int(round(args.window_mm / 1e3 / m.resolution_m / 2)) + 1
+    window = np.ones((side, side), bool)
     near, half_window_m = cameras[args.camera], side * m.resolution_m / 2
+    if args.rings:
+        window = seal_ring(config.robot, m.resolution_m)
+        half_window_m = config.robot.outer_seal_outer_radius_m
     lo_m, hi_m = band_ahead_m(near)
     direction = (route[-1] - route[0]) / polyline.length(route)
     first = route[0] + (lo_m + half_window_m) * direction
     last = route[-1] + (hi_m - half_window_m) * direction
     line = np.vstack([first, last])
     centres, _ = polyline.points_between(line, 0.0, polyline.length(line), CENTRE_SPACING_M)
-    band = local_accuracy(m, truth, np.ones((side, side), bool), m.cells_of(centres), 0.9)
+    band = local_accuracy(m, truth, window, m.cells_of(centres), 0.9)
+    band_unshifted = local_accuracy(m, truth, window, m.cells_of(centres), 0.9, remove_shift=True)
     out = {
         "wall": args.wall,
         "stereo": args.stereo,
         "near_camera": {k: v for k, v in overrides.items() if k != "sgbm_subpixel_correction_px"},
         "block_px": next(c for c in config.cameras if c.name == args.camera).sgbm_block_size,
-        "window_cells": side,
+        "window_cells": window.shape[0],
+        "region": "seal ring" if args.rings else "square window",
         "frames": dict(mapper.stats.frames_by_camera),
         "mission_s": round(elapsed, 1),
         "band": band,
+        "band_shift_removed": band_unshifted,
         "absolute": map_accuracy(m, truth),
     }
     print(json.dumps(out, indent=2))

@@ -1,7 +1,7 @@
 """The sensor study the paper asked for: which camera and map resolution carry what adhesion needs.
 
 Each set-up (``SETUPS``: camera resolution, baseline, mount, disparity noise, map resolution, the
-near-field camera on or off) maps the first ``--distance-m`` of the path of each study wall: the
+near-field camera off, one pair or the seal-wide rig of three) maps the first ``--distance-m`` of the path of each study wall: the
 first ``--walls`` runs of the test split of the default dataset drawn with ``--seed`` (fresh
 realistic walls, classes C0-C3, inclinations 0-135 deg, as ``travmap dataset`` makes them).
 Per set-up:
@@ -61,26 +61,28 @@ MIN_FELT_KNOWN = 0.6  # a felt pose informs the latent with this much of its rin
 # latent config's min_known_fraction)
 LATENT_TIE_MSE = 1e-6  # hypotheses whose fit differs by less than this fit equally well
 LATENT_GRID_M = np.geomspace(1e-5, 3e-3, 16)  # the latent's hypotheses (the latent config's range)
-# name -> (map resolution (m), overrides of the first camera, with the near-field camera)
-SETUPS: dict[str, tuple[float, dict, bool]] = {
-    "paper 480x360 / 5 mm map": (0.005, {}, False),
-    "1280x960 / 5 mm map": (0.005, {"width_px": 1280, "height_px": 960}, False),
-    "1920x1200 / 5 mm map": (0.005, {"width_px": 1920, "height_px": 1200}, False),
-    "480x360 / 2 mm map": (0.002, {}, False),
-    "1280x960 / 2 mm map": (0.002, {"width_px": 1280, "height_px": 960}, False),
-    "1920x1200 / 2 mm map": (0.002, {"width_px": 1920, "height_px": 1200}, False),
-    "1280x960 / 1 mm map": (0.001, {"width_px": 1280, "height_px": 960}, False),
-    "baseline 0.06 m / 5 mm map": (0.005, {"baseline_m": 0.06}, False),
-    "baseline 0.24 m / 5 mm map": (0.005, {"baseline_m": 0.24}, False),
+# name -> (map resolution (m), overrides of the first camera, the near-field cameras beside it:
+# none, the one pair or the seal-wide rig of three, travmap.config.presets)
+SETUPS: dict[str, tuple[float, dict, str]] = {
+    "paper 480x360 / 5 mm map": (0.005, {}, "none"),
+    "1280x960 / 5 mm map": (0.005, {"width_px": 1280, "height_px": 960}, "none"),
+    "1920x1200 / 5 mm map": (0.005, {"width_px": 1920, "height_px": 1200}, "none"),
+    "480x360 / 2 mm map": (0.002, {}, "none"),
+    "1280x960 / 2 mm map": (0.002, {"width_px": 1280, "height_px": 960}, "none"),
+    "1920x1200 / 2 mm map": (0.002, {"width_px": 1920, "height_px": 1200}, "none"),
+    "1280x960 / 1 mm map": (0.001, {"width_px": 1280, "height_px": 960}, "none"),
+    "baseline 0.06 m / 5 mm map": (0.005, {"baseline_m": 0.06}, "none"),
+    "baseline 0.24 m / 5 mm map": (0.005, {"baseline_m": 0.24}, "none"),
     "mount 0.3 m / 50 deg / 5 mm map": (
         0.005,
         {"mount_position_m": [0.0, 0.0, 0.3], "pitch_deg": 50.0},
-        False,
+        "none",
     ),
-    "sigma_d 0.1 px / 5 mm map": (0.005, {"disparity_noise_px": 0.1}, False),
-    "sigma_d 0.4 px / 5 mm map": (0.005, {"disparity_noise_px": 0.4}, False),
-    "near-field + 480x360 / 2 mm map": (0.002, {}, True),
-    "near-field + 480x360 / 1 mm map": (0.001, {}, True),
+    "sigma_d 0.1 px / 5 mm map": (0.005, {"disparity_noise_px": 0.1}, "none"),
+    "sigma_d 0.4 px / 5 mm map": (0.005, {"disparity_noise_px": 0.4}, "none"),
+    "near-field + 480x360 / 2 mm map": (0.002, {}, "pair"),
+    "near-field + 480x360 / 1 mm map": (0.001, {}, "pair"),
+    "near-field rig + 480x360 / 2 mm map": (0.002, {}, "rig"),
 }
 FRESH_DATASET_SEED = 101  # the dataset seed of the study's walls: never one a model trained on
 
@@ -101,7 +103,7 @@ def setup_config(name: str, spec, seed: int, distance_m: float, stereo: bool):
     wall, inclination and direction, the first ``distance_m`` of its path, the set-up's
     camera(s) and map resolution, a render mesh as fine as the map."""
     from travmap.config import config_from_dict
-    from travmap.config.presets import NEAR_FIELD_CAMERA
+    from travmap.config.presets import NEAR_FIELD_CAMERA, near_field_rig
     from travmap.learning.dataset import run_config
 
     resolution_m, camera, near = SETUPS[name]
@@ -122,7 +124,8 @@ def setup_config(name: str, spec, seed: int, distance_m: float, stereo: bool):
 
         needed = CameraModel(CameraConfig(**front)).disparities_needed_px()
         front["sgbm_num_disparities"] = max(needed, CameraConfig().sgbm_num_disparities)
-    data["cameras"] = [front] + ([dict(NEAR_FIELD_CAMERA)] if near else [])
+    nears = {"none": [], "pair": [dict(NEAR_FIELD_CAMERA)], "rig": near_field_rig()}[near]
+    data["cameras"] = [front] + nears
     data.pop("camera", None)
     data["features"]["threads"] = 1
     return config_from_dict(data, f"sensor study set-up {name!r}")

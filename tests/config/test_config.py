@@ -3,6 +3,7 @@
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -242,3 +243,31 @@ def test_camera_is_the_first_of_the_cameras_and_sets_its_keys_on_any_config():
         config_from_dict({"cameras": []})
     with pytest.raises(ConfigError, match=r"cameras\.1\.name"):
         config_from_dict({"cameras": [{}, {"name": "Near Field"}]})
+
+
+def test_the_seal_wide_rig_is_three_near_pairs_side_by_side_whose_bands_span_the_seal(repo_root):
+    """configs/near_rig.yaml carries the rig the studies measure: the near-field pair three
+    times, only the mount's y and the frame rate differing, its bands (about 0.26 m wide each)
+    together as wide as the seal ring."""
+    from travmap.config import CameraConfig
+    from travmap.config.presets import NEAR_FIELD_CAMERA, near_field_rig
+
+    cfg = load_config(repo_root / "configs" / "near_rig.yaml")
+    front, *rig = cfg.cameras
+    assert front == CameraConfig(name="front")
+    assert rig == [CameraConfig(**c) for c in near_field_rig()]
+    ys = [c.mount_position_m[1] for c in rig]
+    assert ys == sorted(ys, reverse=True) and ys[1] == 0.0
+    for camera in rig:
+        same = CameraConfig(**dict(NEAR_FIELD_CAMERA, name=camera.name,
+                                   mount_position_m=camera.mount_position_m,
+                                   frame_rate_hz=camera.frame_rate_hz))  # fmt: skip
+        assert camera == same
+    from travmap.sensing.camera import CameraModel
+
+    seen_y = np.concatenate([CameraModel(c).wall_footprint_m()[:, 1] for c in rig])
+    radius_m = cfg.robot.outer_seal_outer_radius_m
+    counts, _ = np.histogram(seen_y, np.linspace(-radius_m, radius_m, 81))  # 1 cm strips
+    assert counts.min() > 0  # every strip the seal ring passes over is in a near band
+    alone = CameraModel(rig[1]).wall_footprint_m()[:, 1]
+    assert alone.max() - alone.min() < radius_m  # one pair sees less than half of it

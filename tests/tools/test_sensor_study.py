@@ -17,7 +17,11 @@ def test_every_set_up_is_a_valid_config_on_a_fresh_wall(study):
         config = study.setup_config(name, spec, study.FRESH_DATASET_SEED, 0.6, stereo=False)
         assert config.map.resolution_m == resolution_m
         assert config.sim.render_resolution_m <= resolution_m
-        assert [c.name for c in config.cameras] == (["front", "near"] if near else ["front"])
+        assert [c.name for c in config.cameras] == {
+            "none": ["front"],
+            "pair": ["front", "near"],
+            "rig": ["front", "near_left", "near", "near_right"],
+        }[near]
         assert all(getattr(config.cameras[0], k) == v or list(getattr(config.cameras[0], k)) == v
                    for k, v in camera.items())  # fmt: skip
         (x0, y0), (x1, y1) = config.mission.waypoints_m

@@ -44,3 +44,24 @@ NEAR_FIELD_CAMERA: dict = {
     "sgbm_correlated_pixels": 133.0,
     "sgbm_repeating_sigma_m": 0.00029,
 }
+
+# How far to either side of the chassis axis (m) the seal-wide rig's outer pairs sit: one pair
+# sees a band about 0.26 m wide, so three side by side span the seal's 0.8 m.
+NEAR_FIELD_RIG_SPACING_M = 0.26
+
+
+def near_field_rig(
+    spacing_m: float = NEAR_FIELD_RIG_SPACING_M, frame_rate_hz: float = 2.0
+) -> list[dict]:
+    """Three near-field pairs side by side on the chassis front (``near_left``, ``near``,
+    ``near_right``, ``spacing_m`` apart along the body's y axis), so that the band they see
+    together spans the seal's width: every part of the seal ring of a pose ahead is then seen by
+    a near camera before the seal gets there, not only its front and back arcs. Each pair is
+    :data:`NEAR_FIELD_CAMERA` at ``frame_rate_hz`` (2 Hz: a point of the band stays in view
+    for about 5 s at 0.05 m/s, about 10 frames)."""
+    x_m, _, z_m = NEAR_FIELD_CAMERA["mount_position_m"]
+    return [
+        dict(NEAR_FIELD_CAMERA, name=name, mount_position_m=[x_m, y_m, z_m],
+             frame_rate_hz=frame_rate_hz)
+        for name, y_m in (("near_left", spacing_m), ("near", 0.0), ("near_right", -spacing_m))
+    ]  # fmt: skip

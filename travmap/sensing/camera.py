@@ -58,6 +58,19 @@ class CameraModel:
             depth = np.where(down < 0, -p[2] / down, np.inf)
         return float(depth.min())
 
+    def wall_footprint_m(self, pixel_step: int = 4) -> np.ndarray:
+        """(N, 2) where the rays of every ``pixel_step``-th pixel meet a flat wall under the robot
+        (the plane z = 0 of the body frame B), within the camera's depth range: (x, y) in B (m).
+        The band of the wall the camera sees when the robot stands on a flat wall."""
+        rays = self.pixel_rays().reshape(-1, 3)[::pixel_step]
+        R, p = self.T_body_cam[:3, :3], self.T_body_cam[:3, 3]
+        down = rays @ R[2]
+        hits = down < 0
+        depth = -p[2] / down[hits]
+        near_enough = (depth >= self.config.min_depth_m) & (depth <= self.config.max_depth_m)
+        points = p + (rays[hits][near_enough] * depth[near_enough, None]) @ R.T
+        return points[:, :2]
+
     def disparities_needed_px(self) -> int:
         """The SGBM disparity range (px, a multiple of 16) that reaches the nearest wall this
         camera sees (:meth:`nearest_wall_depth_m`); 16 when it sees none."""
