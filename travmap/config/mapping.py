@@ -65,7 +65,7 @@ class MapConfig(_Section):
         "slope (the frame's own height gradient, its noise taken out): on a wall steep at the cell's scale, a "
         "millimetre of position error is a millimetre of height error at a fixed cell, common to the frames "
         "and not removed by levelling a region. Off by default: with the smoother's in-plane sigma it turns "
-        "C1 maps conservative (README: Cameras).",
+        "C1 maps conservative (README: Status, near-field sensing).",
     )
     icp: bool = Field(
         True,
