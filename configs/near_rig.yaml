@@ -8,10 +8,12 @@
 # cells below (the `censored` layer).
 #
 # What it gives, measured (README "Cameras"): as the ring features see it (each seal ring
-# levelled, tools/near_band.py --rig --rings), 0.35 mm RMS on a normed C1 wall against 0.65 mm
-# from the front camera alone on the same 2 mm map. The shipped model learnt on 5 mm maps, so on
-# this map its prediction is out of its domain (the session warns); the physics on this map is
-# not yet better than on the default 5 mm one (sensor study, README "Status").
+# levelled, tools/near_band.py --rig --rings), 0.35 mm RMS on a normed C1 wall against 0.55 mm
+# with one pair and 0.65 mm from the front camera alone, on the same 2 mm map; 0.67 mm on C2,
+# 1.9 mm on C3, where the chassis rocks on the rough wall. The shipped model learnt on 5 mm maps,
+# so on this map its prediction is out of its domain (the session warns), and the physics on this
+# map is not yet better than on the default 5 mm one (sensor study, README "Status"). The
+# session's frame step with four cameras is 226 / 296 ms at p50 / p90 on one core.
 #   travmap run configs/near_rig.yaml
 
 georeference:
