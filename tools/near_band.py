@@ -8,9 +8,10 @@ where the camera's view meets the wall), over a square window of
 ``--window-mm`` (the high-pass: each window's best-fit plane is removed from map and truth, so
 the pose's absolute offset and tilt do not count; ``travmap.mapping.local_accuracy``): the RMS
 of the levelled map against the levelled truth and the share of the residuals within 1 / 2
-shape sigma (68 % / 95 % when calibrated). ``band_shift_removed`` is the same with each window's
-best sub-cell shift along the wall removed too (the rest of the absolute pose error). The window fits inside the band the near camera
-sees (about 0.26 m wide and 0.45-0.70 m ahead of the robot centre with the shipped mount).
+shape sigma (68 % / 95 % when calibrated). ``band_shift_removed`` is the same with each
+window's best sub-cell shift along the wall removed too (the rest of the absolute pose error).
+The window fits inside the band the near camera sees (about 0.26 m wide and 0.45-0.70 m ahead
+of the robot centre with the shipped mount).
 
 ``--rig`` replaces the near camera by the seal-wide rig (``travmap.config.presets.near_field_rig``:
 three pairs side by side). ``--rings`` measures as the ring features see it instead of over square
@@ -92,13 +93,16 @@ def band_config(args, near_overrides: dict):
     length = float(np.hypot(x1 - x0, y1 - y0))
     end = np.array([x0, y0]) + min(args.distance_m / length, 1.0) * np.array([x1 - x0, y1 - y0])
     data["mission"]["waypoints_m"] = [[x0, y0], end.tolist()]
+    near_names = {args.camera}
     if args.rig:
         from travmap.config.presets import near_field_rig
 
+        rig = near_field_rig()
         others = [c for c in data["cameras"] if c["name"] != args.camera]
-        data["cameras"] = others[:1] + near_field_rig() + others[1:]
+        data["cameras"] = others[:1] + rig + others[1:]
+        near_names = {c["name"] for c in rig}
     for camera in data["cameras"]:
-        if camera["name"] == args.camera or (args.rig and camera["name"].startswith("near")):
+        if camera["name"] in near_names:
             camera.update(near_overrides)
     data["session"]["advisories"] = False
     from travmap.config import config_from_dict
