@@ -8,7 +8,8 @@ import rasterio
 
 from travmap.config import config_from_dict
 from travmap.errors import TravmapError
-from travmap.mapping.elevation import ElevationMap, FrameView, MapParams, pose_height_variance
+from travmap.mapping.elevation import ElevationMap, FrameView, MapParams
+from travmap.mapping.fusion import pose_height_variances
 
 I4 = np.eye(4)
 
@@ -173,12 +174,12 @@ def test_pose_variance_is_the_lie_group_jacobian():
     p = np.array([[0.3, 0.2, 0.0]])
     # Identity pose: dz = omega_x * y - omega_y * x + rho_z
     expected = 1e-6 * 0.2**2 + 4e-6 * 0.3**2 + 9e-8
-    assert pose_height_variance(p, I4, S)[0] == pytest.approx(expected)
+    assert pose_height_variances(p, I4, S)[0][0] == pytest.approx(expected)
     # A vertical-wall robot heading up (yaw 90 deg): finite, and the same for the rotated point.
     T = np.eye(4)
     T[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
     q = (T[:3, :3] @ p[0])[None, :]
-    assert pose_height_variance(q, T, S)[0] == pytest.approx(expected)
+    assert pose_height_variances(q, T, S)[0][0] == pytest.approx(expected)
 
 
 def _height_error_at_fixed_position(p_map, T, xi, grad):
@@ -193,8 +194,6 @@ def _height_error_at_fixed_position(p_map, T, xi, grad):
 
 @pytest.mark.parametrize("yaw_deg", [0.0, 90.0, 37.0])
 def test_pose_variance_with_a_slope_is_that_of_the_height_at_a_fixed_position(yaw_deg):
-    from travmap.mapping.fusion import pose_height_variances
-
     rng = np.random.default_rng(3)
     A = rng.normal(size=(6, 6)) * np.array([1e-3, 1e-3, 1e-3, 2e-3, 2e-3, 1e-3])
     S = A @ A.T  # a full covariance: every cross term counts
@@ -211,7 +210,8 @@ def test_pose_variance_with_a_slope_is_that_of_the_height_at_a_fixed_position(ya
     assert total[0] == pytest.approx(J @ S @ J)
     assert slope[0] == pytest.approx(J_slope @ S @ J_slope)
     flat_total, flat_slope = pose_height_variances(p[None], T, S)
-    assert flat_total[0] == pytest.approx(pose_height_variance(p[None], T, S)[0])
+    J_flat = J - J_slope
+    assert flat_total[0] == pytest.approx(J_flat @ S @ J_flat)
     assert flat_slope[0] == 0.0
 
 

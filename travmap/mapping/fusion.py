@@ -11,26 +11,6 @@ import numba
 import numpy as np
 
 
-def pose_height_variance(
-    points_map: np.ndarray,
-    T_map_body: np.ndarray,
-    covariance: np.ndarray,
-    grad_x: np.ndarray | None = None,
-    grad_y: np.ndarray | None = None,
-) -> np.ndarray:
-    """Height variance J S J^T of map points (N, 3) due to pose covariance S (6x6, (omega, rho), right).
-
-    For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
-    so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
-
-    With the surface's gradient (grad_x, grad_y) (N,) at the points (m/m), the error is that of
-    the height at a fixed map position instead: the point also moves along the wall, by dx and
-    dy, and the height there is off by dz - g_x dx - g_y dy. The same Jacobian holds with
-    r = R^T (e_z - g_x e_x - g_y e_y). Returns (N,) variances (m^2).
-    """
-    return pose_height_variances(points_map, T_map_body, covariance, grad_x, grad_y)[0]
-
-
 def pose_height_variances(
     points_map: np.ndarray,
     T_map_body: np.ndarray,
@@ -38,10 +18,19 @@ def pose_height_variances(
     grad_x: np.ndarray | None = None,
     grad_y: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(total, slope) (N,) (m^2): :func:`pose_height_variance` with the gradient, and its part
-    from the in-plane motion alone (r = -R^T (g_x e_x + g_y e_y)): what a levelled region still
-    sees of the pose error, since a shifted rough surface differs from itself by more than a
-    plane. Without a gradient the slope part is zero."""
+    """Height variances J S J^T (N,) (m^2) of map points (N, 3) due to pose covariance S (6x6,
+    (omega, rho), right perturbation): (total, slope).
+
+    For a right perturbation T Exp(xi), a body point p_B moves by R(omega x p_B) + R rho,
+    so dz = e_z^T R (-[p_B]x omega + rho) = -(r x p_B) . omega + r . rho with r = R^T e_z.
+
+    With the surface's gradient (grad_x, grad_y) (N,) at the points (m/m), ``total`` is the error
+    of the height at a fixed map position instead: the point also moves along the wall, by dx and
+    dy, and the height there is off by dz - g_x dx - g_y dy; the same Jacobian holds with
+    r = R^T (e_z - g_x e_x - g_y e_y). ``slope`` is its part from the in-plane motion alone
+    (r = -R^T (g_x e_x + g_y e_y)): what a levelled region still sees of the pose error, since a
+    shifted rough surface differs from itself by more than a plane. Without a gradient it is 0.
+    """
     points = np.ascontiguousarray(points_map, dtype=np.float64)
     zeros = np.zeros(points.shape[0])
     gx = zeros if grad_x is None else np.ascontiguousarray(grad_x, dtype=np.float64)
@@ -77,7 +66,7 @@ def _jsj(r0, r1, r2, p0, p1, p2, S):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True)
 def _pose_variance(
     points, T, S, gx, gy
-):  # pragma: no cover - compiled; tested through pose_height_variance
+):  # pragma: no cover - compiled; tested through pose_height_variances
     n = points.shape[0]
     total = np.empty(n)
     slope = np.empty(n)
