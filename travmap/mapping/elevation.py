@@ -60,7 +60,7 @@ from travmap.errors import TravmapError
 from travmap.frames import cells_of
 from travmap.mapping import fusion
 from travmap.mapping.alignment import FrameAlignment, align_to_map, height_gradient
-from travmap.mapping.fusion import pose_height_variance, pose_height_variances  # noqa: F401 (re-exported)
+from travmap.mapping.fusion import pose_height_variances
 
 LAYER_NAMES = (
     "elevation",
@@ -158,6 +158,12 @@ class _FrameCells:
     h_f: np.ndarray
     var_f: np.ndarray
 
+    def on_window(self, values: np.ndarray) -> np.ndarray:
+        """Per-cell ``values`` (N,) laid out on the frame's window, NaN where it has no cell."""
+        out = np.full(self.window_shape, np.nan)
+        out[self.rows - self.r0, self.cols - self.c0] = values
+        return out
+
 
 def frame_slopes(frame: _FrameCells, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
     """The surface gradient (g_x, g_y) (m/m) at a frame's cells, from the frame's own heights by
@@ -165,10 +171,7 @@ def frame_slopes(frame: _FrameCells, resolution_m: float) -> tuple[np.ndarray, n
     becomes max(g^2 - var(g), 0) with var(g) = (var_f before + var_f after) / (2 res)^2, so a
     noisy frame on a flat wall carries no slope. 0 where a neighbour is missing."""
     rr, cc = frame.rows - frame.r0, frame.cols - frame.c0
-    own = np.full(frame.window_shape, np.nan)
-    own[rr, cc] = frame.h_f
-    var = np.full(frame.window_shape, np.nan)
-    var[rr, cc] = frame.var_f
+    own, var = frame.on_window(frame.h_f), frame.on_window(frame.var_f)
     noise_x, noise_y = np.full(own.shape, np.nan), np.full(own.shape, np.nan)
     noise_x[:, 1:-1] = var[:, 2:] + var[:, :-2]
     noise_y[1:-1, :] = var[2:, :] + var[:-2, :]
@@ -492,9 +495,7 @@ class ElevationMap:
             rr, cc = frame.rows - frame.r0, frame.cols - frame.c0
             # the gradient of the frame's own heights: of the two, the less noisy one where a
             # near camera aligns to what a far camera mapped
-            own = np.full(frame.window_shape, np.nan)
-            own[rr, cc] = frame.h_f
-            gx, gy = height_gradient(own, res)
+            gx, gy = height_gradient(frame.on_window(frame.h_f), res)
             seen = usable[rr, cc]
             step = align_to_map(
                 self.origin_m[0] + (frame.cols + 0.5) * res,
