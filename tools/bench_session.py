@@ -110,22 +110,21 @@ def fitted_prices(rows: list[tuple[str, dict[str, float]]]) -> dict[str, tuple[f
 
 def full_coverage_cell_ms(centres: int = 300) -> float:
     """ms of one cell of the budget here: the ring features of the default seal on a fully known
-    5 mm map (FEATURE_CELL_MASK_CELLS mask cells a centre), the best of three runs."""
-    from scipy.ndimage import gaussian_filter
+    5 mm map (``tools/bench_features.py``'s problem; FEATURE_CELL_MASK_CELLS mask cells a
+    centre), the best of three runs."""
+    import sys
 
-    from travmap.config import RobotGeometry
-    from travmap.surface.features import feature_grid, grid_centers
-    from travmap.surface.masks import seal_ring
+    sys.path.insert(0, str(REPO / "tools"))
+    from bench_features import make_problem
 
-    kernel = seal_ring(RobotGeometry(), 0.005)
-    reach = kernel.shape[0] // 2
-    heights = gaussian_filter(np.random.default_rng(0).standard_normal((2 * reach + 80,) * 2), 2.0)
-    points = grid_centers(heights.shape, 4, margin=reach)[:centres]
-    feature_grid(heights * 1e-3, 0.005, kernel, points[:2])  # compiled once
+    from travmap.surface.features import feature_grid
+
+    heights, resolution_m, kernel, points = make_problem(centres)
+    feature_grid(heights, resolution_m, kernel, points[:2])  # compiled once
     best = math.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        feature_grid(heights * 1e-3, 0.005, kernel, points)
+        feature_grid(heights, resolution_m, kernel, points)
         best = min(best, time.perf_counter() - t0)
     return 1e3 * best / len(points) / (int(kernel.sum()) / FEATURE_CELL_MASK_CELLS)
 

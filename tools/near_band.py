@@ -180,7 +180,9 @@ def main() -> int:
     line = np.vstack([first, last])
     centres, _ = polyline.points_between(line, 0.0, polyline.length(line), CENTRE_SPACING_M)
     band = local_accuracy(m, truth, window, m.cells_of(centres), 0.9)
-    band_unshifted = local_accuracy(m, truth, window, m.cells_of(centres), 0.9, remove_shift=True)
+    band_shift_removed = local_accuracy(
+        m, truth, window, m.cells_of(centres), 0.9, remove_shift=True
+    )
     out = {
         "wall": args.wall,
         "stereo": args.stereo,
@@ -191,7 +193,7 @@ def main() -> int:
         "frames": dict(mapper.stats.frames_by_camera),
         "mission_s": round(elapsed, 1),
         "band": band,
-        "band_shift_removed": band_unshifted,
+        "band_shift_removed": band_shift_removed,
         "absolute": map_accuracy(m, truth),
     }
     print(json.dumps(out, indent=2))
