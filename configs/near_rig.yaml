@@ -83,6 +83,8 @@ cameras:
 
 map:
   resolution_m: 0.002
+  frame_inclinometer: true              # each frame's tilt from the inclinometer: on rough walls
+                                        # the chassis rocks between keyframes (C3 rings 1.9 -> 1.5 mm)
   size_m: [2.0, 3.0]
   origin_m: [-1.0, -0.5]
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from travmap.config import config_from_dict
+from travmap.frames import so3_log
 from travmap.io.mcap_log import LogReader
 from travmap.mapping.mapper import Mapper, map_accuracy
 from travmap.sim.fields import downsample_mean
@@ -189,3 +190,44 @@ def test_an_sgbm_range_that_cannot_reach_the_wall_is_named_with_the_range_it_nee
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the default camera's 96 px reach its nearest wall
         Mapper(config())._check_disparity_range(CameraModel(config().camera))
+
+
+def _tilt_errors_mrad(frame_inclinometer: bool) -> np.ndarray:
+    """Per frame, the body-frame rotation error (x, y, z) of the pose a frame is fused at against
+    the truth (mrad), on a C3 wall the chassis rocks on, every sensor exact."""
+    cfg = config_from_dict(
+        {
+            "map": {"size_m": [1.0, 1.4], "origin_m": [-0.5, -0.1],
+                    "frame_inclinometer": frame_inclinometer},
+            "sim": {
+                "wall": {"family": "normed", "roughness_class": "C3", "seed": 9,
+                         "size_m": [1.0, 1.4], "origin_m": [-0.5, -0.1], "resolution_m": 0.002},
+                "render_resolution_m": 0.004,
+                "sensors": {"odometry_slip_fraction": 0.0, "odometry_noise_fraction": 0.0,
+                            "odometry_heading_noise_deg_per_m": 0.0,
+                            "inclinometer_noise_deg": 0.0, "fix_noise_m": 0.0},
+            },
+            "mission": {"waypoints_m": [[0.0, 0.4], [0.0, 0.7]], "speed_m_s": 0.05},
+            "session": {"advisories": False},
+        }
+    )  # fmt: skip
+    mapper, errors = Mapper(cfg), []
+
+    def on_frame(frame):
+        mapper.on_frame(frame)
+        T, _ = mapper.current_pose()
+        errors.append(so3_log(T[:3, :3].T @ frame.T_map_body_true[:3, :3]))
+
+    run_mission(cfg, None, on_frame=on_frame, on_message=mapper.handle)
+    return 1e3 * np.array(errors)
+
+
+def test_each_frame_takes_the_tilt_the_inclinometer_sees_since_its_keyframe():
+    """Driving up a vertical C3 wall the chassis rocks between keyframes. With
+    ``map.frame_inclinometer`` a frame's tilt about the horizontal axis (body y: gravity is
+    along -x) follows the inclinometer; the roll about gravity (x) it cannot see stays as
+    it was."""
+    before, after = _tilt_errors_mrad(False), _tilt_errors_mrad(True)
+    assert before[:, 1].std() > 1.0  # the rocking the keyframes' tilt misses
+    assert after[:, 1].std() < 0.3 * before[:, 1].std()
+    assert abs(after[:, 0].std() - before[:, 0].std()) < 0.1 * before[:, 0].std()

@@ -3,10 +3,17 @@
 import math
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from travmap.config import GeoreferenceConfig
-from travmap.frames import Georeference
-from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
+from travmap.frames import Georeference, so3_exp, so3_log, wall_transform
+from travmap.mapping.poses import (
+    PoseSmoother,
+    SmootherParams,
+    inclinometer_update,
+    planar_pose,
+)
 
 GEO = Georeference.from_config(GeoreferenceConfig())
 LEVER = np.array([0.0, 0.0, 0.6])
@@ -113,3 +120,65 @@ def test_a_long_drive_keeps_a_bounded_graph_and_the_same_trajectory():
     assert len(windowed._frozen_marginals) <= 10
     err = np.linalg.norm(windowed.estimate[69][:3, 3] - truth[69][:3, 3])
     assert err < 0.005
+
+
+def _tilted_pose(yaw_rad, tilt_rad):
+    T = planar_pose(0.1, 0.4, yaw_rad)
+    T_true = T.copy()
+    T_true[:3, :3] = T[:3, :3] @ so3_exp(tilt_rad)
+    return T, T_true
+
+
+PRIOR = np.diag([0.5e-3**2] * 3 + [2e-3**2] * 3)
+PRIOR[0, 4] = PRIOR[4, 0] = 0.3 * 0.5e-3 * 2e-3  # a rotation-translation cross term
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    yaw=st.floats(-math.pi, math.pi),
+    tilt=st.lists(st.floats(-6e-3, 6e-3), min_size=3, max_size=3),
+    inclination_deg=st.sampled_from([0.0, 45.0, 90.0, 135.0]),
+)
+def test_an_exact_reading_takes_out_the_tilt_it_sees_and_nothing_else(yaw, tilt, inclination_deg):
+    """The chassis rocked by ``tilt`` since the keyframe: an exact reading with a rocking prior
+    that allows it brings the gravity the pose predicts onto the measured one, and leaves the
+    translation and its variance where they were (and, on a vertical wall, the roll about
+    gravity)."""
+    g_map = wall_transform((0.0, 0.0, 0.0), 0.0, math.radians(inclination_deg))[
+        :3, :3
+    ].T @ np.array([0.0, 0.0, -1.0])
+    T, T_true = _tilted_pose(yaw, np.array(tilt))
+    measured = T_true[:3, :3].T @ g_map
+    T2, cov2 = inclinometer_update(T, PRIOR, measured, g_map, 1e-6, rocking_sigma_rad=0.01)
+    assert np.linalg.norm(T2[:3, :3].T @ g_map - measured) < 2e-5
+    np.testing.assert_array_equal(T2[:3, 3], T[:3, 3])
+    np.testing.assert_array_equal(cov2[3:, 3:], PRIOR[3:, 3:])
+    if inclination_deg == 90.0:  # gravity in the wall plane: the roll about it is not seen
+        u = T[:3, :3].T @ g_map
+        correction = so3_log(T[:3, :3].T @ T2[:3, :3])
+        assert abs(correction @ u) < 1e-9 + 0.02 * np.linalg.norm(correction)
+    np.testing.assert_allclose(cov2, cov2.T, atol=1e-18)
+    assert np.all(np.linalg.eigvalsh(cov2) > 0)
+
+
+def test_the_updated_covariance_describes_the_error_left():
+    """Tilts drawn from the prior (keyframe variance plus rocking), readings with their noise: the
+    rotation error left after the update has the covariance the update reports (mean squared
+    Mahalanobis distance 3 over 3 rotations, within its sampling spread)."""
+    rng = np.random.default_rng(4)
+    g_map = np.array([0.0, -1.0, 0.0])  # a vertical wall
+    sigma, rocking = math.radians(0.05), 4e-3
+    distances = []
+    for _ in range(1500):
+        T = planar_pose(0.0, 0.0, rng.uniform(-math.pi, math.pi))
+        u = T[:3, :3].T @ g_map
+        in_plane = np.diag([1.0, 1.0, 0.0])
+        prior_rot = PRIOR[:3, :3] + rocking**2 * (in_plane - np.outer(in_plane @ u, in_plane @ u))
+        tilt = rng.multivariate_normal(np.zeros(3), prior_rot)
+        T_true = T.copy()
+        T_true[:3, :3] = T[:3, :3] @ so3_exp(tilt)
+        noisy = T_true[:3, :3].T @ g_map + rng.normal(0.0, sigma, 3)
+        T2, cov2 = inclinometer_update(T, PRIOR, noisy, g_map, sigma, rocking_sigma_rad=rocking)
+        error = so3_log(T2[:3, :3].T @ T_true[:3, :3])
+        distances.append(error @ np.linalg.solve(cov2[:3, :3], error))
+    assert 2.8 < np.mean(distances) < 3.2

@@ -71,6 +71,12 @@ class MapConfig(_Section):
         True,
         description="Register each keyframe's cloud to the previous keyframe's (open3d point-to-plane ICP).",
     )
+    frame_inclinometer: bool = Field(
+        False,
+        description="Fuse each frame at its pose corrected by the latest inclinometer reading (an "
+        "extended Kalman update of the tilt between keyframes); off: a frame takes its tilt "
+        "from the newest keyframe.",
+    )
     icp_voxel_m: PositiveFloat = Field(
         0.02, description="Voxel size the ICP clouds are thinned to (m)."
     )

@@ -24,7 +24,7 @@ import numpy as np
 from travmap.frames import Georeference, invert
 from travmap.io import topics
 from travmap.mapping.elevation import ElevationMap, FrameView, FuseStats
-from travmap.mapping.poses import PoseSmoother, SmootherParams, planar_pose
+from travmap.mapping.poses import PoseSmoother, SmootherParams, inclinometer_update, planar_pose
 from travmap.mapping.tiles import map_from_config
 from travmap.sensing.camera import CameraModel, project_depth
 from travmap.sensing.frame import Frame
@@ -49,6 +49,7 @@ class StoredFrame:
     )  # the body at the frame, in the keyframe's body frame (from odometry)
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
     stereo_matched: bool = False  # its depth came from SGBM on its pair (correlated errors)
+    gravity_body: np.ndarray | None = None  # the inclinometer reading it was fused with
 
 
 @dataclass
@@ -279,7 +280,8 @@ class Mapper:
             self._ignore_frame("no pose or depth", name)
             return None
         started = time.perf_counter()
-        T, cov = self.smoother.pose_at(self._odometry)
+        gravity = self._gravity if self.config.map.frame_inclinometer else None
+        T, cov = self._tilted(*self.smoother.pose_at(self._odometry), gravity)
         # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
         stats = self._fuse(frame.depth_m, frame.K, camera, T, cov, frame.time_s, stereo_matched)
@@ -310,6 +312,7 @@ class Mapper:
                 invert(kf.odometry) @ self._odometry,
                 stats.window,
                 stereo_matched,
+                gravity,
             )
         )
         if self._job is not None and _overlaps(stats.window, self._job.window):
@@ -320,6 +323,18 @@ class Mapper:
         self.stats.frames_by_camera[name] = self.stats.frames_by_camera.get(name, 0) + 1
         self.stats.fuse_time_s += time.perf_counter() - started
         return stats
+
+    def _tilted(
+        self, T: np.ndarray, cov: np.ndarray, gravity_body: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A frame's pose and covariance with its inclinometer reading fused in (none: as given)."""
+        if gravity_body is None:
+            return T, cov
+        p = self.smoother.params
+        return inclinometer_update(
+            T, cov, gravity_body, self.smoother.gravity_map, p.inclinometer_sigma_rad,
+            rocking_sigma_rad=p.wall_tilt_sigma_rad,
+        )  # fmt: skip
 
     def _ignore_frame(self, reason: str, camera: str, warn: bool = True) -> None:
         self.stats.frames_ignored += 1
@@ -439,7 +454,9 @@ class Mapper:
             if cov is None:  # its keyframe left the smoother long ago
                 self.stats.frames_dropped_from_refusion += 1
                 continue
-            T = self.smoother.estimate[f.keyframe] @ f.T_keyframe_body
+            T, cov = self._tilted(
+                self.smoother.estimate[f.keyframe] @ f.T_keyframe_body, cov, f.gravity_body
+            )
             camera = self.cameras[f.camera]
             # (the scratch window drops what falls outside it)
             fuse_depth(job.scratch, f.depth_m, f.K, camera, T, cov, f.time_s, f.stereo_matched)
@@ -489,7 +506,8 @@ class Mapper:
         """(T_map_body 4x4, its 6x6 covariance in gtsam's order: rotation, translation, in B)."""
         if self._odometry is None or not self.smoother.keyframes:
             return None
-        return self.smoother.pose_at(self._odometry)
+        gravity = self._gravity if self.config.map.frame_inclinometer else None
+        return self._tilted(*self.smoother.pose_at(self._odometry), gravity)
 
     def trajectory(self) -> np.ndarray:
         """The smoothed keyframe poses as (N, 3) planar (x_m, y_m, yaw_rad) in M, oldest first."""

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from travmap.frames import invert, rot_z, skew
+from travmap.frames import invert, rot_z, skew, so3_exp
 
 
 @dataclass
@@ -72,6 +72,49 @@ class SmootherParams:
             prism_offset_m=tuple(config.robot.prism_offset_m),
             window_keyframes=config.map.smoother_window_keyframes,
         )
+
+
+def inclinometer_update(
+    T_map_body: np.ndarray,
+    cov: np.ndarray,
+    gravity_body: np.ndarray,
+    gravity_map: np.ndarray,
+    sigma_rad: float,
+    rocking_sigma_rad: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One inclinometer reading fused into a pose between keyframes (an extended Kalman update).
+
+    The same measurement as the smoother's factor: the measured gravity direction in the body
+    frame against R^T g_map, with isotropic noise ``sigma_rad``. ``rocking_sigma_rad`` is how
+    far the chassis may have tilted on the wall since the pose's keyframe; it widens the prior
+    of the tilts the reading observes (about the in-plane axes across gravity), and of those
+    only, so the tilt about gravity keeps the keyframe's variance. The rotation alone is
+    updated (the chassis rocks about its wheels, not about the keyframe's position).
+    T_map_body 4x4; cov 6x6 on (omega, rho) for a right perturbation T Exp(xi), as
+    :meth:`PoseSmoother.pose_at` returns it. Returns the updated pose and covariance (Joseph
+    form, symmetric).
+    """
+    R = T_map_body[:3, :3]
+    g_map = np.asarray(gravity_map, dtype=float)
+    g_map = g_map / np.linalg.norm(g_map)
+    measured = np.asarray(gravity_body, dtype=float)
+    measured = measured / np.linalg.norm(measured)
+    predicted = R.T @ g_map
+    H = skew(predicted)  # d(Exp(-omega) R^T g)/d omega, in the body frame
+    in_plane = np.diag([1.0, 1.0, 0.0])
+    along = in_plane @ predicted  # gravity's part in the body's wall plane
+    prior = cov[:3, :3] + rocking_sigma_rad**2 * (in_plane - np.outer(along, along))
+    noise = np.eye(3) * sigma_rad**2
+    K = np.linalg.solve(H @ prior @ H.T + noise, H @ prior).T
+    T = T_map_body.copy()
+    T[:3, :3] = R @ so3_exp(K @ (measured - predicted))
+    A = np.eye(3) - K @ H
+    updated = cov.copy()
+    updated[:3, :3] = A @ prior @ A.T + K @ noise @ K.T
+    updated[:3, :3] = 0.5 * (updated[:3, :3] + updated[:3, :3].T)
+    updated[:3, 3:] = A @ cov[:3, 3:]
+    updated[3:, :3] = updated[:3, 3:].T
+    return T, updated
 
 
 def planar_pose(x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
