@@ -20,15 +20,17 @@ within the band's reach along the route (from where the band first meets the wal
 outer radius, to the route's end plus the band's far edge less it); with ``--rig`` that is every
 part of the ring, with the one near camera only its front and back arcs.
 
-``--block PX`` sets the near camera's SGBM block. ``--calibrate`` first calibrates the near
-pair's matcher at that block as ``tools/calibrate_sgbm.py --camera near`` does (rendered frames
-of known depth on walls other than the one measured): the sub-pixel correction table, the
-disparity noise left after it (the noise model the fusion is told) and the error's
+``--set KEY=VALUE`` sets a near camera's key, ``--map-set KEY=VALUE`` a key of the map section
+(``--map-set frame_inclinometer=true``: as ``configs/near_rig.yaml`` maps). ``--block PX``
+sets the near camera's SGBM block. ``--calibrate`` first calibrates the near pair's matcher
+at that block as ``tools/calibrate_sgbm.py --camera near`` does (rendered frames of known
+depth on walls other than the one measured): the sub-pixel correction table, the disparity
+noise left after it (the noise model the fusion is told) and the error's
 correlation area (``sgbm_correlated_pixels``), and prints them for the camera's config section.
 
     python tools/near_band.py [--stereo] [--block 5] [--calibrate] [--wall realistic,C1,7]
+                              [--set KEY=VALUE] [--map-set KEY=VALUE] [--rig] [--rings]
                               [--distance-m 0.5] [--map-resolution-m 0.002] [--window-mm 82]
-                              [--rig] [--rings]
 """
 
 from __future__ import annotations
@@ -77,6 +79,24 @@ def band_ahead_m(camera) -> tuple[float, float]:
     return float(x + h / np.tan(steep)), float(x + far)
 
 
+def _settings(items: list[str], flag: str) -> dict:
+    """KEY=VALUE items (JSON values) as a dict; a TravmapError names the item that is not one."""
+    from travmap.errors import TravmapError
+
+    settings = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not (sep and key):
+                raise ValueError("not KEY=VALUE")
+            settings[key] = json.loads(value)
+        except ValueError as exc:
+            raise TravmapError(
+                f"{flag} {item!r}: {exc} (a JSON value, e.g. true or 0.0004)"
+            ) from None
+    return settings
+
+
 def band_config(args, near_overrides: dict):
     from travmap.config import load_config
 
@@ -89,6 +109,7 @@ def band_config(args, near_overrides: dict):
     if args.stereo:
         data["sim"].update(record_depth=False, record_stereo=True)
     data["map"]["resolution_m"] = args.map_resolution_m
+    data["map"].update(_settings(args.map_set, "--map-set"))
     (x0, y0), (x1, y1) = data["mission"]["waypoints_m"][:2]
     length = float(np.hypot(x1 - x0, y1 - y0))
     end = np.array([x0, y0]) + min(args.distance_m / length, 1.0) * np.array([x1 - x0, y1 - y0])
@@ -124,6 +145,13 @@ def main() -> int:
         metavar="KEY=VALUE",
         help="a near camera setting (JSON value), e.g. --set cell_sigma_floor_m=0.0004",
     )
+    parser.add_argument(
+        "--map-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a map setting (JSON value), e.g. --map-set frame_inclinometer=true",
+    )
     parser.add_argument("--wall", default="normed,C1,7", help="family,class,seed")
     parser.add_argument("--distance-m", type=float, default=0.5)
     parser.add_argument("--map-resolution-m", type=float, default=0.002)
@@ -142,10 +170,8 @@ def main() -> int:
     from travmap.surface.masks import seal_ring
 
     overrides: dict = {} if args.block is None else {"sgbm_block_size": args.block}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        overrides[key] = json.loads(value)
     try:
+        overrides |= _settings(args.set, "--set")
         config = band_config(args, overrides)
         cameras = {c.name: c for c in config.cameras}
         if args.camera not in cameras:

@@ -15,7 +15,7 @@ def tool(load_tool):
 def _args(repo_root, **kw):
     defaults = dict(config=repo_root / "configs" / "near_field.yaml", camera="near",
                     stereo=False, wall="normed,C2,5", map_resolution_m=0.002,
-                    distance_m=1.3, rig=False)  # fmt: skip
+                    distance_m=1.3, rig=False, map_set=[])  # fmt: skip
     return argparse.Namespace(**(defaults | kw))
 
 
@@ -42,3 +42,14 @@ def test_the_band_lies_where_the_near_pairs_rays_meet_the_wall(tool, repo_root):
     assert lo_m == pytest.approx(seen_x.min(), abs=0.005)
     assert hi_m == pytest.approx(seen_x.max(), abs=0.005)
     assert 0.4 < lo_m < hi_m < 0.75 and np.isfinite(hi_m)
+
+
+def test_map_settings_reach_the_map_and_a_bad_one_is_named(tool, repo_root):
+    from travmap.errors import TravmapError
+
+    config = tool.band_config(_args(repo_root, map_set=["frame_inclinometer=true"]), {})
+    assert config.map.frame_inclinometer and config.map.resolution_m == 0.002
+    with pytest.raises(TravmapError, match="--map-set 'frame_inclinometer=yes'"):
+        tool.band_config(_args(repo_root, map_set=["frame_inclinometer=yes"]), {})
+    with pytest.raises(TravmapError, match="map.no_such_key"):
+        tool.band_config(_args(repo_root, map_set=["no_such_key=1"]), {})
