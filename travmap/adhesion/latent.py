@@ -107,11 +107,21 @@ class MapPhysics:
     """The adhesion physics on a perceived height window, at uniform Sq_sub hypotheses.
 
     geometry, params: :class:`travmap.config.RobotGeometry`, :class:`AdhesionParams`;
-    inclination_rad and downhill_map as in :func:`travmap.adhesion.physics.evaluate`.
+    inclination_rad and downhill_map as in :func:`travmap.adhesion.physics.evaluate`;
+    ``stall_unsafe``: what it calls a drop-off includes a stall (the drive margin negative),
+    as the alarm checks may ask (``latent.check_stall``).
     """
 
-    def __init__(self, geometry, params, inclination_rad: float, downhill_map=(0.0, -1.0)):
+    def __init__(
+        self,
+        geometry,
+        params,
+        inclination_rad: float,
+        downhill_map=(0.0, -1.0),
+        stall_unsafe: bool = False,
+    ):
         self.geometry, self.params = geometry, params
+        self.stall_unsafe = bool(stall_unsafe)  # a stall counts with the drop-offs
         self.poses_evaluated = 0  # pose evaluations so far (the frame's work budget counts them)
         self.inclination_rad = float(inclination_rad)
         self.downhill_map = tuple(float(v) for v in downhill_map)
@@ -391,6 +401,8 @@ def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: i
     drop = np.concatenate([r.drop_off for r in results]) | (
         s_a > physics.params.score_dropoff_above
     )
+    if physics.stall_unsafe:
+        drop |= np.concatenate([r.flags["stalled"] for r in results])
     return s_a, drop
 
 
@@ -568,8 +580,9 @@ class LatentStage:
             }
         )
         self.check_physics = MapPhysics(
-            config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map)
-        )
+            config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map),
+            stall_unsafe=config.latent.check_stall,
+        )  # fmt: skip
         self.filter = latent_filter(config.latent)
         self.check_window_cells = 0  # map cells prepared for the checks so far (the budget's)
         self.radius_m = config.robot.outer_seal_outer_radius_m

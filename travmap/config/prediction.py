@@ -303,6 +303,12 @@ class LatentConfig(_Section):
         "outer edge (m): as fine as the map carries (the adhesion section's spacing is for the "
         "simulator's 1 mm wall and costs about 3.6x more a pose).",
     )
+    check_stall: bool = Field(
+        False,
+        description="The alarm checks count a stall (the drive margin negative: a wheel meets an "
+        "edge the robot cannot push it over, travmap.adhesion.physics.drive) as unsafe, beside "
+        "the label's drop-off; off: they judge the label alone.",
+    )
     check_seal_radial_spacing_m: PositiveFloat = Field(
         0.0025,
         description="The checks' sample spacing along each radial line and in the wheel patches "

@@ -61,6 +61,11 @@ class RobotGeometry(_Section):
         0.03, description="Wheel contact patch length, along the wheel's rolling direction (m)."
     )
     wheel_patch_width_m: PositiveFloat = Field(0.01, description="Wheel contact patch width (m).")
+    wheel_radius_m: PositiveFloat = Field(
+        0.05,
+        description="Wheel radius (m): the edge a wheel can roll over (the drive margin) and the "
+        "simulated wheels' spheres.",
+    )
     mass_kg: PositiveFloat = Field(45.0, description="Total robot mass (kg).")
     cog_height_m: NonNegativeFloat = Field(
         0.15, description="Height of the centre of gravity above the wall plane, h_cg (m)."

@@ -99,9 +99,6 @@ class SimConfig(_Section):
         False, description="Also record the left/right grey images for stereo matching."
     )
     texture_seed: int = Field(0, ge=0, description="Seed of the wall's visual texture.")
-    wheel_radius_m: PositiveFloat = Field(
-        0.05, description="Radius of the (spherical) simulated wheels (m)."
-    )
     wheel_torque_nm: PositiveFloat = Field(25.0, description="Drive torque limit per wheel (N m).")
     chassis_clearance_m: PositiveFloat = Field(
         0.045,

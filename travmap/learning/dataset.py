@@ -343,6 +343,10 @@ def simulate_run(config_data: dict, spec: RunSpec) -> dict:
         drop_off=physics.drop_off[keep].astype(bool),
         causes=["+".join(physics.cause_names(int(i))) for i in keep],
         fz_n=physics.fz[keep],
+        # the drive's own failure (a wheel at an edge it cannot be pushed over): no drop-off by
+        # the label, but the cause a simulated robot's slide has after it grinds there
+        stalled=physics.flags["stalled"][keep].astype(bool),
+        drive_margin_n=physics.margins["drive"][keep],
         **{name: columns[name][keep] for name in IN_MISSION_COLUMNS},
     )
     return {

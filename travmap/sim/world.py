@@ -162,7 +162,7 @@ class World:
 
     def _make_robot(self) -> tuple[int, list[int], list[int]]:
         p, cid, g, s = self.p, self.client, self.geometry, self.sim
-        r_wheel = s.wheel_radius_m
+        r_wheel = g.wheel_radius_m
         chassis_h = 0.06
         self._base_height = (
             s.chassis_clearance_m + 0.5 * chassis_h
@@ -365,7 +365,7 @@ class World:
         scrub, and on a wall that shoves the robot downhill: 6 mm in the first 50 ms of a turn
         in place); then each drives with cosine compensation (only along where it points)."""
         p, cid = self.p, self.client
-        r_wheel = self.sim.wheel_radius_m
+        r_wheel = self.geometry.wheel_radius_m
         # per wheel: (steering target or None (brake), wheel speed m/s, steering error rad,
         # measured steering angle rad)
         plans = []
@@ -544,7 +544,9 @@ class World:
             causes = ["off the wall"]
         else:
             causes = result.cause_names(0) or [
-                name for name, m in result.margins.items() if m[0] < 0
+                "stall" if name == "drive" else name
+                for name, m in result.margins.items()
+                if m[0] < 0
             ]
         s_a = float(result.s_a[0]) if result is not None else 1.0
         symptom = None
@@ -586,6 +588,8 @@ class World:
             return
         if symptom is not None:
             margins = {} if result is None else {k: float(v[0]) for k, v in result.margins.items()}
+            if result is not None and result.flags["stalled"][0] and "stall" not in causes:
+                causes = [*causes, "stall"]  # a wheel meets an edge the drive cannot push it over
             if not causes:
                 causes = ["locomotion"]  # every adhesion margin positive: traction or steering
             self.drop_off = DropOffEvent(

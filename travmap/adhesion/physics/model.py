@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from travmap.adhesion.physics.drive import drive_traction_n, wheel_contact_angles
 from travmap.adhesion.physics.envelope import PreparedWall, prepare_wall
 from travmap.adhesion.physics.flow import gap_flow
 from travmap.adhesion.physics.kernel import (
@@ -51,9 +52,12 @@ class AdhesionResult:
     u_reservoir: (N,) (Pa); leak_chamber: (N, n+1) leak into each chamber from
     ambient (m^3/s); valve_opening: (N, n+1) in [0, 1]; wheel_loads: (N, 3) (N);
     fz, x_f, y_f: downforce (N) and its point in B (m); s_a: eq. 1 score;
-    margins: slip_hold, climb, liftoff, detach, pump (positive = OK; N or Pa);
-    flags: pump_saturated, valves_saturated, seal_bottomed, seal_overreach;
-    drop_off and cause (bit flags CAUSE_*).
+    margins: slip_hold, climb, liftoff, detach, pump, drive (positive = OK; N or Pa);
+    flags: pump_saturated, valves_saturated, seal_bottomed, seal_overreach, stalled (the drive
+    margin negative: a wheel meets an edge the robot cannot push it over; no drop-off by
+    itself, but the cause a grinding robot's slide has);
+    drop_off and cause (bit flags CAUSE_*); wheel_contact_angles: (N, 3) the edge each wheel
+    meets driving forward (rad, :mod:`travmap.adhesion.physics.drive`).
     """
 
     u_chamber: np.ndarray
@@ -76,6 +80,7 @@ class AdhesionResult:
     moment_seal: np.ndarray | None = (
         None  # (N, 2) first moment of the seal's elastic load in B (N m)
     )
+    wheel_contact_angles: np.ndarray | None = None
 
     @property
     def total_leak(self) -> np.ndarray:
@@ -153,6 +158,10 @@ def evaluate(
         poses,
         out,
     )
+    angles = wheel_contact_angles(
+        prepared.surface_m, prepared.origin_m, prepared.resolution_m, poses,
+        layout.wheel_xy_m, geometry.wheel_radius_m,
+    )  # fmt: skip
     return _mechanics(
         out.u,
         out.u_r,
@@ -168,6 +177,7 @@ def evaluate(
         params,
         inclination_rad,
         down,
+        angles,
     )
 
 
@@ -277,8 +287,10 @@ def _mechanics(
     params: AdhesionParams,
     inclination_rad,
     downhill,
+    contact_angles=None,
 ) -> AdhesionResult:
-    """Steps E-G, vectorized over poses."""
+    """Steps E-G, vectorized over poses; ``contact_angles`` (N, 3) the edges the wheels meet
+    (None: a plane)."""
     f_i = u * layout.chamber_area_m2[None, :]
     f_ch = f_i.sum(axis=1)
     m_ch = f_i @ layout.chamber_centroid_m  # first moment sum F_i r_i, (N, 2)
@@ -312,6 +324,12 @@ def _mechanics(
         "detach": fz,
         "pump": u_r - params.setpoint_underpressure_pa,
     }
+    if contact_angles is None:
+        contact_angles = np.zeros_like(loads)
+    # the climb with each wheel's traction at the edge it meets (on a plane: the climb margin)
+    margins["drive"] = drive_traction_n(loads, contact_angles, params.wheel_friction) - (
+        f_t + params.seal_friction * n_seal
+    )
     cause = np.zeros(u.shape[0], dtype=np.int8)
     cause |= np.where(margins["slip_hold"] < 0, CAUSE_SLIP, 0).astype(np.int8)
     cause |= np.where(margins["detach"] <= 0, CAUSE_DETACH, 0).astype(np.int8)
@@ -323,6 +341,7 @@ def _mechanics(
         "valves_saturated": (valve >= 1.0 - 1e-9).any(axis=1),
         "seal_bottomed": flags[:, 0].copy(),
         "seal_overreach": flags[:, 1].copy(),
+        "stalled": margins["drive"] < 0,
     }
     return AdhesionResult(
         u_chamber=u,
@@ -343,4 +362,5 @@ def _mechanics(
         cause=cause,
         moment_chamber=m_ch,
         moment_seal=np.asarray(seal_moment, dtype=float),
+        wheel_contact_angles=np.asarray(contact_angles, dtype=float),
     )

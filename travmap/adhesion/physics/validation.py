@@ -1,6 +1,6 @@
 """Validation references of the seal leakage, for tests and studies (not used by the kernels):
 the Level-1 law in numpy, and the Level-2 Reynolds lubrication solve on the unrolled seal strip
-(adhesion spec 5.6)."""
+(adhesion spec 5.6); and the plain numpy twin of the wheels' contact angles (the drive)."""
 
 from __future__ import annotations
 
@@ -113,3 +113,59 @@ def reynolds_leakage(
                 + inertia_coefficient * params.air_density_kg_m3 * flux / params.air_viscosity_pa_s
             )
     return g_in * (u_in - u[:, 0])
+
+
+def wheel_contact_angles_reference(
+    surface_m, origin_m, resolution_m, poses, wheel_xy_m, wheel_radius_m, lookahead_m
+) -> np.ndarray:
+    """Plain numpy twin of :func:`travmap.adhesion.physics.drive.wheel_contact_angles` (for
+    tests): each wheel's sphere-centre path along body +x, the chassis plane through the three
+    centres at the pose, the steepest rise beyond the chassis' slope (rad, >= 0), (N, 3)."""
+    from travmap.adhesion.physics.drive import DRIVE_STEP_M
+
+    h = np.asarray(surface_m, dtype=float)
+    ny, nx = h.shape
+    x0, y0 = origin_m
+    r = wheel_radius_m
+
+    def height(x, y):
+        fx = np.clip((x - x0) / resolution_m - 0.5, 0.0, nx - 1.0)
+        fy = np.clip((y - y0) / resolution_m - 0.5, 0.0, ny - 1.0)
+        ix, iy = np.minimum(fx.astype(int), nx - 2), np.minimum(fy.astype(int), ny - 2)
+        tx, ty = fx - ix, fy - iy
+        a = h[iy, ix] * (1 - tx) + h[iy, ix + 1] * tx
+        b = h[iy + 1, ix] * (1 - tx) + h[iy + 1, ix + 1] * tx
+        return a * (1 - ty) + b * ty
+
+    dt = min(resolution_m, DRIVE_STEP_M)
+    n_half = int(round(lookahead_m / DRIVE_STEP_M))
+    s = np.arange(-n_half, n_half + 1) * DRIVE_STEP_M
+    t = -lookahead_m - r + np.arange(int(np.ceil((2 * lookahead_m + 2 * r) / dt)) + 1) * dt
+    out = np.zeros((len(poses), 3))
+    for i, (px, py, yaw) in enumerate(np.asarray(poses, dtype=float)):
+        c, sn = np.cos(yaw), np.sin(yaw)
+        paths, angles = [], []
+        for bx, by in wheel_xy_m:
+            wx, wy = px + c * bx - sn * by, py + sn * bx + c * by
+            profile = height(wx + c * t, wy + sn * t)
+            d = t[None, :] - s[:, None]
+            cap = np.where(d**2 <= r * r, np.sqrt(np.maximum(r * r - d**2, 0.0)), -np.inf)
+            z = np.where(np.isfinite(cap), profile[None, :] + cap, -1e9)
+            touch = z.argmax(axis=1)  # the first of equal heights, as the compiled loop keeps
+            rows = np.arange(len(s))
+            ahead = d[rows, touch]
+            inner = (touch > 0) & (touch < len(t) - 1)
+            j = np.where(inner, touch, 1)
+            z0, z1, z2 = z[rows, j - 1], z[rows, j], z[rows, j + 1]
+            curvature = z0 - 2 * z1 + z2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                shift = np.clip(0.5 * (z0 - z2) / curvature, -0.5, 0.5)
+            ahead = ahead + np.where(inner & (curvature < 0), dt * shift, 0.0)
+            paths.append(z.max(axis=1))
+            angles.append(np.arcsin(np.clip(ahead / r, -1.0, 1.0)))
+        paths, angles = np.array(paths), np.array(angles)
+        xy = np.asarray(wheel_xy_m)
+        A = np.column_stack([np.ones(3), xy[:, 0], xy[:, 1]])
+        tilt = np.arctan(np.linalg.solve(A, paths)[1])  # (steps,): the chassis' at each step
+        out[i] = np.maximum((angles - tilt[None, :]).max(axis=1), 0.0)
+    return out
