@@ -90,9 +90,10 @@ def test_a_blind_run_drops_off(repo_root, tmp_path_factory, scenario):
     blind = _run(repo_root, tmp_path_factory, scenario, "as planned", advised=False)
     drop = blind["mission"]["drop_off"]
     assert drop is not None, scenario
-    # the hazard is real: the seal's adhesion fails there, or the robot slides on it (a wheel
-    # climbing a 40 mm lump: every adhesion margin positive, the cause named "locomotion")
-    assert blind["true_s_a_max"] >= 0.99 or drop["causes"] == ["locomotion"], drop
+    # the hazard is real: the seal's adhesion fails there, or the robot stalls and slides on it
+    # (a wheel at a 40 mm lump's flank that the others cannot push it over: the drive margin
+    # negative, the cause named "stall"; with every margin positive it would be "locomotion")
+    assert blind["true_s_a_max"] >= 0.99 or "stall" in drop["causes"], drop
 
 
 # Every layout as planned, the first also under each perturbation: one work unit per mission.
