@@ -150,7 +150,10 @@ def test_an_exact_reading_takes_out_the_tilt_it_sees_and_nothing_else(yaw, tilt,
     T, T_true = _tilted_pose(yaw, np.array(tilt))
     measured = T_true[:3, :3].T @ g_map
     T2, cov2 = inclinometer_update(T, PRIOR, measured, g_map, 1e-6, rocking_sigma_rad=0.01)
-    assert np.linalg.norm(T2[:3, :3].T @ g_map - measured) < 2e-5
+    # one linearised step: what is left is of second order in the tilt (0.5 |tilt|^2 at most
+    # over 20,000 random draws), against the first-order miss before it
+    tilt_sq = float(np.dot(tilt, tilt))
+    assert np.linalg.norm(T2[:3, :3].T @ g_map - measured) < 0.75 * tilt_sq + 1e-9
     np.testing.assert_array_equal(T2[:3, 3], T[:3, 3])
     np.testing.assert_array_equal(cov2[3:, 3:], PRIOR[3:, 3:])
     if inclination_deg == 90.0:  # gravity in the wall plane: the roll about it is not seen
