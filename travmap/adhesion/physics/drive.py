@@ -23,6 +23,8 @@ import math
 import numba
 import numpy as np
 
+from travmap.adhesion.physics.kernel import _bilinear
+
 DRIVE_LOOKAHEAD_M = 0.02  # how far along its track, either way, a wheel's contact angle is taken
 DRIVE_STEP_M = 0.001  # the centre path's sampling along the track
 
@@ -54,36 +56,27 @@ def wheel_contact_angles(
 
 
 @numba.njit(cache=True, nogil=True)
-def _height(h, x0, y0, res, x, y):  # pragma: no cover - compiled; tested through the reference
-    ny, nx = h.shape
-    fx = min(max((x - x0) / res - 0.5, 0.0), nx - 1.0)
-    fy = min(max((y - y0) / res - 0.5, 0.0), ny - 1.0)
-    ix = min(int(fx), nx - 2) if nx > 1 else 0
-    iy = min(int(fy), ny - 2) if ny > 1 else 0
-    tx, ty = fx - ix, fy - iy
-    ix1, iy1 = min(ix + 1, nx - 1), min(iy + 1, ny - 1)
-    a = h[iy, ix] * (1 - tx) + h[iy, ix1] * tx
-    b = h[iy1, ix] * (1 - tx) + h[iy1, ix1] * tx
-    return a * (1 - ty) + b * ty
-
-
-@numba.njit(cache=True, nogil=True)
-def _centre_path(h, x0, y0, res, px, py, c, s_, r, lookahead, path, angle):  # pragma: no cover
+def _centre_path(
+    h, x0, y0, res, px, py, c, s_, r, lookahead, profile, path, angle
+):  # pragma: no cover
     """The sphere's centre height (``path``) and its contact angle (``angle``: from the wall
     normal toward the drive, of the line from the contact to the centre) at DRIVE_STEP_M steps
-    along the track, from ``lookahead`` behind (px, py) to ``lookahead`` beyond it."""
+    along the track, from ``lookahead`` behind (px, py) to ``lookahead`` beyond it; ``profile``
+    a work buffer of the height profile at the track's samples."""
     dt = min(res, DRIVE_STEP_M)
-    m = int(math.ceil((2.0 * lookahead + 2.0 * r) / dt)) + 1
-    profile = np.empty(m)
+    m = profile.shape[0]
     t0 = -lookahead - r
     for j in range(m):
         t = t0 + j * dt
-        profile[j] = _height(h, x0, y0, res, px + c * t, py + s_ * t)
+        profile[j] = _bilinear(h, x0, y0, res, px + c * t, py + s_ * t)
     for q in range(path.shape[0]):
         s = -lookahead + q * DRIVE_STEP_M
         best = -np.inf
         at = -1
-        for j in range(m):
+        # only the samples within the sphere's reach, r either side of it (ascending, as all)
+        j0 = max(int(math.floor((s - r - t0) / dt)) - 1, 0)
+        j1 = min(int(math.ceil((s + r - t0) / dt)) + 1, m - 1)
+        for j in range(j0, j1 + 1):
             d = t0 + j * dt - s
             if d * d <= r * r:
                 v = profile[j] + math.sqrt(r * r - d * d)
@@ -108,22 +101,22 @@ def _resting(height, d, r):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _contact_angles(h, x0, y0, res, poses, wheels, r, lookahead, out):  # pragma: no cover
+    """The loop of :func:`wheel_contact_angles` (``out`` (N, 3) zeros on entry)."""
     n_s = 2 * int(round(lookahead / DRIVE_STEP_M)) + 1
     paths = np.empty((3, n_s))
     angles = np.empty((3, n_s))
+    profile = np.empty(int(math.ceil((2.0 * lookahead + 2.0 * r) / min(res, DRIVE_STEP_M))) + 1)
+    x1, y1 = wheels[0, 0], wheels[0, 1]
+    x2, y2 = wheels[1, 0], wheels[1, 1]
+    x3, y3 = wheels[2, 0], wheels[2, 1]
+    det = x1 * (y2 - y3) - y1 * (x2 - x3) + (x2 * y3 - x3 * y2)
     for i in range(poses.shape[0]):
         c, s_ = math.cos(poses[i, 2]), math.sin(poses[i, 2])
         for k in range(3):
             bx, by = wheels[k, 0], wheels[k, 1]
             px = poses[i, 0] + c * bx - s_ * by
             py = poses[i, 1] + s_ * bx + c * by
-            _centre_path(h, x0, y0, res, px, py, c, s_, r, lookahead, paths[k], angles[k])
-        x1, y1 = wheels[0, 0], wheels[0, 1]
-        x2, y2 = wheels[1, 0], wheels[1, 1]
-        x3, y3 = wheels[2, 0], wheels[2, 1]
-        det = x1 * (y2 - y3) - y1 * (x2 - x3) + (x2 * y3 - x3 * y2)
-        for k in range(3):
-            out[i, k] = 0.0
+            _centre_path(h, x0, y0, res, px, py, c, s_, r, lookahead, profile, paths[k], angles[k])
         for q in range(n_s):
             # the chassis' slope along the drive with the robot moved by this step: the plane
             # through the three wheel centres there
