@@ -544,9 +544,7 @@ class World:
             causes = ["off the wall"]
         else:
             causes = result.cause_names(0) or [
-                "stall" if name == "drive" else name
-                for name, m in result.margins.items()
-                if m[0] < 0
+                name for name, m in result.margins.items() if m[0] < 0 and name != "drive"
             ]
         s_a = float(result.s_a[0]) if result is not None else 1.0
         symptom = None
@@ -588,7 +586,7 @@ class World:
             return
         if symptom is not None:
             margins = {} if result is None else {k: float(v[0]) for k, v in result.margins.items()}
-            if result is not None and result.flags["stalled"][0] and "stall" not in causes:
+            if result is not None and result.flags["stalled"][0]:
                 causes = [*causes, "stall"]  # a wheel meets an edge the drive cannot push it over
             if not causes:
                 causes = ["locomotion"]  # every adhesion margin positive: traction or steering
