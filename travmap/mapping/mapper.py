@@ -49,7 +49,7 @@ class StoredFrame:
     )  # the body at the frame, in the keyframe's body frame (from odometry)
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # the map rows/cols it touched
     stereo_matched: bool = False  # its depth came from SGBM on its pair (correlated errors)
-    gravity_body: np.ndarray | None = None  # the inclinometer reading it was fused with
+    gravity_body: np.ndarray | None = None  # the latest inclinometer reading at the frame
 
 
 @dataclass
@@ -280,8 +280,7 @@ class Mapper:
             self._ignore_frame("no pose or depth", name)
             return None
         started = time.perf_counter()
-        gravity = self._gravity if self.config.map.frame_inclinometer else None
-        T, cov = self._tilted(*self.smoother.pose_at(self._odometry), gravity)
+        T, cov = self._tilted(*self.smoother.pose_at(self._odometry), self._gravity)
         # The configured mount, not frame.T_body_cam: a log stores it as a quaternion, which does not
         # round-trip to the same matrix bits, and a replay must reproduce the run exactly.
         stats = self._fuse(frame.depth_m, frame.K, camera, T, cov, frame.time_s, stereo_matched)
@@ -312,7 +311,7 @@ class Mapper:
                 invert(kf.odometry) @ self._odometry,
                 stats.window,
                 stereo_matched,
-                gravity,
+                self._gravity,
             )
         )
         if self._job is not None and _overlaps(stats.window, self._job.window):
@@ -327,8 +326,9 @@ class Mapper:
     def _tilted(
         self, T: np.ndarray, cov: np.ndarray, gravity_body: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """A frame's pose and covariance with its inclinometer reading fused in (none: as given)."""
-        if gravity_body is None:
+        """A frame's pose and covariance with its inclinometer reading fused in, with
+        ``map.frame_inclinometer`` (off, or no reading: as given)."""
+        if gravity_body is None or not self.config.map.frame_inclinometer:
             return T, cov
         p = self.smoother.params
         return inclinometer_update(
@@ -506,8 +506,7 @@ class Mapper:
         """(T_map_body 4x4, its 6x6 covariance in gtsam's order: rotation, translation, in B)."""
         if self._odometry is None or not self.smoother.keyframes:
             return None
-        gravity = self._gravity if self.config.map.frame_inclinometer else None
-        return self._tilted(*self.smoother.pose_at(self._odometry), gravity)
+        return self._tilted(*self.smoother.pose_at(self._odometry), self._gravity)
 
     def trajectory(self) -> np.ndarray:
         """The smoothed keyframe poses as (N, 3) planar (x_m, y_m, yaw_rad) in M, oldest first."""
