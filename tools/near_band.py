@@ -79,26 +79,8 @@ def band_ahead_m(camera) -> tuple[float, float]:
     return float(x + h / np.tan(steep)), float(x + far)
 
 
-def _settings(items: list[str], flag: str) -> dict:
-    """KEY=VALUE items (JSON values) as a dict; a TravmapError names the item that is not one."""
-    from travmap.errors import TravmapError
-
-    settings = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        try:
-            if not (sep and key):
-                raise ValueError("not KEY=VALUE")
-            settings[key] = json.loads(value)
-        except ValueError as exc:
-            raise TravmapError(
-                f"{flag} {item!r}: {exc} (a JSON value, e.g. true or 0.0004)"
-            ) from None
-    return settings
-
-
 def band_config(args, near_overrides: dict):
-    from travmap.config import load_config
+    from travmap.config import apply_overrides, load_config
 
     config = load_config(args.config)
     data = config.model_dump(mode="json")
@@ -109,7 +91,7 @@ def band_config(args, near_overrides: dict):
     if args.stereo:
         data["sim"].update(record_depth=False, record_stereo=True)
     data["map"]["resolution_m"] = args.map_resolution_m
-    data["map"].update(_settings(args.map_set, "--map-set"))
+    apply_overrides(data, [f"map.{item}" for item in args.map_set])
     (x0, y0), (x1, y1) = data["mission"]["waypoints_m"][:2]
     length = float(np.hypot(x1 - x0, y1 - y0))
     end = np.array([x0, y0]) + min(args.distance_m / length, 1.0) * np.array([x1 - x0, y1 - y0])
@@ -143,14 +125,14 @@ def main() -> int:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a near camera setting (JSON value), e.g. --set cell_sigma_floor_m=0.0004",
+        help="a near camera setting (YAML value), e.g. --set cell_sigma_floor_m=0.0004",
     )
     parser.add_argument(
         "--map-set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a map setting (JSON value), e.g. --map-set frame_inclinometer=true",
+        help="a map setting (YAML value), e.g. --map-set frame_inclinometer=true",
     )
     parser.add_argument("--wall", default="normed,C1,7", help="family,class,seed")
     parser.add_argument("--distance-m", type=float, default=0.5)
@@ -161,6 +143,7 @@ def main() -> int:
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     from travmap import polyline
+    from travmap.config import apply_overrides
     from travmap.errors import TravmapError
     from travmap.mapping.mapper import Mapper, local_accuracy, map_accuracy
     from travmap.route import mission_path
@@ -171,7 +154,7 @@ def main() -> int:
 
     overrides: dict = {} if args.block is None else {"sgbm_block_size": args.block}
     try:
-        overrides |= _settings(args.set, "--set")
+        overrides |= apply_overrides({}, args.set)
         config = band_config(args, overrides)
         cameras = {c.name: c for c in config.cameras}
         if args.camera not in cameras:

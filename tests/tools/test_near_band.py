@@ -49,7 +49,7 @@ def test_map_settings_reach_the_map_and_a_bad_one_is_named(tool, repo_root):
 
     config = tool.band_config(_args(repo_root, map_set=["frame_inclinometer=true"]), {})
     assert config.map.frame_inclinometer and config.map.resolution_m == 0.002
-    with pytest.raises(TravmapError, match="--map-set 'frame_inclinometer=yes'"):
-        tool.band_config(_args(repo_root, map_set=["frame_inclinometer=yes"]), {})
+    with pytest.raises(TravmapError, match="'map.frame_inclinometer=\\[': the value is not YAML"):
+        tool.band_config(_args(repo_root, map_set=["frame_inclinometer=["]), {})
     with pytest.raises(TravmapError, match="map.no_such_key"):
         tool.band_config(_args(repo_root, map_set=["no_such_key=1"]), {})
