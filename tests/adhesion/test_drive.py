@@ -1,19 +1,17 @@
 """The drive over the wall's relief (travmap/adhesion/physics/drive.py): the edge each wheel
-meets, the drive margin it leaves, and the simulated robot that stalls where the margin says."""
+meets and the traction it leaves (the margin on a whole wall and the simulated robot that
+stalls where it says: tests/sim/test_truth.py, tests/sim/test_world.py)."""
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from travmap.adhesion.physics import evaluate
 from travmap.adhesion.physics.drive import drive_traction_n, wheel_contact_angles
 from travmap.adhesion.physics.validation import wheel_contact_angles_reference
-from travmap.config import AdhesionParams, RobotGeometry
+from travmap.config import RobotGeometry
 
 GEOMETRY = RobotGeometry()
 WHEELS = GEOMETRY.wheel_positions_m
@@ -88,52 +86,3 @@ def test_a_wheel_at_its_friction_angle_neither_drives_nor_holds_back():
     assert at_friction_angle[0] == pytest.approx(mu * 900.0)
     lifted = drive_traction_n(np.array([[-50.0, 400.0, 500.0]]), np.zeros((1, 3)), mu)
     assert lifted[0] == pytest.approx(mu * 900.0)  # a lifted wheel neither drives nor is pushed
-
-
-def _flat_wall():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim"))
-    from sim_walls import smooth_wall
-
-    return smooth_wall()
-
-
-def test_on_a_flat_wall_the_drive_margin_is_the_climb_margin():
-    result = evaluate(_flat_wall(), np.array([[0.0, 0.6, 1.0], [0.1, 0.8, -2.0]]),
-                      GEOMETRY, AdhesionParams())  # fmt: skip
-    np.testing.assert_allclose(result.margins["drive"], result.margins["climb"], rtol=1e-12)
-    assert not result.flags["stalled"].any()
-
-
-def _drive_at_ledge(height_m: float) -> tuple[float, float]:
-    """The simulated robot driving up a vertical wall at 5 cm/s for 8 s toward a straight
-    ledge 0.3 m ahead of its centre: (progress m, the least drive margin the physics gave on
-    the way, N)."""
-    from sim_walls import CFG
-
-    from travmap.sim.world import World
-
-    wall = _flat_wall()
-    y = wall.origin_m[1] + (np.arange(wall.heights_m.shape[0]) + 0.5) * wall.resolution_m
-    wall.heights_m[y >= 0.9, :] += height_m
-    with World(wall, CFG) as world:
-        world.reset(0.0, 0.6, math.pi / 2)
-        world.advance(0.5)
-        world.command(0.05, 0.0, 0.0)
-        least = math.inf
-        for _ in range(80):
-            world.advance(0.1)
-            least = min(least, float(world.adhesion.margins["drive"][0]))
-        return world.planar_pose()[1] - 0.6, least
-
-
-def test_the_physics_stalls_where_the_simulated_robot_does_and_not_where_it_drives_over():
-    """A 5 mm ledge: the robot drives over it (0.4 m in 8 s) and the drive margin stays
-    positive. 17 and 25 mm: the robot stops with a wheel at the ledge, short of 0.3 m, and the
-    physics names the stall (drive margin below -150 N). Between (10-14 mm) the physics is the
-    more careful: it gives -110 to -170 N at 10-14 mm, where the simulated robot still gets a
-    10 mm ledge behind it."""
-    over, margin_over = _drive_at_ledge(0.005)
-    assert over > 0.35 and margin_over > 20.0
-    for height_m in (0.017, 0.025):
-        progress, margin = _drive_at_ledge(height_m)
-        assert progress < 0.29 and margin < -150.0

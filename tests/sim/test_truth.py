@@ -7,7 +7,7 @@ import pytest
 from sim_walls import smooth_wall
 
 from travmap.adhesion.physics import evaluate
-from travmap.config import config_from_dict
+from travmap.config import AdhesionParams, RobotGeometry, config_from_dict
 from travmap.frames import Georeference
 from travmap.sim.hazards import HAZARD_KINDS, add_hazard, draw_hazard, hazard_mission
 from travmap.sim.truth import TrueAdhesion
@@ -88,3 +88,10 @@ def test_a_wider_wall_keeps_the_route_up_its_middle_and_the_hazards_where_they_w
     assert config["map"]["size_m"] == [3.0, 4.0] and config["map"]["origin_m"] == [-1.5, -0.5]
     with pytest.raises(ValueError, match="wall_width_m must be at least 1.0"):
         hazard_mission(5, wall_width_m=0.8)
+
+
+def test_on_a_flat_wall_the_drive_margin_is_the_climb_margin():
+    result = evaluate(smooth_wall(), np.array([[0.0, 0.6, 1.0], [0.1, 0.8, -2.0]]),
+                      RobotGeometry(), AdhesionParams())  # fmt: skip
+    np.testing.assert_allclose(result.margins["drive"], result.margins["climb"], rtol=1e-12)
+    assert not result.flags["stalled"].any()

@@ -89,3 +89,34 @@ def test_a_turn_on_the_spot_steers_first_and_does_not_shove_the_robot_downhill()
         turned = world.planar_pose()[2] - start[2]
         assert 0.3 < turned < 0.7  # turning, at about 0.5 rad/s once steered
         assert world.drop_off is None
+
+
+def _drive_at_ledge(height_m: float) -> tuple[float, float]:
+    """The simulated robot driving up a vertical wall at 5 cm/s for 8 s toward a straight
+    ledge 0.3 m ahead of its centre: (progress m, the least drive margin the physics gave on
+    the way, N)."""
+    wall = smooth_wall()
+    y = wall.origin_m[1] + (np.arange(wall.heights_m.shape[0]) + 0.5) * wall.resolution_m
+    wall.heights_m[y >= 0.9, :] += height_m
+    with World(wall, CFG) as world:
+        world.reset(0.0, 0.6, math.pi / 2)
+        world.advance(0.5)
+        world.command(0.05, 0.0, 0.0)
+        least = math.inf
+        for _ in range(80):
+            world.advance(0.1)
+            least = min(least, float(world.adhesion.margins["drive"][0]))
+        return world.planar_pose()[1] - 0.6, least
+
+
+def test_the_physics_stalls_where_the_simulated_robot_does_and_not_where_it_drives_over():
+    """A 5 mm ledge: the robot drives over it (0.4 m in 8 s) and the drive margin stays
+    positive. 17 and 25 mm: the robot stops with a wheel at the ledge, short of 0.3 m, and the
+    physics names the stall (drive margin below -150 N). Between (10-14 mm) the physics is the
+    more careful: it gives -110 to -170 N at 10-14 mm, where the simulated robot still gets a
+    10 mm ledge behind it."""
+    over, margin_over = _drive_at_ledge(0.005)
+    assert over > 0.35 and margin_over > 20.0
+    for height_m in (0.017, 0.025):
+        progress, margin = _drive_at_ledge(height_m)
+        assert progress < 0.29 and margin < -150.0
