@@ -56,8 +56,7 @@ class AdhesionResult:
     flags: pump_saturated, valves_saturated, seal_bottomed, seal_overreach, stalled (the drive
     margin negative: a wheel meets an edge the robot cannot push it over; no drop-off by
     itself, but the cause a grinding robot's slide has);
-    drop_off and cause (bit flags CAUSE_*); wheel_contact_angles: (N, 3) the edge each wheel
-    meets driving forward (rad, :mod:`travmap.adhesion.physics.drive`).
+    drop_off and cause (bit flags CAUSE_*).
     """
 
     u_chamber: np.ndarray
@@ -80,7 +79,6 @@ class AdhesionResult:
     moment_seal: np.ndarray | None = (
         None  # (N, 2) first moment of the seal's elastic load in B (N m)
     )
-    wheel_contact_angles: np.ndarray | None = None
 
     @property
     def total_leak(self) -> np.ndarray:
@@ -362,5 +360,4 @@ def _mechanics(
         cause=cause,
         moment_chamber=m_ch,
         moment_seal=np.asarray(seal_moment, dtype=float),
-        wheel_contact_angles=np.asarray(contact_angles, dtype=float),
     )
