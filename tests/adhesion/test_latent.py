@@ -497,3 +497,23 @@ def test_the_physics_shift_alarm_rises_where_the_seal_measures_far_from_the_phys
     assert departs.shift_alarm() and departs.ahead["physics_shift_alarm"] is True
     state = departs.calibration.state()
     assert state.miss_rate_lower_bound > state.miss_rate_threshold > 0.1
+
+
+@pytest.mark.parametrize("ledge_m, pose_y_m", [(0.013, 0.60), (0.013, 0.62), (0.015, 0.62)])
+def test_a_check_that_counts_stalls_refuses_a_ledge_the_label_lets_through(ledge_m, pose_y_m):
+    """A 13-15 mm ledge across a flat vertical window at y 0.65 m, the robot (driving up the wall)
+    just short of it: a wheel meets an edge it cannot climb (drive margin < 0) but the seal holds.
+    The label's physics gives P(drop-off) 0; with ``stall_unsafe`` (``latent.check_stall``) 1."""
+    res = 0.002
+    heights = np.zeros((600, 500))  # x -0.5..0.5, y 0..1.2
+    y = (np.arange(600) + 0.5) * res
+    heights[y >= 0.65, :] = ledge_m
+    pose = np.array([[0.0, pose_y_m, math.pi / 2]])
+    for stall_unsafe, expected in ((False, 0.0), (True, 1.0)):
+        physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2, stall_unsafe=stall_unsafe)
+        window, _ = physics.window(heights, res, (-0.5, 0.0))
+        result = physics.at(window, pose, 1e-4)
+        assert result.flags["stalled"][0] and result.margins["drive"][0] < -50.0
+        assert not result.drop_off[0] and result.s_a[0] < 0.5
+        p = predict_with_latent(physics, window, pose, LatentRoughnessFilter()).p_dropoff[0]
+        assert p == expected

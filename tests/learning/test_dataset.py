@@ -62,6 +62,9 @@ def test_rows_have_perceived_features_and_physics_labels(tiny_dataset):
         == (table["split"] == "train").sum()
     )
     assert "self-affine" in meta["splits"]["test"]["generator_settings"]
+    # the slide's cause is a label: a sample is stalled exactly where its drive margin is negative
+    assert table["stalled"].dtype == bool and np.isfinite(table["drive_margin_n"]).all()
+    assert (table["stalled"] == (table["drive_margin_n"] < 0)).all()
 
 
 def test_file_round_trip_and_missing_columns(tiny_dataset, tmp_path):
