@@ -517,3 +517,8 @@ def test_a_check_that_counts_stalls_refuses_a_ledge_the_label_lets_through(ledge
         assert not result.drop_off[0] and result.s_a[0] < 0.5
         p = predict_with_latent(physics, window, pose, LatentRoughnessFilter()).p_dropoff[0]
         assert p == expected
+        # the search's answer agrees, and a caller may leave the stall out whatever the physics
+        # says (a turn on the spot: :meth:`travmap.session.pipeline.Session.turn_p_dropoff`)
+        latent = LatentRoughnessFilter()
+        assert p_dropoff_with_latent(physics, window, pose, latent)[0] == expected
+        assert p_dropoff_with_latent(physics, window, pose, latent, stall_unsafe=False)[0] == 0

@@ -633,3 +633,24 @@ def test_the_check_asks_about_the_cells_a_detour_with_a_margin_could_not_pass(
     checked = 10 if detour_p_dropoff_max < 0.03 else 0
     assert session.alarm_check.as_dict() == {"cells_checked": checked, "alarms_cleared": checked}
     assert int(np.sum(p == 0.0)) == checked and int(np.sum(p == 0.03)) == len(p) - checked
+
+
+@pytest.mark.parametrize("check_stall", [True, False])
+def test_a_turn_on_the_spot_is_vetted_by_the_drop_off_alone_whatever_the_checks_count(
+    repo_root, check_stall
+):
+    """A 13 mm ledge across the flat wall 5 cm ahead of the robot (at (0, 0.6), facing up it):
+    driving on up, a wheel meets an edge it cannot climb (a stall) while the seal holds. With
+    ``latent.check_stall`` the alarm check counts that as unsafe at the driven heading; the
+    vetting of a turn on the spot never does (the turn drives no wheel forward at a heading)."""
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["latent"] = {"check_stall": check_stall}
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.5))
+    flat = session.mapper.map
+    rows = flat.cell_centers(np.column_stack([np.arange(flat.shape[0]), np.zeros(flat.shape[0])]))
+    flat.elevation[rows[:, 1] >= 0.65, :] = 0.013
+    up = np.array([[0.0, 0.6, math.pi / 2]])
+    p_drive = session.latent.check(flat, up, 5)[0]
+    assert p_drive == (1.0 if check_stall else 0.0)
+    p_turn = session.turn_p_dropoff(np.array([0.0, 0.6]), np.array([math.pi / 2, 0.0]))
+    np.testing.assert_array_equal(p_turn, 0.0)

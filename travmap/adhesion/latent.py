@@ -390,9 +390,12 @@ def physics_calibration(config, prior: dict | None = None):
     return online_calibration(config, normalised=True, prior=pairs)
 
 
-def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: int):
+def _physics_at_node(
+    physics, prepared, poses, sq_sub_m: float, pool, threads: int, stall_unsafe: bool | None = None
+):
     """(S_A, drop-off as the label defines it) at poses (N, 3) under one Sq_sub (m), the poses
-    split over ``threads`` threads of ``pool`` (the compiled kernel releases the GIL)."""
+    split over ``threads`` threads of ``pool`` (the compiled kernel releases the GIL); a stall
+    counts as a drop-off where ``stall_unsafe`` says (None: ``physics.stall_unsafe``)."""
     chunks = np.array_split(poses, max(min(threads, len(poses)), 1))
     run = pool.map if len(chunks) > 1 else map
     results = list(run(lambda c: physics.at(prepared, c, sq_sub_m), chunks))
@@ -401,7 +404,7 @@ def _physics_at_node(physics, prepared, poses, sq_sub_m: float, pool, threads: i
     drop = np.concatenate([r.drop_off for r in results]) | (
         s_a > physics.params.score_dropoff_above
     )
-    if physics.stall_unsafe:
+    if physics.stall_unsafe if stall_unsafe is None else stall_unsafe:
         drop |= np.concatenate([r.flags["stalled"] for r in results])
     return s_a, drop
 
@@ -469,6 +472,7 @@ def p_dropoff_with_latent(
     n_nodes: int = 5,
     threads: int = 1,
     ahead_m=0.0,
+    stall_unsafe: bool | None = None,
 ) -> np.ndarray:
     """P(drop-off) alone (N,) of :func:`predict_with_latent`, with fewer physics calls.
 
@@ -478,7 +482,8 @@ def p_dropoff_with_latent(
     largest node first (one that holds there holds everywhere: P = 0 from one physics call), then
     at the smallest (one that drops there drops everywhere: P = 1 from two), then by bisection
     in between: at most :func:`max_physics_calls` (n_nodes) calls a pose. ``ahead_m`` as in
-    :func:`predict_with_latent`. Poses whose seal leaves the window: NaN.
+    :func:`predict_with_latent`; ``stall_unsafe``: whether a stall counts (None: as
+    ``physics.stall_unsafe`` says). Poses whose seal leaves the window: NaN.
     """
     poses = np.atleast_2d(np.asarray(poses, dtype=float))
     out = np.full(len(poses), np.nan)
@@ -487,7 +492,9 @@ def p_dropoff_with_latent(
         rows = band[fits[band]]
         if len(rows):
             nodes, weights = latent.quadrature(n_nodes, distance_m)
-            out[rows] = _p_dropoff_at_nodes(physics, prepared, poses[rows], nodes, weights, threads)
+            out[rows] = _p_dropoff_at_nodes(
+                physics, prepared, poses[rows], nodes, weights, threads, stall_unsafe
+            )
     return out
 
 
@@ -497,7 +504,9 @@ def max_physics_calls(n_nodes: int) -> int:
     return 1 if n_nodes <= 1 else 2 + math.ceil(math.log2(n_nodes - 1))
 
 
-def _p_dropoff_at_nodes(physics, prepared, poses, nodes, weights, threads: int) -> np.ndarray:
+def _p_dropoff_at_nodes(
+    physics, prepared, poses, nodes, weights, threads: int, stall_unsafe: bool | None = None
+) -> np.ndarray:
     """P(drop-off) (N,) at poses (N, 3) that all fit the window, by the search of
     :func:`p_dropoff_with_latent` over the quadrature ``nodes`` (m) and ``weights``."""
     order = np.argsort(nodes, kind="stable")
@@ -512,7 +521,7 @@ def _p_dropoff_at_nodes(physics, prepared, poses, nodes, weights, threads: int) 
             for j in np.unique(at):
                 these = rows[at == j]
                 _, drop = _physics_at_node(
-                    physics, prepared, poses[these], float(nodes[j]), pool, threads
+                    physics, prepared, poses[these], float(nodes[j]), pool, threads, stall_unsafe
                 )
                 hi[these[drop]] = j
                 lo[these[~drop]] = j
@@ -743,6 +752,7 @@ class LatentStage:
         *,
         group: int = 1,
         max_poses: float | None = None,
+        stall_unsafe: bool | None = None,
     ) -> np.ndarray:
         """P(drop-off) (N,) of the physics on the map under each pose (N, 3) with the posterior
         as it is now (the prior before anything is felt), diffused by each pose's distance from
@@ -755,7 +765,8 @@ class LatentStage:
         while the physics poses this call evaluates stay within ``max_poses`` even if every pose
         of the next group needed :func:`max_physics_calls`; the first group always. Returns the
         answers of the groups taken (the first ``len(result)`` poses). The map window prepared
-        for them is counted in :attr:`check_window_cells`."""
+        for them is counted in :attr:`check_window_cells`. ``stall_unsafe``: whether a stall
+        counts as unsafe (None: as ``latent.check_stall`` says)."""
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         if group < 1 or len(poses) % group:
             raise ValueError(f"group: {len(poses)} poses do not split into groups of {group}")
@@ -777,7 +788,7 @@ class LatentStage:
             rows = slice(taken * group, (taken + max(fit, 1)) * group)
             p[rows] = p_dropoff_with_latent(
                 self.check_physics, prepared, poses[rows], self.filter, n_nodes, threads,
-                ahead_m=ahead_m[rows],
+                ahead_m=ahead_m[rows], stall_unsafe=stall_unsafe,
             )  # fmt: skip
             taken = min(taken + max(fit, 1), groups)
         p = np.where(known >= self.settings.min_known_fraction, p, np.nan)

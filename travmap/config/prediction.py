@@ -307,7 +307,8 @@ class LatentConfig(_Section):
         False,
         description="The alarm checks count a stall (the drive margin negative: a wheel meets an "
         "edge the robot cannot push it over, travmap.adhesion.physics.drive) as unsafe, beside "
-        "the label's drop-off; off: they judge the label alone.",
+        "the label's drop-off; off: they judge the label alone. The vetting of a turn on the "
+        "spot (tracker.look_around_vetted) never counts it: the turn drives no wheel forward.",
     )
     check_seal_radial_spacing_m: PositiveFloat = Field(
         0.0025,

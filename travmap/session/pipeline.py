@@ -550,10 +550,14 @@ class Session:
         """P(drop-off) (N,) of the robot centred at ``xy_m`` (map frame, m) at each heading (N,)
         (rad): the physics on the current map with the latent as felt so far, at the checks'
         sampling (NaN where too little of the seal is mapped). Counted in the frame's budget as
-        the alarm checks are."""
+        the alarm checks are. A stall never counts here (whatever ``latent.check_stall``): it is
+        of driving forward at a heading, and a turn on the spot rolls the wheels along their
+        circle round the centre, which the drive model does not judge."""
         poses = np.column_stack([np.broadcast_to(np.asarray(xy_m, dtype=float), (len(headings_rad), 2)),
                                  np.asarray(headings_rad, dtype=float)])  # fmt: skip
-        return self.latent.check(self.mapper.map, poses, CHECK_NODES, self._feature_threads)
+        return self.latent.check(
+            self.mapper.map, poses, CHECK_NODES, self._feature_threads, stall_unsafe=False
+        )
 
     def _ring_features(self, cells: np.ndarray) -> np.ndarray:
         """The model's input rows (N, F) of grid cells (N, 2) [row, col] on the current map."""
