@@ -200,9 +200,11 @@ def test_a_path_reads_a_check_at_the_headings_it_drives_there_and_nothing_else()
     answers[np.isnan(answers)] = 0.0
     check.record(np.array([other]), answers[None, :], 0.0, heading_rad=math.pi / 2)
     assert check.p_dropoff[tuple(other)] == 1.0  # the worst of its headings
-    default = math.radians(Config().latent.check_heading_margin_deg)
-    worst = check.at_headings(np.array([[0.05, 0.01]]), np.array([up]), np.array([up]), default)
-    assert worst[0] == 1.0  # the default margin (180 deg): the worst of all, as the grid
+    worst = check.at_headings(np.array([[0.05, 0.01]]), np.array([up]), np.array([up]), math.pi)
+    assert worst[0] == 1.0  # a 180 deg margin: the worst of all, as the grid
+    default = math.radians(Config().latent.check_heading_margin_deg)  # 30 deg
+    driven = check.at_headings(np.array([[0.05, 0.01]]), np.array([up]), np.array([up]), default)
+    assert driven[0] == 0.0  # the default reads the 0 and 30 deg samples only
 
 
 def test_a_check_recorded_without_headings_says_nothing_at_any_heading():

@@ -282,15 +282,16 @@ class LatentConfig(_Section):
         "cost is taken from that budget before the whole wall's features.",
     )
     check_heading_margin_deg: NonNegativeFloat = Field(
-        180.0,
+        30.0,
         description="A path the robot drives (the route ahead, a detour) reads a checked cell at "
         "the checks' headings within this of the yaws the robot has there (the path's heading, "
         "over the last 0.1 m for the yaw's lag after a corner); with none that near, the worst "
-        "of all six (the grid's, for a robot at any heading). 180 (the default): the worst of "
-        "all. Narrower margins covered more of the mission benchmark (15-30 deg: median 0.65-0.80 "
-        "on seeds 0-19, 0.93 on 20-39) but each cost an advised drop-off after a detour, a "
-        "slide on a lump's or a spall's flank that the physics on the map cleared at the "
-        "driven heading and flagged 30 deg off it (deg).",
+        "of all six (the grid's, for a robot at any heading). 180: the worst of all (the "
+        "default until session 32). Before the physics had the drive, narrower margins (15-30 "
+        "deg) each cost an advised drop-off after a detour: a stall on a lump's or a spall's "
+        "flank the checks could not see. With check_stall, 30 deg gave no drop-off on bench "
+        "seeds 0-39 and median coverage 0.69 / 0.77 (seeds 0-19 / 20-39, missions whose start "
+        "holds) against 0.64 / 0.52 with 180 (deg).",
     )
     check_radius_m: PositiveFloat = Field(
         1.2,
@@ -304,11 +305,14 @@ class LatentConfig(_Section):
         "simulator's 1 mm wall and costs about 3.6x more a pose).",
     )
     check_stall: bool = Field(
-        False,
+        True,
         description="The alarm checks count a stall (the drive margin negative: a wheel meets an "
         "edge the robot cannot push it over, travmap.adhesion.physics.drive) as unsafe, beside "
-        "the label's drop-off; off: they judge the label alone. The vetting of a turn on the "
-        "spot (tracker.look_around_vetted) never counts it: the turn drives no wheel forward.",
+        "the label's drop-off, in each heading's answer (a path reads those within "
+        "check_heading_margin_deg of its yaws); off: they judge the label alone. With the worst "
+        "of all headings (check_heading_margin_deg 180) it cost coverage (session 31). The "
+        "vetting of a turn on the spot (tracker.look_around_vetted) never counts it: the turn "
+        "drives no wheel forward.",
     )
     check_seal_radial_spacing_m: PositiveFloat = Field(
         0.0025,
