@@ -418,9 +418,8 @@ def test_the_physics_clears_the_map_models_alarms_nearest_ahead_within_the_frame
         assert np.all(centres[:, 1] < 0.6 + 10 * grid.resolution_m)
         assert session.alarm_check.as_dict() == {"cells_checked": 10, "alarms_cleared": 10}
         # the checks at the headings a path drives: the route's (+y) clears them, a cell never
-        # checked says nothing; at the default margin (the worst of all, the grid's) the advice
-        # does not ask
-        assert session.advice.heading_p_dropoff is None
+        # checked says nothing; the advice asks them at the default margin (30 deg)
+        assert session.advice.heading_p_dropoff == session.heading_p_dropoff
         up = np.full(len(centres), math.pi / 2)
         np.testing.assert_array_equal(session.heading_p_dropoff(centres, up, up), 0.0)
         unchecked = centres[:1] + np.array([[0.3, 0.0]])

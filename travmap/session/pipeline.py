@@ -182,7 +182,7 @@ class Session:
         self._feature_threads = config.features.threads or cpu_cores()
         if self.latent is not None and config.tracker.look_around_vetted:
             self.advice.turn_p_dropoff = self.turn_p_dropoff
-        # at the default margin (180 deg) a path reads what the grid already holds: not wired
+        # at a 180 deg margin a path reads what the grid already holds: not wired
         self._reads_headings = (
             self.alarm_check is not None and config.latent.check_heading_margin_deg < 180.0
         )
