@@ -138,8 +138,9 @@ def _safe_grid() -> TraversabilityGrid:
 def test_what_the_seal_feels_outranks_the_map_a_retreat_back_along_the_driven_path():
     """Driving up x = 0 over a map that says safe, the seal measures S_A 0.95 at y = 1.0: the
     robot backs away retreat_m along the path it drove (a RETREAT to a point it passed), and the
-    place becomes a felt hazard no route or detour goes through."""
-    config = TrackerConfig()
+    place becomes a felt hazard no route or detour goes through (the robot's own place here,
+    felt_hazard_on_seal off: at the leading edge, see below, no detour fits this corridor)."""
+    config = TrackerConfig(felt_hazard_on_seal=False)
     policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
     tracker = AdhesionTracker(config)
     grid, route = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]])
@@ -242,7 +243,7 @@ def test_the_grid_marks_a_felt_hazard_drop_off_around_its_place():
     layers = {"s_a": s_a, "s_a_lo": s_a - 0.1, "s_a_hi": s_a + 0.1, "p_dropoff": np.zeros_like(s_a),
               "predicted_at_s": np.full_like(s_a, 7.0)}  # fmt: skip
     assert policy.mark_felt_hazards(layers, 0.02, (0.0, 0.0)) is layers
-    policy.felt_hazards.append(np.array([0.05, 0.5]))
+    policy.add_felt_hazard([0.05, 0.5])
     marked = policy.mark_felt_hazards(layers, 0.02, (0.0, 0.0))
     grid = TraversabilityGrid.from_layers(0.02, (0.0, 0.0), marked["s_a"], marked["s_a_lo"],
                                           marked["s_a_hi"], marked["p_dropoff"])  # fmt: skip
@@ -375,8 +376,9 @@ def _feel_and_back_away(policy, tracker, route, grid, at_y: float, x: float = 0.
 def test_a_second_hazard_felt_near_the_first_stops_the_robot_for_good(apart_m, stops):
     """The map said safe and the seal felt a hazard twice within felt_hazard_cluster_m: after
     backing away from the second the robot stops (it waits for the operator) and stays stopped;
-    two felt hazards far apart do not stop it."""
-    config = TrackerConfig()
+    two felt hazards far apart do not stop it (felt where the robot stood,
+    felt_hazard_on_seal off: at the leading edge the second drive would cross the first)."""
+    config = TrackerConfig(felt_hazard_on_seal=False)
     assert config.felt_hazards_to_stop == 2 and config.felt_hazard_cluster_m < 0.6
     policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
     tracker = AdhesionTracker(config)
@@ -509,7 +511,7 @@ def test_a_detour_the_worst_heading_flags_passes_where_the_robot_drives_it_clear
     assert policy.plan_detour(route, pose, grid)[0] is None  # confirmed at its headings too
 
     policy.heading_p_dropoff = clear_right
-    policy.felt_hazards.append(np.array([0.15, 1.2]))
+    policy.add_felt_hazard([0.15, 1.2])
     waypoints, _ = policy.plan_detour(route, pose, grid)
     assert waypoints[0][2] == pytest.approx(-0.3)  # wide of the felt disc (0.1 m round x = 0.15)
 
@@ -536,3 +538,86 @@ def test_beyond_the_lookahead_a_detour_is_refused_only_above_its_own_threshold(b
     waypoints, distance = policy.plan_detour(route, pose, grid)
     assert distance == pytest.approx(0.42, abs=0.03)
     assert (waypoints is not None) == holds
+
+
+def _drive_and_feel(policy, tracker, grid, route, path):
+    """Drive the points ``path`` (N, 2) measuring 0.3 over safe wall; at the last the seal
+    measures 0.95 twice; returns the retreat's advisory."""
+    for x, y in path[:-1]:
+        tracker.apply_measurement(0.3)
+        policy.decide(route, np.array([x, y, math.pi / 2]), grid, tracker, 0)
+    here = np.array([*path[-1], math.pi / 2])
+    for _ in range(2):
+        tracker.apply_measurement(0.95)
+        advice = policy.decide(route, here, grid, tracker, 0)
+    return advice.advisory
+
+
+def _up_to(y: float) -> np.ndarray:
+    return np.column_stack([np.zeros(60), np.linspace(y - 0.59, y, 60)])  # up x = 0, 1 cm apart
+
+
+def test_a_hazard_felt_driving_lies_at_the_seals_leading_edge_and_the_retreat_clears_it():
+    """Up x = 0 to (0, 0.9), then right to (0.1, 0.9), where the seal measures 0.95: the felt
+    hazard lies at the seal's leading edge, on the outer seal's ring in the direction of travel,
+    (0.5, 0.9); every robot place that brings the seal over it (within the seal's radius plus
+    felt_hazard_radius_m) is drop-off, and the retreat goes back along the path until it is
+    clear of that, round the corner and further than retreat_m."""
+    config = TrackerConfig()
+    assert config.felt_hazard_on_seal
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    tracker = AdhesionTracker(config)
+    right = np.column_stack([np.linspace(0.01, 0.1, 10), np.full(10, 0.9)])
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    retreat = _drive_and_feel(policy, tracker, _safe_grid(), route, np.vstack([_up_to(0.9), right]))
+    assert retreat.kind == AdvisoryKind.RETREAT
+    np.testing.assert_allclose(policy.felt_hazards[-1], [0.5, 0.9], atol=1e-9)
+    radius = 0.4 + config.felt_hazard_radius_m
+    assert policy.felt_radii_m[-1] == pytest.approx(radius)
+    ((x, y),) = retreat.detour_m
+    clear = radius + policy.retreat_tolerance_m  # done within the tolerance, it is clear
+    down = math.sqrt(clear**2 - 0.5**2)  # down x = 0 until that far from (0.5, 0.9)
+    assert abs(x) < 1e-9 and down <= 0.9 - y < down + 0.011
+    assert np.hypot(x - 0.1, y - 0.9) > config.retreat_m + policy.retreat_tolerance_m
+    assert policy.felt(np.array([[0.1, 0.9], [0.3, 1.2], [0.9, 0.9]])).all()
+    assert not policy.felt(np.array([[-0.2, 0.9], [0.0, 0.9 - down]])).any()
+
+
+@pytest.mark.parametrize("on_seal", [False, True])
+def test_a_hazard_felt_turning_on_the_spot_or_off_the_seal_lies_where_the_robot_stood(on_seal):
+    config = TrackerConfig(felt_hazard_on_seal=on_seal)
+    policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+    for x, y in _up_to(1.0):
+        policy.feel(np.array([x, y, math.pi / 2]), 0.3)
+    if on_seal:  # felt in a look-around: turning on the spot, no leading edge
+        from travmap.session.advice import LookAround
+
+        policy.look = LookAround([0.0])
+    for _ in range(2):
+        retreat = policy.feel(np.array([0.0, 1.0, 0.3]), 0.95)
+    assert retreat.advisory.kind == AdvisoryKind.RETREAT
+    np.testing.assert_allclose(policy.felt_hazards[-1], [0.0, 1.0], atol=1e-9)
+    assert policy.felt_radii_m[-1] == config.felt_hazard_radius_m
+
+
+def test_a_detour_round_a_hazard_felt_ahead_keeps_the_seal_off_it():
+    """Driving up x = 0, the seal feels a hazard at (0, 1): it lies at the leading edge,
+    (0, 1.4). Back at the retreat's end the detour the policy plans keeps every robot place clear
+    of the seal's reach of it: wider than the 0.2 m that cleared the robot's own place before (in
+    a corridor wide enough for one, on a wall wide enough)."""
+    config = TrackerConfig()
+    policy = AdvicePolicy(config, 1.6, 0.4, ((-1.5, 0.0), (1.5, 4.0)))
+    tracker = AdhesionTracker(config)
+    route = np.array([[0.0, 0.4], [0.0, 3.0]])
+    grid = _safe_grid()
+    retreat = _drive_and_feel(policy, tracker, grid, route, _up_to(1.0))
+    np.testing.assert_allclose(policy.felt_hazards[-1], [0.0, 1.4], atol=1e-9)
+    ((x, y),) = retreat.detour_m
+    tracker.apply_measurement(0.3)
+    advice = policy.decide(route, np.array([x, y, math.pi / 2]), _marked(policy, grid), tracker, 0)
+    assert advice.advisory.kind == AdvisoryKind.EVADE and advice.detour is not None
+    detour = np.asarray([(x, y), *advice.detour.detour_m])
+    samples = np.linspace(detour[:-1], detour[1:], 50).reshape(-1, 2)
+    assert not policy.felt(samples).any()
+    assert np.hypot(*(samples - [0.0, 1.4]).T).min() > 0.4 + config.felt_hazard_radius_m
+    assert abs(float(advice.detour.detour_m[0][0])) >= 0.5

@@ -164,7 +164,20 @@ class TrackerConfig(_Section):
     felt_hazard_radius_m: NonNegativeFloat = Field(
         0.1,
         description="Where a retreat began, robot positions within this are taken as drop-off "
-        "(no route or detour goes through them) for the rest of the session (m).",
+        "(no route or detour goes through them) for the rest of the session; with "
+        "felt_hazard_on_seal and the robot driving, within this beyond the outer seal's radius "
+        "of the seal's leading edge there (m).",
+    )
+    felt_hazard_on_seal: bool = Field(
+        True,
+        description="Locate a hazard the seal felt while driving at the seal's leading edge (on "
+        "the outer seal's ring in the direction of travel, where a defect meets the seal "
+        "first): robot positions within the outer seal's radius plus felt_hazard_radius_m of "
+        "it are drop-off (no route or detour brings the seal back over it) and the retreat "
+        "goes back until the robot is clear of it. Felt while standing or turning on the spot: "
+        "where the robot stood. false: always where the robot stood (session 32 and before; "
+        "with detour_beyond_p_dropoff_max 0.5 a second detour then brought the seal back onto "
+        "a C3 patch it had felt, bench mission 5).",
     )
     felt_hazards_to_stop: int = Field(
         2,

@@ -43,6 +43,10 @@ STOP_HYSTERESIS_M = 0.05
 RETREAT_AFTER_MEASUREMENTS = 2
 DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
 DRIVEN_MEMORY_FACTOR = 4.0  # ... over this many times the straight distance a retreat goes
+# A felt hazard lies in the direction of travel over this much of the driven path, in a straight
+# line, reached within its last LEADING_EDGE_MAX_POINTS points (else it stood or turned).
+LEADING_EDGE_BASE_M = 0.03
+LEADING_EDGE_MAX_POINTS = 12
 # A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
 # estimate's error).
 RETREAT_ESTIMATE_MARGIN_M = 0.015
@@ -152,6 +156,7 @@ class AdvicePolicy:
         # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
         self.slide_margin_n = slide_margin_n
         self.corridor_width_m = corridor_width_m
+        self.seal_radius_m = float(seal_radius_m)
         margin = seal_radius_m + DETOUR_WALL_MARGIN_M
         (x0, y0), (x1, y1) = map_bounds_m
         self.detour_lo = np.array([x0, y0]) + margin
@@ -160,7 +165,8 @@ class AdvicePolicy:
         self.stopped_at_hazard = False  # the last decision was a STOP for a hazard ahead
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
-        # retreat_s_a, the point a retreat goes to, and the places retreats began (felt hazards).
+        # retreat_s_a, the point a retreat goes to, and the felt hazards: where each was felt
+        # (the leak on the seal, or the robot's place) and the radius round it that is drop-off.
         self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
         # only as much of the driven path as a retreat can use (a path that curls takes more)
         retreat_reach_m = DRIVEN_MEMORY_FACTOR * (tracker.retreat_m + self.retreat_tolerance_m)
@@ -170,6 +176,7 @@ class AdvicePolicy:
         self.high_in_a_row = 0
         self.retreat_to: np.ndarray | None = None
         self.felt_hazards: list[np.ndarray] = []
+        self.felt_radii_m: list[float] = []
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
         """The grid on the route from one cell ahead of the robot to ``lookahead_m`` ahead
@@ -204,8 +211,8 @@ class AdvicePolicy:
         self, layers: dict[str, np.ndarray], resolution_m: float, origin_m
     ) -> dict[str, np.ndarray]:
         """The grid's layers (s_a, s_a_lo, s_a_hi, p_dropoff; [row = y, col = x]) with the cells
-        that reach into a felt hazard (their centre within felt_hazard_radius_m plus half a
-        cell's diagonal of where a retreat began) set to drop-off (S_A 1 in [retreat_s_a, 1],
+        that reach into a felt hazard (their centre within its radius plus half a cell's
+        diagonal of its place) set to drop-off (S_A 1 in [retreat_s_a, 1],
         P(drop-off) 1): the robot there was felt to fail, whatever the map predicted. A route
         checked at cell centres then keeps clear of the whole felt disc, not only of the cells
         whose centre lies in it. The grid is how the policy's own decisions (and planners) see
@@ -223,20 +230,50 @@ class AdvicePolicy:
             out[name] = np.where(felt, value, layers[name])
         return out
 
+    def add_felt_hazard(self, place_m, radius_m: float | None = None) -> None:
+        """A felt hazard at ``place_m`` (x, y): robot positions within ``radius_m`` of it
+        (default felt_hazard_radius_m) are drop-off from now on."""
+        self.felt_hazards.append(np.asarray(place_m, dtype=float).copy())
+        self.felt_radii_m.append(
+            self.tracker.felt_hazard_radius_m if radius_m is None else float(radius_m)
+        )
+
     def felt(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
-        """(N,) whether each robot position (N, 2) lies within felt_hazard_radius_m (plus
-        ``margin_m``) of a place where a retreat began."""
+        """(N,) whether each robot position (N, 2) lies within a felt hazard's radius (plus
+        ``margin_m``) of its place."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         out = np.zeros(len(points), dtype=bool)
-        radius = self.tracker.felt_hazard_radius_m + margin_m
-        for place in self.felt_hazards:
-            out |= np.hypot(*(points - place).T) <= radius
+        for place, radius in zip(self.felt_hazards, self.felt_radii_m, strict=True):
+            out |= np.hypot(*(points - place).T) <= radius + margin_m
         return out
+
+    def travel_direction(self) -> np.ndarray | None:
+        """The unit direction (2,) the robot drove over its last LEADING_EDGE_BASE_M (straight
+        line, map frame), or None when it drove less than that within the last
+        LEADING_EDGE_MAX_POINTS points of its path (it stood, or turned on the spot)."""
+        path = np.array(list(reversed(self.driven)))
+        far = np.flatnonzero(np.hypot(*(path - path[0]).T) >= LEADING_EDGE_BASE_M)
+        if len(far) == 0 or far[0] > LEADING_EDGE_MAX_POINTS:
+            return None
+        step = path[0] - path[far[0]]
+        return step / np.hypot(*step)
+
+    def felt_place(self, xy: np.ndarray) -> tuple[np.ndarray, float]:
+        """(place, radius) of the hazard the seal felt with the robot at ``xy``. With
+        tracker.felt_hazard_on_seal, driving (not in a look-around): the seal's leading edge,
+        on the outer seal's ring in the direction of travel, where a defect meets the seal
+        first, with every robot position within the seal's radius plus felt_hazard_radius_m of
+        it (the seal would reach it again). Else the robot's place and felt_hazard_radius_m."""
+        radius = self.tracker.felt_hazard_radius_m
+        direction = self.travel_direction() if self.look is None else None
+        if direction is None or not self.tracker.felt_hazard_on_seal:
+            return xy.copy(), radius
+        return xy + self.seal_radius_m * direction, self.seal_radius_m + radius
 
     def feel(self, pose: np.ndarray, measured_s_a: float | None) -> Advice | None:
         """What the seal measures, before any map: a RETREAT back along the driven path when it
-        measures retreat_s_a or more twice in a row (the place becomes a felt hazard), until the
-        robot is back there; None otherwise."""
+        measures retreat_s_a or more twice in a row (a felt hazard, :meth:`felt_place`), until
+        the robot is back there; None otherwise."""
         xy = np.asarray(pose[:2], dtype=float)
         if not self.driven or np.hypot(*(xy - self.driven[-1])) >= DRIVEN_SPACING_M:
             self.driven.append(xy.copy())
@@ -245,9 +282,12 @@ class AdvicePolicy:
         self.high_in_a_row = self.high_in_a_row + 1 if high else 0
         fresh = self.retreat_to is None and not self.felt(xy).any()  # not felt here before
         if fresh and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
-            self.felt_hazards.append(xy.copy())
-            # done within the tolerance of it, the robot is then retreat_m clear of the place
-            target = self.back_along_driven(self.tracker.retreat_m + self.retreat_tolerance_m)
+            self.add_felt_hazard(*self.felt_place(xy))
+            # done within the tolerance of it, the robot is then retreat_m clear of where it
+            # stood and clear of every felt hazard
+            target = self.back_along_driven(
+                self.tracker.retreat_m + self.retreat_tolerance_m, self.retreat_tolerance_m
+            )
             if np.hypot(*(xy - target)) > self.retreat_tolerance_m:  # else: no room, it holds
                 self.retreat_to = target
             self.look = None
@@ -272,12 +312,18 @@ class AdvicePolicy:
         near = np.hypot(*(places - places[-1]).T) <= self.tracker.felt_hazard_cluster_m
         return int(near.sum()) >= limit
 
-    def back_along_driven(self, distance_m: float) -> np.ndarray:
+    def back_along_driven(
+        self, distance_m: float, felt_margin_m: float | None = None
+    ) -> np.ndarray:
         """The first point back along the driven path at least ``distance_m`` in a straight line
-        from the robot's latest position (a path that curved back on itself is walked further);
-        the oldest point remembered when none is that far."""
+        from the robot's latest position (a path that curved back on itself is walked further)
+        and, with ``felt_margin_m``, more than that beyond every felt hazard's radius; the
+        oldest point remembered when none is."""
         path = np.array(list(reversed(self.driven)))
-        far = np.flatnonzero(np.hypot(*(path - path[0]).T) >= distance_m)
+        ok = np.hypot(*(path - path[0]).T) >= distance_m
+        if felt_margin_m is not None:
+            ok &= ~self.felt(path, margin_m=felt_margin_m)
+        far = np.flatnonzero(ok)
         return path[far[0] if len(far) else -1].copy()
 
     def decide(

@@ -159,8 +159,8 @@ def _mission_figure(session, grid):
             ax.plot(*np.array(at).T, "o", mfc=colour, mec="k", ms=6)
             handles.append(Line2D([], [], marker="o", ls="", mfc=colour, mec="k",
                                   label=f"{kind.replace('_', ' ')} ({len(at)})"))  # fmt: skip
-    radius = session.config.tracker.felt_hazard_radius_m
-    for place in session.advice.felt_hazards:
+    advice = session.advice
+    for place, radius in zip(advice.felt_hazards, advice.felt_radii_m, strict=True):
         ax.add_patch(plt.Circle(tuple(place), radius, fill=False, ec="darkorange", lw=1.5))
     if session.advice.felt_hazards:
         handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="darkorange", ms=10,
