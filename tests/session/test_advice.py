@@ -520,8 +520,8 @@ def test_a_detour_the_worst_heading_flags_passes_where_the_robot_drives_it_clear
 def test_beyond_the_lookahead_a_detour_is_refused_only_above_its_own_threshold(band_p, holds):
     """A hazard 0.5 m ahead on the route and, 1.0-1.2 m ahead, a band across the whole wall the
     map model flags at ``band_p`` (not yet checked): the detour's far part crosses the band.
-    Below tracker.detour_beyond_p_dropoff_max (set to 0.5) the detour is taken (the band is
-    vetted as the robot gets there); above it, none is."""
+    Below tracker.detour_beyond_p_dropoff_max (the default, 0.5) the detour is taken (the band
+    is vetted as the robot gets there); above it, none is; at 0.05, none either way."""
     ny, nx = 200, 100
     yy, xx = np.mgrid[0:ny, 0:nx]
     x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
@@ -531,11 +531,12 @@ def test_beyond_the_lookahead_a_detour_is_refused_only_above_its_own_threshold(b
     grid = TraversabilityGrid.from_layers(0.02, (-1.0, 0.0), s_a, s_a - 0.1, s_a + 0.1, p)
     route = np.array([[0.0, 0.4], [0.0, 3.0]])
     pose = np.array([0.0, 1.0, math.pi / 2])
-    policy = AdvicePolicy(
-        TrackerConfig(detour_beyond_p_dropoff_max=0.5), 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0))
+    strict = AdvicePolicy(
+        TrackerConfig(detour_beyond_p_dropoff_max=0.05), 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0))
     )
-    assert _policy().plan_detour(route, pose, grid)[0] is None  # the default: 0.05
-    waypoints, distance = policy.plan_detour(route, pose, grid)
+    assert TrackerConfig().detour_beyond_p_dropoff_max == 0.5
+    assert strict.plan_detour(route, pose, grid)[0] is None
+    waypoints, distance = _policy().plan_detour(route, pose, grid)
     assert distance == pytest.approx(0.42, abs=0.03)
     assert (waypoints is not None) == holds
 

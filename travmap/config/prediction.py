@@ -124,13 +124,16 @@ class TrackerConfig(_Section):
         "today's predictor flags half the known cells of a hazard mission above 0.02).",
     )
     detour_beyond_p_dropoff_max: Fraction = Field(
-        0.05,
+        0.5,
         description="Beyond the lookahead a detour is refused where a known cell's P(drop-off) "
         "exceeds this (there the map model's P is mostly not yet checked by the physics; each "
-        "cell is vetted at detour_p_dropoff_max as it comes within the lookahead). 0.5 was "
-        "measured (with latent.check_heading_margin_deg 15): on bench missions 20-39 it took 63 "
-        "detours where 33 had been taken, and 9 % of the alarms came with no hazard near, for "
-        "no coverage.",
+        "cell is vetted at detour_p_dropoff_max as it comes within the lookahead). 0.05, the "
+        "default until session 33, refused most detours on the map model's unvetted P alone "
+        "(above 0.05 on 58 % of the known cells of bench mission 1, a C1 wall the blind robot "
+        "crosses). Measured with felt_hazard_on_seal (session 33, missions whose start holds): "
+        "no advised drop-off on bench seeds 0-39; median coverage 0.90 / 0.70 (seeds 0-19 / "
+        "20-39; 0.69 / 0.77 with 0.05), 8 of 14 and 8 of 16 at 80 % or more (7 and 7), alarms "
+        "with no hazard near 0 % / 5.0 % (0 % / 4.1 %).",
     )
     detour_s_a_hi_max: Fraction = Field(
         1.0,
