@@ -275,6 +275,9 @@ def test_a_felt_hazard_at_the_start_holds_the_robot_still():
         kinds.append(policy.decide(route, start, grid, tracker, 0).advisory.kind)
     assert kinds[-1] == AdvisoryKind.STOP and AdvisoryKind.LOOK not in kinds
     assert AdvisoryKind.EVADE not in kinds and len(policy.felt_hazards) == 1  # felt once
+    # not driven yet, no direction of travel: the hazard is where the robot stands
+    np.testing.assert_array_equal(policy.felt_hazards[0], start[:2])
+    assert policy.felt_radii_m[0] == config.felt_hazard_radius_m
 
 
 def _decide_before_a_hazard_across_the_corridor(policy: AdvicePolicy, config, frames: int = 60):

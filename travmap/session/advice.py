@@ -44,7 +44,8 @@ RETREAT_AFTER_MEASUREMENTS = 2
 DRIVEN_SPACING_M = 0.005  # the driven path is remembered at this spacing
 DRIVEN_MEMORY_FACTOR = 4.0  # ... over this many times the straight distance a retreat goes
 # A felt hazard lies in the direction of travel over this much of the driven path, in a straight
-# line, reached within its last LEADING_EDGE_MAX_POINTS points (else it stood or turned).
+# line, reached within its last LEADING_EDGE_MAX_POINTS points (else it has hardly driven yet, or
+# the path curled).
 LEADING_EDGE_BASE_M = 0.03
 LEADING_EDGE_MAX_POINTS = 12
 # A retreat is done within the controller's goal tolerance (where it holds) plus this (the pose
@@ -166,7 +167,7 @@ class AdvicePolicy:
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
         # retreat_s_a, the point a retreat goes to, and the felt hazards: where each was felt
-        # (the leak on the seal, or the robot's place) and the radius round it that is drop-off.
+        # (the seal's leading edge, or the robot's place) and the radius round it that is drop-off.
         self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
         # only as much of the driven path as a retreat can use (a path that curls takes more)
         retreat_reach_m = DRIVEN_MEMORY_FACTOR * (tracker.retreat_m + self.retreat_tolerance_m)
@@ -249,13 +250,12 @@ class AdvicePolicy:
 
     def travel_direction(self) -> np.ndarray | None:
         """The unit direction (2,) the robot drove over its last LEADING_EDGE_BASE_M (straight
-        line, map frame), or None when it drove less than that within the last
-        LEADING_EDGE_MAX_POINTS points of its path (it stood, or turned on the spot)."""
-        path = np.array(list(reversed(self.driven)))
-        far = np.flatnonzero(np.hypot(*(path - path[0]).T) >= LEADING_EDGE_BASE_M)
-        if len(far) == 0 or far[0] > LEADING_EDGE_MAX_POINTS:
+        line, map frame), or None when its remembered path is not that long within its last
+        LEADING_EDGE_MAX_POINTS points (it has hardly driven yet, or the path curled)."""
+        path, i = self._first_back(LEADING_EDGE_BASE_M)
+        if i is None or i > LEADING_EDGE_MAX_POINTS:
             return None
-        step = path[0] - path[far[0]]
+        step = path[0] - path[i]
         return step / np.hypot(*step)
 
     def felt_place(self, xy: np.ndarray) -> tuple[np.ndarray, float]:
@@ -265,8 +265,9 @@ class AdvicePolicy:
         first, with every robot position within the seal's radius plus felt_hazard_radius_m of
         it (the seal would reach it again). Else the robot's place and felt_hazard_radius_m."""
         radius = self.tracker.felt_hazard_radius_m
-        direction = self.travel_direction() if self.look is None else None
-        if direction is None or not self.tracker.felt_hazard_on_seal:
+        on_seal = self.tracker.felt_hazard_on_seal and self.look is None
+        direction = self.travel_direction() if on_seal else None
+        if direction is None:
             return xy.copy(), radius
         return xy + self.seal_radius_m * direction, self.seal_radius_m + radius
 
@@ -319,12 +320,19 @@ class AdvicePolicy:
         from the robot's latest position (a path that curved back on itself is walked further)
         and, with ``felt_margin_m``, more than that beyond every felt hazard's radius; the
         oldest point remembered when none is."""
+        path, i = self._first_back(distance_m, felt_margin_m)
+        return path[-1 if i is None else i].copy()
+
+    def _first_back(self, distance_m: float, felt_margin_m: float | None = None):
+        """(the driven path from the robot's latest position back (N, 2), the index of its first
+        point at least ``distance_m`` from there in a straight line and, with ``felt_margin_m``,
+        more than that beyond every felt hazard's radius; None when there is none)."""
         path = np.array(list(reversed(self.driven)))
         ok = np.hypot(*(path - path[0]).T) >= distance_m
         if felt_margin_m is not None:
             ok &= ~self.felt(path, margin_m=felt_margin_m)
         far = np.flatnonzero(ok)
-        return path[far[0] if len(far) else -1].copy()
+        return path, (int(far[0]) if len(far) else None)
 
     def decide(
         self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int

@@ -162,7 +162,7 @@ def _mission_figure(session, grid):
     advice = session.advice
     for place, radius in zip(advice.felt_hazards, advice.felt_radii_m, strict=True):
         ax.add_patch(plt.Circle(tuple(place), radius, fill=False, ec="darkorange", lw=1.5))
-    if session.advice.felt_hazards:
+    if advice.felt_hazards:
         handles.append(Line2D([], [], marker="o", ls="", mfc="none", mec="darkorange", ms=10,
                               label="felt hazard (retreat)"))  # fmt: skip
     for d in session.record.drop_offs:
