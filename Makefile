@@ -27,10 +27,11 @@ run: install
 	$(BIN)/travmap run $(CONFIG)
 
 # The suite on every core (pytest-xdist, one test file (or mission) per worker at a time); PYTEST_WORKERS=0 runs it in one process.
+# It prints its 15 slowest tests: the suite must stay under 15 minutes on 2 cores.
 PYTEST_WORKERS ?= auto
 
 test: install
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup --durations=15
 
 test-fast: install
 	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow"
