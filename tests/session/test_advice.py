@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from travmap.adhesion.advisory import AdvisoryKind
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config import TrackerConfig
-from travmap.session.advice import STOP_HYSTERESIS_M, AdvicePolicy
+from travmap.session.advice import DETOUR_RUN_IN_M, STOP_HYSTERESIS_M, AdvicePolicy
 from travmap.traversability import TraversabilityGrid
 
 
@@ -100,6 +100,61 @@ def test_a_detour_plan_takes_the_first_of_its_lines_nearest_offset_first_that_ho
     assert waypoints == list(lines[holds.index(True)].waypoints)
     assert holds[:2] == [False, True]  # through the disc on its side, past it on the other
     assert policy.detour_lines(route, pose, _grid(np.zeros((ny, nx))))[0] == []
+
+
+def test_a_detour_goes_aside_across_the_route_where_the_hazard_lies_not_across_a_crossing_leg():
+    """On a route an earlier detour spliced, whose first leg crosses over (0, 1.0) -> (0.3, 1.05)
+    before it runs up x = 0.3, a hazard on the up-leg (disc of 0.1 m at (0.3, 1.2)) puts the
+    run-in on the crossing leg. Each line's side leg is shifted across the up-leg (by -offset in
+    x, y kept): the crossing leg's own normal would shift its start along the route instead
+    (by 0.99 x offset in y), back behind the robot or into the hazard."""
+    ny, nx = 200, 100
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
+    grid = _grid(np.where(np.hypot(x - 0.3, y - 1.2) < 0.1, 1.0, 0.0))
+    route = np.array([[0.0, 1.0], [0.3, 1.05], [0.3, 3.0]])
+    pose = np.array([0.0, 1.0, math.atan2(0.05, 0.3)])
+    lines, distance = _policy().detour_lines(route, pose, grid)
+    assert distance - DETOUR_RUN_IN_M < np.hypot(0.3, 0.05)  # the run-in is on the crossing leg
+    assert len(lines) >= 6
+    for line in lines:
+        (ax, ay, _), (bx, by, _), _ = line.waypoints
+        assert 1.0 <= ay <= 1.05  # on the crossing leg's span of y: not moved along the route
+        run_in_x = ay / 0.05 * 0.3 - 6.0  # the crossing leg's x at that y
+        assert ax == pytest.approx(run_in_x - line.offset_m, abs=1e-9)
+        assert bx == pytest.approx(0.3 - line.offset_m, abs=1e-9)
+        assert by > 1.2 + 0.1  # past the hazard
+
+
+def test_with_the_mission_plan_a_detour_is_laid_beside_the_plan_and_rejoins_it():
+    """The robot backed away to (0, 1.0), behind the first leg of an earlier detour's route
+    (0, 1.1) -> (0.3, 1.15) -> (0.3, 2.4) -> (0, 2.6) -> (0, 3); the mission's plan runs up
+    x = 0. A hazard on that route's up-leg (disc of 0.1 m at (0.3, 1.4)): with the plan, every
+    line's side leg runs up x = -offset beside the plan over the hazard's span, and it
+    rejoins the plan; the route the advice hands over is the plan's after the rejoin."""
+    ny, nx = 200, 100
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    x, y = -1.0 + (xx + 0.5) * 0.02, (yy + 0.5) * 0.02
+    grid = _grid(np.where(np.hypot(x - 0.3, y - 1.4) < 0.1, 1.0, 0.0))
+    plan = np.array([[0.0, 0.4], [0.0, 3.0]])
+    route = np.array([[0.0, 1.1], [0.3, 1.15], [0.3, 2.4], [0.0, 2.6], [0.0, 3.0]])
+    pose = np.array([0.0, 1.0, math.pi / 2])
+    policy = _policy()
+    lines, distance = policy.detour_lines(route, pose, grid, plan)
+    assert 0 < distance < 1.0 and len(lines) >= 6
+    for line in lines:
+        (ax, ay, _), (bx, by, _), (rx, ry, _) = line.waypoints
+        assert ax == pytest.approx(-line.offset_m) and bx == pytest.approx(-line.offset_m)
+        assert 1.0 < ay < 1.4 - 0.1 < 1.4 + 0.1 < by < ry and rx == pytest.approx(0.0)
+    tracker = AdhesionTracker(TrackerConfig())
+    advice = policy.decide(route, pose, grid, tracker, frame=10, plan=plan)
+    assert advice.advisory.kind == AdvisoryKind.EVADE and advice.route is not None
+    (ax, _), _, (rx, ry) = advice.detour.detour_m
+    assert rx == pytest.approx(0.0)  # rejoins the plan, then follows it to its end
+    np.testing.assert_allclose(advice.route[-2:], [[0.0, ry], [0.0, 3.0]], atol=1e-9)
+    np.testing.assert_allclose(advice.route[0], pose[:2])
+    # the first line that holds: +0.1 m, left of the plan, 0.4 m from the hazard at its right
+    assert ax == pytest.approx(-0.1)
 
 
 def test_a_flagged_cell_under_the_robot_with_the_route_ahead_safe_is_no_alarm():
@@ -625,3 +680,26 @@ def test_a_detour_round_a_hazard_felt_ahead_keeps_the_seal_off_it():
     assert not policy.felt(samples).any()
     assert np.hypot(*(samples - [0.0, 1.4]).T).min() > 0.4 + config.felt_hazard_radius_m
     assert abs(float(advice.detour.detour_m[0][0])) >= 0.5
+
+
+@pytest.mark.parametrize("from_map", [True, False])
+def test_a_hazard_the_map_shows_beside_the_seal_is_felt_there_not_at_the_leading_edge(from_map):
+    """Driving up x = 0, the seal feels a hazard at (0, 1) where the map departs from its plane
+    on the seal's ring to the robot's left, (-0.38, 1): the felt hazard lies there (the retreat
+    says so), with the seal's reach round it, and the route beside it to the right, which a
+    hazard placed ahead would block, stays open. With felt_hazard_from_map off, or where the
+    map shows no departure (None), it lies at the leading edge (0, 1.4)."""
+    config = TrackerConfig(felt_hazard_from_map=from_map)
+    for shown in ([-0.38, 0.0], None):
+        policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)))
+        policy.seal_defect_place = lambda xy, d=shown: None if d is None else xy + np.array(d)
+        tracker = AdhesionTracker(config)
+        route = np.array([[0.0, 0.4], [0.0, 3.0]])
+        retreat = _drive_and_feel(policy, tracker, _safe_grid(), route, _up_to(1.0))
+        assert retreat.kind == AdvisoryKind.RETREAT
+        on_map = from_map and shown is not None
+        expected = [-0.38, 1.0] if on_map else [0.0, 1.4]
+        np.testing.assert_allclose(policy.felt_hazards[-1], expected, atol=1e-9)
+        assert policy.felt_radii_m[-1] == pytest.approx(0.4 + config.felt_hazard_radius_m)
+        assert ("on the map" if on_map else "ahead") in retreat.reason
+        assert policy.felt(np.array([[0.15, 1.6]])).any() != on_map  # right of the route, ahead

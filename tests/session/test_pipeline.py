@@ -653,3 +653,21 @@ def test_a_turn_on_the_spot_is_vetted_by_the_drop_off_alone_whatever_the_checks_
     assert p_drive == (1.0 if check_stall else 0.0)
     p_turn = session.turn_p_dropoff(np.array([0.0, 0.6]), np.array([math.pi / 2, 0.0]))
     np.testing.assert_array_equal(p_turn, 0.0)
+
+
+def test_the_session_finds_a_defect_on_the_seals_ring_on_its_own_map(repo_root):
+    """On the session's flat map with a 30 mm dome of 0.08 m radius put on the outer seal's ring
+    to the right of (0, 0.6) (at (0.38, 0.6), map frame), the session's seal_defect_place (what
+    the advice places a felt hazard by) finds it there; on the flat map alone, nothing."""
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.0))
+    here = np.array([0.0, 0.6])
+    assert session.seal_defect_place(here) is None
+    m = session.mapper.map
+    rows, cols = np.indices(m.shape)
+    centres = m.cell_centers(np.column_stack([rows.ravel(), cols.ravel()])).reshape(*m.shape, 2)
+    r = np.hypot(*(centres - [0.38, 0.6]).transpose(2, 0, 1))
+    m.elevation[:] = np.where(r <= 0.08, 0.03 * np.cos(np.pi / 2 * r / 0.08) ** 2, 0.0)
+    place = session.seal_defect_place(here)
+    assert place is not None and np.hypot(*(place - [0.38, 0.6])) <= m.resolution_m
+    assert session.advice.seal_defect_place == session.seal_defect_place

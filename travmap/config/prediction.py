@@ -171,11 +171,32 @@ class TrackerConfig(_Section):
         "felt_hazard_on_seal and the robot driving, within this beyond the outer seal's radius "
         "of the seal's leading edge there (m).",
     )
+    detour_from_plan: bool = Field(
+        False,
+        description="Lay every detour beside the mission's own path (offsets across it where "
+        "the hazard lies, rejoining it), also when the robot is already on a detour or backed "
+        "away behind one. false: beside the route as it is, earlier detours and all, aside "
+        "across the route where the hazard lies. Measured (session 34, bench, missions whose "
+        "start holds): median coverage 0.64 / 0.93 on seeds 0-19 / 20-39 with it, against "
+        "0.90 / 0.70 without (session 33): mission 36 gets round its pit, missions 1 and 21 "
+        "stop sooner (the offsets from the plan reach less far from a route already aside); "
+        "no drop-off either way. Off until a detour can reach beyond the corridor's half "
+        "width from the plan where a felt hazard blocks it.",
+    )
+    felt_hazard_from_map: bool = Field(
+        True,
+        description="With felt_hazard_on_seal: place a felt hazard where the elevation map "
+        "departs most from its plane on the outer seal's ring round the robot (at least 5 mm "
+        "and 4 robust standard deviations of the seal's disc; a lump or pit beside the robot "
+        "meets the ring at its side, not ahead), and at the leading edge only where the map "
+        "shows no such departure (a rough patch, an unmapped ring). false: the leading edge "
+        "always (session 33).",
+    )
     felt_hazard_on_seal: bool = Field(
         True,
-        description="Locate a hazard the seal felt while driving at the seal's leading edge (on "
-        "the outer seal's ring in the direction of travel, where a defect meets the seal "
-        "first): robot positions within the outer seal's radius plus felt_hazard_radius_m of "
+        description="Locate a hazard the seal felt on the outer seal's ring: where the map "
+        "shows the defect (felt_hazard_from_map), else, driving, at the seal's leading edge (in "
+        "the direction of travel, where a defect meets the seal first): robot positions within the outer seal's radius plus felt_hazard_radius_m of "
         "it are drop-off (no route or detour brings the seal back over it) and the retreat "
         "goes back until the robot is clear of it. Felt in a look-around (turning on the spot) "
         "or before the robot has driven 3 cm: where it stood. false: always where the robot stood (session 32 and before; "

@@ -154,6 +154,9 @@ class AdvicePolicy:
         self.turn_p_dropoff = turn_p_dropoff
         self.heading_p_dropoff = heading_p_dropoff
         self.turn_refused: str | None = None  # why the last look-around did not start
+        # seal_defect_place(xy) -> where on the outer seal's ring round xy the map shows the
+        # defect (x, y), or None: the place of a felt hazard, when set (the pipeline's map)
+        self.seal_defect_place = None
         # slide_margin_n(s_a_hi) -> a lower bound of the friction margin against sliding (N)
         self.slide_margin_n = slide_margin_n
         self.corridor_width_m = corridor_width_m
@@ -167,7 +170,8 @@ class AdvicePolicy:
         self.looked_at_m: float | None = None  # where on the route the robot last looked around
         # What the seal felt: the path driven (x, y), the measurements in a row at or above
         # retreat_s_a, the point a retreat goes to, and the felt hazards: where each was felt
-        # (the seal's leading edge, or the robot's place) and the radius round it that is drop-off.
+        # (on the seal's ring where the map shows the defect, the seal's leading edge, or the
+        # robot's place) and the radius round it that is drop-off; how the latest was placed.
         self.retreat_tolerance_m = goal_tolerance_m + RETREAT_ESTIMATE_MARGIN_M
         # only as much of the driven path as a retreat can use (a path that curls takes more)
         retreat_reach_m = DRIVEN_MEMORY_FACTOR * (tracker.retreat_m + self.retreat_tolerance_m)
@@ -178,6 +182,7 @@ class AdvicePolicy:
         self.retreat_to: np.ndarray | None = None
         self.felt_hazards: list[np.ndarray] = []
         self.felt_radii_m: list[float] = []
+        self.felt_how = ""
 
     def ahead(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid) -> Ahead:
         """The grid on the route from one cell ahead of the robot to ``lookahead_m`` ahead
@@ -258,18 +263,25 @@ class AdvicePolicy:
         step = path[0] - path[i]
         return step / np.hypot(*step)
 
-    def felt_place(self, xy: np.ndarray) -> tuple[np.ndarray, float]:
-        """(place, radius) of the hazard the seal felt with the robot at ``xy``. With
-        tracker.felt_hazard_on_seal, driving (not in a look-around): the seal's leading edge,
-        on the outer seal's ring in the direction of travel, where a defect meets the seal
-        first, with every robot position within the seal's radius plus felt_hazard_radius_m of
-        it (the seal would reach it again). Else the robot's place and felt_hazard_radius_m."""
+    def felt_place(self, xy: np.ndarray) -> tuple[np.ndarray, float, str]:
+        """(place, radius, how it was found) of the hazard the seal felt with the robot at
+        ``xy``. With tracker.felt_hazard_on_seal, a point of the outer seal's ring, with every
+        robot position within the seal's radius plus felt_hazard_radius_m of it (the seal would
+        reach it again): where the map shows the defect on the ring (``seal_defect_place``,
+        with tracker.felt_hazard_from_map), else, driving (not in a look-around), the seal's
+        leading edge in the direction of travel, where a defect meets the seal first. Else the
+        robot's place and felt_hazard_radius_m."""
         radius = self.tracker.felt_hazard_radius_m
-        on_seal = self.tracker.felt_hazard_on_seal and self.look is None
-        direction = self.travel_direction() if on_seal else None
+        if not self.tracker.felt_hazard_on_seal:
+            return xy.copy(), radius, "where the robot stands"
+        if self.tracker.felt_hazard_from_map and self.seal_defect_place is not None:
+            place = self.seal_defect_place(xy)
+            if place is not None:
+                return np.asarray(place, dtype=float), self.seal_radius_m + radius, "on the map"
+        direction = self.travel_direction() if self.look is None else None
         if direction is None:
-            return xy.copy(), radius
-        return xy + self.seal_radius_m * direction, self.seal_radius_m + radius
+            return xy.copy(), radius, "where the robot stands"
+        return xy + self.seal_radius_m * direction, self.seal_radius_m + radius, "ahead"
 
     def feel(self, pose: np.ndarray, measured_s_a: float | None) -> Advice | None:
         """What the seal measures, before any map: a RETREAT back along the driven path when it
@@ -283,7 +295,9 @@ class AdvicePolicy:
         self.high_in_a_row = self.high_in_a_row + 1 if high else 0
         fresh = self.retreat_to is None and not self.felt(xy).any()  # not felt here before
         if fresh and self.high_in_a_row >= RETREAT_AFTER_MEASUREMENTS:
-            self.add_felt_hazard(*self.felt_place(xy))
+            place, radius, how = self.felt_place(xy)
+            self.add_felt_hazard(place, radius)
+            self.felt_how = f"felt at ({place[0]:.3f}, {place[1]:.3f}) m, {how}"
             # done within the tolerance of it, the robot is then retreat_m clear of where it
             # stood and clear of every felt hazard
             target = self.back_along_driven(
@@ -300,7 +314,9 @@ class AdvicePolicy:
         x, y = self.retreat_to
         reason = f"backing away to ({x:.3f}, {y:.3f}) m"
         if high:
-            reason = f"the seal measures S_A {measured_s_a:.2f} >= {limit}: {reason}"
+            reason = (
+                f"the seal measures S_A {measured_s_a:.2f} >= {limit} ({self.felt_how}): {reason}"
+            )
         return Advice(Advisory(AdvisoryKind.RETREAT, reason, ((float(x), float(y)),)))
 
     def felt_too_often(self) -> bool:
@@ -335,11 +351,19 @@ class AdvicePolicy:
         return path, (int(far[0]) if len(far) else None)
 
     def decide(
-        self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid, tracker, frame: int
+        self,
+        route: np.ndarray,
+        pose: np.ndarray,
+        grid: TraversabilityGrid,
+        tracker,
+        frame: int,
+        plan: np.ndarray | None = None,
     ) -> Advice:
         """The advice at ``pose`` (x, y, yaw) on ``route`` (K, 2), from the grid and the tracker
         (an :class:`travmap.adhesion.tracker.AdhesionTracker`); ``frame``: camera frames so far.
-        The grid carries the felt hazards (:meth:`mark_felt_hazards`), as planners see them."""
+        The grid carries the felt hazards (:meth:`mark_felt_hazards`), as planners see them.
+        ``plan`` (K', 2): the mission's own path, which a detour is laid beside and rejoins
+        (:meth:`detour_lines`); None: the route."""
         felt = self.feel(pose, tracker.last_measured)
         if felt is not None:
             return felt
@@ -359,12 +383,13 @@ class AdvicePolicy:
             # used to resume this one metres on, and every frame the alarm flickered there)
             self.look = None
             return Advice(Advisory(kind, reason))
-        detour, distance = self.plan_detour(route, pose, grid)
+        detour, distance = self.plan_detour(route, pose, grid, plan)
         if detour is not None:
             self.look = None
             reason += f"; detour {len(detour)} waypoints, {detour[0][2]:+.2f} m aside"
             points = tuple(d[:2] for d in detour)
-            new_route = polyline.splice(route, pose[:2], np.asarray(points))
+            rejoined = route if plan is None else plan
+            new_route = polyline.splice(rejoined, pose[:2], np.asarray(points))
             return Advice(
                 Advisory(kind, reason),
                 detour=Advisory(AdvisoryKind.EVADE, reason, points),
@@ -450,11 +475,17 @@ class AdvicePolicy:
         return True
 
     def detour_lines(
-        self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid
+        self,
+        route: np.ndarray,
+        pose: np.ndarray,
+        grid: TraversabilityGrid,
+        plan: np.ndarray | None = None,
     ) -> tuple[list[DetourLine], float]:
         """(the detours a plan would try around the drop-off cells ahead on the route, nearest
         lateral offset first, within the corridor and the map's bounds; the distance along the
-        route to the first drop-off cell (m, inf when there is none: then no line))."""
+        route to the first drop-off cell (m, inf when there is none: then no line)). ``plan``
+        (K, 2): the mission's own path, which the lines are laid beside (offsets across it,
+        rejoining it) where the hazard on the route lies beside it; None: the route."""
         res = grid.resolution_m
         thr = self.tracker.stop_p_dropoff
         lookahead = self.tracker.lookahead_m
@@ -468,20 +499,27 @@ class AdvicePolicy:
         distance = float(ahead_m[0])
         s_bad0 = s0 + distance
         s_bad1 = s0 + ahead_m[ahead_m <= distance + DETOUR_HAZARD_SPAN_M].max()
-        total = polyline.length(route)
+        reference = route if plan is None else plan
+        if plan is not None:  # the hazard's span and the robot, as progress along the plan
+            (h0, h1), _ = polyline.points_at(route, [s_bad0, s_bad1])
+            s0 = polyline.progress(plan, pose[:2])
+            s_bad0, s_bad1 = sorted((polyline.progress(plan, h0), polyline.progress(plan, h1)))
+        total = polyline.length(reference)
         s_a = max(s0 + 0.05, s_bad0 - DETOUR_RUN_IN_M)
-        s_b = min(s_bad1 + DETOUR_RUN_OUT_M, total)
+        s_b = min(max(s_bad1 + DETOUR_RUN_OUT_M, s_a + res), total)
         s_r = min(s_b + DETOUR_REJOIN_M, total)
-        (pa, pb, pr), heading = polyline.points_at(route, [s_a, s_b, s_r])
-        na = np.array([-np.sin(heading[0]), np.cos(heading[0])])
-        nb = np.array([-np.sin(heading[1]), np.cos(heading[1])])
+        (pa, pb, pr, _), heading = polyline.points_at(reference, [s_a, s_b, s_r, s_bad0])
+        # Aside means across the route where the hazard lies, at both ends of the side leg: on
+        # a route a detour or a retreat spliced, the run-in or the run-out can fall on a leg
+        # that crosses the route, and its own normal would shift the line along the route.
+        normal = np.array([-np.sin(heading[3]), np.cos(heading[3])])
         # Offsets nearest first, within the corridor (nothing beyond it is predicted).
         steps = np.arange(
             DETOUR_OFFSET_STEP_M, self.corridor_width_m / 2 + 1e-9, DETOUR_OFFSET_STEP_M
         )
         lines = []
         for d in np.column_stack([steps, -steps]).ravel():
-            a, b = pa + d * na, pb + d * nb
+            a, b = pa + d * normal, pb + d * normal
             legs = np.array([pose[:2], a, b, pr])
             if np.any(legs[1:] < self.detour_lo) or np.any(legs[1:] > self.detour_hi):
                 continue
@@ -492,11 +530,18 @@ class AdvicePolicy:
             lines.append(DetourLine(float(d), waypoints, samples[1:], headings[1:], near, lo, hi))
         return lines, distance
 
-    def plan_detour(self, route: np.ndarray, pose: np.ndarray, grid: TraversabilityGrid):
+    def plan_detour(
+        self,
+        route: np.ndarray,
+        pose: np.ndarray,
+        grid: TraversabilityGrid,
+        plan: np.ndarray | None = None,
+    ):
         """(waypoints [(x, y, offset)] around the drop-off cells ahead on the route, through known,
         traversable cells at the smallest lateral offset that works, or None; and the distance
-        along the route to the first drop-off cell (m, inf when there is none))."""
-        lines, distance = self.detour_lines(route, pose, grid)
+        along the route to the first drop-off cell (m, inf when there is none)). ``plan``: as
+        :meth:`detour_lines`."""
+        lines, distance = self.detour_lines(route, pose, grid, plan)
         for line in lines:
             if self.detour_holds(grid, line):
                 return list(line.waypoints), distance

@@ -43,11 +43,13 @@ from travmap.session.check import (
     check_poses,
 )
 from travmap.session.record import SessionChannels, SessionRecord
+from travmap.surface.departure import ring_departure
 from travmap.surface.matrix import feature_columns_at, feature_matrix
 from travmap.traversability import TraversabilityGrid
 
 PREDICTION_LAYERS = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff", "predicted_at_s")
 FLUSH_CHUNK_CELLS = 4096  # cells per prediction call when the backlog is emptied at the end
+FELT_DEFECT_MIN_DEPARTURE_M = 0.005  # a felt hazard is placed on the map's departure beyond this
 
 
 @dataclass
@@ -147,6 +149,8 @@ class Session:
         self.path = mission_path(config.mission)
         _warn_if_the_route_leaves_the_map(self.path, config.map)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
+        # what detours are laid beside and rejoin: the plan, or the route as it is
+        self._detour_plan = self.path if config.tracker.detour_from_plan else None
         self.stride = config.features.stride_cells
         m = config.map
         self.grid_resolution_m = m.resolution_m * self.stride
@@ -188,6 +192,7 @@ class Session:
         )
         if self._reads_headings:
             self.advice.heading_p_dropoff = self.heading_p_dropoff
+        self.advice.seal_defect_place = self.seal_defect_place
         self.stats = SessionStats()
         self.record = SessionRecord()
         self.channels = SessionChannels(config.session.snapshot_every_s)
@@ -336,7 +341,7 @@ class Session:
             grid = self.publisher.snapshot()
         except LookupError:
             return ()
-        lines, distance = self.advice.detour_lines(self.route, pose, grid)
+        lines, distance = self.advice.detour_lines(self.route, pose, grid, self._detour_plan)
         if distance > self.config.tracker.lookahead_m:
             return ()
         must_pass = self.alarm_check.threshold_p  # tracker.detour_p_dropoff_max
@@ -546,6 +551,27 @@ class Session:
             math.radians(self.config.latent.check_heading_margin_deg),
         )
 
+    def seal_defect_place(self, xy_m: np.ndarray) -> np.ndarray | None:
+        """Where (x, y) (map frame, m) on the outer seal's ring of the robot centred at ``xy_m``
+        the current elevation map departs most from its plane, by FELT_DEFECT_MIN_DEPARTURE_M or
+        more (:func:`ring_departure`), or None (no such departure, or the ring not mapped)."""
+        m, robot = self.mapper.map, self.config.robot
+        res = m.resolution_m
+        reach = math.ceil(robot.outer_seal_outer_radius_m / res) + 1
+        col, row = np.floor((np.asarray(xy_m, dtype=float) - m.origin_m) / res).astype(int)
+        r0, c0 = row - reach, col - reach
+        heights = m.read("elevation", r0, row + reach + 1, c0, col + reach + 1)
+        found = ring_departure(
+            heights,
+            np.asarray(m.origin_m, dtype=float) + np.array([c0, r0]) * res,
+            res,
+            np.asarray(xy_m, dtype=float),
+            robot.outer_seal_inner_radius_m,
+            robot.outer_seal_outer_radius_m,
+            FELT_DEFECT_MIN_DEPARTURE_M,
+        )
+        return None if found is None else found[0]
+
     def turn_p_dropoff(self, xy_m: np.ndarray, headings_rad: np.ndarray) -> np.ndarray:
         """P(drop-off) (N,) of the robot centred at ``xy_m`` (map frame, m) at each heading (N,)
         (rad): the physics on the current map with the latent as felt so far, at the checks'
@@ -618,7 +644,9 @@ class Session:
         """Ask the advisory policy; take over a detour's route; record and log a change (with
         the route the policy judged: the planned one with the detours taken so far)."""
         judged_route = self.route
-        advice = self.advice.decide(judged_route, pose, grid, self.tracker, self.stats.frames)
+        advice = self.advice.decide(
+            judged_route, pose, grid, self.tracker, self.stats.frames, plan=self._detour_plan
+        )
         if advice.detour is not None:
             self._pending_detour, self.route = advice.detour, advice.route
         advisory = advice.advisory
