@@ -178,10 +178,10 @@ class TrackerConfig(_Section):
         "away behind one. false: beside the route as it is, earlier detours and all, aside "
         "across the route where the hazard lies. Measured (session 34, bench, missions whose "
         "start holds): median coverage 0.64 / 0.93 on seeds 0-19 / 20-39 with it, against "
-        "0.90 / 0.70 without (session 33): mission 36 gets round its pit, missions 1 and 21 "
-        "stop sooner (the offsets from the plan reach less far from a route already aside); "
-        "no drop-off either way. Off until a detour can reach beyond the corridor's half "
-        "width from the plan where a felt hazard blocks it.",
+        "0.80 / 0.85 without: mission 36 gets round its pit, missions 1 and 21 stop sooner "
+        "(the offsets from the plan reach less far from a route already aside); no drop-off "
+        "either way. Off until a detour can reach beyond the corridor's half width from the "
+        "plan where a felt hazard blocks it.",
     )
     felt_hazard_from_map: bool = Field(
         True,
