@@ -558,7 +558,7 @@ class Session:
         m, robot = self.mapper.map, self.config.robot
         res = m.resolution_m
         reach = math.ceil(robot.outer_seal_outer_radius_m / res) + 1
-        col, row = np.floor((np.asarray(xy_m, dtype=float) - m.origin_m) / res).astype(int)
+        row, col = cells_of(np.asarray(xy_m, dtype=float)[None, :2], m.origin_m, res)[0]
         r0, c0 = row - reach, col - reach
         heights = m.read("elevation", r0, row + reach + 1, c0, col + reach + 1)
         found = ring_departure(
