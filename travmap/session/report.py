@@ -107,9 +107,10 @@ def write_outputs(session: Session, out_dir: Path, summary: dict, truth_wall=Non
         "advisories": session.record.advisories,
         "advisory_counts": dict(session.record.advisory_counts),
         "drop_offs": session.record.drop_offs,
-        # where the seal felt what the map did not show (a retreat began; at the seal's leading
-        # edge, tracker.felt_hazard_on_seal): (x, y) m, map frame, and the radius round each that
-        # is drop-off
+        # where the seal felt what the map did not show (a retreat began; on the seal's ring
+        # where the map departs from its plane, else at its leading edge,
+        # tracker.felt_hazard_on_seal): (x, y) m, map frame, and the radius round each that is
+        # drop-off
         "felt_hazards_m": [[float(v) for v in p] for p in session.advice.felt_hazards],
         "felt_hazard_radii_m": [float(r) for r in session.advice.felt_radii_m],
         "latent": _latent_summary(session, truth_wall),
