@@ -196,10 +196,12 @@ class TrackerConfig(_Section):
         True,
         description="Locate a hazard the seal felt on the outer seal's ring: where the map "
         "shows the defect (felt_hazard_from_map), else, driving, at the seal's leading edge (in "
-        "the direction of travel, where a defect meets the seal first): robot positions within the outer seal's radius plus felt_hazard_radius_m of "
+        "the direction of travel, where a defect meets the seal first): robot positions within "
+        "the outer seal's radius plus felt_hazard_radius_m of "
         "it are drop-off (no route or detour brings the seal back over it) and the retreat "
         "goes back until the robot is clear of it. Not shown on the map and felt in a "
-        "look-around (turning on the spot) or before the robot has driven 3 cm: where it stood. false: always where the robot stood (session 32 and before; "
+        "look-around (turning on the spot) or before the robot has driven 3 cm: where it stood. "
+        "false: always where the robot stood (session 32 and before; "
         "with detour_beyond_p_dropoff_max 0.5 a second detour then brought the seal back onto "
         "a C3 patch it had felt, bench mission 5).",
     )
