@@ -37,6 +37,7 @@ def ceiling_of(task: tuple[int, int]) -> dict:
     from bench_missions import base_config
 
     from travmap.config import config_from_dict
+    from travmap.session.build import advice_dropoff_above
     from travmap.session.missions import oracle_coverage, start_holds
     from travmap.sim.hazards import hazard_mission
     from travmap.sim.truth import TrueAdhesion
@@ -45,7 +46,7 @@ def ceiling_of(task: tuple[int, int]) -> dict:
     config = config_from_dict(mission.config_data(base_config()), f"hazard mission {seed}")
     truth = TrueAdhesion(mission.wall(), config)
     route = np.asarray(mission.route_m, dtype=float)
-    above = config.adhesion.score_dropoff_above
+    above = advice_dropoff_above(config)
     return {
         "seed": seed,
         "roughness_class": mission.roughness_class,

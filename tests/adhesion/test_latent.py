@@ -121,6 +121,26 @@ def test_a_pose_whose_seal_leaves_the_window_is_not_predicted():
     assert np.isnan(predicted.p_dropoff[1])
 
 
+@pytest.mark.parametrize(("inclination_deg", "advice_p"), [(0.0, 0.0), (40.0, 1.0), (90.0, 1.0)])
+def test_a_saturated_downforce_is_the_labels_drop_off_and_the_advices_where_gravity_fails(
+    inclination_deg, advice_p
+):
+    """A belief of Sq_sub 2.5 mm saturates eq. 1 (S_A 1) at every inclination: the label's
+    drop-off everywhere (the datasets' physics); the alarm checks' physics of a session judges
+    what the advice avoids, and on a floor, where gravity alone holds the robot, that is the
+    physics' drop-off alone (none here); at 40 and 90 deg the score counts, by both searches."""
+    config = Config(georeference={"wall_inclination_deg": inclination_deg})
+    stage = LatentStage(config)
+    rough = LatentRoughnessFilter(prior_median_m=2.5e-3, prior_sigma_ln=0.1)
+    pose = np.array([[0.5, 0.5, math.pi / 2]])
+    for physics, expected in ((stage.physics, 1.0), (stage.check_physics, advice_p)):
+        window, _ = physics.window(np.zeros((200, 200)), 0.005, (0.0, 0.0))
+        predicted = predict_with_latent(physics, window, pose, rough)
+        assert predicted.s_a[0] == pytest.approx(1.0)
+        assert predicted.p_dropoff[0] == expected
+        assert p_dropoff_with_latent(physics, window, pose, rough)[0] == expected
+
+
 def test_an_unknown_window_is_refused_by_name():
     physics = MapPhysics(CONFIG.robot, CONFIG.adhesion, math.pi / 2)
     with pytest.raises(ValueError, match="heights_m"):
@@ -522,3 +542,26 @@ def test_a_check_that_counts_stalls_refuses_a_ledge_the_label_lets_through(ledge
         latent = LatentRoughnessFilter()
         assert p_dropoff_with_latent(physics, window, pose, latent)[0] == expected
         assert p_dropoff_with_latent(physics, window, pose, latent, stall_unsafe=False)[0] == 0
+
+
+def test_a_stall_where_gravity_holds_the_robot_is_no_drop_off_for_the_alarm_checks():
+    """A 40 mm ledge across a floor, the robot just short of it: a wheel cannot climb it (drive
+    margin < 0) and the seal holds. With ``latent.check_stall`` a session's alarm checks count a
+    stall (the test above), but not on a floor, where gravity alone holds the robot: stalled
+    there, it stands (P 0); a physics asked to count it there does (P 1)."""
+    res = 0.002
+    heights = np.zeros((600, 500))
+    heights[(np.arange(600) + 0.5) * res >= 0.65, :] = 0.040
+    pose = np.array([[0.0, 0.60, math.pi / 2]])
+    floor = LatentStage(Config(georeference={"wall_inclination_deg": 0.0}))
+    assert floor.settings.check_stall and not floor.check_physics.stall_unsafe
+    assert LatentStage(Config()).check_physics.stall_unsafe  # a vertical wall
+    asked = MapPhysics(CONFIG.robot, CONFIG.adhesion, 0.0, stall_unsafe=True)
+    for physics, expected in ((floor.check_physics, 0.0), (asked, 1.0)):
+        window, _ = physics.window(heights, res, (-0.5, 0.0))
+        result = physics.at(window, pose, 1e-4)
+        assert result.flags["stalled"][0] and result.margins["drive"][0] < -10.0
+        assert not result.drop_off[0] and result.s_a[0] < 0.9
+        latent = LatentRoughnessFilter()
+        assert predict_with_latent(physics, window, pose, latent).p_dropoff[0] == expected
+        assert p_dropoff_with_latent(physics, window, pose, latent)[0] == expected

@@ -4,15 +4,19 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from travmap.adhesion.physics import (
     CAUSE_DETACH,
     CAUSE_LIFTOFF_CLIMB,
     CAUSE_SLIP,
     conformed_envelope,
+    dropoff_score_limit,
     duct_flow,
     evaluate,
     evaluate_uniform_gaps,
+    gravity_holds,
     prepare_wall,
 )
 from travmap.adhesion.physics.validation import level1_leakage, reynolds_leakage
@@ -306,6 +310,25 @@ def test_inclination_floor_wall_ceiling():
     assert floor.fz[0] - wall.fz[0] == pytest.approx(weight, rel=1e-6)
     assert wall.fz[0] - ceiling.fz[0] == pytest.approx(weight, rel=1e-6)
     assert abs(floor.y_f[0]) < 1e-9 and abs(ceiling.y_f[0]) < 1e-9  # no peeling moment
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0.0, 180.0), st.floats(0.1, 1.2))
+def test_gravity_holds_on_floors_and_slopes_up_to_the_wheels_friction_angle(incl_deg, mu):
+    """mu cos(beta) >= sin(beta) with gravity pressing the robot on: beta <= atan(mu), the
+    friction angle (31 deg at the default mu_w 0.6); never on a vertical wall or overhang."""
+    friction_angle = math.degrees(math.atan(mu))
+    assume(abs(incl_deg - friction_angle) > 1e-6)
+    assert gravity_holds(math.radians(incl_deg), mu) == (incl_deg < friction_angle)
+
+
+def test_the_score_makes_a_drop_off_only_where_gravity_does_not_hold_unless_asked():
+    asked = PAR.model_copy(update={"score_dropoff_where_gravity_holds": True})
+    assert dropoff_score_limit(PAR, 0.0) == math.inf
+    assert dropoff_score_limit(PAR, math.radians(30.0)) == math.inf
+    for inclination_deg in (32.0, 90.0, 135.0, 180.0):
+        assert dropoff_score_limit(PAR, math.radians(inclination_deg)) == PAR.score_dropoff_above
+    assert dropoff_score_limit(asked, 0.0) == PAR.score_dropoff_above
 
 
 # ----------------------------------------------------------------------------- Level 1 vs Level 2

@@ -281,6 +281,29 @@ def test_retreat_s_a_of_one_never_retreats():
     assert not policy.felt_hazards
 
 
+def test_where_gravity_holds_a_saturated_seal_reading_neither_retreats_nor_stops():
+    """On a floor (the session builds the policy with retreat_on_s_a False and the tracker with
+    no S_A drop-off class there) the seal measuring 1.0 again and again starts no retreat and no
+    stop; the same readings on a wall do both."""
+    config = TrackerConfig()
+    grid, route = _safe_grid(), np.array([[0.0, 0.4], [0.0, 3.0]])
+    for on_a_wall in (False, True):
+        policy = AdvicePolicy(config, 1.0, 0.4, ((-1.0, 0.0), (1.0, 4.0)),
+                              retreat_on_s_a=on_a_wall)  # fmt: skip
+        tracker = AdhesionTracker(config, dropoff_above=0.99 if on_a_wall else math.inf)
+        kinds = set()
+        for k, y in enumerate(np.arange(0.5, 0.8, 0.01)):
+            tracker.predict(0.05 * k)
+            tracker.apply_measurement(1.0)
+            pose = np.array([0.0, y, math.pi / 2])
+            kinds.add(policy.decide(route, pose, grid, tracker, 0).advisory.kind)
+        if on_a_wall:
+            assert AdvisoryKind.RETREAT in kinds and policy.felt_hazards
+        else:
+            assert kinds <= {AdvisoryKind.NONE, AdvisoryKind.SLOW_DOWN}, kinds
+            assert not policy.felt_hazards and tracker.belief[2] < 1e-6
+
+
 def _marked(policy: AdvicePolicy, grid: TraversabilityGrid) -> TraversabilityGrid:
     """The grid with the policy's felt hazards marked, as Session.publish_grid publishes it."""
     names = ("s_a", "s_a_lo", "s_a_hi", "p_dropoff")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from travmap.config import config_from_dict
+from travmap.session.build import advice_dropoff_above
 from travmap.session.missions import (
     blind_drop_off_ahead,
     hazard_reach_m,
@@ -51,6 +52,29 @@ def test_a_smooth_wall_holds_at_the_start_and_its_route_is_safe(config):
     truth = TrueAdhesion(_wall(40e-6), config)
     assert start_holds(truth, ROUTE, config.adhesion.score_dropoff_above)
     assert _truly_safe(truth, (0.0, 0.5), 0.6)
+
+
+@pytest.mark.parametrize(
+    ("inclination_deg", "on_floors", "holds"),
+    [(0.0, False, True), (25.0, False, True), (0.0, True, False), (40.0, False, False)],
+)
+def test_a_floor_too_rough_for_the_downforce_criterion_still_holds(
+    inclination_deg, on_floors, holds
+):
+    """A 3 mm Sq_sub saturates eq. 1's downforce term (S_A 1) at any inclination; on a floor and
+    a 25 deg slope gravity alone holds the robot (0.6 cos >= sin up to 31 deg) and the physics
+    finds no drop-off, so the start holds unless the config counts the score there too; at 40
+    deg the robot lifts a wheel and cannot climb: a drop-off either way."""
+    config = config_from_dict({
+        "georeference": {"wall_inclination_deg": inclination_deg},
+        "adhesion": {"score_dropoff_where_gravity_holds": on_floors},
+    })  # fmt: skip
+    truth = TrueAdhesion(_wall(3e-3), config)
+    result = truth.at(np.array([[0.0, 0.5, math.pi / 2]]))
+    assert result.s_a[0] > config.adhesion.score_dropoff_above
+    assert bool(result.drop_off[0]) == (inclination_deg == 40.0)
+    assert advice_dropoff_above(config) == (math.inf if holds else 0.99)
+    assert start_holds(truth, ROUTE, advice_dropoff_above(config)) == holds
 
 
 def test_a_start_on_a_wall_too_rough_to_hold_does_not_hold(config):
@@ -105,6 +129,10 @@ def test_an_alarm_is_without_hazard_only_where_neither_the_placed_hazard_nor_the
     floor = TrueAdhesion(_wall(3e-3), floor_config)
     assert floor.at(np.array([[0.0, 0.6, math.pi / 2]])).s_a[0] > above
     assert judge_alarm(floor, (pit,), ROUTE, (0.0, 0.5), 0.2, radius, above) == (True, False)
+    # ... as the session's label judges a floor (gravity alone holds: the score alone is no
+    # drop-off there), an alarm without hazard
+    floor_above = advice_dropoff_above(floor_config)
+    assert judge_alarm(floor, (pit,), ROUTE, (0.0, 0.5), 0.2, radius, floor_above) == (True, True)
 
 
 def test_an_alarm_is_judged_along_the_route_it_judged_and_by_every_hazard(config):

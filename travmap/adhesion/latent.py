@@ -42,7 +42,9 @@ from travmap import polyline
 from travmap.adhesion.physics import (
     PreparedWall,
     conformed_envelope,
+    dropoff_score_limit,
     evaluate,
+    gravity_holds,
     seal_on_wall,
 )
 from travmap.frames import Georeference
@@ -109,7 +111,10 @@ class MapPhysics:
     geometry, params: :class:`travmap.config.RobotGeometry`, :class:`AdhesionParams`;
     inclination_rad and downhill_map as in :func:`travmap.adhesion.physics.evaluate`;
     ``stall_unsafe``: what it calls a drop-off includes a stall (the drive margin negative),
-    as the alarm checks may ask (``latent.check_stall``).
+    as the alarm checks may ask (``latent.check_stall``); ``dropoff_above``: the S_A above
+    which it calls a pose a drop-off besides the physics' own flag (None: the label's,
+    ``params.score_dropoff_above``; inf: none, what the advice asks where gravity alone holds
+    the robot: :func:`travmap.adhesion.physics.dropoff_score_limit`).
     """
 
     def __init__(
@@ -119,12 +124,17 @@ class MapPhysics:
         inclination_rad: float,
         downhill_map=(0.0, -1.0),
         stall_unsafe: bool = False,
+        dropoff_above: float | None = None,
     ):
         self.geometry, self.params = geometry, params
         self.stall_unsafe = bool(stall_unsafe)  # a stall counts with the drop-offs
         self.poses_evaluated = 0  # pose evaluations so far (the frame's work budget counts them)
         self.inclination_rad = float(inclination_rad)
         self.downhill_map = tuple(float(v) for v in downhill_map)
+        # the S_A above which a pose is a drop-off besides the physics' own flag (inf: none)
+        self.dropoff_above = float(
+            params.score_dropoff_above if dropoff_above is None else dropoff_above
+        )
 
     def window(
         self, heights_m: np.ndarray, resolution_m: float, origin_m
@@ -337,7 +347,8 @@ class LatentPrediction:
     given no drop-off (NaN where every node drops off) and the S_A spread (sd over nodes).
 
     A drop-off is what the label calls one: the physics' drop-off (it falls or slides) or an
-    S_A above ``score_dropoff_above`` (the downforce criterion of eq. 1 saturates).
+    S_A above ``score_dropoff_above`` (the downforce criterion of eq. 1 saturates); with the
+    alarm checks' physics, what the advice calls one (:attr:`LatentStage.check_physics`).
     """
 
     s_a: np.ndarray
@@ -401,9 +412,7 @@ def _physics_at_node(
     results = list(run(lambda c: physics.at(prepared, c, sq_sub_m), chunks))
     physics.poses_evaluated += len(poses)  # counted here, on the calling thread
     s_a = np.concatenate([r.s_a for r in results])
-    drop = np.concatenate([r.drop_off for r in results]) | (
-        s_a > physics.params.score_dropoff_above
-    )
+    drop = np.concatenate([r.drop_off for r in results]) | (s_a > physics.dropoff_above)
     if physics.stall_unsafe if stall_unsafe is None else stall_unsafe:
         drop |= np.concatenate([r.flags["stalled"] for r in results])
     return s_a, drop
@@ -588,9 +597,13 @@ class LatentStage:
                 "seal_radial_spacing_m": config.latent.check_seal_radial_spacing_m,
             }
         )
+        # ... and judge what the advice avoids: where gravity alone holds the robot, neither a
+        # saturated score nor a stall (stalled there, it stands) unless the config asks
+        holds = gravity_holds(geo.inclination_rad, config.adhesion.wheel_friction)
         self.check_physics = MapPhysics(
             config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map),
-            stall_unsafe=config.latent.check_stall,
+            stall_unsafe=config.latent.check_stall and not holds,
+            dropoff_above=dropoff_score_limit(config.adhesion, geo.inclination_rad),
         )  # fmt: skip
         self.filter = latent_filter(config.latent)
         self.check_window_cells = 0  # map cells prepared for the checks so far (the budget's)

@@ -78,7 +78,8 @@ class AdhesionTracker:
     """Filters S_A under the seal and issues advisories from the grid ahead.
 
     ``tracker``: :class:`travmap.config.TrackerConfig`; ``safe_max`` and
-    ``dropoff_above``: the class thresholds of S_A.
+    ``dropoff_above``: the class thresholds of S_A (``dropoff_above`` inf: no S_A is a
+    drop-off, where gravity alone holds the robot).
     """
 
     def __init__(self, tracker, safe_max: float = 0.25, dropoff_above: float = 0.99):

@@ -351,7 +351,8 @@ class LatentConfig(_Section):
         "check_heading_margin_deg of its yaws); off: they judge the label alone. With the worst "
         "of all headings (check_heading_margin_deg 180) it cost coverage (session 31). The "
         "vetting of a turn on the spot (tracker.look_around_vetted) never counts it: the turn "
-        "drives no wheel forward.",
+        "drives no wheel forward; nor does anything where gravity alone holds the robot "
+        "(adhesion.score_dropoff_where_gravity_holds): stalled there, it stands.",
     )
     check_seal_radial_spacing_m: PositiveFloat = Field(
         0.0025,

@@ -247,6 +247,17 @@ class AdhesionParams(_Section):
     score_dropoff_above: Fraction = Field(
         0.99, description="Class 'drop-off' when S_A > this value."
     )
+    score_dropoff_where_gravity_holds: bool = Field(
+        False,
+        description="Whether an S_A above score_dropoff_above is a drop-off to a session's "
+        "advice (the grid's class, the alarm checks, the tracker's state, a retreat on what the "
+        "seal measures) where gravity alone holds the robot: it presses the robot on and the "
+        "wheels' friction outlasts the pull along the surface, wheel_friction cos(inclination) "
+        ">= sin(inclination) (floors and slopes up to 31 deg at the default friction). False: "
+        "there only the physics' drop-off counts (eq. 1's downforce term saturates on a rough "
+        "floor the robot cannot fall off), and the alarm checks count no stall. The datasets' "
+        "label and the models' classes are the score's either way.",
+    )
 
     @model_validator(mode="after")
     def _check_thresholds(self) -> AdhesionParams:

@@ -131,6 +131,8 @@ class AdvicePolicy:
     there with its yaw in that range (the alarm checks' answers at those headings; NaN where
     none says), or None: a path the robot drives (the route ahead, a detour) then reads the
     smaller of the grid's P (the robot at any heading) and that one (:meth:`path_p_dropoff`).
+    retreat_on_s_a: whether a measured S_A of tracker.retreat_s_a starts a retreat (False where
+    gravity alone holds the robot: a low downforce cannot make it fall there).
     A detour is accepted only with room to spare: within the lookahead every cell on its path and
     ``detour_clearance_m`` either side is known, its P(drop-off) at most detour_p_dropoff_max, its
     upper S_A at most detour_s_a_hi_max and (when that is positive) its slide margin at least
@@ -149,8 +151,11 @@ class AdvicePolicy:
         goal_tolerance_m: float = 0.02,
         turn_p_dropoff=None,
         heading_p_dropoff=None,
+        retreat_on_s_a: bool = True,
     ):
         self.tracker = tracker
+        # the S_A the seal measures that starts a retreat (1: never, where it cannot mean a fall)
+        self.retreat_s_a = float(tracker.retreat_s_a) if retreat_on_s_a else 1.0
         self.turn_p_dropoff = turn_p_dropoff
         self.heading_p_dropoff = heading_p_dropoff
         self.turn_refused: str | None = None  # why the last look-around did not start
@@ -290,7 +295,7 @@ class AdvicePolicy:
         xy = np.asarray(pose[:2], dtype=float)
         if not self.driven or np.hypot(*(xy - self.driven[-1])) >= DRIVEN_SPACING_M:
             self.driven.append(xy.copy())
-        limit = self.tracker.retreat_s_a
+        limit = self.retreat_s_a
         high = measured_s_a is not None and limit < 1.0 and measured_s_a >= limit
         self.high_in_a_row = self.high_in_a_row + 1 if high else 0
         fresh = self.retreat_to is None and not self.felt(xy).any()  # not felt here before

@@ -4,6 +4,7 @@ another front end) can build a session from parts of its own."""
 from __future__ import annotations
 
 import functools
+import math
 import os
 import warnings
 from dataclasses import dataclass
@@ -13,6 +14,7 @@ import numpy as np
 
 from travmap.adhesion.latent import LatentStage
 from travmap.adhesion.online import OnlineCalibration, online_calibration
+from travmap.adhesion.physics import dropoff_score_limit
 from travmap.adhesion.score import slide_margin_lower_bound_n
 from travmap.adhesion.tracker import AdhesionTracker
 from travmap.config.prediction import resolve_model_path
@@ -23,6 +25,15 @@ from travmap.session.advice import AdvicePolicy
 from travmap.surface.masks import kernel_from_config
 from travmap.surface.matrix import FEATURE_COLUMNS
 from travmap.traversability import GridPublisher
+
+
+def advice_dropoff_above(config) -> float:
+    """The S_A above which a pose is a drop-off to this config's session advice (besides the
+    physics' own flag): ``adhesion.score_dropoff_above``, or inf where gravity alone holds the
+    robot at the georeference's wall inclination
+    (:func:`travmap.adhesion.physics.dropoff_score_limit`)."""
+    inclination_rad = Georeference.from_config(config.georeference).inclination_rad
+    return dropoff_score_limit(config.adhesion, inclination_rad)
 
 
 def load_predictor(config):
@@ -110,7 +121,7 @@ def build_parts(config, predictor=None) -> SessionParts:
         predictor=predictor,
         kernel=kernel_from_config(config.features, config.robot, config.map.resolution_m),
         tracker=AdhesionTracker(
-            config.tracker, config.adhesion.score_safe_max, config.adhesion.score_dropoff_above
+            config.tracker, config.adhesion.score_safe_max, advice_dropoff_above(config)
         ),
         advice=AdvicePolicy(
             config.tracker,
@@ -124,6 +135,7 @@ def build_parts(config, predictor=None) -> SessionParts:
                 inclination_rad=Georeference.from_config(config.georeference).inclination_rad,
             ),
             goal_tolerance_m=config.mission.goal_tolerance_m,
+            retreat_on_s_a=math.isfinite(advice_dropoff_above(config)),
         ),
         publisher=GridPublisher(),
         model_meta=meta,

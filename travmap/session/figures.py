@@ -5,6 +5,7 @@ tracked adhesion over time. Maps are drawn in the map frame M (x right, y up the
 from __future__ import annotations
 
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -92,11 +93,16 @@ def _class_image(ax, session, grid):
     ax.imshow(cls, origin="lower", extent=_extent(session.mapper.map), cmap=cmap,
               vmin=min(order) - 0.5, vmax=max(order) + 0.5, interpolation="nearest")  # fmt: skip
     a = session.config.adhesion
+    p_max = session.config.model.dropoff_probability
+    by_score = (
+        f"S_A > {a.score_dropoff_above:g} or "
+        if math.isfinite(session.dropoff_above)
+        else "gravity holds: S_A alone makes none; "
+    )
     names = {
         AdhesionClass.SAFE: f"safe (S_A <= {a.score_safe_max:g})",
         AdhesionClass.RISKY: "risky",
-        AdhesionClass.DROP_OFF: f"drop-off (S_A > {a.score_dropoff_above:g} or P >= "
-        f"{session.config.model.dropoff_probability:g})",
+        AdhesionClass.DROP_OFF: f"drop-off ({by_score}P >= {p_max:g})",
     }
     return [Patch(color=CLASS_COLOURS[c], label=names[c]) for c in order]
 

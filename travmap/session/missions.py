@@ -31,6 +31,7 @@ import numpy as np
 
 from travmap import polyline
 from travmap.config import config_from_dict
+from travmap.session.build import advice_dropoff_above
 from travmap.session.commands import run_session
 from travmap.sim.hazards import DEFAULT_WALL_WIDTH_M, HazardMission
 from travmap.sim.truth import TrueAdhesion
@@ -72,7 +73,8 @@ class MissionOutcome:
 def label_fails(result, dropoff_above: float) -> np.ndarray:
     """(N,) where the physics' ``result`` (an AdhesionResult of N poses) is a drop-off as the
     label defines one: a fall, or S_A above ``dropoff_above`` (the downforce criterion
-    saturated)."""
+    saturated; the missions pass the advice's, inf where gravity alone holds the robot:
+    :func:`travmap.session.build.advice_dropoff_above`)."""
     return np.asarray(result.drop_off, bool) | (np.asarray(result.s_a) > dropoff_above)
 
 
@@ -299,7 +301,7 @@ def run_hazard_mission(
             (a["x_m"], a["y_m"]),
             lookahead,
             radius,
-            config.adhesion.score_dropoff_above,
+            advice_dropoff_above(config),
         )  # fmt: skip
         for a in alarms
     ]
@@ -324,7 +326,7 @@ def run_hazard_mission(
         hazard=mission.kinds,
         drop_off=drop,
         drop_off_after_detour=after_detour,
-        start_holds=start_holds(truth, route, config.adhesion.score_dropoff_above),
+        start_holds=start_holds(truth, route, advice_dropoff_above(config)),
         coverage=float(summary["coverage"]),
         finished=bool(summary["finished"]),
         blocked=bool(summary["blocked"]),

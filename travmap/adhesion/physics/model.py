@@ -96,6 +96,28 @@ def gravity_components(mass_kg: float, inclination_rad: float) -> tuple[float, f
     return w * math.cos(inclination_rad), w * math.sin(inclination_rad)
 
 
+def gravity_holds(inclination_rad: float, wheel_friction: float) -> bool:
+    """Whether gravity alone holds the robot where the surface is inclined ``inclination_rad``
+    (floor 0, vertical wall pi/2, ceiling pi): it presses the robot on (cos > 0) and the
+    wheels' friction against that load is at least its pull along the surface
+    (mu_w cos >= sin). There the robot cannot fall or slide, with or without the vacuum; a low
+    downforce (S_A's downforce term near 1) costs it nothing but grip."""
+    c, s = math.cos(inclination_rad), math.sin(inclination_rad)
+    return c > 0.0 and wheel_friction * c >= abs(s)
+
+
+def dropoff_score_limit(params: AdhesionParams, inclination_rad: float) -> float:
+    """The S_A above which a pose is a drop-off to the robot's advice, besides the physics' own
+    flag: the label's ``params.score_dropoff_above`` (eq. 1's downforce criterion saturates),
+    or inf where :func:`gravity_holds` unless ``params.score_dropoff_where_gravity_holds``. The
+    label itself (datasets, models, the paper's classes) is the score's everywhere."""
+    if params.score_dropoff_where_gravity_holds or not gravity_holds(
+        inclination_rad, params.wheel_friction
+    ):
+        return float(params.score_dropoff_above)
+    return math.inf
+
+
 def evaluate(
     wall,
     poses: np.ndarray,
