@@ -556,6 +556,11 @@ def test_a_stall_where_gravity_holds_the_robot_is_no_drop_off_for_the_alarm_chec
     floor = LatentStage(Config(georeference={"wall_inclination_deg": 0.0}))
     assert floor.settings.check_stall and not floor.check_physics.stall_unsafe
     assert LatentStage(Config()).check_physics.stall_unsafe  # a vertical wall
+    asked_floor = Config(
+        georeference={"wall_inclination_deg": 0.0},
+        adhesion={"score_dropoff_where_gravity_holds": True},
+    )
+    assert LatentStage(asked_floor).check_physics.stall_unsafe  # the config asks for it
     asked = MapPhysics(CONFIG.robot, CONFIG.adhesion, 0.0, stall_unsafe=True)
     for physics, expected in ((floor.check_physics, 0.0), (asked, 1.0)):
         window, _ = physics.window(heights, res, (-0.5, 0.0))

@@ -44,7 +44,6 @@ from travmap.adhesion.physics import (
     conformed_envelope,
     dropoff_score_limit,
     evaluate,
-    gravity_holds,
     seal_on_wall,
 )
 from travmap.frames import Georeference
@@ -598,12 +597,13 @@ class LatentStage:
             }
         )
         # ... and judge what the advice avoids: where gravity alone holds the robot, neither a
-        # saturated score nor a stall (stalled there, it stands) unless the config asks
-        holds = gravity_holds(geo.inclination_rad, config.adhesion.wheel_friction)
+        # saturated score nor a stall (stalled there, it stands), unless the config asks
+        # (adhesion.score_dropoff_where_gravity_holds: the limit is then finite)
+        advice_above = dropoff_score_limit(config.adhesion, geo.inclination_rad)
         self.check_physics = MapPhysics(
             config.robot, check_params, geo.inclination_rad, tuple(geo.downhill_direction_map),
-            stall_unsafe=config.latent.check_stall and not holds,
-            dropoff_above=dropoff_score_limit(config.adhesion, geo.inclination_rad),
+            stall_unsafe=config.latent.check_stall and math.isfinite(advice_above),
+            dropoff_above=advice_above,
         )  # fmt: skip
         self.filter = latent_filter(config.latent)
         self.check_window_cells = 0  # map cells prepared for the checks so far (the budget's)
