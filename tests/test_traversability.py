@@ -170,3 +170,17 @@ def test_the_cost_layer_is_its_documented_function_and_unknown_where_not_travers
     np.testing.assert_array_equal(back.layers["cost"], g.layers["cost"])
     answers = g.query_points(np.array([[0.05, 0.05], [0.25, 0.05], [9.0, 9.0]]))
     assert answers.cost[0] == pytest.approx(cost[0, 0]) and np.isnan(answers.cost[1:]).all()
+
+
+def test_where_no_score_is_a_drop_off_a_saturated_cell_is_risky_and_follows_its_p():
+    """A session where gravity alone holds the robot builds its grid with dropoff_above inf
+    (travmap.session.build.advice_dropoff_above): S_A 1 is then risky, and traversable as long as
+    its P(drop-off) is at most p_dropoff_max; with the paper's 0.99 it is drop-off, never."""
+    s_a = np.ones((2, 2))
+    p = np.array([[0.0, 0.5], [0.01, 0.2]])
+    floor = TraversabilityGrid.from_layers(0.1, (0.0, 0.0), s_a, s_a, s_a, p,
+                                           dropoff_above=math.inf)  # fmt: skip
+    wall = TraversabilityGrid.from_layers(0.1, (0.0, 0.0), s_a, s_a, s_a, p)
+    assert (floor.layers["cls"] == AdhesionClass.RISKY).all()
+    np.testing.assert_array_equal(floor.traversable, p <= 0.05)
+    assert (wall.layers["cls"] == AdhesionClass.DROP_OFF).all() and not wall.traversable.any()

@@ -671,3 +671,25 @@ def test_the_session_finds_a_defect_on_the_seals_ring_on_its_own_map(repo_root):
     place = session.seal_defect_place(here)
     assert place is not None and np.hypot(*(place - [0.38, 0.6])) <= m.resolution_m
     assert session.advice.seal_defect_place == session.seal_defect_place
+
+
+@pytest.mark.parametrize(
+    ("inclination_deg", "on_floors"), [(0.0, False), (0.0, True), (90.0, False)]
+)
+def test_a_floor_session_is_built_to_avoid_the_physics_drop_off_alone(inclination_deg, on_floors):
+    """Where gravity alone holds the robot (a floor), the session's parts are built with no S_A
+    drop-off: the grid's class limit, the tracker's drop-off class, the checks' physics, and no
+    retreat on what the seal measures; a wall, or the config's key, keeps the score's 0.99."""
+    from travmap.session import Session
+
+    config = config_from_dict({
+        "georeference": {"wall_inclination_deg": inclination_deg},
+        "adhesion": {"score_dropoff_where_gravity_holds": on_floors},
+    })  # fmt: skip
+    session = Session(config)
+    score_counts = inclination_deg != 0.0 or on_floors
+    above = 0.99 if score_counts else math.inf
+    assert session.dropoff_above == session.tracker.dropoff_above == above
+    assert session.latent.check_physics.dropoff_above == above
+    assert session.latent.physics.dropoff_above == 0.99  # the label's, as in the datasets
+    assert session.advice.retreat_s_a == (config.tracker.retreat_s_a if score_counts else 1.0)
