@@ -116,13 +116,12 @@ def build_parts(config, predictor=None) -> SessionParts:
         meta, path = {}, None
     m = mapper.map
     origin = np.asarray(m.origin_m, dtype=float)
+    dropoff_above = advice_dropoff_above(config)
     return SessionParts(
         mapper=mapper,
         predictor=predictor,
         kernel=kernel_from_config(config.features, config.robot, config.map.resolution_m),
-        tracker=AdhesionTracker(
-            config.tracker, config.adhesion.score_safe_max, advice_dropoff_above(config)
-        ),
+        tracker=AdhesionTracker(config.tracker, config.adhesion.score_safe_max, dropoff_above),
         advice=AdvicePolicy(
             config.tracker,
             config.session.corridor_width_m,
@@ -135,7 +134,7 @@ def build_parts(config, predictor=None) -> SessionParts:
                 inclination_rad=Georeference.from_config(config.georeference).inclination_rad,
             ),
             goal_tolerance_m=config.mission.goal_tolerance_m,
-            retreat_on_s_a=math.isfinite(advice_dropoff_above(config)),
+            retreat_on_s_a=math.isfinite(dropoff_above),
         ),
         publisher=GridPublisher(),
         model_meta=meta,

@@ -81,28 +81,29 @@ def _elevation_figure(session):
 
 
 def _class_image(ax, session, grid):
-    """The grid's classes (safe / risky / drop-off at S_A 0.25 / 0.99 and P(drop-off)), unknown
+    """The grid's classes (safe / risky at S_A 0.25), drawn drop-off wherever a known cell is
+    not traversable (classed drop-off, or P(drop-off) above the grid's p_dropoff_max), unknown
     white; returns the legend handles."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
     cls = grid.layers["cls"].astype(float)
+    cls[grid.layers["known"] & ~grid.traversable] = AdhesionClass.DROP_OFF
     cls[cls == AdhesionClass.UNKNOWN] = np.nan
     order = [AdhesionClass.SAFE, AdhesionClass.RISKY, AdhesionClass.DROP_OFF]
     cmap = ListedColormap([CLASS_COLOURS[c] for c in order])
     ax.imshow(cls, origin="lower", extent=_extent(session.mapper.map), cmap=cmap,
               vmin=min(order) - 0.5, vmax=max(order) + 0.5, interpolation="nearest")  # fmt: skip
     a = session.config.adhesion
-    p_max = session.config.model.dropoff_probability
     by_score = (
         f"S_A > {a.score_dropoff_above:g} or "
         if math.isfinite(session.dropoff_above)
-        else "gravity holds: S_A alone makes none; "
+        else "gravity holds: no S_A alone; "
     )
     names = {
         AdhesionClass.SAFE: f"safe (S_A <= {a.score_safe_max:g})",
         AdhesionClass.RISKY: "risky",
-        AdhesionClass.DROP_OFF: f"drop-off ({by_score}P >= {p_max:g})",
+        AdhesionClass.DROP_OFF: f"drop-off ({by_score}P > {grid.p_dropoff_max:g})",
     }
     return [Patch(color=CLASS_COLOURS[c], label=names[c]) for c in order]
 

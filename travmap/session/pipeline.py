@@ -34,7 +34,7 @@ from travmap.io import topics
 from travmap.mapping.mapper import frame_time_s
 from travmap.route import mission_path
 from travmap.session.backlog import WallBacklog
-from travmap.session.build import SessionParts, advice_dropoff_above, build_parts, cpu_cores
+from travmap.session.build import SessionParts, build_parts, cpu_cores
 from travmap.session.check import (
     CHECK_NODES,
     CHECK_YAW_OFFSETS_RAD,
@@ -146,7 +146,8 @@ class Session:
         self._paired_at: np.ndarray | None = None  # where the last calibration pair was taken
         geo = Georeference.from_config(config.georeference)
         self.inclination_deg = math.degrees(geo.inclination_rad)
-        self.dropoff_above = advice_dropoff_above(config)  # the grid's drop-off class (inf: none)
+        # the grid's drop-off class, the tracker's (inf: no S_A, where gravity alone holds)
+        self.dropoff_above = self.tracker.dropoff_above
         self.path = mission_path(config.mission)
         _warn_if_the_route_leaves_the_map(self.path, config.map)
         self.route = self.path.copy()  # the path being driven: the plan with its detours
