@@ -216,3 +216,36 @@ def test_the_oracle_covers_a_smooth_route_and_stops_where_the_wall_cannot_hold(c
     assert rough.label <= rough.fall < 0.9  # what holds by the label holds by the fall
     start_rough = oracle_coverage(TrueAdhesion(_wall(3e-3), config), ROUTE, above, 0.1, 2)
     assert start_rough.label == 0.0 and start_rough.straight == 0.0
+
+
+def test_an_alarm_given_while_the_seal_itself_fails_is_not_without_hazard(config):
+    """The route's poses head along the route; a robot turning onto a detour is not, and what
+    its seal met then (the log's truth) counts: a fall is neither a false alarm nor without
+    hazard, a label drop-off (S_A 1) is not without hazard, a risky S_A 0.9 changes nothing."""
+    radius = config.robot.outer_seal_outer_radius_m
+    above = config.adhesion.score_dropoff_above
+    smooth = TrueAdhesion(_wall(40e-6), config)
+    args = (smooth, (FAR_AWAY,), ROUTE, (0.0, 0.5), 0.6, radius, above)
+    assert judge_alarm(*args) == (True, True)
+    assert judge_alarm(*args, {"s_a": 0.9, "drop_off": False}) == (True, True)
+    assert judge_alarm(*args, {"s_a": 1.0, "drop_off": False}) == (True, False)
+    assert judge_alarm(*args, {"s_a": 0.3, "drop_off": True}) == (False, False)
+    # where gravity alone holds, S_A 1 under the seal is no drop-off: still without hazard
+    assert judge_alarm(*args[:-1], math.inf, {"s_a": 1.0, "drop_off": False}) == (True, True)
+
+
+def test_the_truth_under_the_seal_is_the_logs_latest_at_or_before_each_time(tmp_path):
+    from travmap.io import topics
+    from travmap.io.mcap_log import LogWriter
+    from travmap.session.missions import truth_under_seal
+
+    path = tmp_path / "m.mcap"
+    with LogWriter(path, {"format_version": "1", "config_yaml": "{}"}) as log:
+        for k, s_a in enumerate([0.3, 0.95, 1.0]):
+            message = {"s_a": s_a, "fz_n": 1200.0, "x_f_m": 0.0, "y_f_m": 0.0, "drop_off": False,
+                       "causes": [], "u_chamber_pa": [0.0], "flags": {}}  # fmt: skip
+            log.write_json(topics.TRUTH_ADHESION, int(round((k + 1) * 0.05e9)), message,
+                           topics.SCHEMAS[topics.TRUTH_ADHESION])  # fmt: skip
+    got = truth_under_seal(path, [0.01, 0.05, 0.12, 0.15, 9.0])
+    assert got[0] is None
+    assert [g["s_a"] for g in got[1:]] == [0.3, 0.95, 1.0, 1.0]

@@ -693,3 +693,31 @@ def test_a_floor_session_is_built_to_avoid_the_physics_drop_off_alone(inclinatio
     assert session.latent.check_physics.dropoff_above == above
     assert session.latent.physics.dropoff_above == 0.99  # the label's, as in the datasets
     assert session.advice.retreat_s_a == (config.tracker.retreat_s_a if score_counts else 1.0)
+
+
+@pytest.mark.parametrize(
+    ("inclination_deg", "on_floors", "p_grid"),
+    [(0.0, False, 0.0), (0.0, True, 0.8), (90.0, False, 0.8)],
+)
+def test_where_gravity_holds_the_model_p_dropoff_is_no_drop_off_on_the_grid(
+    repo_root, inclination_deg, on_floors, p_grid
+):
+    """The model's P(drop-off) is P(S_A > 0.99) as its datasets label it; where gravity alone holds
+    the robot that is no fall, so a floor session's grid carries P 0 on every known cell and its
+    cells stay traversable; a wall, or the config's key, keeps the model's P (the cells are then
+    not traversable at P 0.8). Mission 23 of seeds 20-39 (a C3 floor) evaded on it."""
+    from types import SimpleNamespace
+
+    data = yaml.safe_load((repo_root / "configs" / "default.yaml").read_text())
+    data["session"] = {"whole_wall": False}
+    data["georeference"] = {"wall_inclination_deg": inclination_deg}
+    data["adhesion"] = {"score_dropoff_where_gravity_holds": on_floors}
+    session = _flat_wall_session(config_from_dict(data), _Constant(0.8))
+    session.on_frame(SimpleNamespace(time_s=1.0))
+    grid = session.publisher.snapshot()
+    known = np.asarray(grid.layers["known"])
+    assert known.sum() > 0
+    np.testing.assert_allclose(grid.layers["p_dropoff"][known], p_grid)
+    assert bool(grid.traversable[known].all()) == (p_grid == 0.0)
+    ahead = session.advice.ahead(session.route, np.array([0.0, 0.6, math.pi / 2]), grid)
+    assert ahead.p_dropoff == pytest.approx(p_grid)

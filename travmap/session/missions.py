@@ -10,7 +10,8 @@ hazards reaches under the seal on that route from the robot to the lookahead
 (:func:`hazard_within_lookahead`), and the wall there is not itself one (that physics finds no
 drop-off as the label defines it there: a fall, or S_A in the drop-off class, the downforce
 below its rated minimum; a wall too rough to hold is a hazard wherever it is, not only where
-the mission placed one). The benchmark adds what the simulator itself showed: an alarm is not
+the mission placed one), nor was the wall under the seal one at the robot's true pose when the
+alarm was given (the log's truth, :func:`truth_under_seal`). The benchmark adds what the simulator itself showed: an alarm is not
 without hazard where the blind run of the same mission dropped off within the lookahead ahead
 of it (:func:`blind_drop_off_ahead`; a fall the quasi-static physics did not foresee, e.g. a
 slide under the drive's own load, is still a fall). A mission's start holds when that physics, at the start
@@ -121,19 +122,44 @@ def judge_alarm(
     lookahead_m: float,
     seal_radius_m: float,
     dropoff_above: float,
+    under_seal: dict | None = None,
 ) -> tuple[bool, bool]:
     """(false alarm, alarm without hazard) of an alarm at ``xy_m``: the route within
     ``lookahead_m`` is truly safe (the physics finds no fall at any pose on it, robot heading
     along the route); and, besides, it has no drop-off as the label defines it (no fall and S_A
     at most ``dropoff_above``) and none of the mission's ``hazards`` reaches under the seal there
-    (:func:`hazard_within_lookahead`)."""
+    (:func:`hazard_within_lookahead`). ``under_seal``: the physics under the seal at the robot's
+    true pose when the alarm was given (a TRUTH_ADHESION message, :func:`truth_under_seal`), or
+    None; its fall or label drop-off counts too (the route's poses head along the route, and a
+    robot turning onto a detour is not: mission 31 of seeds 20-39 retreated at S_A 1.0, its
+    route's poses read 0.94)."""
     result = _route_ahead(truth, route, xy_m, lookahead_m)
     truly_safe = result is None or not bool(result.drop_off.any())
     label_safe = result is None or not bool(label_fails(result, dropoff_above).any())
+    if under_seal is not None:
+        fell = bool(under_seal["drop_off"])
+        truly_safe &= not fell
+        label_safe &= not (fell or float(under_seal["s_a"]) > dropoff_above)
     placed = any(
         hazard_within_lookahead(h, route, xy_m, lookahead_m, seal_radius_m) for h in hazards
     )
     return truly_safe, label_safe and not placed
+
+
+def truth_under_seal(log_path: Path, times_s) -> list[dict | None]:
+    """The physics under the robot's seal at its true pose at each of ``times_s`` (s): the
+    latest TRUTH_ADHESION message of the log at ``log_path`` at or before that time (a
+    simulated run's; None before the first one, and for every time where the log has none)."""
+    from travmap.io import topics
+    from travmap.io.mcap_log import LogReader
+
+    stamps, messages = [], []
+    for message in LogReader(log_path).messages({topics.TRUTH_ADHESION}):
+        stamps.append(message.time_s)
+        messages.append(message.data)
+    # the latest at or before each time, within a microsecond (times pass through JSON)
+    at = np.searchsorted(np.asarray(stamps, dtype=float), np.asarray(times_s, float) + 1e-6) - 1
+    return [messages[i] if i >= 0 else None for i in at.tolist()]
 
 
 def blind_drop_off_ahead(
@@ -293,6 +319,7 @@ def run_hazard_mission(
     lookahead = config.tracker.lookahead_m
     alarms = [a for a in report["advisories"] if a["kind"] in ALARM_KINDS]
     radius = config.robot.outer_seal_outer_radius_m
+    under_seal = truth_under_seal(out_dir / "mission.mcap", [a["time_s"] for a in alarms])
     judged = [
         judge_alarm(
             truth,
@@ -302,8 +329,9 @@ def run_hazard_mission(
             lookahead,
             radius,
             advice_dropoff_above(config),
+            under,
         )  # fmt: skip
-        for a in alarms
+        for a, under in zip(alarms, under_seal, strict=True)
     ]
     records = [
         {"time_s": a["time_s"], "kind": a["kind"], "x_m": a["x_m"], "y_m": a["y_m"],

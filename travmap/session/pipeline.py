@@ -476,7 +476,8 @@ class Session:
     def predict_cells(self, featured: np.ndarray, predicted: np.ndarray | None = None) -> None:
         """Ring features on the current map at the ``featured`` cells' centres (kept in the
         feature cache), then S_A, interval and P(drop-off) of the ``predicted`` cells (default:
-        the featured ones) from the cache."""
+        the featured ones) from the cache; P(drop-off) is 0 where gravity alone holds the robot
+        (``dropoff_above`` inf: :func:`travmap.session.build.advice_dropoff_above`)."""
         predicted = featured if predicted is None else predicted
         if len(predicted) == 0 or self.mapper.stats.frames == 0:
             return
@@ -495,6 +496,11 @@ class Session:
                 lo, hi = (np.where(prediction.novel, own, new) for own, new in
                           zip((prediction.lo, prediction.hi), adapted, strict=True))  # fmt: skip
                 prediction = dataclasses.replace(prediction, lo=lo, hi=hi)
+        if not math.isfinite(self.dropoff_above):
+            # gravity alone holds the robot: what the model's label calls a drop-off (S_A 1, the
+            # downforce criterion) cannot make it fall, and nothing else does on this wall
+            known_p = np.where(np.isnan(prediction.p_dropoff), np.nan, 0.0)
+            prediction = dataclasses.replace(prediction, p_dropoff=known_p)
         self.stats.add_time("prediction", time.perf_counter() - t1)
         self.layers.write(predicted, prediction, self._time_s)
         self.stats.predictions += 1
