@@ -15,8 +15,8 @@ detour), path coverage, detours, stops / detours / look-arounds where the route 
 lookahead was truly safe (false alarms, judged by the physics on the true wall) and, looser,
 alarms with no hazard within the lookahead (none of the mission's hazards, nor a wall that
 cannot hold there, nor the wall under the seal as the robot stood then:
-``travmap.session.missions.judge_alarm``, nor the place where the blind run
-of the same mission dropped off: ``without_hazard_given_blind``), time. Missions
+``travmap.session.missions.judge_alarm``, nor the place where the blind run of the same mission
+dropped off: ``without_hazard_given_blind``), time. Missions
 whose start does not hold (the physics on the true wall at the start pose: drop-off, or S_A in the
 drop-off class) are marked: there the robot is in trouble before it moves, and the totals are
 given over all missions and over those whose start holds. Every run starts on the safety rope

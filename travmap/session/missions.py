@@ -1,24 +1,24 @@
 """Hazard missions run through a session, blind and advised, and what they did: the mission
 benchmark (``tools/bench_missions.py``) and the value tests use this.
 
-A false alarm is a stop, detour or look-around advisory where the route it judged (the plan
-with the detours taken before it, :func:`judged_route`) is truly safe within the lookahead: the
+A false alarm is a stop, detour or look-around advisory where the route it judged (the plan with
+the detours taken before it, :func:`judged_route`) is truly safe within the lookahead: the
 physics on the TRUE wall (:class:`travmap.sim.truth.TrueAdhesion`) finds no drop-off (a fall:
 slip, detach, lift-off and climb) at any pose along it. Beside it, the looser count #20 names:
 an alarm with no hazard within the lookahead (:func:`judge_alarm`): none of the mission's
 hazards reaches under the seal on that route from the robot to the lookahead
 (:func:`hazard_within_lookahead`), and the wall there is not itself one (that physics finds no
 drop-off as the label defines it there: a fall, or S_A in the drop-off class, the downforce
-below its rated minimum; a wall too rough to hold is a hazard wherever it is, not only where
-the mission placed one), nor was the wall under the seal one at the robot's true pose when the
-alarm was given (the log's truth, :func:`truth_under_seal`). The benchmark adds what the simulator itself showed: an alarm is not
-without hazard where the blind run of the same mission dropped off within the lookahead ahead
-of it (:func:`blind_drop_off_ahead`; a fall the quasi-static physics did not foresee, e.g. a
-slide under the drive's own load, is still a fall). A mission's start holds when that physics, at the start
-pose, finds neither a drop-off nor S_A in the drop-off class: where it does not, the robot is in
-trouble before it moves (the benchmark reports those apart). Every run starts on the safety rope
-(``mission.release_check_s``): an advised robot whose advice is a stop is not let go; a blind
-one is, regardless.
+below its rated minimum; a wall too rough to hold is a hazard wherever it is, not only where the
+mission placed one), nor was the wall under the seal one at the robot's true pose when the alarm
+was given (the log's truth, :func:`truth_under_seal`). The benchmark adds what the simulator
+itself showed: an alarm is not without hazard where the blind run of the same mission dropped
+off within the lookahead ahead of it (:func:`blind_drop_off_ahead`; a fall the quasi-static
+physics did not foresee, e.g. a slide under the drive's own load, is still a fall). A mission's
+start holds when that physics, at the start pose, finds neither a drop-off nor S_A in the
+drop-off class: where it does not, the robot is in trouble before it moves (the benchmark
+reports those apart). Every run starts on the safety rope (``mission.release_check_s``): an advised
+robot whose advice is a stop is not let go; a blind one is, regardless.
 """
 
 from __future__ import annotations
@@ -64,7 +64,8 @@ class MissionOutcome:
     wall_time_s: float
     alarms_without_hazard: int = 0  # alarms with no hazard within the lookahead
     wall_width_m: float = DEFAULT_WALL_WIDTH_M  # outcomes written before it: the default
-    # each alarm: time_s, kind, x_m, y_m, truly_safe, without_hazard (judge_alarm)
+    # each alarm: time_s, kind, x_m, y_m, route_m, truly_safe, without_hazard (judge_alarm) and
+    # under_seal_s_a (the true S_A under the seal then, truth_under_seal; None without one)
     alarm_records: list[dict] | None = None
 
     def as_dict(self) -> dict:
@@ -336,8 +337,9 @@ def run_hazard_mission(
     records = [
         {"time_s": a["time_s"], "kind": a["kind"], "x_m": a["x_m"], "y_m": a["y_m"],
          "route_m": judged_route(a, route).tolist(),
-         "truly_safe": bool(safe), "without_hazard": bool(without)}
-        for a, (safe, without) in zip(alarms, judged, strict=True)
+         "truly_safe": bool(safe), "without_hazard": bool(without),
+         "under_seal_s_a": None if under is None else float(under["s_a"])}
+        for a, (safe, without), under in zip(alarms, judged, under_seal, strict=True)
     ]  # fmt: skip
     false = sum(truly_safe for truly_safe, _ in judged)
     no_hazard = sum(without for _, without in judged)
