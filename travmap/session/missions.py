@@ -27,6 +27,7 @@ import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -137,10 +138,11 @@ def judge_alarm(
     result = _route_ahead(truth, route, xy_m, lookahead_m)
     truly_safe = result is None or not bool(result.drop_off.any())
     label_safe = result is None or not bool(label_fails(result, dropoff_above).any())
-    if under_seal is not None:
-        fell = bool(under_seal["drop_off"])
-        truly_safe &= not fell
-        label_safe &= not (fell or float(under_seal["s_a"]) > dropoff_above)
+    if under_seal is not None:  # the label's rule on the one pose the log gives
+        seal = SimpleNamespace(drop_off=np.array([under_seal["drop_off"]], bool),
+                               s_a=np.array([under_seal["s_a"]], float))  # fmt: skip
+        truly_safe &= not bool(seal.drop_off[0])
+        label_safe &= not bool(label_fails(seal, dropoff_above)[0])
     placed = any(
         hazard_within_lookahead(h, route, xy_m, lookahead_m, seal_radius_m) for h in hazards
     )
