@@ -13,11 +13,20 @@ sample pose on versions of that wall a map could at best hold:
   that made the labels. What it misses is decided below the cell size: a learned
   model can only guess it from what the resolved texture says, statistically,
   about the finer one (and normed and realistic walls say it differently);
+- ``perfect map k mm, one Sq_sub``: the same perfect map with ONE sub-grid roughness for the
+  whole wall (the mean of its true field), what a filter of the wall's latent that knew it
+  exactly would give the physics: what it misses is the latent's own variation along the wall,
+  which no measurement the robot has made can tell before its seal gets there;
 - ``pose + 5 mm``: the truth at the pose shifted 5 mm sideways: how smooth the label
   is in space (a label that changed under a 5 mm shift would be unpredictable noise).
 
-MSE and R^2 of each against the label, per split. The default map resolution is
-5 mm (``map.resolution_m``).
+MSE and R^2 of each against the label, and its drop-off recall and precision (a variant's
+S_A above ``adhesion.score_dropoff_above`` against the label's), per split. The default map
+resolution is 5 mm (``map.resolution_m``). With ``--min-driven-m`` only the samples with at
+least that much driving on their wall behind them count: ``--min-driven-m 1`` on a dataset of
+``configs/in_mission.yaml`` is the in-mission protocol's set (``travmap evaluate``, ">= 1 m"),
+whose targets no predictor on a map at that resolution can beat by more than the physics on
+the perfect map does, whatever it has felt (it knows the true sub-grid roughness everywhere).
 
 With ``--learned``, the same question is put to the learning protocol: the
 dataset's features (the 13 ring parameters, slope, coverage) are recomputed on the
@@ -30,7 +39,7 @@ resolution can give it through these features. About two minutes per row on 2 co
 
     python tools/label_ceiling.py [--data data/datasets/paper.parquet] [--workers 2]
                                   [--cells-mm 2,3,5] [--learned] [--learned-cells-mm 1,2,5]
-                                  [--json]
+                                  [--min-driven-m 1] [--json]
 """
 
 from __future__ import annotations
@@ -62,23 +71,27 @@ NO_DEFECTS = types.SimpleNamespace(
 )
 
 
-def perfect_map(wall, factor: int, *, carved: bool = False):
+def perfect_map(wall, factor: int, *, carved: bool = False, one_sq_sub: bool = False):
     """The wall as a noise-free map of ``factor`` x its cells: block means of heights and Sq_sub.
 
     Without ``carved`` the heights are the wall's without its linear defects (cracks
     and joints, which the physics takes as ducts and a map does not hold); with it,
-    the heights a camera sees, the defects carved in.
+    the heights a camera sees, the defects carved in. ``one_sq_sub``: every cell holds the
+    mean of the wall's Sq_sub field (one latent for the wall).
     """
     heights = np.asarray(wall.heights_m, float)
     mean_heights = downsample_mean(heights if carved else heights + wall.crack_fill_m, factor)
     res = factor * wall.resolution_m
+    sub = downsample_mean(np.asarray(wall.sq_sub_m, float), factor)
+    if one_sq_sub:
+        sub = np.full_like(sub, float(np.mean(wall.sq_sub_m)))
     return types.SimpleNamespace(
         heights_m=mean_heights,
         crack_fill_m=np.zeros_like(mean_heights),
         resolution_m=res,
         origin_m=tuple(wall.origin_m),
         size_m=(mean_heights.shape[1] * res, mean_heights.shape[0] * res),
-        sq_sub_m=downsample_mean(np.asarray(wall.sq_sub_m, float), factor),
+        sq_sub_m=sub,
         defects=NO_DEFECTS,
     )
 
@@ -127,6 +140,9 @@ def run_ceiling(task) -> dict[str, np.ndarray]:
         out[f"perfect map {mm:g} mm"] = (
             TrueAdhesion(perfect_map(wall, factor), config).at(poses).s_a
         )
+        out[f"perfect map {mm:g} mm, one Sq_sub"] = (
+            TrueAdhesion(perfect_map(wall, factor, one_sq_sub=True), config).at(poses).s_a
+        )
     sideways = np.column_stack([-np.sin(poses[:, 2]), np.cos(poses[:, 2])]) * 0.005
     out["pose + 5 mm"] = truth.at(poses + np.column_stack([sideways, np.zeros(len(poses))])).s_a
     if feature_cells_mm:
@@ -156,6 +172,33 @@ def learned_ceiling(table, groups, results, config, feature_cells_mm) -> dict[st
         bundle, _ = train_models(variant, config, log=lambda msg: None)
         metrics = evaluate_models({k: bundle[k] for k in LEARNED_MODELS}, variant, config)
         report[name] = {model: metrics[model]["test"] for model in LEARNED_MODELS}
+    return report
+
+
+def ceiling_report(split_of, label, values: dict, dropoff_above: float, keep=None) -> dict:
+    """Per split: n, the label's drop-offs and, per variant, MSE, R^2, drop-off recall and
+    precision against the label (a drop-off: S_A above ``dropoff_above``); ``keep`` (N,) bool:
+    the samples scored (None: all). Recall or precision with nothing to count is NaN."""
+    keep = np.ones(len(label), dtype=bool) if keep is None else np.asarray(keep, bool)
+    report = {}
+    for split in dict.fromkeys(split_of):
+        pick = (split_of == split) & keep
+        if not pick.any():
+            continue
+        y = label[pick]
+        truth = y > dropoff_above
+        report[split] = {"n": int(pick.sum()), "drop_offs": int(truth.sum())}
+        for v, predicted in values.items():
+            p = predicted[pick]
+            flagged = p > dropoff_above
+            hits = int((flagged & truth).sum())
+            mse = float(np.mean((p - y) ** 2))
+            report[split][v] = {
+                "mse": mse,
+                "r2": 1.0 - mse / float(np.var(y)) if np.ptp(y) > 0 else float("nan"),
+                "dropoff_recall": hits / truth.sum() if truth.any() else float("nan"),
+                "dropoff_precision": hits / flagged.sum() if flagged.any() else float("nan"),
+            }
     return report
 
 
@@ -197,6 +240,12 @@ def main() -> None:
     parser.add_argument(
         "--learned-cells-mm", default="1,2,5", help="perfect-map cell sizes for --learned (mm)"
     )
+    parser.add_argument(
+        "--min-driven-m",
+        type=float,
+        default=None,
+        help="score only samples with at least this much driving behind them (m; in-mission)",
+    )
     parser.add_argument("--json", action="store_true", help="print the tables as JSON")
     args = parser.parse_args()
     cells_mm = _floats(args.cells_mm)
@@ -217,32 +266,37 @@ def main() -> None:
     with ProcessPoolExecutor(max(args.workers, 1)) as pool:
         results = list(pool.map(run_ceiling, tasks))
     variants = [v for v in results[0] if v != "features"]
-    split_of = np.concatenate([np.full(len(rows), key[0]) for key, rows in groups])
-    label = np.concatenate([rows["s_a"].to_numpy(float) for _, rows in groups])
     values = {v: np.concatenate([r[v] for r in results]) for v in variants}
-    report = {}
-    for split in dict.fromkeys(split_of):
-        pick = split_of == split
-        y = label[pick]
-        report[split] = {"n": int(pick.sum())}
-        for v in variants:
-            mse = float(np.mean((values[v][pick] - y) ** 2))
-            report[split][v] = {"mse": mse, "r2": 1.0 - mse / float(np.var(y))}
+    rows = [rows for _, rows in groups]
+    import yaml
+
+    config = config_from_dict(yaml.safe_load(metadata["config_yaml"]), "dataset metadata")
+    report = ceiling_report(
+        np.concatenate([np.full(len(r), key[0]) for (key, _), r in zip(groups, rows, strict=True)]),
+        np.concatenate([r["s_a"].to_numpy(float) for r in rows]),
+        values,
+        config.adhesion.score_dropoff_above,
+        None
+        if args.min_driven_m is None
+        else np.concatenate([r["driven_m"].to_numpy(float) for r in rows]) >= args.min_driven_m,
+    )
     learned = {}
     if feature_cells_mm:
-        import yaml
-
-        config = config_from_dict(yaml.safe_load(metadata["config_yaml"]), "dataset metadata")
         learned = learned_ceiling(table, groups, results, config, feature_cells_mm)
     if args.json:
         print(json.dumps({"physics": report, "learned": learned}, indent=2))
         return
-    print(f"Physics S_A on what a map could hold, against the label ({args.data})")
-    print(f"{'split':<12}{'n':>6}  " + "".join(f"{v:>22}" for v in variants))
+    scope = "" if args.min_driven_m is None else f", samples with >= {args.min_driven_m:g} m driven"
+    print(f"Physics S_A on what a map could hold, against the label ({args.data}{scope})")
+    print(f"{'split':<12}{'n':>6}{'drops':>6}  " + "".join(f"{v:>34}" for v in variants))
     for split, row in report.items():
-        cells = "".join(f"{row[v]['mse']:>10.4f} / {row[v]['r2']:>+8.2f}  " for v in variants)
-        print(f"{split:<12}{row['n']:>6}  {cells}")
-    print("each cell: MSE / R^2 against the label")
+        cells = "".join(
+            f"{row[v]['mse']:>8.4f} /{row[v]['r2']:>+6.2f} /{row[v]['dropoff_recall']:>5.2f} /"
+            f"{row[v]['dropoff_precision']:>5.2f}  "
+            for v in variants
+        )
+        print(f"{split:<12}{row['n']:>6}{row['drop_offs']:>6}  {cells}")
+    print("each cell: MSE / R^2 / drop-off recall / drop-off precision against the label")
     if learned:
         print_learned(learned)
 

@@ -28,6 +28,25 @@ def test_a_perfect_map_is_the_block_mean_of_the_wall(label_ceiling):
     assert np.allclose(coarse.sq_sub_m, 1e-4) and coarse.origin_m == (-0.02, -0.03)
 
 
+def test_one_sq_sub_is_the_mean_of_the_walls_field(label_ceiling):
+    from travmap.sim.surfaces import LinearDefects, Wall
+
+    sq_sub = np.where(np.arange(40)[None, :] < 10, 4e-4, 1e-4) * np.ones((60, 1))
+    wall = Wall(
+        np.zeros((60, 40)),
+        0.001,
+        (0.0, 0.0),
+        sq_sub.astype(np.float32),
+        np.zeros((60, 40), np.float32),
+        LinearDefects(),
+    )
+    field = label_ceiling.perfect_map(wall, 5).sq_sub_m
+    assert field[0, 0] == pytest.approx(4e-4) and field[0, -1] == pytest.approx(1e-4)
+    one = label_ceiling.perfect_map(wall, 5, one_sq_sub=True).sq_sub_m
+    assert one.shape == field.shape
+    np.testing.assert_allclose(one, 0.25 * 4e-4 + 0.75 * 1e-4, rtol=1e-6)
+
+
 def test_the_truth_reproduces_every_label_of_a_run(label_ceiling, tiny_dataset):
     from travmap.config import config_to_yaml
 
@@ -42,7 +61,13 @@ def test_the_truth_reproduces_every_label_of_a_run(label_ceiling, tiny_dataset):
     out = label_ceiling.run_ceiling(
         (config_to_yaml(config), run, rows[["x_m", "y_m", "yaw_rad"]].to_numpy(float), [5.0], [])
     )
-    assert set(out) == {"truth", "heights only", "perfect map 5 mm", "pose + 5 mm"}
+    assert set(out) == {
+        "truth",
+        "heights only",
+        "perfect map 5 mm",
+        "perfect map 5 mm, one Sq_sub",
+        "pose + 5 mm",
+    }
     assert np.array_equal(out["truth"], rows["s_a"].to_numpy())
     np.testing.assert_allclose(out["heights only"], out["truth"], atol=1e-9)
 
@@ -105,3 +130,24 @@ def test_learned_ceiling_trains_on_the_replaced_features_row_for_row(label_ceili
                 expected = pytest.approx(own[model][key], nan_ok=True)  # no drop-off: NaN recall
                 assert replaced[model][key] == expected, (model, key)
     assert np.isfinite([own[m]["mse"] for m in ("deployed", "svr", "svr_T")]).all()
+
+
+def test_the_report_scores_drop_offs_and_only_the_samples_kept(label_ceiling):
+    split_of = np.array(["test"] * 6 + ["train"] * 2)
+    label = np.array([0.2, 0.4, 1.0, 1.0, 0.3, 1.0, 0.5, 0.6])
+    exact = label.copy()
+    guess = np.array([0.2, 1.0, 1.0, 0.5, 0.3, 1.0, 0.5, 0.6])  # one false flag, one miss
+    report = label_ceiling.ceiling_report(split_of, label, {"exact": exact, "guess": guess}, 0.99)
+    test = report["test"]
+    assert test["n"] == 6 and test["drop_offs"] == 3
+    assert test["exact"] == {"mse": 0.0, "r2": 1.0, "dropoff_recall": 1.0, "dropoff_precision": 1.0}
+    assert test["guess"]["mse"] == pytest.approx((0.6**2 + 0.5**2) / 6)
+    assert test["guess"]["dropoff_recall"] == pytest.approx(2 / 3)
+    assert test["guess"]["dropoff_precision"] == pytest.approx(2 / 3)
+    assert np.isnan(report["train"]["exact"]["dropoff_recall"])  # nothing to recall
+    # only the samples kept (the in-mission set: enough driven behind them) count
+    keep = np.array([True, True, True, False, False, False, True, False])
+    kept = label_ceiling.ceiling_report(split_of, label, {"guess": guess}, 0.99, keep)
+    assert kept["test"]["n"] == 3 and kept["test"]["drop_offs"] == 1
+    assert kept["test"]["guess"]["dropoff_precision"] == pytest.approx(1 / 2)
+    assert kept["train"]["n"] == 1 and np.isnan(kept["train"]["guess"]["r2"])
