@@ -572,7 +572,7 @@ def train(
     with joblib_on_dask(scheduler):
         bundle, info = train_models(table, cfg, log=log)
     metrics = evaluate_models(bundle, table, cfg)
-    prior = physics_calibration_prior(table)
+    prior = physics_calibration_prior(table, cfg)
     in_mission = in_mission_metrics(bundle, table, cfg, physics_prior=prior)
     save_model(out, bundle, model_metadata(cfg, meta, digest, info, metrics, in_mission, prior))
     if not _printed_for_scripts(metrics, str(out), quiet, as_json):

@@ -14,6 +14,7 @@ from travmap.adhesion.latent import (
     MapPhysics,
     NodeReadings,
     SealReading,
+    felt_blend,
     max_physics_calls,
     p_dropoff_with_latent,
     predict_with_latent,
@@ -456,10 +457,11 @@ def test_the_stage_measures_distances_from_where_it_last_felt_the_wall():
     )
 
 
-def _drive_straight(stage, flat, to_y_m: float, s_a_measured: float) -> None:
+def _drive_straight(stage, flat, to_y_m: float, s_a_measured: float, from_y_m: float = -0.7):
+    """Measurements every 1 cm up the route from from_y_m to to_y_m on the map ``flat``."""
     route = np.array([[0.0, -0.7], [0.0, 1.5]])
     data = {"u_chamber_pa": [9000.0] * 6 + [8000.0], "pump_flow_m3_s": 0.001, "s_a": s_a_measured}
-    for y in np.arange(-0.7, to_y_m + 1e-9, 0.01):
+    for y in np.arange(from_y_m, to_y_m + 1e-9, 0.01):
         stage.on_measurement(data, np.array([0.0, y, math.pi / 2]), flat, route)
 
 
@@ -485,6 +487,38 @@ def test_the_prediction_ahead_is_paired_with_what_the_seal_measures_when_it_gets
     np.testing.assert_allclose(half, 1.645 * 0.06, rtol=0.2)  # a flat wall: every node agrees
     assert all(lo <= s <= hi for lo, s, hi in zip(ahead["physics_s_a_lo"], ahead["physics_s_a"],
                                                  ahead["physics_s_a_hi"], strict=True))  # fmt: skip
+
+
+def test_the_felt_s_a_forgets_over_the_bias_memory_and_takes_its_share_of_the_s_a_ahead():
+    """The wall's felt S_A is the measured S_A averaged with forgetting exp(-spacing / memory)
+    per update (closed form: a geometric series); ``latent.felt_weight`` of it replaces as
+    much of the physics' S_A ahead, and P(drop-off) stays the physics'."""
+    flat = _MapWindow(np.zeros((600, 300)), 0.005, (-0.75, -1.0))
+    stage, blended = (
+        LatentStage(CONFIG.model_copy(update={"latent": CONFIG.latent.model_copy(
+            update={"felt_weight": w})}))
+        for w in (0.0, 0.25)
+    )  # fmt: skip
+    assert math.isnan(stage.felt_s_a)  # nothing felt yet
+    for each in (stage, blended):
+        _drive_straight(each, flat, -0.2, 0.42)
+    assert stage.felt_s_a == pytest.approx(0.42, abs=1e-12)
+    first = stage.filter.updates
+    for each in (stage, blended):
+        _drive_straight(each, flat, 0.5, 0.8, from_y_m=-0.19)
+    k = stage.filter.updates - first
+    keep = math.exp(-CONFIG.latent.update_spacing_m / CONFIG.latent.bias_memory_m)
+    old = sum(keep ** (k + i) for i in range(first))  # the weight left of the 0.42 readings
+    new = sum(keep**i for i in range(k))
+    assert k >= 10
+    assert stage.felt_s_a == pytest.approx((0.42 * old + 0.8 * new) / (old + new), rel=1e-9)
+    assert blended.felt_s_a == stage.felt_s_a  # the weight changes no estimate
+    physics = np.array(stage.ahead["physics_s_a"])
+    np.testing.assert_allclose(
+        blended.ahead["physics_s_a"], 0.75 * physics + 0.25 * blended.felt_s_a, rtol=1e-12
+    )
+    assert blended.ahead["physics_p_dropoff"] == stage.ahead["physics_p_dropoff"]
+    np.testing.assert_array_equal(felt_blend(physics, math.nan, 0.25), physics)
 
 
 def test_a_prior_too_small_for_the_level_is_left_out_with_a_warning():

@@ -186,7 +186,7 @@ def _prior_rows_and_intervals(seed: int, prior_runs: int, runs: int):
 
     rng = np.random.default_rng(seed)
     cfg = load_config(None)
-    prior = physics_calibration_prior(_physics_rows(rng, prior_runs, 40).assign(split="train"))
+    prior = physics_calibration_prior(_physics_rows(rng, prior_runs, 40).assign(split="train"), cfg)
     rows = _physics_rows(rng, runs, 40)
     return cfg, prior, rows, physics_online_intervals(rows, prior, cfg)
 
@@ -221,3 +221,27 @@ def test_nothing_measured_after_a_samples_feature_time_reaches_its_interval():
     np.testing.assert_array_equal(lo[before], lo2[before])
     np.testing.assert_array_equal(hi[before], hi2[before])
     assert not np.array_equal(lo[~before], lo2[~before], equal_nan=True)  # and later ones see it
+
+
+def test_the_physics_predictor_takes_its_share_of_the_felt_s_a_and_older_datasets_have_none():
+    import pandas as pd
+
+    from travmap.config import load_config
+    from travmap.learning.training import physics_calibration_prior, physics_predicted
+
+    rows = pd.DataFrame({"physics_s_a": [0.2, 0.6, np.nan], "felt_s_a": [0.4, np.nan, 0.5],
+                         "physics_s_a_sd": [0.1] * 3, "latent_updates": [3.0, 0.0, 3.0],
+                         "s_a": [0.3, 0.5, 0.5], "split": "train"})  # fmt: skip
+
+    def weighted(w: float):
+        cfg = load_config(None)
+        return cfg.model_copy(update={"latent": cfg.latent.model_copy(update={"felt_weight": w})})
+
+    np.testing.assert_array_equal(physics_predicted(rows, weighted(0.0)), rows["physics_s_a"])
+    cfg = weighted(0.5)
+    # half of what was felt; nothing felt yet (NaN): the physics alone; no physics: none
+    np.testing.assert_allclose(physics_predicted(rows, cfg), [0.3, 0.6, np.nan])
+    older = rows.drop(columns="felt_s_a")
+    np.testing.assert_array_equal(physics_predicted(older, cfg), rows["physics_s_a"])
+    # the training walls' prior pairs are the predictor's as the config has it
+    assert physics_calibration_prior(rows, cfg)["predicted"] == [0.3]

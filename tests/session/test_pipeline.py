@@ -159,7 +159,8 @@ def test_run_then_replay_gives_bit_identical_map_and_grid(tmp_path, capsys, load
     assert latent["latent_updates"] >= 5 and latent["sq_sub_sigma_ln"] < 0.5
     assert latent["sq_sub_lo_m"] < latent["sq_sub_median_m"] < latent["sq_sub_hi_m"]
     replayed = json.loads((tmp_path / "replay" / "report.json").read_text())
-    for key in ("sq_sub_median_m", "sq_sub_sigma_ln", "latent_updates"):
+    assert 0.0 < latent["felt_s_a"] < 1.0  # the S_A the seal measured on the wall
+    for key in ("sq_sub_median_m", "sq_sub_sigma_ln", "latent_updates", "felt_s_a"):
         assert replayed["latent"][key] == latent[key], key
     assert replayed["calibration"] == report["calibration"]
     assert report["calibration"]["calibration_pairs"] > 5

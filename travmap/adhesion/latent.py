@@ -364,6 +364,14 @@ class LatentPrediction:
 PHYSICS_SCALE_FLOOR = 0.06
 
 
+def felt_blend(physics_s_a, felt_s_a, weight: float) -> np.ndarray:
+    """The predicted S_A ahead (N,): the physics' (N,) with ``weight`` of the wall's felt S_A
+    (a scalar or (N,); NaN: nothing felt yet, the physics alone), ``latent.felt_weight``."""
+    physics_s_a = np.asarray(physics_s_a, dtype=float)
+    felt = np.broadcast_to(np.asarray(felt_s_a, dtype=float), physics_s_a.shape)
+    return np.where(np.isfinite(felt), (1.0 - weight) * physics_s_a + weight * felt, physics_s_a)
+
+
 def physics_scale(s_a_sd, floor: float = PHYSICS_SCALE_FLOOR) -> np.ndarray:
     """The model-based predictor's own scale (N,) for its normalised intervals: its S_A spread
     over the latent posterior (``LatentPrediction.s_a_sd``), floored at ``floor``."""
@@ -614,6 +622,7 @@ class LatentStage:
         self.ahead: dict | None = None  # the latest physics prediction of the route ahead
         self._bias_sum = 0.0  # forgetting sums of (measured - physics) S_A under the seal
         self._bias_weight = 0.0
+        self._felt_sum = 0.0  # ... and of the measured S_A itself
         # the prediction ahead's own residuals: each update's farthest prediction waits until
         # the seal gets there; what it measured then is the pair
         self.calibration = physics_calibration(config, physics_prior)
@@ -631,6 +640,7 @@ class LatentStage:
             return
         keep = math.exp(-self.settings.update_spacing_m / self.settings.bias_memory_m)
         self._bias_sum = self._bias_sum * keep + (measured - predicted)
+        self._felt_sum = self._felt_sum * keep + measured
         self._bias_weight = self._bias_weight * keep + 1.0
 
     @property
@@ -638,6 +648,14 @@ class LatentStage:
         """The physics' S_A bias on this wall so far, shrunk toward 0 by
         ``bias_prior_weight`` pseudo-measurements."""
         return self._bias_sum / (self._bias_weight + self.settings.bias_prior_weight)
+
+    @property
+    def felt_s_a(self) -> float:
+        """The S_A the seal measured on this wall so far, averaged with the bias' forgetting
+        over ``bias_memory_m`` of driving (at the latent's updates); NaN before any."""
+        if self._bias_weight == 0.0:
+            return math.nan
+        return self._felt_sum / self._bias_weight
 
     def estimate(self) -> LatentEstimate:
         return self.filter.estimate()
@@ -828,7 +846,9 @@ class LatentStage:
         )
         p = np.where(usable, prediction.p_dropoff, np.nan)
         s = np.where(usable, np.clip(prediction.s_a_no_drop + self.bias, 0.0, 1.0), np.nan)
-        mean = np.where(usable, prediction.s_a, np.nan)
+        mean = np.where(
+            usable, felt_blend(prediction.s_a, self.felt_s_a, self.settings.felt_weight), np.nan
+        )
         scale = physics_scale(prediction.s_a_sd, self._scale_floor)
         interval = None if self.calibration is None else self.calibration.interval(mean, scale)
         lo, hi = (np.full(len(poses), np.nan),) * 2 if interval is None else interval

@@ -293,6 +293,18 @@ class LatentConfig(_Section):
         3.0,
         description="Pseudo-measurements of zero bias the average is shrunk with (0: none).",
     )
+    felt_weight: float = Field(
+        0.3,
+        ge=0.0,
+        le=1.0,
+        description="Share of the wall's felt S_A (what the seal measured, averaged over "
+        "bias_memory_m of driving) in the physics' predicted S_A ahead: (1 - w) physics + w "
+        "felt, once something was felt. The physics at a place ahead carries the map's noise "
+        "and the latent's spread there; the level felt along the wall carries neither, nor "
+        "any hazard ahead. P(drop-off) stays the physics'. 0: the physics alone. 0.3: the "
+        "least in-mission MSE on the realistic training walls of configs/in_mission.yaml "
+        "(dataset seed 7, samples with >= 1 m driven; 0.2-0.4 within 1 %).",
+    )
     predict_ahead_m: tuple[NonNegativeFloat, ...] = Field(
         (0.2, 0.4, 0.6),
         description="Distances ahead on the route where each update also predicts with the physics "

@@ -85,7 +85,10 @@ IN_MISSION_COLUMNS = (
     "physics_s_a_sd",
     "physics_p_dropoff",
     "physics_bias",
+    "felt_s_a",
 )
+# in-mission columns a dataset made before them lacks (read as nothing felt)
+OPTIONAL_IN_MISSION_COLUMNS = ("felt_s_a",)
 
 GENERATOR_SETTINGS = {
     "normed": "fine-grained patches: Gaussian autocorrelation, correlation length 2-6 mm, one "
@@ -213,6 +216,7 @@ def _in_mission_inputs(latent, elevation_map, xy: np.ndarray, yaw: np.ndarray) -
         "sq_sub_median_m": np.full(n, estimate.median_m),
         "sq_sub_sigma_ln": np.full(n, estimate.sigma_ln),
         "physics_bias": np.full(n, latent.bias),
+        "felt_s_a": np.full(n, latent.felt_s_a),
     }
     poses = np.column_stack([xy, yaw])
     window = latent.window(elevation_map, poses)

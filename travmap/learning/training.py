@@ -21,6 +21,7 @@ import numpy as np
 from travmap import __version__
 from travmap.adhesion.latent import (
     PHYSICS_SCALE_FLOOR,
+    felt_blend,
     physics_calibration,
     physics_scale,
     prior_scale_floor,
@@ -34,7 +35,11 @@ from travmap.adhesion.models import (
 )
 from travmap.adhesion.score import AdhesionClass, classify, scale_score
 from travmap.errors import TravmapError
-from travmap.learning.dataset import IN_MISSION_COLUMNS, LABEL_COLUMN
+from travmap.learning.dataset import (
+    IN_MISSION_COLUMNS,
+    LABEL_COLUMN,
+    OPTIONAL_IN_MISSION_COLUMNS,
+)
 from travmap.surface.matrix import FEATURE_COLUMNS, FEATURE_UNITS, table_matrix
 
 CLASS_NAMES = ("safe", "risky", "drop_off")
@@ -149,7 +154,7 @@ def train_models(table, config, log=print) -> tuple[dict, dict]:
     )
     timings["deployed"] = round(time.perf_counter() - t0, 2)
     in_mission_rows = {}
-    if set(IN_MISSION_COLUMNS) <= set(table.columns):
+    if _has_in_mission(table):
         sub = table[table["split"].isin(full_names)]
         groups = (sub["split"].astype(str) + "/" + sub["run"].astype(str)).to_numpy()
         for name, inputs in IN_MISSION_MODELS.items():
@@ -277,6 +282,21 @@ def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
     }
 
 
+def _has_in_mission(table) -> bool:
+    """Whether the table has the in-mission columns (made since they exist)."""
+    return set(IN_MISSION_COLUMNS) - set(OPTIONAL_IN_MISSION_COLUMNS) <= set(table.columns)
+
+
+def physics_predicted(rows, config) -> np.ndarray:
+    """(N,) the physics + latent predictor's S_A of dataset rows as a session has it: the
+    physics' with ``latent.felt_weight`` of the wall's felt S_A (:func:`~travmap.adhesion.
+    latent.felt_blend`; rows of a dataset without ``felt_s_a``: the physics alone)."""
+    physics = rows["physics_s_a"].to_numpy(float)
+    if "felt_s_a" not in rows.columns:
+        return physics
+    return felt_blend(physics, rows["felt_s_a"].to_numpy(float), config.latent.felt_weight)
+
+
 def _felt(rows) -> np.ndarray:
     """(N,) the dataset rows whose physics + latent prediction was made after the seal had felt
     the wall (a latent update) and has a value."""
@@ -285,15 +305,16 @@ def _felt(rows) -> np.ndarray:
     )
 
 
-def physics_calibration_prior(table, splits=("train", "train_extra")) -> dict | None:
+def physics_calibration_prior(table, config, splits=("train", "train_extra")) -> dict | None:
     """The physics + latent predictor's (predicted, measured, scale) on the felt samples of the
-    training walls, the prior its online intervals start from on a new wall (JSON-able lists);
-    None when the table has no in-mission columns or no such sample (whether there are enough
-    for the confidence level is the calibration's to say: :func:`physics_calibration`)."""
+    training walls, the prior its online intervals start from on a new wall (JSON-able lists;
+    predicted as :func:`physics_predicted` with ``config``); None when the table has no
+    in-mission columns or no such sample (whether there are enough for the confidence level
+    is the calibration's to say: :func:`physics_calibration`)."""
     if not {"physics_s_a", "physics_s_a_sd", "latent_updates"} <= set(table.columns):
         return None
     rows = table[table["split"].isin(splits)]
-    predicted = rows["physics_s_a"].to_numpy(float)
+    predicted = physics_predicted(rows, config)
     felt = _felt(rows)
     if not felt.any():
         return None
@@ -318,7 +339,7 @@ def physics_online_intervals(rows, prior: dict | None, config):
     lo, hi = np.full(n, np.nan), np.full(n, np.nan)
     if not config.calibration.enabled:
         return lo, hi
-    predicted = rows["physics_s_a"].to_numpy(float)
+    predicted = physics_predicted(rows, config)
     felt = _felt(rows)
     measured = rows[LABEL_COLUMN].to_numpy(float)
     scale = physics_scale(rows["physics_s_a_sd"].to_numpy(float), prior_scale_floor(prior))
@@ -354,7 +375,9 @@ def in_mission_metrics(
     in-mission columns (made before them).
 
     Predictors: the deployed model on the map alone; the physics on the perceived map with the
-    latent posterior (S_A mean over the posterior; drop-off flagged at P >= 0.5), and the same
+    latent posterior (S_A mean over the posterior with ``latent.felt_weight`` of the felt S_A,
+    as :func:`physics_predicted`, and beside it without the felt S_A when that weight is not 0;
+    drop-off flagged at P >= 0.5), and the physics alone
     corrected by the physics' S_A bias measured under the seal on this wall so far; the in-mission
     SVRs of :data:`IN_MISSION_MODELS` where the latent has been felt; and "in-mission", the
     richest of those available per sample (the deployed model before anything is felt).
@@ -363,7 +386,7 @@ def in_mission_metrics(
     """
     from sklearn.metrics import mean_squared_error, r2_score
 
-    if not set(IN_MISSION_COLUMNS) <= set(table.columns) or "deployed" not in bundle:
+    if not _has_in_mission(table) or "deployed" not in bundle:
         return None
     rows = table[table["split"] == split]
     if rows.empty:
@@ -388,7 +411,7 @@ def in_mission_metrics(
             bundle["deployed"], X_map, np.isfinite(X_map).all(axis=1)
         )
     }
-    physics = rows["physics_s_a"].to_numpy(float)
+    physics = physics_predicted(rows, config)
     felt = _felt(rows)
     p_physics = rows["physics_p_dropoff"].to_numpy(float)
     physics_lo, physics_hi = physics_online_intervals(rows, physics_prior, config)
@@ -399,7 +422,14 @@ def in_mission_metrics(
         "flagged": p_physics >= 0.5,
         "valid": felt,
     }
-    corrected = np.clip(physics + rows["physics_bias"].to_numpy(float), 0.0, 1.0)
+    raw = rows["physics_s_a"].to_numpy(float)
+    if not np.array_equal(raw, physics, equal_nan=True):
+        predictions["physics + latent, no felt S_A"] = {
+            "s_a": raw,
+            "flagged": p_physics >= 0.5,
+            "valid": felt,
+        }
+    corrected = np.clip(raw + rows["physics_bias"].to_numpy(float), 0.0, 1.0)
     predictions["physics + latent + bias"] = {
         "s_a": corrected,
         "flagged": (p_physics >= 0.5) | (corrected > a.score_dropoff_above),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -23,6 +24,9 @@ def _latent_summary(session, truth_wall) -> dict | None:
     if stage is None:
         return None
     out = {**stage.estimate().as_dict(), "updates_skipped_unknown_map": stage.skipped_unknown}
+    felt = stage.felt_s_a  # the S_A the seal measured on this wall, with the bias' forgetting
+    out["felt_s_a"] = felt if math.isfinite(felt) else None
+    out["physics_bias"] = stage.bias
     # the online intervals of the physics' prediction ahead (its own residuals, MAPIE's ACI)
     out["physics_calibration"] = (
         None if stage.calibration is None else stage.calibration.state().as_dict()
