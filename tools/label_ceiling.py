@@ -58,6 +58,7 @@ import numpy as np  # noqa: E402
 from travmap.config import config_from_dict  # noqa: E402
 from travmap.frames import cells_of  # noqa: E402
 from travmap.learning.dataset import RunSpec, read_dataset, run_config, run_wall  # noqa: E402
+from travmap.learning.training import binary_scores  # noqa: E402
 from travmap.sim.fields import downsample_mean  # noqa: E402
 from travmap.surface.matrix import feature_columns_at  # noqa: E402
 
@@ -190,14 +191,13 @@ def ceiling_report(split_of, label, values: dict, dropoff_above: float, keep=Non
         report[split] = {"n": int(pick.sum()), "drop_offs": int(truth.sum())}
         for v, predicted in values.items():
             p = predicted[pick]
-            flagged = p > dropoff_above
-            hits = int((flagged & truth).sum())
             mse = float(np.mean((p - y) ** 2))
+            scores = binary_scores(truth, p > dropoff_above)  # the protocol's own drop-off scores
             report[split][v] = {
                 "mse": mse,
                 "r2": 1.0 - mse / float(np.var(y)) if np.ptp(y) > 0 else float("nan"),
-                "dropoff_recall": hits / truth.sum() if truth.any() else float("nan"),
-                "dropoff_precision": hits / flagged.sum() if flagged.any() else float("nan"),
+                "dropoff_recall": scores["dropoff_recall"],
+                "dropoff_precision": scores["dropoff_precision"],
             }
     return report
 
@@ -267,12 +267,12 @@ def main() -> None:
         results = list(pool.map(run_ceiling, tasks))
     variants = [v for v in results[0] if v != "features"]
     values = {v: np.concatenate([r[v] for r in results]) for v in variants}
-    rows = [rows for _, rows in groups]
     import yaml
 
     config = config_from_dict(yaml.safe_load(metadata["config_yaml"]), "dataset metadata")
+    rows = [r for _, r in groups]
     report = ceiling_report(
-        np.concatenate([np.full(len(r), key[0]) for (key, _), r in zip(groups, rows, strict=True)]),
+        np.concatenate([np.full(len(r), key[0]) for key, r in groups]),
         np.concatenate([r["s_a"].to_numpy(float) for r in rows]),
         values,
         config.adhesion.score_dropoff_above,

@@ -273,7 +273,9 @@ DRIVEN_BINS_M = {
 }
 
 
-def _binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
+def binary_scores(truth: np.ndarray, flagged: np.ndarray) -> dict:
+    """Drop-off recall and precision of ``flagged`` against ``truth`` (both (N,) bool; NaN
+    with nothing to count) and the number of true drop-offs."""
     tp = int(np.sum(truth & flagged))
     return {
         "dropoff_recall": tp / int(truth.sum()) if truth.any() else float("nan"),
@@ -456,7 +458,7 @@ def in_mission_metrics(
                 row.update(
                     mse=float(mean_squared_error(y[m], p["s_a"][m])),
                     r2=float(r2_score(y[m], p["s_a"][m])) if np.ptp(y[m]) > 0 else float("nan"),
-                    **_binary_scores(truth_drop[m], p["flagged"][m]),
+                    **binary_scores(truth_drop[m], p["flagged"][m]),
                 )
                 bounded = m & np.isfinite(p["lo"]) if "lo" in p else np.zeros(n, dtype=bool)
                 if bounded.any():
